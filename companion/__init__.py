@@ -1,0 +1,1 @@
+"""The companion: one per aircraft, the only place the distributed formation algorithm runs."""

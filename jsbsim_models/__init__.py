@@ -1,0 +1,13 @@
+"""JSBSim data of this project's UAV (aircraft/, engine/, systems/), loaded from the installed package.
+
+`ROOT` is the explicit JSBSim root directory; never rely on the working directory.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT: Path = Path(__file__).resolve().parent
+AIRCRAFT_DIR: Path = ROOT / "aircraft"
+ENGINE_DIR: Path = ROOT / "engine"
+SYSTEMS_DIR: Path = ROOT / "systems"

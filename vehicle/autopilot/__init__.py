@@ -1,0 +1,1 @@
+"""The autopilot: guidance (L1 lateral, TECS longitudinal), inner loops, modes, mission store."""

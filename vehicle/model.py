@@ -1,0 +1,204 @@
+"""The vehicle's public model: the types the autopilot core and the MAVLink endpoint share.
+
+This is the seam between `vehicle.aircraft` (JSBSim + autopilot, owns the physics) and
+`vehicle.mavlink` (owns the protocol). Neither imports the other's internals; both speak
+these types. Units are in the names: metres, m/s, degrees unless `_rad`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from enum import IntEnum
+from typing import Protocol
+
+
+class Mode(IntEnum):
+    """Flight modes, numbered as ArduPlane's custom modes so MAVLink consoles name them."""
+
+    MANUAL = 0
+    CIRCLE = 1
+    FBWA = 5
+    CRUISE = 7
+    AUTO = 10
+    RTL = 11
+    LOITER = 12
+    TAKEOFF = 13
+    GUIDED = 15
+
+
+@dataclass(slots=True)
+class VehicleState:
+    """Everything telemetry needs about the aircraft at one instant (simulated time)."""
+
+    time_s: float = 0.0
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_msl_m: float = 0.0
+    alt_rel_m: float = 0.0  # above home
+    x_east_m: float = 0.0  # local plane from home
+    y_north_m: float = 0.0
+    vn_mps: float = 0.0
+    ve_mps: float = 0.0
+    vd_mps: float = 0.0
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    yaw_rad: float = 0.0
+    rollspeed_radps: float = 0.0
+    pitchspeed_radps: float = 0.0
+    yawspeed_radps: float = 0.0
+    airspeed_mps: float = 0.0
+    groundspeed_mps: float = 0.0
+    heading_deg: float = 0.0  # compass, 0 = north
+    climb_mps: float = 0.0
+    throttle: float = 0.0  # 0..1
+    armed: bool = False
+    mode: Mode = Mode.MANUAL
+    in_air: bool = False
+    battery_remaining: float = 1.0  # 0..1
+    battery_voltage_v: float = 0.0
+    battery_current_a: float = 0.0
+
+
+@dataclass(slots=True)
+class NavStatus:
+    """Guidance state for NAV_CONTROLLER_OUTPUT."""
+
+    nav_roll_deg: float = 0.0
+    nav_pitch_deg: float = 0.0
+    nav_bearing_deg: float = 0.0
+    target_bearing_deg: float = 0.0
+    wp_dist_m: float = 0.0
+    alt_error_m: float = 0.0
+    airspeed_error_mps: float = 0.0
+    xtrack_error_m: float = 0.0
+
+
+@dataclass(slots=True)
+class MissionItem:
+    """One mission item as MAVLink carries it (MISSION_ITEM_INT semantics, degrees not 1e7).
+
+    `command` is a MAV_CMD number, `frame` a MAV_FRAME number. Seq 0 is home (ArduPilot).
+    """
+
+    seq: int
+    command: int
+    frame: int = 3  # MAV_FRAME_GLOBAL_RELATIVE_ALT
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    lat_deg: float = 0.0
+    lon_deg: float = 0.0
+    alt_m: float = 0.0
+    autocontinue: bool = True
+
+
+@dataclass(slots=True, frozen=True)
+class CommandResult:
+    """Outcome of a command: accepted, or denied with a short reason for STATUSTEXT."""
+
+    accepted: bool
+    reason: str = ""
+
+    @staticmethod
+    def ok() -> CommandResult:
+        return CommandResult(True)
+
+    @staticmethod
+    def denied(reason: str) -> CommandResult:
+        return CommandResult(False, reason)
+
+
+@dataclass(slots=True, frozen=True)
+class MissionItemReached:
+    seq: int
+
+
+@dataclass(slots=True, frozen=True)
+class StatusText:
+    severity: int  # MAV_SEVERITY
+    text: str
+
+
+Event = MissionItemReached | StatusText
+
+
+@dataclass(slots=True, frozen=True)
+class ParamSpec:
+    """A tunable parameter: name (<= 16 chars, MAVLink limit), default and allowed range."""
+
+    name: str
+    default: float
+    min: float
+    max: float
+    doc: str = ""
+    integer: bool = False
+
+
+@dataclass(slots=True)
+class Home:
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+
+
+class ParamStore(Protocol):
+    """Named float parameters with ranges; set() refuses unknown names and out-of-range values."""
+
+    def specs(self) -> Sequence[ParamSpec]: ...
+
+    def get(self, name: str) -> float: ...
+
+    def set(self, name: str, value: float) -> bool: ...
+
+
+class AircraftControl(Protocol):
+    """What the MAVLink endpoint (or a test) may ask of one aircraft.
+
+    The core is driven: `step(now_s)` advances physics and autopilot to simulated time
+    `now_s`; every other call takes effect at the next step.
+    """
+
+    home: Home
+    params: ParamStore
+
+    def step(self, now_s: float) -> None: ...
+
+    def state(self) -> VehicleState: ...
+
+    def nav_status(self) -> NavStatus: ...
+
+    def arm(self, armed: bool, force: bool = False) -> CommandResult: ...
+
+    def set_mode(self, mode: Mode) -> CommandResult: ...
+
+    def takeoff(self, alt_rel_m: float | None = None) -> CommandResult: ...
+
+    def set_mission(self, items: Sequence[MissionItem]) -> CommandResult: ...
+
+    def mission(self) -> list[MissionItem]: ...
+
+    @property
+    def mission_current(self) -> int: ...
+
+    def set_mission_current(self, seq: int) -> CommandResult: ...
+
+    def goto(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> CommandResult: ...
+
+    def set_airspeed(self, airspeed_mps: float) -> CommandResult: ...
+
+    def drain_events(self) -> list[Event]: ...
+
+
+@dataclass(slots=True)
+class InitialState:
+    """Where and how an aircraft starts (home = this point on the ground, or airborne)."""
+
+    lat_deg: float = 47.0
+    lon_deg: float = 8.0
+    alt_msl_m: float = 0.0  # ground / home altitude
+    heading_deg: float = 90.0
+    airborne_alt_rel_m: float | None = None  # start in flight at this height, else on the catapult
+    speed_mps: float = 30.0
+    extra: dict[str, float] = field(default_factory=dict)
