@@ -1,0 +1,76 @@
+"""`python -m gcs`: run the ground station with uvicorn (loopback by default).
+
+Flags override SWARM_GCS_* variables. Without SWARM_GCS_TOKEN a token is generated and
+printed once, with the map URL carrying it in the fragment (never sent to the server in logs).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+import uvicorn
+from pydantic import ValidationError
+
+from gcs.app import create_app
+from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m gcs",
+        description="fixedwing-swarm ground station: REST API, telemetry WebSocket and live map.",
+    )
+    parser.add_argument("--host", help="bind address (default 127.0.0.1)")
+    parser.add_argument("--port", type=int, help="HTTP port (default 8000)")
+    parser.add_argument("--data-dir", type=Path, help="SQLite store and tlogs (default ./gcs-data)")
+    parser.add_argument(
+        "--aircraft",
+        help="aircraft to connect to: ids, or id:host:port entries, comma separated (e.g. 1,2,3)",
+    )
+    parser.add_argument("--origin", help="local-plane origin LAT,LON[,ALT_M] (default: first aircraft home)")
+    parser.add_argument("--telemetry-rate-hz", type=float, help="WebSocket frame rate (default 5)")
+    parser.add_argument("--max-body-bytes", type=int, help="request body limit (default 262144)")
+    parser.add_argument("--tlog-max-bytes", type=int, help="size at which a tlog rotates")
+    parser.add_argument("--tlog-keep-files", type=int, help="rotated tlogs kept per aircraft")
+    return parser
+
+
+def settings_from_args(args: argparse.Namespace) -> GcsSettings:
+    """Settings from the environment, overridden by every flag given."""
+    overrides: dict[str, Any] = {
+        key: value
+        for key, value in vars(args).items()
+        if value is not None and key not in ("aircraft", "origin")
+    }
+    if args.aircraft is not None:
+        overrides["aircraft"] = parse_aircraft_list(args.aircraft)
+    if args.origin is not None:
+        parts = [float(p) for p in args.origin.split(",")]
+        if len(parts) not in (2, 3):
+            raise ValueError("--origin needs LAT,LON or LAT,LON,ALT_M")
+        overrides["origin"] = Origin(lat=parts[0], lon=parts[1], alt_m=parts[2] if len(parts) == 3 else 0.0)
+    return GcsSettings(**overrides)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        settings = settings_from_args(args)
+    except (ValueError, ValidationError) as exc:
+        print(f"python -m gcs: {exc}", file=sys.stderr)
+        return 2
+    token, generated = resolve_token(settings)
+    url = f"http://{settings.host}:{settings.port}/"
+    if generated:
+        print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
+    print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
+    app = create_app(settings, token=token)
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,110 @@
+"""Response models of the REST API, so /docs shows every body and the OpenAPI schema is complete."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+CommandStatus = Literal["pending", "sent", "accepted", "planning", "executing", "done", "failed"]
+
+
+class ErrorOut(BaseModel):
+    detail: str
+
+
+class ScenarioCreated(BaseModel):
+    id: str
+    name: str
+
+
+class ScenarioOut(BaseModel):
+    id: str
+    name: str
+    created_unix_s: float
+    started_unix_s: list[float] = Field(description="wall-clock times this scenario was started")
+    scenario: dict[str, Any] = Field(description="the validated scenario, as the scenario schema dumps it")
+
+
+class ScenarioSummary(BaseModel):
+    id: str
+    name: str
+    created_unix_s: float
+    started_unix_s: list[float]
+
+
+class CommandAccepted(BaseModel):
+    id: int = Field(description="command id; poll GET /api/commands/{id}")
+    kind: str
+    status: CommandStatus
+
+
+class CommandOut(BaseModel):
+    id: int
+    kind: str
+    status: CommandStatus
+    comm_rounds: int | None = Field(description="planner communication rounds, once the swarm reports")
+    metrics: dict[str, Any]
+    body: dict[str, Any]
+    scenario_id: str | None
+    created_unix_s: float
+    updated_unix_s: float
+
+
+class LinkOut(BaseModel):
+    connected: bool
+    healthy: bool = Field(description="connected and heard from within the link timeout")
+    connects: int
+    disconnects: int
+    messages: int
+    bytes_in: int
+    foreign_messages: int
+    bad_frames: int
+
+
+class AircraftOut(BaseModel):
+    """Latest MAVLink state of one aircraft; None until the field's message has arrived."""
+
+    id: int
+    lat: float | None
+    lon: float | None
+    alt_m: float | None = Field(description="height above home, m")
+    alt_msl_m: float | None
+    x_m: float | None = Field(description="east of the origin, m")
+    y_m: float | None = Field(description="north of the origin, m")
+    heading_deg: float | None = Field(description="compass, 0 = north")
+    airspeed_mps: float | None
+    groundspeed_mps: float | None
+    climb_mps: float | None
+    throttle_pct: int | None
+    roll_deg: float | None
+    pitch_deg: float | None
+    mode: str | None = Field(description="ArduPlane mode name")
+    mode_number: int | None
+    armed: bool
+    battery_remaining_pct: int | None
+    last_seen_s: float | None = Field(description="seconds since the last message from this aircraft")
+    last_seen_unix_s: float | None
+    link: LinkOut
+
+
+class OriginOut(BaseModel):
+    lat: float
+    lon: float
+    alt_m: float
+
+
+class HealthOut(BaseModel):
+    status: Literal["ok"]
+    uptime_s: float
+    aircraft: int
+    links_up: int
+    ws_clients: int
+    sink: str
+    origin: OriginOut | None
+
+
+class ScenarioStarted(BaseModel):
+    scenario_id: str
+    command_id: int = Field(description="the `start` command recorded for this start")
+    status: CommandStatus

@@ -1,0 +1,1 @@
+"""One router per resource: scenarios, aircraft, commands, telemetry, health (plus the page)."""

@@ -1,0 +1,31 @@
+"""Shared route helpers: the documented error responses and handing a command to the sink."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi.concurrency import run_in_threadpool
+
+from gcs.api.models import ErrorOut
+from gcs.sink import OutboundCommand
+from gcs.state import GcsState
+from gcs.store import CommandRecord
+
+UNAUTHORIZED: dict[int | str, dict[str, Any]] = {
+    401: {"model": ErrorOut, "description": "missing or bad token"}
+}
+TOO_LARGE: dict[int | str, dict[str, Any]] = {413: {"model": ErrorOut, "description": "body too large"}}
+NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut, "description": "no such id"}}
+
+
+async def submit_command(
+    gcs: GcsState, kind: str, body: dict[str, Any], scenario_id: str | None = None
+) -> CommandRecord:
+    """Store the command (`pending`), hand it to the sink, and mark it `sent` if the sink took it."""
+    record = await run_in_threadpool(gcs.store.add_command, kind, body, scenario_id)
+    gcs.commands_accepted[kind] += 1
+    if await gcs.sink.submit(OutboundCommand(record.id, kind, body)):
+        updated = await run_in_threadpool(gcs.store.update_command, record.id, "sent")
+        if updated is not None:
+            record = updated
+    return record

@@ -1,0 +1,93 @@
+"""Scenario resource: upload (YAML or JSON, validated by the scenario schema), list, read, start."""
+
+from __future__ import annotations
+
+from fastapi import APIRouter, HTTPException, Request, status
+from fastapi.concurrency import run_in_threadpool
+from fastapi.exceptions import RequestValidationError
+
+from gcs.api.models import ScenarioCreated, ScenarioOut, ScenarioStarted, ScenarioSummary
+from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, submit_command
+from gcs.auth import Authorized
+from gcs.scenario_input import ScenarioInputError, parse_scenario_bytes, validate_scenario
+from gcs.state import GcsDep
+from gcs.store import ScenarioRecord
+
+router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
+
+_SCENARIO_BODY = {
+    "required": True,
+    "description": "A scenario file as DESIGN.md defines it, as JSON or YAML.",
+    "content": {
+        "application/json": {"schema": {"type": "object"}},
+        "application/yaml": {"schema": {"type": "string"}},
+    },
+}
+
+
+def _out(record: ScenarioRecord) -> ScenarioOut:
+    return ScenarioOut(
+        id=record.id,
+        name=record.name,
+        created_unix_s=record.created_unix_s,
+        started_unix_s=record.started_unix_s,
+        scenario=record.body,
+    )
+
+
+@router.post(
+    "",
+    status_code=status.HTTP_201_CREATED,
+    dependencies=[Authorized],
+    responses={**UNAUTHORIZED, **TOO_LARGE},
+    openapi_extra={"requestBody": _SCENARIO_BODY},
+)
+async def create_scenario(request: Request, gcs: GcsDep) -> ScenarioCreated:
+    """Validate and store a scenario; 422 names the offending field."""
+    raw = await request.body()
+    try:
+        scenario = validate_scenario(parse_scenario_bytes(raw, request.headers.get("content-type", "")))
+    except ScenarioInputError as exc:
+        raise RequestValidationError(exc.errors) from exc
+    record = await run_in_threadpool(gcs.store.add_scenario, scenario.name, scenario.data)
+    return ScenarioCreated(id=record.id, name=record.name)
+
+
+@router.get("")
+async def list_scenarios(gcs: GcsDep) -> list[ScenarioSummary]:
+    records = await run_in_threadpool(gcs.store.list_scenarios)
+    return [
+        ScenarioSummary(
+            id=r.id, name=r.name, created_unix_s=r.created_unix_s, started_unix_s=r.started_unix_s
+        )
+        for r in records
+    ]
+
+
+@router.get("/{scenario_id}", responses=NOT_FOUND)
+async def get_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioOut:
+    record = await run_in_threadpool(gcs.store.get_scenario, scenario_id)
+    if record is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no scenario {scenario_id!r}")
+    return _out(record)
+
+
+@router.post(
+    "/{scenario_id}/start",
+    status_code=status.HTTP_202_ACCEPTED,
+    dependencies=[Authorized],
+    responses={**UNAUTHORIZED, **NOT_FOUND, **TOO_LARGE},
+)
+async def start_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioStarted:
+    """Record the start, take the scenario's origin and obstacles for the map, hand it to the sink."""
+    record = await run_in_threadpool(gcs.store.get_scenario, scenario_id)
+    if record is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no scenario {scenario_id!r}")
+    scenario = validate_scenario(record.body)
+    gcs.fleet.set_origin(scenario.origin)
+    gcs.overlay = scenario.overlay
+    command = await submit_command(
+        gcs, "start", {"scenario_id": record.id, "scenario": record.body}, record.id
+    )
+    await run_in_threadpool(gcs.store.record_start, record.id, command.id)
+    return ScenarioStarted(scenario_id=record.id, command_id=command.id, status=command.status)  # type: ignore[arg-type]

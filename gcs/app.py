@@ -1,0 +1,86 @@
+"""The app factory: `create_app(settings)` wires store, fleet, MAVLink links, fan-out and routes.
+
+The lifespan owns every background task (one MAVLink link per aircraft, the telemetry
+broadcaster) in an asyncio.TaskGroup and cancels them on shutdown, then closes the tlogs
+and the store. Nothing is global: two apps in one process share nothing.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from collections import Counter
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+
+from fastapi import FastAPI
+from fastapi.staticfiles import StaticFiles
+
+from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
+from gcs.api.routes.page import WEB_DIR
+from gcs.fanout import FanOut
+from gcs.fleet import Fleet
+from gcs.mavlink_client import MavlinkLink
+from gcs.middleware import BodyLimit, CountRequests
+from gcs.settings import GcsSettings, resolve_token
+from gcs.sink import CommandSink, UnwiredSink
+from gcs.state import GcsState
+from gcs.store import Store
+from gcs.tlog import RotatingTlog
+
+DB_NAME = "gcs.sqlite3"
+
+
+def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: str | None = None) -> FastAPI:
+    """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it)."""
+    bearer = token if token is not None else resolve_token(settings)[0]
+    http_requests: Counter[tuple[str, int]] = Counter()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        store = Store(settings.data_dir / DB_NAME)
+        fleet = Fleet([a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s)
+        state = GcsState(
+            settings=settings,
+            token=bearer,
+            store=store,
+            fleet=fleet,
+            fanout=FanOut(settings.ws_queue_frames),
+            sink=sink if sink is not None else UnwiredSink(),
+            http_requests=http_requests,
+        )
+        app.state.gcs = state
+        tlogs = [
+            RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
+            for a in settings.aircraft
+        ]
+        links = [
+            MavlinkLink(a, fleet.aircraft[a.id], tlog, settings.reconnect_min_s, settings.reconnect_max_s)
+            for a, tlog in zip(settings.aircraft, tlogs, strict=True)
+        ]
+        try:
+            async with asyncio.TaskGroup() as group:
+                tasks = [group.create_task(link.run()) for link in links]
+                tasks.append(group.create_task(telemetry.broadcast_frames(state)))
+                try:
+                    yield
+                finally:
+                    for task in tasks:
+                        task.cancel()
+        finally:
+            for tlog in tlogs:
+                tlog.close()
+            store.close()
+
+    app = FastAPI(
+        title="fixedwing-swarm ground station",
+        version="0.1.0",
+        description="Scenarios, formation and obstacle commands, aircraft telemetry and the live map. "
+        "Every POST needs `Authorization: Bearer <token>`.",
+        lifespan=lifespan,
+    )
+    for module in (scenarios, aircraft, commands, telemetry, health, page):
+        app.include_router(module.router)
+    app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
+    app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
+    app.add_middleware(CountRequests, counter=http_requests)
+    return app

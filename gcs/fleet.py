@@ -1,0 +1,87 @@
+"""The fleet view: every aircraft's telemetry, the local-plane origin, and the JSON-ready snapshot.
+
+The origin of x/y is the one the settings or the started scenario give; failing both, the
+first aircraft's home. `view(now_s)` is pure: it reads the state machines and a clock value
+the caller passes, and returns the fields DESIGN.md lists for `GET /api/aircraft`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from gcs.settings import Origin
+from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
+
+
+class Fleet:
+    """All aircraft the ground station listens to, keyed by id."""
+
+    def __init__(self, aircraft_ids: list[int], origin: Origin | None, link_timeout_s: float) -> None:
+        self.aircraft = {ident: AircraftTelemetry(ident) for ident in sorted(set(aircraft_ids))}
+        self._origin = origin
+        self.link_timeout_s = link_timeout_s
+
+    def set_origin(self, origin: Origin) -> None:
+        """A started scenario's origin replaces whatever was in use."""
+        self._origin = origin
+
+    def origin(self) -> Origin | None:
+        if self._origin is not None:
+            return self._origin
+        for telemetry in self.aircraft.values():
+            if telemetry.state.home is not None:
+                return telemetry.state.home
+        return None
+
+    def view(self, now_s: float) -> list[dict[str, Any]]:
+        origin = self.origin()
+        return [aircraft_view(t, origin, now_s, self.link_timeout_s) for t in self.aircraft.values()]
+
+    def view_one(self, aircraft_id: int, now_s: float) -> dict[str, Any] | None:
+        telemetry = self.aircraft.get(aircraft_id)
+        if telemetry is None:
+            return None
+        return aircraft_view(telemetry, self.origin(), now_s, self.link_timeout_s)
+
+
+def aircraft_view(
+    telemetry: AircraftTelemetry, origin: Origin | None, now_s: float, link_timeout_s: float
+) -> dict[str, Any]:
+    """One aircraft as the API shows it; x/y are None until both a fix and an origin exist."""
+    s, link = telemetry.state, telemetry.link
+    x_m = y_m = None
+    if origin is not None and s.lat is not None and s.lon is not None:
+        x_m, y_m = local_xy_m(s.lat, s.lon, s.alt_msl_m or 0.0, origin)
+    age_s = None if link.last_seen_now_s is None else max(0.0, now_s - link.last_seen_now_s)
+    return {
+        "id": telemetry.aircraft_id,
+        "lat": s.lat,
+        "lon": s.lon,
+        "alt_m": s.alt_m,
+        "alt_msl_m": s.alt_msl_m,
+        "x_m": x_m,
+        "y_m": y_m,
+        "heading_deg": s.heading_deg,
+        "airspeed_mps": s.airspeed_mps,
+        "groundspeed_mps": s.groundspeed_mps,
+        "climb_mps": s.climb_mps,
+        "throttle_pct": s.throttle_pct,
+        "roll_deg": s.roll_deg,
+        "pitch_deg": s.pitch_deg,
+        "mode": None if s.mode_number is None else mode_name(s.mode_number),
+        "mode_number": s.mode_number,
+        "armed": s.armed,
+        "battery_remaining_pct": s.battery_remaining_pct,
+        "last_seen_s": age_s,
+        "last_seen_unix_s": link.last_seen_unix_s,
+        "link": {
+            "connected": link.connected,
+            "healthy": link.connected and age_s is not None and age_s <= link_timeout_s,
+            "connects": link.connects,
+            "disconnects": link.disconnects,
+            "messages": link.messages,
+            "bytes_in": link.bytes_in,
+            "foreign_messages": link.foreign_messages,
+            "bad_frames": link.bad_frames,
+        },
+    }

@@ -1,0 +1,114 @@
+"""The ground station's MAVLink link to one vehicle: TCP, reconnecting with exponential backoff.
+
+A thin shell: bytes from the socket go to `AircraftTelemetry.feed` (the pure state machine)
+and, stamped, to the aircraft's rotating tlog. It sends a 1 Hz GCS HEARTBEAT (system 255,
+component 190) so the vehicle sees a ground station, and asks once per connect for streams.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import time
+from collections.abc import Callable
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from gcs.settings import AircraftEndpoint
+from gcs.telemetry import GCS_COMPONENT_ID, GCS_SYSTEM_ID, AircraftTelemetry
+from gcs.tlog import RotatingTlog
+
+log = logging.getLogger(__name__)
+
+HEARTBEAT_PERIOD_S = 1.0
+CONNECT_TIMEOUT_S = 2.0
+READ_CHUNK_BYTES = 65536
+
+
+def next_backoff_s(current_s: float, min_s: float, max_s: float) -> float:
+    """Doubling backoff between reconnect attempts, clamped to [min_s, max_s]."""
+    return min(max_s, max(min_s, current_s * 2))
+
+
+class MavlinkLink:
+    """Keeps one aircraft connected for as long as `run()` is awaited (cancel to stop)."""
+
+    def __init__(
+        self,
+        endpoint: AircraftEndpoint,
+        telemetry: AircraftTelemetry,
+        tlog: RotatingTlog | None,
+        reconnect_min_s: float,
+        reconnect_max_s: float,
+        stream_rate_hz: int = 10,
+        on_messages: Callable[[int, int], None] | None = None,
+    ) -> None:
+        self.endpoint = endpoint
+        self.telemetry = telemetry
+        self.tlog = tlog
+        self.reconnect_min_s = reconnect_min_s
+        self.reconnect_max_s = reconnect_max_s
+        self.stream_rate_hz = stream_rate_hz
+        self.on_messages = on_messages
+        self._encoder = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+
+    async def run(self) -> None:
+        backoff_s = self.reconnect_min_s
+        while True:
+            try:
+                async with asyncio.timeout(CONNECT_TIMEOUT_S):
+                    reader, writer = await asyncio.open_connection(
+                        self.endpoint.host, self.endpoint.tcp_port()
+                    )
+            except (OSError, TimeoutError):
+                await asyncio.sleep(backoff_s)
+                backoff_s = next_backoff_s(backoff_s, self.reconnect_min_s, self.reconnect_max_s)
+                continue
+            backoff_s = self.reconnect_min_s
+            self.telemetry.link_up()
+            try:
+                await self._session(reader, writer)
+            except (OSError, ConnectionError) as exc:
+                log.info("aircraft %d link lost: %s", self.endpoint.id, exc)
+            finally:
+                self.telemetry.link_down()
+                writer.close()
+                with contextlib.suppress(Exception):
+                    await writer.wait_closed()
+                if self.tlog is not None:
+                    self.tlog.flush()
+            await asyncio.sleep(self.reconnect_min_s)
+
+    async def _session(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        writer.write(self._request_streams())
+        heartbeat = asyncio.create_task(self._heartbeats(writer))
+        try:
+            while data := await reader.read(READ_CHUNK_BYTES):
+                messages = self.telemetry.feed(data, time.monotonic(), time.time())
+                if self.tlog is not None:
+                    unix_s = time.time()
+                    for message in messages:
+                        if message.get_type() != "BAD_DATA":
+                            self.tlog.write(bytes(message.get_msgbuf()), unix_s)
+                if self.on_messages is not None:
+                    self.on_messages(self.endpoint.id, len(messages))
+        finally:
+            heartbeat.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await heartbeat
+
+    async def _heartbeats(self, writer: asyncio.StreamWriter) -> None:
+        while True:
+            message = self._encoder.heartbeat_encode(
+                mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE
+            )
+            writer.write(message.pack(self._encoder))
+            await writer.drain()
+            await asyncio.sleep(HEARTBEAT_PERIOD_S)
+
+    def _request_streams(self) -> bytes:
+        message = self._encoder.request_data_stream_encode(
+            self.endpoint.id, 1, mavlink2.MAV_DATA_STREAM_ALL, self.stream_rate_hz, 1
+        )
+        return bytes(message.pack(self._encoder))

@@ -1,0 +1,92 @@
+"""Ground-station settings: one pydantic-settings model, read from SWARM_GCS_* variables and the CLI.
+
+The bearer token comes from SWARM_GCS_TOKEN; when it is absent `resolve_token` generates one
+(the caller prints it), so a ground station is never open by accident.
+"""
+
+from __future__ import annotations
+
+import secrets
+from pathlib import Path
+from typing import Annotated
+
+from pydantic import BaseModel, Field, SecretStr, field_validator
+from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
+
+VEHICLE_TCP_BASE_PORT = 5760
+
+
+def vehicle_tcp_port(aircraft_id: int) -> int:
+    """The TCP port DESIGN.md gives aircraft `aircraft_id` (1-based)."""
+    return VEHICLE_TCP_BASE_PORT + 10 * (aircraft_id - 1)
+
+
+class AircraftEndpoint(BaseModel):
+    """Where the ground station reaches one vehicle's MAVLink TCP server."""
+
+    id: int = Field(ge=1, le=254, description="Aircraft id = MAVLink system id")
+    host: str = "127.0.0.1"
+    port: int = Field(default=0, ge=0, le=65535, description="0 = the DESIGN.md port for this id")
+
+    def tcp_port(self) -> int:
+        return self.port or vehicle_tcp_port(self.id)
+
+
+class Origin(BaseModel):
+    """Geodetic origin of the local plane (x east, y north)."""
+
+    lat: float = Field(ge=-90, le=90)
+    lon: float = Field(ge=-180, le=180)
+    alt_m: float = 0.0
+
+
+def parse_aircraft_list(text: str) -> list[AircraftEndpoint]:
+    """Parse `1,2,3` or `1:127.0.0.1:5760,2` (id[:host[:port]]) into endpoints."""
+    endpoints: list[AircraftEndpoint] = []
+    for item in filter(None, (part.strip() for part in text.split(","))):
+        fields = item.split(":")
+        if len(fields) > 3:
+            raise ValueError(f"aircraft entry {item!r}: expected id[:host[:port]]")
+        try:
+            ident = int(fields[0])
+            port = int(fields[2]) if len(fields) == 3 else 0
+        except ValueError as exc:
+            raise ValueError(f"aircraft entry {item!r}: id and port must be integers") from exc
+        host = fields[1] if len(fields) >= 2 and fields[1] else "127.0.0.1"
+        endpoints.append(AircraftEndpoint(id=ident, host=host, port=port))
+    return endpoints
+
+
+class GcsSettings(BaseSettings):
+    """Everything `create_app` needs; defaults are safe (loopback only)."""
+
+    model_config = SettingsConfigDict(env_prefix="SWARM_GCS_", extra="ignore")
+
+    host: str = "127.0.0.1"
+    port: int = Field(default=8000, ge=0, le=65535)
+    token: SecretStr | None = None
+    data_dir: Path = Path("gcs-data")
+    aircraft: Annotated[list[AircraftEndpoint], NoDecode] = Field(default_factory=list)
+    origin: Origin | None = None
+    telemetry_rate_hz: float = Field(default=5.0, gt=0, le=100)
+    max_body_bytes: int = Field(default=256 * 1024, ge=1024)
+    ws_queue_frames: int = Field(default=8, ge=1, description="frames buffered per WS client before drop")
+    link_timeout_s: float = Field(default=3.0, gt=0, description="no message for this long = link down")
+    reconnect_min_s: float = Field(default=0.2, gt=0)
+    reconnect_max_s: float = Field(default=5.0, gt=0)
+    tlog_max_bytes: int = Field(default=16 * 1024 * 1024, ge=4096, description="per tlog file")
+    tlog_keep_files: int = Field(default=3, ge=1, description="rotated files kept per aircraft")
+
+    @field_validator("aircraft", mode="before")
+    @classmethod
+    def _aircraft_from_text(cls, value: object) -> object:
+        if isinstance(value, str):
+            return parse_aircraft_list(value)
+        return value
+
+
+def resolve_token(settings: GcsSettings) -> tuple[str, bool]:
+    """The bearer token and whether it was generated here (so the caller prints it)."""
+    if settings.token is not None and settings.token.get_secret_value():
+        return settings.token.get_secret_value(), False
+    return secrets.token_urlsafe(24), True

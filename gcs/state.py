@@ -1,0 +1,43 @@
+"""What one running ground station holds: settings, store, fleet, fan-out, sink, counters.
+
+Routes reach it through the `GcsDep` dependency (`request.app.state.gcs`), never a module global,
+so two apps in one process (tests) never share anything.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Annotated, Any
+
+from fastapi import Depends
+from starlette.requests import HTTPConnection
+
+from gcs.fanout import FanOut
+from gcs.fleet import Fleet
+from gcs.settings import GcsSettings
+from gcs.sink import CommandSink
+from gcs.store import Store
+
+
+@dataclass
+class GcsState:
+    settings: GcsSettings
+    token: str
+    store: Store
+    fleet: Fleet
+    fanout: FanOut
+    sink: CommandSink
+    started_monotonic_s: float = field(default_factory=time.monotonic)
+    http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
+    commands_accepted: Counter[str] = field(default_factory=Counter)
+    overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
+
+
+def get_state(connection: HTTPConnection) -> GcsState:
+    state: GcsState = connection.app.state.gcs
+    return state
+
+
+GcsDep = Annotated[GcsState, Depends(get_state)]

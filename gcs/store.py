@@ -1,0 +1,197 @@
+"""Durable ground-station state: scenarios and command history in SQLite (WAL mode).
+
+Plain sqlite3 behind a lock; the async routes call it through `asyncio.to_thread`, so a slow
+disk never blocks the event loop. Everything survives a restart of the ground station.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS scenarios (
+    id TEXT PRIMARY KEY,
+    name TEXT NOT NULL,
+    body TEXT NOT NULL,
+    created_unix_s REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS scenario_starts (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    scenario_id TEXT NOT NULL REFERENCES scenarios(id),
+    command_id INTEGER NOT NULL,
+    started_unix_s REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS commands (
+    id INTEGER PRIMARY KEY AUTOINCREMENT,
+    kind TEXT NOT NULL,
+    body TEXT NOT NULL,
+    status TEXT NOT NULL,
+    comm_rounds INTEGER,
+    metrics TEXT NOT NULL DEFAULT '{}',
+    scenario_id TEXT,
+    created_unix_s REAL NOT NULL,
+    updated_unix_s REAL NOT NULL
+);
+"""
+
+
+@dataclass(slots=True, frozen=True)
+class ScenarioRecord:
+    id: str
+    name: str
+    body: dict[str, Any]
+    created_unix_s: float
+    started_unix_s: list[float]
+
+
+@dataclass(slots=True, frozen=True)
+class CommandRecord:
+    id: int
+    kind: str
+    body: dict[str, Any]
+    status: str
+    comm_rounds: int | None
+    metrics: dict[str, Any]
+    scenario_id: str | None
+    created_unix_s: float
+    updated_unix_s: float
+
+
+def new_id() -> str:
+    """A scenario id: uuid4 hex, so ids never collide across restarts or data directories."""
+    return uuid.uuid4().hex
+
+
+class Store:
+    """Scenario and command tables in one SQLite file under the data directory."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        self.path = path
+        self._lock = threading.Lock()
+        self._db = sqlite3.connect(path, check_same_thread=False, isolation_level=None)
+        self._db.row_factory = sqlite3.Row
+        self._db.execute("PRAGMA journal_mode=WAL")
+        self._db.execute("PRAGMA synchronous=NORMAL")
+        self._db.executescript(SCHEMA)
+
+    def close(self) -> None:
+        with self._lock:
+            self._db.close()
+
+    def journal_mode(self) -> str:
+        with self._lock:
+            return str(self._db.execute("PRAGMA journal_mode").fetchone()[0])
+
+    # scenarios
+    def add_scenario(self, name: str, body: dict[str, Any]) -> ScenarioRecord:
+        record = ScenarioRecord(new_id(), name, body, time.time(), [])
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO scenarios (id, name, body, created_unix_s) VALUES (?, ?, ?, ?)",
+                (record.id, name, json.dumps(body), record.created_unix_s),
+            )
+        return record
+
+    def get_scenario(self, scenario_id: str) -> ScenarioRecord | None:
+        with self._lock:
+            row = self._db.execute("SELECT * FROM scenarios WHERE id = ?", (scenario_id,)).fetchone()
+            if row is None:
+                return None
+            starts = self._db.execute(
+                "SELECT started_unix_s FROM scenario_starts WHERE scenario_id = ? ORDER BY id",
+                (scenario_id,),
+            ).fetchall()
+        return _scenario(row, [s[0] for s in starts])
+
+    def list_scenarios(self) -> list[ScenarioRecord]:
+        with self._lock:
+            rows = self._db.execute("SELECT * FROM scenarios ORDER BY created_unix_s").fetchall()
+            starts = self._db.execute(
+                "SELECT scenario_id, started_unix_s FROM scenario_starts ORDER BY id"
+            ).fetchall()
+        by_id: dict[str, list[float]] = {}
+        for sid, started in starts:
+            by_id.setdefault(sid, []).append(started)
+        return [_scenario(row, by_id.get(row["id"], [])) for row in rows]
+
+    def record_start(self, scenario_id: str, command_id: int) -> float:
+        started = time.time()
+        with self._lock:
+            self._db.execute(
+                "INSERT INTO scenario_starts (scenario_id, command_id, started_unix_s) VALUES (?, ?, ?)",
+                (scenario_id, command_id, started),
+            )
+        return started
+
+    # commands
+    def add_command(self, kind: str, body: dict[str, Any], scenario_id: str | None = None) -> CommandRecord:
+        """Store a new command as `pending`; its id is the integer the swarm bus carries."""
+        now = time.time()
+        with self._lock:
+            cursor = self._db.execute(
+                "INSERT INTO commands (kind, body, status, comm_rounds, metrics, scenario_id,"
+                " created_unix_s, updated_unix_s) VALUES (?, ?, 'pending', NULL, '{}', ?, ?, ?)",
+                (kind, json.dumps(body), scenario_id, now, now),
+            )
+        assert cursor.lastrowid is not None
+        return CommandRecord(cursor.lastrowid, kind, body, "pending", None, {}, scenario_id, now, now)
+
+    def update_command(
+        self,
+        command_id: int,
+        status: str,
+        comm_rounds: int | None = None,
+        metrics: dict[str, Any] | None = None,
+    ) -> CommandRecord | None:
+        """Set a command's status (and, when given, its rounds and metrics)."""
+        with self._lock:
+            self._db.execute(
+                "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds),"
+                " metrics = COALESCE(?, metrics), updated_unix_s = ? WHERE id = ?",
+                (
+                    status,
+                    comm_rounds,
+                    None if metrics is None else json.dumps(metrics),
+                    time.time(),
+                    command_id,
+                ),
+            )
+        return self.get_command(command_id)
+
+    def get_command(self, command_id: int) -> CommandRecord | None:
+        with self._lock:
+            row = self._db.execute("SELECT * FROM commands WHERE id = ?", (command_id,)).fetchone()
+        return None if row is None else _command(row)
+
+    def list_commands(self, limit: int = 100) -> list[CommandRecord]:
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM commands ORDER BY created_unix_s DESC LIMIT ?", (limit,)
+            ).fetchall()
+        return [_command(row) for row in rows]
+
+
+def _scenario(row: sqlite3.Row, starts: list[float]) -> ScenarioRecord:
+    return ScenarioRecord(row["id"], row["name"], json.loads(row["body"]), row["created_unix_s"], starts)
+
+
+def _command(row: sqlite3.Row) -> CommandRecord:
+    return CommandRecord(
+        id=row["id"],
+        kind=row["kind"],
+        body=json.loads(row["body"]),
+        status=row["status"],
+        comm_rounds=row["comm_rounds"],
+        metrics=json.loads(row["metrics"]),
+        scenario_id=row["scenario_id"],
+        created_unix_s=row["created_unix_s"],
+        updated_unix_s=row["updated_unix_s"],
+    )

@@ -1,0 +1,181 @@
+"""Aircraft state from MAVLink bytes: a pure state machine per aircraft, no sockets, no clock reads.
+
+`AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own pymavlink parser
+(system 255, component 190, as DESIGN.md gives the ground station) and folds HEARTBEAT,
+GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the latest state.
+`now_s` is the caller's monotonic clock; `unix_s` its wall clock, so ages and log stamps
+are both available without this module reading a clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import pymap3d
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from gcs.settings import Origin
+from vehicle.model import Mode
+
+GCS_SYSTEM_ID = 255
+GCS_COMPONENT_ID = 190
+AUTOPILOT_COMPONENT_ID = 1
+
+
+def mode_name(custom_mode: int) -> str:
+    """ArduPlane mode name for a custom mode number (vehicle.model.Mode), else MODE_<n>."""
+    try:
+        return Mode(custom_mode).name
+    except ValueError:
+        return f"MODE_{custom_mode}"
+
+
+def local_xy_m(lat_deg: float, lon_deg: float, alt_m: float, origin: Origin) -> tuple[float, float]:
+    """East/north metres of a point from the origin (ENU on the WGS84 ellipsoid)."""
+    east, north, _up = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, origin.lat, origin.lon, origin.alt_m)
+    return float(east), float(north)
+
+
+@dataclass(slots=True)
+class LinkHealth:
+    """How the ground station's link to one vehicle is doing."""
+
+    connected: bool = False
+    connects: int = 0
+    disconnects: int = 0
+    messages: int = 0
+    bytes_in: int = 0
+    foreign_messages: int = 0  # from another system id than this aircraft's
+    bad_frames: int = 0
+    last_seen_now_s: float | None = None
+    last_seen_unix_s: float | None = None
+
+
+@dataclass(slots=True)
+class AircraftState:
+    """Latest values per field, in DESIGN.md units (degrees, metres, m/s)."""
+
+    lat: float | None = None
+    lon: float | None = None
+    alt_msl_m: float | None = None
+    alt_m: float | None = None  # above home (GLOBAL_POSITION_INT.relative_alt)
+    heading_deg: float | None = None
+    vn_mps: float | None = None
+    ve_mps: float | None = None
+    airspeed_mps: float | None = None
+    groundspeed_mps: float | None = None
+    climb_mps: float | None = None
+    throttle_pct: int | None = None
+    roll_deg: float | None = None
+    pitch_deg: float | None = None
+    yaw_deg: float | None = None
+    mode_number: int | None = None
+    armed: bool = False
+    system_status: int | None = None
+    battery_remaining_pct: int | None = None
+    battery_voltage_v: float | None = None
+    home: Origin | None = None
+    counts: dict[str, int] = field(default_factory=dict)
+
+
+class AircraftTelemetry:
+    """One aircraft's parser and state; drive it with the bytes its TCP link delivers."""
+
+    def __init__(self, aircraft_id: int) -> None:
+        self.aircraft_id = aircraft_id
+        self.state = AircraftState()
+        self.link = LinkHealth()
+        self._parser = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self._parser.robust_parsing = True
+
+    def link_up(self) -> None:
+        self.link.connected = True
+        self.link.connects += 1
+        self._parser = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self._parser.robust_parsing = True
+
+    def link_down(self) -> None:
+        if self.link.connected:
+            self.link.disconnects += 1
+        self.link.connected = False
+
+    def feed(self, data: bytes, now_s: float, unix_s: float) -> list[Any]:
+        """Parse `data`, fold every message of this aircraft into the state, return them all."""
+        self.link.bytes_in += len(data)
+        messages = self._parser.parse_buffer(data) or []
+        for message in messages:
+            self.handle(message, now_s, unix_s)
+        return messages
+
+    def handle(self, message: Any, now_s: float, unix_s: float) -> None:
+        """Fold one decoded message into the state (ignores other systems' messages)."""
+        kind = message.get_type()
+        if kind == "BAD_DATA":
+            self.link.bad_frames += 1
+            return
+        if message.get_srcSystem() != self.aircraft_id:
+            self.link.foreign_messages += 1
+            return
+        self.link.messages += 1
+        self.link.last_seen_now_s = now_s
+        self.link.last_seen_unix_s = unix_s
+        self.state.counts[kind] = self.state.counts.get(kind, 0) + 1
+        handler = _HANDLERS.get(kind)
+        if handler is not None:
+            handler(self.state, message)
+
+
+def _heartbeat(state: AircraftState, m: Any) -> None:
+    if m.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
+        return
+    state.mode_number = int(m.custom_mode)
+    state.armed = bool(m.base_mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED)
+    state.system_status = int(m.system_status)
+
+
+def _global_position(state: AircraftState, m: Any) -> None:
+    state.lat = m.lat / 1e7
+    state.lon = m.lon / 1e7
+    state.alt_msl_m = m.alt / 1000.0
+    state.alt_m = m.relative_alt / 1000.0
+    state.vn_mps = m.vx / 100.0
+    state.ve_mps = m.vy / 100.0
+    if m.hdg != 65535:
+        state.heading_deg = m.hdg / 100.0
+    if state.home is None:  # until HOME_POSITION arrives: home straight below, relative_alt above
+        state.home = Origin(lat=state.lat, lon=state.lon, alt_m=state.alt_msl_m - state.alt_m)
+
+
+def _attitude(state: AircraftState, m: Any) -> None:
+    state.roll_deg = math.degrees(m.roll)
+    state.pitch_deg = math.degrees(m.pitch)
+    state.yaw_deg = math.degrees(m.yaw)
+
+
+def _vfr_hud(state: AircraftState, m: Any) -> None:
+    state.airspeed_mps = float(m.airspeed)
+    state.groundspeed_mps = float(m.groundspeed)
+    state.climb_mps = float(m.climb)
+    state.throttle_pct = int(m.throttle)
+    state.heading_deg = float(m.heading)
+
+
+def _sys_status(state: AircraftState, m: Any) -> None:
+    state.battery_remaining_pct = None if m.battery_remaining < 0 else int(m.battery_remaining)
+    state.battery_voltage_v = None if m.voltage_battery == 65535 else m.voltage_battery / 1000.0
+
+
+def _home_position(state: AircraftState, m: Any) -> None:
+    state.home = Origin(lat=m.latitude / 1e7, lon=m.longitude / 1e7, alt_m=m.altitude / 1000.0)
+
+
+_HANDLERS = {
+    "HEARTBEAT": _heartbeat,
+    "GLOBAL_POSITION_INT": _global_position,
+    "ATTITUDE": _attitude,
+    "VFR_HUD": _vfr_hud,
+    "SYS_STATUS": _sys_status,
+    "HOME_POSITION": _home_position,
+}
