@@ -1,0 +1,291 @@
+"""The vehicle's MAVLink 2 endpoint: bytes in per link, bytes out per link, no sockets inside.
+
+A link is anything that carries bytes to one peer (a TCP connection, a UDP peer address, an
+in-memory pipe); the runtime names it with any hashable `link_id`. `receive` feeds a link's own
+parser and dispatches each message to its concern (mission, parameters, commands, stream rates,
+identity); `poll(now_s)` returns the replies and the telemetry that is due, each message encoded
+once and handed to every link that wants it. `now_s` is the clock the peers live in (wall time in
+the live runtime, simulated time in lockstep): stream rates and protocol timeouts count in it,
+while message timestamps come from the aircraft's simulated time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from vehicle.mavlink import identity
+from vehicle.mavlink.codec import Encoder, Message, statustext
+from vehicle.mavlink.commands import ACCEPTED, Command, FlightCommands, Outcome, denied, mode_from_set_mode
+from vehicle.mavlink.framing import FrameParser
+from vehicle.mavlink.mission import MissionProtocol
+from vehicle.mavlink.params import ParamProtocol
+from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
+from vehicle.mavlink.telemetry import TelemetrySource
+from vehicle.model import AircraftControl, MissionItemReached, StatusText
+
+M = mavlink2
+LinkId = Hashable
+_TYPEMASK_POSITION_IGNORED = (
+    M.POSITION_TARGET_TYPEMASK_X_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_Y_IGNORE
+    | M.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+
+
+@dataclass(slots=True)
+class _Link:
+    parser: FrameParser
+    streams: LinkStreams
+
+
+@dataclass(slots=True)
+class EndpointStats:
+    frames_in: int = 0
+    frames_bad: int = 0
+    messages_out: int = 0
+    bytes_out: int = 0
+
+
+class MavlinkEndpoint:
+    """MAVLink 2 server of one aircraft (system `system_id`, component `component_id`)."""
+
+    def __init__(
+        self,
+        aircraft: AircraftControl,
+        system_id: int,
+        component_id: int = 1,
+        *,
+        epoch_unix_s: float = 0.0,
+    ) -> None:
+        self._encoder = Encoder(system_id, component_id)
+        mav = self._encoder.mav
+        self._mav = mav
+        self._aircraft = aircraft
+        self.system_id = system_id
+        self.component_id = component_id
+        self._links: dict[LinkId, _Link] = {}
+        self._telemetry = TelemetrySource(aircraft, mav, epoch_unix_s)
+        self._stream_ids = self._telemetry.message_ids()
+        self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current)
+        self._params = ParamProtocol(aircraft.params, mav)
+        self._commands = FlightCommands(aircraft)
+        self._replies: list[tuple[LinkId, Message]] = []
+        self._next_stream_due_s = -math.inf
+        self.stats = EndpointStats()
+        handlers: dict[int, Callable[[LinkId, Message, float], None]] = {
+            M.MAVLINK_MSG_ID_COMMAND_LONG: self._on_command_long,
+            M.MAVLINK_MSG_ID_COMMAND_INT: self._on_command_int,
+            M.MAVLINK_MSG_ID_SET_MODE: self._on_set_mode,
+            M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_position_target,
+            M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
+            M.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+        }
+        for msg_id in self._mission.message_ids():
+            handlers[msg_id] = self._to_mission
+        for msg_id in self._params.message_ids():
+            handlers[msg_id] = self._to_params
+        self._handlers = handlers
+
+    # links ------------------------------------------------------------------------------------
+    def open_link(self, link_id: LinkId) -> None:
+        """Start serving a link (idempotent); telemetry flows to it at the default rates."""
+        if link_id not in self._links:
+            parser = FrameParser(self.system_id, self.component_id)
+            self._links[link_id] = _Link(parser, LinkStreams())
+            self._next_stream_due_s = -math.inf
+
+    def close_link(self, link_id: LinkId) -> None:
+        if self._links.pop(link_id, None) is not None:
+            self._mission.close_link(link_id)
+            self._params.close_link(link_id)
+            self._replies = [(k, m) for k, m in self._replies if k != link_id]
+
+    @property
+    def links(self) -> tuple[LinkId, ...]:
+        return tuple(self._links)
+
+    # input ------------------------------------------------------------------------------------
+    def receive(self, link_id: LinkId, data: bytes, now_s: float) -> None:
+        """Bytes from a link (opened on first use). Garbage is counted and skipped, never raised."""
+        link = self._links.get(link_id)
+        if link is None:
+            self.open_link(link_id)
+            link = self._links[link_id]
+        parser = link.parser
+        bad_before = parser.frames_bad
+        messages = parser.feed(data)
+        self.stats.frames_bad += parser.frames_bad - bad_before
+        for msg in messages:
+            self.stats.frames_in += 1
+            if not self._addressed_to_us(msg):
+                continue
+            handler = self._handlers.get(msg.get_msgId())
+            if handler is not None:
+                handler(link_id, msg, now_s)
+
+    def _addressed_to_us(self, msg: Message) -> bool:
+        target_system = getattr(msg, "target_system", 0)
+        if target_system not in (0, self.system_id):
+            return False
+        target_component = getattr(msg, "target_component", 0)
+        return target_component in (0, self.component_id)
+
+    # output -----------------------------------------------------------------------------------
+    def poll(self, now_s: float) -> list[tuple[LinkId, bytes]]:
+        """Replies, protocol retries, events and due telemetry as (link_id, wire bytes)."""
+        out: list[tuple[LinkId, bytes]] = []
+        pack = self._encoder.pack
+        if self._replies:
+            for link_id, msg in self._replies:
+                out.append((link_id, pack(msg)))
+            self._replies.clear()
+        for link_id, msg in self._mission.poll(now_s):
+            out.append((link_id, pack(msg)))
+        for link_id, msg in self._params.poll(now_s):
+            out.append((link_id, pack(msg)))
+        for event in self._aircraft.drain_events():
+            if isinstance(event, MissionItemReached):
+                self._broadcast(out, self._mav.mission_item_reached_encode(event.seq))
+            elif isinstance(event, StatusText):
+                self._broadcast(out, statustext(self._mav, event.severity, event.text))
+        if now_s >= self._next_stream_due_s and self._links:
+            self._poll_streams(now_s, out)
+        stats = self.stats
+        stats.messages_out += len(out)
+        for _, data in out:
+            stats.bytes_out += len(data)
+        return out
+
+    def _broadcast(self, out: list[tuple[LinkId, bytes]], msg: Message) -> None:
+        data = self._encoder.pack(msg)
+        for link_id in self._links:
+            out.append((link_id, data))
+
+    def _poll_streams(self, now_s: float, out: list[tuple[LinkId, bytes]]) -> None:
+        telemetry = self._telemetry
+        telemetry.refresh()
+        frames_in, frames_bad = self.stats.frames_in, self.stats.frames_bad
+        telemetry.comm_drop_rate = frames_bad / (frames_in + frames_bad) if frames_bad else 0.0
+        links = self._links
+        next_due = math.inf
+        for msg_id in self._stream_ids:
+            data: bytes | None = None
+            for link_id, link in links.items():
+                if link.streams.take_due(msg_id, now_s):
+                    if data is None:
+                        data = self._encoder.pack(telemetry.build(msg_id))
+                    out.append((link_id, data))
+        for link in links.values():
+            next_due = min(next_due, link.streams.next_due_s())
+        self._next_stream_due_s = next_due
+
+    def _reply(self, link_id: LinkId, msg: Message) -> None:
+        self._replies.append((link_id, msg))
+
+    # handlers ---------------------------------------------------------------------------------
+    def _to_mission(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        for reply in self._mission.handle(link_id, msg, now_s):
+            self._reply(link_id, reply)
+
+    def _to_params(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        for reply in self._params.handle(link_id, msg, now_s):
+            self._reply(link_id, reply)
+
+    def _on_command_long(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        self._command(link_id, msg, Command.from_long(msg))
+
+    def _on_command_int(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        self._command(link_id, msg, Command.from_int(msg))
+
+    def _command(self, link_id: LinkId, msg: Message, cmd: Command) -> None:
+        """Run a command; COMMAND_ACK first, then whatever it asked for (ArduPilot's order)."""
+        number = cmd.command
+        extra: list[Message] = []
+        if number in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
+            outcome = self._request_message(cmd, extra)
+        elif number == M.MAV_CMD_GET_HOME_POSITION:
+            home_request = Command(number, M.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+            outcome = self._request_message(home_request, extra)
+        elif number == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            outcome = self._set_interval(link_id, cmd)
+        elif number == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            outcome = self._get_interval(link_id, cmd, extra)
+        else:
+            outcome = self._commands.execute(cmd)
+            if number == M.MAV_CMD_DO_SET_MISSION_CURRENT and outcome.result == M.MAV_RESULT_ACCEPTED:
+                extra.append(self._telemetry.mission_current())
+        self._ack(link_id, msg, number, outcome)
+        for reply in extra:
+            self._reply(link_id, reply)
+
+    def _ack(self, link_id: LinkId, msg: Message, command: int, outcome: Outcome) -> None:
+        ack = self._mav.command_ack_encode(
+            command, outcome.result, 0, 0, msg.get_srcSystem(), msg.get_srcComponent()
+        )
+        self._reply(link_id, ack)
+        if outcome.reason:
+            self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, outcome.reason))
+
+    def _request_message(self, cmd: Command, extra: list[Message]) -> Outcome:
+        """REQUEST_MESSAGE (param1 = id) and the older REQUEST_AUTOPILOT_CAPABILITIES."""
+        if cmd.command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            msg_id = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
+        elif math.isfinite(cmd.param1):
+            msg_id = int(cmd.param1)
+        else:
+            return denied("request message: bad id")
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            extra.append(identity.autopilot_version(self._mav, self.system_id))
+        elif self._telemetry.can_build(msg_id):
+            self._telemetry.refresh()
+            extra.append(self._telemetry.build(msg_id))
+        else:
+            return denied(f"request message: {msg_id} not available")
+        return ACCEPTED
+
+    def _set_interval(self, link_id: LinkId, cmd: Command) -> Outcome:
+        msg_id = int(cmd.param1) if math.isfinite(cmd.param1) else -1
+        if not self._telemetry.can_build(msg_id):
+            return denied(f"message interval: {msg_id} not streamed")
+        interval_s = interval_request_s(msg_id, cmd.param2)
+        if interval_s is None:
+            return denied("message interval: bad interval")
+        self._links[link_id].streams.set_interval(msg_id, interval_s)
+        self._next_stream_due_s = -math.inf
+        return ACCEPTED
+
+    def _get_interval(self, link_id: LinkId, cmd: Command, extra: list[Message]) -> Outcome:
+        msg_id = int(cmd.param1) if math.isfinite(cmd.param1) else -1
+        if not 0 <= msg_id <= 0xFFFF:
+            return denied("message interval: bad id")
+        interval_s = self._links[link_id].streams.interval_s(msg_id)
+        extra.append(self._mav.message_interval_encode(msg_id, int(interval_s * 1e6) if interval_s else -1))
+        return ACCEPTED
+
+    def _on_set_mode(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        outcome = self._commands.set_mode(mode_from_set_mode(msg.base_mode, msg.custom_mode))
+        self._ack(link_id, msg, M.MAVLINK_MSG_ID_SET_MODE, outcome)
+
+    def _on_position_target(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        if msg.type_mask & _TYPEMASK_POSITION_IGNORED:
+            return  # velocity/acceleration-only targets are not supported; no ack exists for this message
+        lat_deg, lon_deg = msg.lat_int / 1e7, msg.lon_int / 1e7
+        outcome = self._commands.goto_global(lat_deg, lon_deg, msg.alt, msg.coordinate_frame)
+        if outcome.reason:
+            self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, outcome.reason))
+
+    def _on_request_data_stream(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        group = STREAM_GROUPS.get(msg.req_stream_id)
+        if group is None:
+            return
+        rate_hz = float(msg.req_message_rate) if msg.start_stop else 0.0
+        self._links[link_id].streams.set_rate(group, rate_hz)
+        self._next_stream_due_s = -math.inf
+
+    def _on_timesync(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        if msg.tc1 == 0:  # a request; tc1 != 0 would be a reply to a sync we never start
+            self._reply(link_id, identity.timesync_reply(self._mav, msg.ts1, now_s))
