@@ -1,0 +1,118 @@
+"""The swarm bus as the agent sees it: send a message, receive verified envelopes.
+
+`SwarmBus` joins a BusNode (sealing, verification, replay checks, counters) to a Transport
+(moves bytes). Both transports implement the same small interface, so the companion agent,
+the ground station and the lockstep runtime share one code path:
+
+    bus = SwarmBus.memory(medium, node_id=3, key=key, boot_s=now_s)     # lockstep
+    bus = await SwarmBus.udp(node_id=3, key=key, boot_s=time.time())   # live
+    bus.send(Beacon(...), now_s)
+    for env in bus.receive(now_s): agent.handle(env.message, now_s)
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Protocol
+
+from companion.net.faults import FaultModel
+from companion.net.memory import MemoryMedium
+from companion.net.messages import Message
+from companion.net.node import BusNode
+from companion.net.replay import DEFAULT_WINDOW_S
+from companion.net.stats import BusStats
+from companion.net.udp import UdpBroadcastTransport, UdpBusConfig
+from companion.net.wire import Envelope
+
+
+class Transport(Protocol):
+    """Moves signed frames between nodes; knows nothing about keys or message types."""
+
+    node_id: int
+    stats: BusStats  # the transport counts drops (fault injection) here
+
+    def send(self, frame: bytes, now_s: float) -> None:
+        """Broadcast one frame to every other node."""
+        ...
+
+    def receive_due(self, now_s: float) -> list[bytes]:
+        """Frames that have arrived by now_s, oldest first; never blocks."""
+        ...
+
+    def set_position(self, node_id: int, x_m: float, y_m: float) -> None:
+        """Where a node is, for range-limited fault injection."""
+        ...
+
+    def close(self) -> None:
+        """Stop sending and receiving."""
+        ...
+
+
+class SwarmBus:
+    """One node on the bus: `send(message, now_s)` and `receive(now_s) -> [Envelope]`."""
+
+    def __init__(self, node: BusNode, transport: Transport) -> None:
+        if transport.stats is not node.stats:
+            raise ValueError("node and transport must share one BusStats (use the factories)")
+        self.node = node
+        self.transport = transport
+
+    @property
+    def stats(self) -> BusStats:
+        return self.node.stats
+
+    @classmethod
+    def memory(
+        cls,
+        medium: MemoryMedium,
+        *,
+        node_id: int,
+        key: bytes,
+        boot_s: float,
+        window_s: float = DEFAULT_WINDOW_S,
+    ) -> SwarmBus:
+        """A node on an in-memory medium (lockstep runtime); `boot_s` is the simulated time now."""
+        node = BusNode(node_id, key, boot_s=boot_s, window_s=window_s)
+        return cls(node, medium.attach(node_id, node.stats))
+
+    @classmethod
+    async def udp(
+        cls,
+        *,
+        node_id: int,
+        key: bytes,
+        boot_s: float | None = None,
+        config: UdpBusConfig | None = None,
+        faults: FaultModel | None = None,
+        clock: Callable[[], float] = time.time,
+        speedup: float = 1.0,
+        window_s: float = DEFAULT_WINDOW_S,
+    ) -> SwarmBus:
+        """A node on UDP broadcast (live runtime); `clock` gives the time base of now_s and faults."""
+        node = BusNode(node_id, key, boot_s=clock() if boot_s is None else boot_s, window_s=window_s)
+        transport = await UdpBroadcastTransport.open(
+            node_id, config, stats=node.stats, faults=faults, clock=clock, speedup=speedup
+        )
+        return cls(node, transport)
+
+    def send(self, message: Message, now_s: float) -> None:
+        """Seal and broadcast one message."""
+        self.transport.send(self.node.seal(message, now_s), now_s)
+
+    def receive(self, now_s: float) -> list[Envelope]:
+        """Every verified message that has arrived by now_s; bad frames are counted and skipped."""
+        opened = (self.node.open(frame, now_s) for frame in self.transport.receive_due(now_s))
+        return [env for env in opened if env is not None]
+
+    async def recv(self, clock: Callable[[], float] = time.time) -> Envelope:
+        """Wait for the next verified message (UDP transport only); `clock` gives now_s."""
+        if not isinstance(self.transport, UdpBroadcastTransport):
+            raise TypeError("recv() needs the UDP transport; in lockstep call receive(now_s)")
+        while True:
+            env = self.node.open(await self.transport.recv(), clock())
+            if env is not None:
+                return env
+
+    def close(self) -> None:
+        self.transport.close()

@@ -1,0 +1,202 @@
+"""Typed swarm-bus messages: what aircraft, companions and the ground station say to each other.
+
+Every message is a frozen dataclass. On the wire its fields travel as a msgpack array in
+declaration order (no field names), so the field order of each class IS the wire layout of
+protocol version 1: append new fields only with a version bump (see `wire.VERSION`).
+
+Sender ids: the ground station is 255 (the MAVLink GCS system id), aircraft companions are
+their aircraft id 1..254. Messages that speak for one aircraft carry `aircraft_id`, and the
+receiver checks it against the authenticated sender id, so no one can speak for another.
+
+Bodies (`Command.body`, `Plan.body`) are JSON-like: dicts with str keys, lists, str, int,
+float, bool, None. Tuples come back as lists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import numbers
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+GCS_ID = 255
+MIN_AIRCRAFT_ID = 1
+MAX_AIRCRAFT_ID = 254
+
+COMMAND_KINDS = frozenset({"assemble", "switch", "formation", "avoid", "drop", "faults"})
+PROGRESS_STATUSES = frozenset({"accepted", "planning", "executing", "done", "failed"})
+TERMINAL_STATUSES = frozenset({"done", "failed"})
+
+MAX_TEXT_CHARS = 256
+
+
+class MessageError(ValueError):
+    """A message whose fields do not fit its type (bad type, range, NaN, unknown kind)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Beacon:
+    """One aircraft's state, broadcast every communication round (the paper's event k)."""
+
+    KIND: ClassVar[int] = 1
+    aircraft_id: int
+    time_s: float  # when the state was sampled, on the sender's clock
+    x_m: float  # east of the scenario origin
+    y_m: float  # north of the scenario origin
+    alt_m: float
+    vx_mps: float  # east velocity
+    vy_mps: float  # north velocity
+    heading_deg: float  # compass: 0 = north, 90 = east
+    plan_id: int  # the plan the aircraft is flying, 0 for none
+    round: int  # communication round this beacon belongs to
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Command:
+    """A ground-station command: a scenario timeline entry without its `command` key.
+
+    `kind` is one of COMMAND_KINDS; `body` is e.g. {"formation": {...}} or {"aircraft": [3, 7]}.
+    """
+
+    KIND: ClassVar[int] = 2
+    command_id: int
+    kind: str
+    body: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.kind not in COMMAND_KINDS:
+            raise MessageError(f"unknown command kind {self.kind!r}; expected one of {sorted(COMMAND_KINDS)}")
+
+
+@dataclass(frozen=True, slots=True)
+class Plan:
+    """A plan announcement by one companion for a command (e.g. common route length, slots)."""
+
+    KIND: ClassVar[int] = 3
+    aircraft_id: int
+    command_id: int
+    plan_id: int
+    round: int
+    body: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Ack:
+    """Acknowledges a command (plan_id 0) or a plan; ok=False carries the refusal in `detail`."""
+
+    KIND: ClassVar[int] = 4
+    aircraft_id: int
+    command_id: int
+    plan_id: int = 0
+    ok: bool = True
+    detail: str = ""
+
+    def __post_init__(self) -> None:
+        _validate(self)
+
+
+@dataclass(frozen=True, slots=True)
+class Progress:
+    """Progress of a command as one aircraft sees it; `status` ends in "done" or "failed".
+
+    `metrics` holds named figures with units in the name: formation_error_rms_m,
+    formation_error_max_m, arrival_spread_s, planning_ms, ...
+    """
+
+    KIND: ClassVar[int] = 5
+    aircraft_id: int
+    command_id: int
+    status: str
+    comm_rounds: int = 0
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        _validate(self)
+        if self.status not in PROGRESS_STATUSES:
+            raise MessageError(f"unknown status {self.status!r}; expected one of {sorted(PROGRESS_STATUSES)}")
+
+
+Message = Beacon | Command | Plan | Ack | Progress
+MESSAGE_TYPES: dict[int, type[Message]] = {cls.KIND: cls for cls in (Beacon, Command, Plan, Ack, Progress)}
+NO_ROUND = 0xFFFFFFFF  # header value for messages without a round
+
+
+def message_round(message: Message) -> int | None:
+    """The communication round a message belongs to, if its type has one (fault injection uses it)."""
+    return getattr(message, "round", None)
+
+
+def to_fields(message: Message) -> list[Any]:
+    """The message's field values in wire order."""
+    return [getattr(message, f.name) for f in dataclasses.fields(message)]
+
+
+def from_fields(kind: int, values: object) -> Message:
+    """Build a message of `kind` from its wire-order field values; MessageError if they do not fit."""
+    cls = MESSAGE_TYPES.get(kind)
+    if cls is None:
+        raise MessageError(f"unknown message kind {kind}")
+    names = [f.name for f in dataclasses.fields(cls)]
+    if not isinstance(values, list) or len(values) != len(names):
+        raise MessageError(f"{cls.__name__} needs a list of {len(names)} fields")
+    try:
+        return cls(*values)
+    except TypeError as exc:  # pragma: no cover - arity is checked above
+        raise MessageError(str(exc)) from exc
+
+
+def _check_id(name: str, value: int) -> None:
+    if name == "aircraft_id" and not MIN_AIRCRAFT_ID <= value <= MAX_AIRCRAFT_ID:
+        raise MessageError(f"aircraft_id {value} outside {MIN_AIRCRAFT_ID}..{MAX_AIRCRAFT_ID}")
+    if name != "aircraft_id" and not 0 <= value < NO_ROUND:
+        raise MessageError(f"{name} {value} outside 0..{NO_ROUND - 1}")
+
+
+def _normalised(kind: str, name: str, value: Any) -> Any:
+    """`value` fitted to a field of type `kind` (numpy numbers become Python ones), else MessageError."""
+    if kind in ("int", "float") and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
+        raise MessageError(f"{name} must be a number, got {type(value).__name__}")
+    if kind == "int":
+        if not isinstance(value, numbers.Integral):
+            raise MessageError(f"{name} must be an int, got {value!r}")
+        _check_id(name, int(value))
+        return int(value)
+    if kind == "float":
+        if not math.isfinite(value):
+            raise MessageError(f"{name} must be finite, got {value!r}")
+        return float(value)
+    if kind == "bool":
+        if type(value) is not bool:
+            raise MessageError(f"{name} must be a bool")
+        return value
+    if kind == "str":
+        if type(value) is not str or len(value) > MAX_TEXT_CHARS:
+            raise MessageError(f"{name} must be a str of at most {MAX_TEXT_CHARS} chars")
+        return value
+    if not isinstance(value, Mapping) or not all(type(k) is str for k in value):
+        raise MessageError(f"{name} must be a dict with str keys")
+    if kind == "dict[str, float]":
+        return {k: _normalised("float", f"{name}[{k!r}]", v) for k, v in value.items()}
+    return value
+
+
+def _validate(message: Message) -> None:
+    for name, kind in _FIELD_TYPES[type(message)].items():
+        value = getattr(message, name)
+        fitted = _normalised(kind, name, value)
+        if fitted is not value:
+            object.__setattr__(message, name, fitted)
+
+
+_FIELD_TYPES: dict[type, dict[str, str]] = {
+    cls: {f.name: str(f.type) for f in dataclasses.fields(cls)} for cls in MESSAGE_TYPES.values()
+}
