@@ -1,0 +1,199 @@
+// Live map of the swarm: telemetry frames from WS /api/telemetry drawn as SVG (x east, y north, m).
+// No external assets. The token for commands comes from the input or the URL fragment #token=...
+"use strict";
+
+const SVG_NS = "http://www.w3.org/2000/svg";
+const TRAIL_POINTS = 300;
+const trails = new Map(); // aircraft id -> [[x, y], ...]
+let latest = null;
+
+function el(name, attrs, parent) {
+  const node = document.createElementNS(SVG_NS, name);
+  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
+  if (parent) parent.appendChild(node);
+  return node;
+}
+
+function tokenFromFragment() {
+  const match = /(?:^|&)token=([^&]+)/.exec(location.hash.slice(1));
+  return match ? decodeURIComponent(match[1]) : "";
+}
+
+function viewBox(points) {
+  if (points.length === 0) return [-1000, -1000, 2000, 2000];
+  const xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
+  const pad = 300;
+  const minX = Math.min(...xs) - pad, maxX = Math.max(...xs) + pad;
+  const minY = Math.min(...ys) - pad, maxY = Math.max(...ys) + pad;
+  const size = Math.max(maxX - minX, maxY - minY);
+  const cx = (minX + maxX) / 2, cy = (minY + maxY) / 2;
+  return [cx - size / 2, -(cy + size / 2), size, size]; // SVG y grows down: draw at -y
+}
+
+function drawOverlay(overlay) {
+  const group = document.getElementById("overlay");
+  group.replaceChildren();
+  if (!overlay) return [];
+  const points = [];
+  if (overlay.area) {
+    const [cx, cy] = overlay.area.center, l = overlay.area.length_m, w = overlay.area.width_m;
+    el("rect", { class: "area", x: cx - l / 2, y: -(cy + w / 2), width: l, height: w }, group);
+    points.push([cx - l / 2, cy - w / 2], [cx + l / 2, cy + w / 2]);
+  }
+  for (const o of overlay.obstacles || []) {
+    el("circle", { class: "obstacle", cx: o.center[0], cy: -o.center[1], r: o.radius_m }, group);
+    points.push([o.center[0] - o.radius_m, o.center[1] - o.radius_m], [o.center[0] + o.radius_m, o.center[1] + o.radius_m]);
+  }
+  return points;
+}
+
+function drawGrid(box) {
+  const group = document.getElementById("grid");
+  group.replaceChildren();
+  group.setAttribute("class", "grid");
+  const step = Math.pow(10, Math.floor(Math.log10(box[2] / 2)));
+  const sw = box[2] / 800;
+  for (let x = Math.ceil(box[0] / step) * step; x < box[0] + box[2]; x += step)
+    el("line", { x1: x, x2: x, y1: box[1], y2: box[1] + box[3], "stroke-width": sw }, group);
+  for (let y = Math.ceil(box[1] / step) * step; y < box[1] + box[3]; y += step)
+    el("line", { y1: y, y2: y, x1: box[0], x2: box[0] + box[2], "stroke-width": sw }, group);
+  document.getElementById("scale").textContent = `grid ${step} m · x east, y north`;
+}
+
+function drawAircraft(aircraft, box) {
+  const group = document.getElementById("aircraft");
+  const trailGroup = document.getElementById("trails");
+  group.replaceChildren();
+  trailGroup.replaceChildren();
+  const size = box[2] / 60;
+  for (const a of aircraft) {
+    if (a.x_m === null || a.y_m === null) continue;
+    const trail = trails.get(a.id) || [];
+    el("polyline", {
+      class: "trail", "stroke-width": size / 6,
+      points: trail.map((p) => `${p[0]},${-p[1]}`).join(" "),
+    }, trailGroup);
+    const g = el("g", {
+      class: "aircraft" + (a.link.healthy ? "" : " stale"),
+      "data-id": a.id, "data-x": a.x_m.toFixed(1), "data-y": a.y_m.toFixed(1),
+      transform: `translate(${a.x_m},${-a.y_m})`,
+    }, group);
+    el("polygon", {
+      points: `0,${-size} ${size * 0.6},${size * 0.7} 0,${size * 0.35} ${-size * 0.6},${size * 0.7}`,
+      transform: `rotate(${a.heading_deg || 0})`, "stroke-width": size / 10,
+    }, g);
+    el("text", { x: size * 0.9, y: -size * 0.6, "font-size": size * 1.1 }, g).textContent = String(a.id);
+  }
+}
+
+function fmt(v, digits = 0) { return v === null || v === undefined ? "–" : Number(v).toFixed(digits); }
+
+function drawTable(aircraft) {
+  const body = document.querySelector("#aircraft-table tbody");
+  body.replaceChildren();
+  for (const a of aircraft) {
+    const row = document.createElement("tr");
+    row.dataset.id = a.id;
+    const cells = [a.id, a.mode || "–", a.armed ? "yes" : "no", fmt(a.x_m), fmt(a.y_m), fmt(a.alt_m),
+      fmt(a.airspeed_mps, 1), fmt(a.heading_deg), a.link.healthy ? "ok" : (a.link.connected ? "stale" : "down")];
+    for (const c of cells) {
+      const td = document.createElement("td");
+      td.textContent = c;
+      row.appendChild(td);
+    }
+    row.lastChild.className = a.link.healthy ? "good" : "bad";
+    body.appendChild(row);
+  }
+}
+
+function render(frame) {
+  latest = frame;
+  for (const a of frame.aircraft) {
+    if (a.x_m === null || a.y_m === null) continue;
+    const trail = trails.get(a.id) || [];
+    const last = trail[trail.length - 1];
+    if (!last || last[0] !== a.x_m || last[1] !== a.y_m) trail.push([a.x_m, a.y_m]);
+    if (trail.length > TRAIL_POINTS) trail.shift();
+    trails.set(a.id, trail);
+  }
+  const points = [];
+  for (const t of trails.values()) points.push(...t);
+  const overlayPoints = drawOverlay(frame.overlay);
+  const box = viewBox(points.concat(overlayPoints));
+  document.getElementById("map").setAttribute("viewBox", box.join(" "));
+  drawGrid(box);
+  drawOverlay(frame.overlay);
+  drawAircraft(frame.aircraft, box);
+  drawTable(frame.aircraft);
+}
+
+function connect() {
+  const status = document.getElementById("link-status");
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/telemetry`);
+  ws.onopen = () => { status.textContent = "telemetry: live"; status.className = "good"; };
+  ws.onmessage = (event) => render(JSON.parse(event.data));
+  ws.onclose = () => {
+    status.textContent = "telemetry: reconnecting"; status.className = "bad";
+    setTimeout(connect, 1000);
+  };
+}
+
+function pair(text) {
+  const parts = text.split(",").map((s) => Number(s.trim()));
+  if (parts.length !== 2 || parts.some(Number.isNaN)) throw new Error(`expected "a,b", got "${text}"`);
+  return parts;
+}
+
+async function postCommand(kind, body) {
+  const status = document.getElementById("command-status");
+  const token = document.getElementById("token").value;
+  const response = await fetch(`/api/commands/${kind}`, {
+    method: "POST",
+    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    body: JSON.stringify(body),
+  });
+  const reply = await response.json();
+  if (response.status === 202) {
+    status.className = "good";
+    status.dataset.commandId = reply.id;
+    status.textContent = `${kind} command ${reply.id}: ${reply.status}`;
+  } else {
+    status.className = "bad";
+    const detail = Array.isArray(reply.detail)
+      ? reply.detail.map((d) => `${d.loc.join(".")}: ${d.msg}`).join("; ") : reply.detail;
+    status.textContent = `${kind} refused (${response.status}): ${detail}`;
+  }
+}
+
+function guarded(fn) {
+  return (event) => {
+    event.preventDefault();
+    try { fn(); } catch (err) {
+      const status = document.getElementById("command-status");
+      status.className = "bad"; status.textContent = err.message;
+    }
+  };
+}
+
+document.getElementById("token").value = tokenFromFragment();
+document.getElementById("formation-form").addEventListener("submit", guarded(() => postCommand("formation", {
+  formation: {
+    shape: document.getElementById("shape").value,
+    spacing_m: Number(document.getElementById("spacing").value),
+    half_angle_deg: Number(document.getElementById("half-angle").value),
+  },
+})));
+document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
+  const [length_m, width_m] = pair(document.getElementById("area-size").value);
+  const obstacles = document.getElementById("obstacles").value.split("\n").filter((l) => l.trim()).map((line) => {
+    const parts = line.split(",").map((s) => Number(s.trim()));
+    if (parts.length !== 3 || parts.some(Number.isNaN)) throw new Error(`obstacle "${line}": expected x,y,radius`);
+    return { center: [parts[0], parts[1]], radius_m: parts[2] };
+  });
+  return postCommand("avoid", {
+    area: { center: pair(document.getElementById("area-center").value), length_m, width_m },
+    obstacles,
+    reform: { shape: document.getElementById("reform-shape").value, spacing_m: Number(document.getElementById("spacing").value) },
+  });
+}));
+connect();
