@@ -126,6 +126,10 @@ class KinematicAircraft:
     def _distance_m(self, target: tuple[float, float]) -> float:
         return math.hypot(*self._offset_m(target))
 
+    @property
+    def sim_time_s(self) -> float:
+        return self._state.time_s
+
     def state(self) -> VehicleState:
         return self._state
 

@@ -1,0 +1,142 @@
+"""Command line of `python -m vehicle`: parse and check the arguments, build and run one vehicle.
+
+Bad arguments and unusable ports end the process with one clear line on stderr and a non-zero
+exit (2 for bad arguments, 1 for a port in use or an aircraft that cannot be built).
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import errno
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from vehicle.live import LiveConfig, LiveVehicle, install_signal_handlers, tcp_port, udp_port
+from vehicle.model import InitialState
+
+MAX_VEHICLE_ID = 250  # MAVLink system ids 251..255 are ground stations by convention
+
+
+class ArgumentError(ValueError):
+    """An argument is malformed or out of range; the message names it."""
+
+
+def _out_address(text: str) -> tuple[str, int]:
+    scheme, _, rest = text.partition(":")
+    host, _, port_text = rest.rpartition(":")
+    if scheme != "udp" or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
+        raise argparse.ArgumentTypeError(f"expected udp:HOST:PORT, got {text!r}")
+    return host, int(port_text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="python -m vehicle",
+        description=(
+            "One simulated fixed-wing aircraft (JSBSim + autopilot) served over MAVLink 2 on "
+            "TCP 5760+10*(id-1) and UDP 14540+id."
+        ),
+    )
+    parser.add_argument("--id", type=int, required=True, help="aircraft id = MAVLink system id (1..250)")
+    parser.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
+    parser.add_argument("--bind", default="127.0.0.1", help="address to serve on (0.0.0.0 in containers)")
+    parser.add_argument("--lat", type=float, default=47.0, help="home latitude, degrees")
+    parser.add_argument("--lon", type=float, default=8.0, help="home longitude, degrees")
+    parser.add_argument("--alt", type=float, default=0.0, help="home (ground) altitude MSL, metres")
+    parser.add_argument("--heading", type=float, default=90.0, help="initial heading, degrees (0 = north)")
+    parser.add_argument("--speed", type=float, default=30.0, help="initial airspeed when airborne, m/s")
+    parser.add_argument(
+        "--airborne-alt", type=float, default=None, metavar="M",
+        help="start in flight this many metres above home (default: on the catapult, disarmed)",
+    )  # fmt: skip
+    parser.add_argument("--params-file", type=Path, default=None, help="JSON file the parameters persist in")
+    parser.add_argument(
+        "--out", type=_out_address, action="append", default=[], metavar="udp:HOST:PORT",
+        help="also push MAVLink to this UDP address (repeatable)",
+    )  # fmt: skip
+    parser.add_argument("--status-every", type=float, default=10.0, metavar="S",
+                        help="wall seconds between progress lines (0: none)")  # fmt: skip
+    return parser
+
+
+def check(args: argparse.Namespace) -> None:
+    """Range checks argparse cannot express; raises ArgumentError naming the argument."""
+    finite = {k: v for k, v in vars(args).items() if isinstance(v, float)}
+    for name, value in finite.items():
+        if not math.isfinite(value):
+            raise ArgumentError(f"--{name.replace('_', '-')} must be a finite number")
+    if not 1 <= args.id <= MAX_VEHICLE_ID:
+        raise ArgumentError(f"--id must be 1..{MAX_VEHICLE_ID}, got {args.id}")
+    if not 0.0 < args.speedup <= 1000.0:
+        raise ArgumentError(f"--speedup must be in (0, 1000], got {args.speedup:g}")
+    if not -90.0 <= args.lat <= 90.0:
+        raise ArgumentError(f"--lat must be -90..90, got {args.lat:g}")
+    if not -180.0 <= args.lon <= 180.0:
+        raise ArgumentError(f"--lon must be -180..180, got {args.lon:g}")
+    if not -500.0 <= args.alt <= 9000.0:
+        raise ArgumentError(f"--alt must be -500..9000 m, got {args.alt:g}")
+    if not 0.0 < args.speed <= 100.0:
+        raise ArgumentError(f"--speed must be in (0, 100] m/s, got {args.speed:g}")
+    if args.airborne_alt is not None and not 0.0 < args.airborne_alt <= 10_000.0:
+        raise ArgumentError(f"--airborne-alt must be in (0, 10000] m, got {args.airborne_alt:g}")
+    if args.status_every < 0:
+        raise ArgumentError("--status-every must be >= 0")
+    if args.params_file is not None and not args.params_file.parent.is_dir():
+        raise ArgumentError(f"--params-file: directory {args.params_file.parent} does not exist")
+
+
+def initial_state(args: argparse.Namespace) -> InitialState:
+    return InitialState(
+        lat_deg=args.lat,
+        lon_deg=args.lon,
+        alt_msl_m=args.alt,
+        heading_deg=args.heading % 360.0,
+        airborne_alt_rel_m=args.airborne_alt,
+        speed_mps=args.speed,
+    )
+
+
+def _fail(text: str, code: int) -> int:
+    print(f"python -m vehicle: error: {text}", file=sys.stderr, flush=True)
+    return code
+
+
+async def _serve(vehicle: LiveVehicle) -> None:
+    stop = asyncio.Event()
+    install_signal_handlers(stop)
+    await vehicle.run(stop)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)  # exits 2 with a usage line on malformed arguments
+    try:
+        check(args)
+    except ArgumentError as exc:
+        return _fail(str(exc), 2)
+    from vehicle.aircraft import Aircraft  # JSBSim loads here, after the arguments are known good
+    from vehicle.mavlink import MavlinkEndpoint
+
+    try:
+        aircraft = Aircraft(initial_state(args), params_path=args.params_file)
+    except (OSError, ValueError, RuntimeError) as exc:
+        return _fail(f"cannot build the aircraft: {exc}", 1)
+    endpoint = MavlinkEndpoint(aircraft, args.id, 1)
+    config = LiveConfig(args.id, args.speedup, args.bind, list(args.out), args.status_every)
+    vehicle = LiveVehicle(aircraft, endpoint, config)
+    try:
+        asyncio.run(_serve(vehicle))
+    except OSError as exc:
+        if exc.errno == errno.EADDRINUSE:
+            return _fail(
+                f"port in use: tcp {tcp_port(args.id)} or udp {udp_port(args.id)} on {args.bind} "
+                f"(is vehicle {args.id} already running?)",
+                1,
+            )
+        return _fail(f"cannot serve on {args.bind}: {exc.strerror or exc}", 1)
+    except KeyboardInterrupt:
+        pass
+    return 0
