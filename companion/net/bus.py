@@ -116,3 +116,9 @@ class SwarmBus:
 
     def close(self) -> None:
         self.transport.close()
+
+    def __enter__(self) -> SwarmBus:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()

@@ -23,7 +23,7 @@ import socket
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 from companion.net.faults import FaultModel
 from companion.net.stats import BusStats
@@ -109,8 +109,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
 
     # asyncio.DatagramProtocol
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
-        assert isinstance(transport, asyncio.DatagramTransport)
-        self._transport = transport
+        self._transport = cast(asyncio.DatagramTransport, transport)  # selector transports lack the base
 
     def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
         try:
