@@ -1,0 +1,334 @@
+"""One simulated aircraft: JSBSim airframe + autopilot core, driven by a passed-in clock.
+
+`Aircraft` implements `vehicle.model.AircraftControl`. `step(now_s)` integrates JSBSim at
+`FDM_RATE_HZ` up to simulated time `now_s` and runs the autopilot's outer loops (L1/arc
+guidance, TECS) every `OUTER_DIVIDER` FDM steps; the inner loops (attitude hold, yaw damper)
+run inside JSBSim (systems/uav25-inner-loops.xml). Nothing here reads a clock, so the same
+object runs live (wall clock) and in a lockstep runtime (simulated clock), deterministically.
+
+Start: on the catapult at home (not integrating, `in_air` False) unless
+`InitialState.airborne_alt_rel_m` is set, in which case it starts armed and flying, level and
+trimmed at `speed_mps`, in GUIDED holding its heading and altitude. Launch: arm, then
+`takeoff()` or `set_mode(TAKEOFF)` (or AUTO with a NAV_TAKEOFF item) re-initialises JSBSim at
+the catapult exit (3 m up, TKOFF_SPD, the initial heading) and climbs out.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from vehicle.autopilot import mission as ms
+from vehicle.autopilot.core import SEV_INFO, SEV_WARNING, Autopilot, NavInput
+from vehicle.fdm import M_PER_FT, Fdm
+from vehicle.geo import LocalFrame
+from vehicle.model import (
+    CommandResult,
+    Event,
+    Home,
+    InitialState,
+    MissionItem,
+    Mode,
+    NavStatus,
+    VehicleState,
+)
+from vehicle.params import Params
+from vehicle.properties import Prop
+
+OUTER_DIVIDER = 10  # outer loops at FDM_RATE_HZ / 10 = 10 Hz
+CATAPULT_EXIT_HEIGHT_M = 3.0
+BATTERY_CAPACITY_WH = 1500.0
+BATTERY_FULL_V = 50.4  # 12S Li-ion
+BATTERY_EMPTY_V = 42.0
+MOTOR_POWER_W = 3000.0
+_EPS_S = 1e-9
+
+
+class Aircraft:
+    """A JSBSim uav25 flown by the project's autopilot (see module docstring)."""
+
+    def __init__(self, initial: InitialState, *, params_path: Path | None = None) -> None:
+        if not (-85.0 <= initial.lat_deg <= 85.0 and -180.0 <= initial.lon_deg <= 180.0):
+            raise ValueError(f"initial position ({initial.lat_deg}, {initial.lon_deg}) is out of range")
+        self.initial = initial
+        self.home = Home(initial.lat_deg, initial.lon_deg, initial.alt_msl_m)
+        self.params = Params(path=params_path)
+        self.frame = LocalFrame(initial.lat_deg, initial.lon_deg)
+        self.fdm = Fdm()
+        self._dt_s = self.fdm.dt_s
+        self._outer_dt_s = self._dt_s * OUTER_DIVIDER
+        cruise = self.fdm.start(
+            initial.lat_deg,
+            initial.lon_deg,
+            initial.alt_msl_m + 100.0,
+            initial.alt_msl_m,
+            initial.heading_deg,
+            self.params.get("AIRSPEED_CRUISE"),
+        )
+        self.trim = cruise
+        self.ap = Autopilot(
+            self.params,
+            initial.alt_msl_m,
+            self.frame.to_local,
+            math.radians(cruise.pitch_deg),
+            cruise.throttle,
+        )
+        self._armed = False
+        self._flying = False  # JSBSim integrating
+        self._t0_s = 0.0  # simulated time of FDM step 0
+        self._k = 0  # FDM steps since _t0_s
+        self._time_s = 0.0
+        self._energy_j = 0.0
+        self._nav = NavInput()
+        n = self.fdm.nodes
+        self._n_lat = n.node(Prop.LAT_DEG)
+        self._n_lon = n.node(Prop.LON_DEG)
+        self._n_alt = n.node(Prop.ALT_MSL_FT)
+        self._n_vn = n.node(Prop.V_NORTH_FPS)
+        self._n_ve = n.node(Prop.V_EAST_FPS)
+        self._n_vd = n.node(Prop.V_DOWN_FPS)
+        self._n_vt = n.node(Prop.VT_FPS)
+        self._n_hold = n.node(Prop.AP_ATTITUDE_HOLD)
+        self._n_roll = n.node(Prop.AP_ROLL_CMD_RAD)
+        self._n_pitch = n.node(Prop.AP_PITCH_CMD_RAD)
+        self._n_thr = n.node(Prop.THROTTLE_CMD)
+        self._n_trig = n.node(Prop.AP_INTEGRATOR_TRIGGER)
+        if initial.airborne_alt_rel_m is not None:
+            self._start_airborne(initial)
+
+    # ------------------------------------------------------------------ lifecycle
+    def _start_airborne(self, initial: InitialState) -> None:
+        trim = self.fdm.start(
+            initial.lat_deg,
+            initial.lon_deg,
+            initial.alt_msl_m + float(initial.airborne_alt_rel_m or 0.0),
+            initial.alt_msl_m,
+            initial.heading_deg,
+            initial.speed_mps,
+        )
+        self._begin_flight(trim.throttle)
+        self._armed = True
+        lo, hi = self.params.get("AIRSPEED_MIN"), self.params.get("AIRSPEED_MAX")
+        self.ap.speed_dem_mps = min(max(initial.speed_mps, lo), hi)
+        self.ap.hold_heading(self._read_nav(), Mode.GUIDED)
+
+    def _begin_flight(self, throttle: float) -> None:
+        self._flying = True
+        self._t0_s = self._time_s
+        self._k = 0
+        self.ap.tecs.reset()
+        self._n_trig.set_double_value(-1.0)  # reset the attitude integrators
+        self._n_thr.set_double_value(throttle)
+        self.ap.demands.throttle = throttle
+
+    def _launch(self, alt_rel_m: float, auto_after: bool) -> None:
+        i = self.initial
+        self.fdm.start(
+            i.lat_deg,
+            i.lon_deg,
+            i.alt_msl_m + CATAPULT_EXIT_HEIGHT_M,
+            i.alt_msl_m,
+            i.heading_deg,
+            self.params.get("TKOFF_SPD"),
+        )
+        self._begin_flight(self.params.get("THR_MAX"))
+        self.ap.begin_takeoff(self._read_nav(), alt_rel_m, auto_after)
+        self.ap.say("Catapult launch")
+
+    @property
+    def sim_time_s(self) -> float:
+        """Simulated time reached by the last step (s)."""
+        return self._time_s
+
+    def set_wind_ned(self, north_mps: float, east_mps: float, down_mps: float) -> None:
+        """Steady wind (where the air goes, m/s NED), through JSBSim's atmosphere."""
+        for v in (north_mps, east_mps, down_mps):
+            if not math.isfinite(v) or abs(v) > 40.0:
+                raise ValueError(f"wind component {v} m/s is not plausible")
+        self.fdm.set_wind_ned(north_mps, east_mps, down_mps)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, now_s: float) -> None:
+        """Advance physics and autopilot to simulated time `now_s` (never backwards)."""
+        if not self._flying:
+            if now_s > self._time_s:
+                self._time_s = now_s
+            return
+        dt = self._dt_s
+        steps = int((now_s - self._t0_s) / dt + _EPS_S) - self._k
+        if steps <= 0:
+            return
+        run = self.fdm.run
+        k = self._k
+        for _ in range(steps):
+            if k % OUTER_DIVIDER == 0:
+                self._outer()
+                if not self._flying:
+                    break
+            run()
+            k += 1
+        self._k = k
+        self._time_s = self._t0_s + k * dt
+
+    def _read_nav(self) -> NavInput:
+        nav = self._nav
+        nav.x_m, nav.y_m = self.frame.to_local(self._n_lat.get_double_value(), self._n_lon.get_double_value())
+        nav.alt_rel_m = self._n_alt.get_double_value() * M_PER_FT - self.home.alt_msl_m
+        nav.vn_mps = self._n_vn.get_double_value() * M_PER_FT
+        nav.ve_mps = self._n_ve.get_double_value() * M_PER_FT
+        nav.climb_mps = -self._n_vd.get_double_value() * M_PER_FT
+        nav.airspeed_mps = self._n_vt.get_double_value() * M_PER_FT
+        return nav
+
+    def _outer(self) -> None:
+        nav = self._read_nav()
+        if nav.alt_rel_m < -0.5:
+            self._flying = False
+            self._armed = False
+            self.ap.say("Ground impact: aircraft lost", SEV_WARNING)
+            return
+        d = self.ap.update(nav, self._outer_dt_s)
+        self._n_hold.set_double_value(1.0 if d.attitude_hold else 0.0)
+        self._n_trig.set_double_value(0.0 if d.attitude_hold else -1.0)
+        self._n_roll.set_double_value(d.roll_rad)
+        self._n_pitch.set_double_value(d.pitch_rad)
+        throttle = d.throttle if self._armed else 0.0
+        self._n_thr.set_double_value(throttle)
+        self._energy_j += throttle * MOTOR_POWER_W * self._outer_dt_s
+
+    # ------------------------------------------------------------------ telemetry
+    def state(self) -> VehicleState:
+        """Everything telemetry needs, at `sim_time_s`."""
+        s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
+        used = self._energy_j / 3600.0 / BATTERY_CAPACITY_WH
+        s.battery_remaining = max(0.0, 1.0 - used)
+        s.battery_voltage_v = BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * s.battery_remaining
+        if not self._flying:
+            s.lat_deg, s.lon_deg = self._ground_position()
+            s.alt_msl_m = self.home.alt_msl_m
+            s.x_east_m, s.y_north_m = self.frame.to_local(s.lat_deg, s.lon_deg)
+            s.heading_deg = self.initial.heading_deg % 360.0
+            s.yaw_rad = math.radians(s.heading_deg)
+            return s
+        n = self.fdm.nodes
+        nav = self._read_nav()
+        s.lat_deg = self._n_lat.get_double_value()
+        s.lon_deg = self._n_lon.get_double_value()
+        s.alt_rel_m = nav.alt_rel_m
+        s.alt_msl_m = nav.alt_rel_m + self.home.alt_msl_m
+        s.x_east_m, s.y_north_m = nav.x_m, nav.y_m
+        s.vn_mps, s.ve_mps, s.vd_mps = nav.vn_mps, nav.ve_mps, -nav.climb_mps
+        s.climb_mps = nav.climb_mps
+        s.airspeed_mps = nav.airspeed_mps
+        s.groundspeed_mps = math.hypot(nav.vn_mps, nav.ve_mps)
+        s.roll_rad = n.get(Prop.PHI_RAD)
+        s.pitch_rad = n.get(Prop.THETA_RAD)
+        yaw = n.get(Prop.PSI_RAD)
+        s.yaw_rad = yaw if yaw <= math.pi else yaw - 2.0 * math.pi
+        s.heading_deg = math.degrees(yaw) % 360.0
+        s.rollspeed_radps = n.get(Prop.P_RADPS)
+        s.pitchspeed_radps = n.get(Prop.Q_RADPS)
+        s.yawspeed_radps = n.get(Prop.R_RADPS)
+        s.throttle = n.get(Prop.THROTTLE_POS)
+        s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
+        return s
+
+    def _ground_position(self) -> tuple[float, float]:
+        return self.home.lat_deg, self.home.lon_deg
+
+    def nav_status(self) -> NavStatus:
+        return self.ap.nav
+
+    def drain_events(self) -> list[Event]:
+        events = self.ap.events
+        self.ap.events = []
+        return events
+
+    # ------------------------------------------------------------------ commands
+    def arm(self, armed: bool, force: bool = False) -> CommandResult:
+        if armed:
+            if self._armed:
+                return CommandResult.ok()
+            if not self._flying and self.ap.mission.items == [] and self.ap.mode == Mode.AUTO:
+                return CommandResult.denied("AUTO with no mission")
+            self._armed = True
+            self.ap.say("Armed")
+            if not self._flying and self.ap.mode == Mode.TAKEOFF:
+                self._launch(self.params.get("TKOFF_ALT"), auto_after=False)
+            return CommandResult.ok()
+        if self._flying and not force:
+            return CommandResult.denied("in the air: disarming needs force")
+        self._armed = False
+        self.ap.say("Disarmed")
+        return CommandResult.ok()
+
+    def set_mode(self, mode: Mode) -> CommandResult:
+        try:
+            mode = Mode(mode)
+        except ValueError:
+            return CommandResult.denied(f"unknown mode {mode}")
+        if self._flying:
+            return self.ap.set_mode(mode, self._read_nav())
+        if mode == Mode.AUTO and not self.ap.mission.flyable:
+            return CommandResult.denied("AUTO needs a mission with at least one NAV item")
+        if mode == Mode.AUTO and self._armed:
+            first = self.ap.mission.first_nav(max(self.ap.mission.current, 1))
+            if first is not None and self.ap.mission.items[first].command == ms.NAV_TAKEOFF:
+                self.ap.mission.current = first
+                self._launch(ms.alt_rel_m(self.ap.mission.items[first], self.home.alt_msl_m), auto_after=True)
+                self.ap.mode = Mode.AUTO
+                self.ap.say("Mode AUTO")
+                return CommandResult.ok()
+        self.ap.mode = mode
+        self.ap.say(f"Mode {mode.name}")
+        if mode == Mode.TAKEOFF and self._armed:
+            self._launch(self.params.get("TKOFF_ALT"), auto_after=False)
+        return CommandResult.ok()
+
+    def takeoff(self, alt_rel_m: float | None = None) -> CommandResult:
+        alt = self.params.get("TKOFF_ALT") if alt_rel_m is None or alt_rel_m <= 0.0 else float(alt_rel_m)
+        if not math.isfinite(alt) or alt > 5000.0:
+            return CommandResult.denied(f"takeoff altitude {alt_rel_m} m is not plausible")
+        if not self._armed:
+            return CommandResult.denied("arm first")
+        auto_after = self.ap.mode == Mode.AUTO and self.ap.mission.flyable
+        if self._flying:
+            self.ap.begin_takeoff(self._read_nav(), alt, auto_after)
+            return CommandResult.ok()
+        self._launch(alt, auto_after)
+        return CommandResult.ok()
+
+    def set_mission(self, items: Sequence[MissionItem]) -> CommandResult:
+        result = self.ap.set_mission(items, self._read_nav() if self._flying else NavInput())
+        if result.accepted:
+            self.ap.say(f"Mission of {len(items)} items received")
+        return result
+
+    def mission(self) -> list[MissionItem]:
+        return list(self.ap.mission.items)
+
+    @property
+    def mission_current(self) -> int:
+        return self.ap.mission.current
+
+    def set_mission_current(self, seq: int) -> CommandResult:
+        return self.ap.set_mission_current(int(seq), self._read_nav() if self._flying else NavInput())
+
+    def goto(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> CommandResult:
+        if not self._flying:
+            return CommandResult.denied("not flying: take off first")
+        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0) or not math.isfinite(alt_rel_m):
+            return CommandResult.denied(f"goto target ({lat_deg}, {lon_deg}, {alt_rel_m}) is out of range")
+        if not 5.0 <= alt_rel_m <= 5000.0:
+            return CommandResult.denied(f"goto altitude {alt_rel_m:g} m outside [5, 5000]")
+        x, y = self.frame.to_local(lat_deg, lon_deg)
+        return self.ap.goto(x, y, alt_rel_m, self._read_nav())
+
+    def set_airspeed(self, airspeed_mps: float) -> CommandResult:
+        if not math.isfinite(airspeed_mps):
+            return CommandResult.denied("airspeed must be a number")
+        return self.ap.set_airspeed(float(airspeed_mps))
+
+
+__all__ = ["SEV_INFO", "Aircraft"]

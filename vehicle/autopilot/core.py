@@ -1,0 +1,429 @@
+"""The autopilot core: flight modes, mission execution, guidance and energy control.
+
+A pure state machine. The shell (`vehicle.aircraft.Aircraft`) calls `update(nav, dt_s)` at
+the outer-loop rate with the measured state and applies the returned `Demands` to the
+JSBSim inner loops; commands (mode, goto, mission...) are methods that answer a
+`CommandResult`. No clock reads, no I/O: time is whatever the shell says it is.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from vehicle.autopilot import lateral
+from vehicle.autopilot import mission as ms
+from vehicle.autopilot.path import Corner, Leg, make_corner
+from vehicle.autopilot.tecs import Tecs, TecsConfig
+from vehicle.model import CommandResult, Event, MissionItem, MissionItemReached, Mode, NavStatus, StatusText
+from vehicle.params import Params
+
+SEV_WARNING = 4
+SEV_NOTICE = 5
+SEV_INFO = 6
+_DEG = math.pi / 180.0
+# Airborne start / CRUISE: a straight line this far ahead on the current course.
+_HOLD_LINE_M = 100_000.0
+_TAKEOFF_DONE_MARGIN_M = 5.0
+_TAKEOFF_PITCH_MIN_RAD = math.radians(5.0)
+
+
+@dataclass(slots=True)
+class NavInput:
+    """Measured state for one outer-loop step (local plane, metres above home)."""
+
+    x_m: float = 0.0
+    y_m: float = 0.0
+    alt_rel_m: float = 0.0
+    ve_mps: float = 0.0
+    vn_mps: float = 0.0
+    climb_mps: float = 0.0
+    airspeed_mps: float = 0.0
+
+
+@dataclass(slots=True)
+class Demands:
+    """What the inner loops should do until the next outer step."""
+
+    attitude_hold: bool = True
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+    throttle: float = 0.0
+
+
+@dataclass(slots=True)
+class _Loiter:
+    cx_m: float
+    cy_m: float
+    radius_m: float
+    clockwise: bool
+    alt_rel_m: float
+    turns_rad: float = 0.0  # angle flown on the circle (LOITER_TURNS / TIME bookkeeping)
+    time_s: float = 0.0
+    on_circle: bool = False
+    last_angle: float | None = None
+
+
+class Autopilot:
+    """Modes, mission sequencing, L1/arc guidance and TECS for one aircraft."""
+
+    def __init__(
+        self, params: Params, home_alt_msl_m: float, to_local, pitch_trim_rad: float, thr_trim: float
+    ) -> None:
+        self.params = params
+        self.home_alt_msl_m = home_alt_msl_m
+        self._to_local = to_local  # (lat, lon) -> (x east m, y north m)
+        self.mode = Mode.MANUAL
+        self.mission = ms.Mission()
+        self.tecs = Tecs(pitch_trim_rad, thr_trim)
+        self.thr_trim = thr_trim
+        self.pitch_trim_rad = pitch_trim_rad
+        self.speed_dem_mps = params.get("AIRSPEED_CRUISE")
+        self.alt_dem_m = 0.0
+        self.leg: Leg | None = None
+        self.loiter: _Loiter | None = None
+        self.nav = NavStatus()
+        self.demands = Demands()
+        self.events: list[Event] = []
+        self._corner: Corner | None = None  # corner of the current AUTO leg's end
+        self._target_xy = (0.0, 0.0)
+        self._cfg = TecsConfig()
+        self._cfg_version = -1
+        self._auto_after_takeoff = False
+        self._takeoff_alt_m = 0.0
+        self._mission_done = False
+        self._last = NavInput()
+
+    # ------------------------------------------------------------------ commands
+    def say(self, text: str, severity: int = SEV_INFO) -> None:
+        self.events.append(StatusText(severity, text))
+
+    def set_mode(self, mode: Mode, nav: NavInput) -> CommandResult:
+        if mode == Mode.AUTO and not self.mission.flyable:
+            return CommandResult.denied("AUTO needs a mission with at least one NAV item")
+        self._last = nav
+        self.mode = mode
+        self.leg = None
+        self.loiter = None
+        self._mission_done = False
+        if mode in (Mode.LOITER, Mode.CIRCLE, Mode.GUIDED):
+            self._loiter_here(nav)
+        elif mode == Mode.RTL:
+            self.alt_dem_m = self.params.get("RTL_ALTITUDE")
+            self.leg = Leg(nav.x_m, nav.y_m, 0.0, 0.0, None, None)
+            self._target_xy = (0.0, 0.0)
+        elif mode == Mode.CRUISE:
+            self._hold_course(nav)
+        elif mode == Mode.AUTO:
+            if self.mission.current < 1:
+                self.mission.current = self.mission.first_nav(1, self._apply_do) or 0
+            self._start_item(nav, None)
+        elif mode == Mode.TAKEOFF:
+            self._begin_takeoff(nav, self.params.get("TKOFF_ALT"), auto_after=False)
+        self.say(f"Mode {mode.name}")
+        return CommandResult.ok()
+
+    def hold_heading(self, nav: NavInput, mode: Mode = Mode.GUIDED) -> None:
+        """Fly the current course at the current altitude (airborne start)."""
+        self.mode = mode
+        self.loiter = None
+        self._hold_course(nav)
+
+    def begin_takeoff(self, nav: NavInput, alt_rel_m: float, auto_after: bool) -> None:
+        self.mode = Mode.TAKEOFF
+        self._begin_takeoff(nav, alt_rel_m, auto_after)
+
+    def goto(self, x_m: float, y_m: float, alt_rel_m: float, nav: NavInput) -> CommandResult:
+        self.mode = Mode.GUIDED
+        self.loiter = None
+        self.alt_dem_m = alt_rel_m
+        self.leg = Leg(nav.x_m, nav.y_m, x_m, y_m, None, None)
+        self._target_xy = (x_m, y_m)
+        return CommandResult.ok()
+
+    def set_airspeed(self, airspeed_mps: float) -> CommandResult:
+        lo, hi = self.params.get("AIRSPEED_MIN"), self.params.get("AIRSPEED_MAX")
+        if not lo <= airspeed_mps <= hi:
+            return CommandResult.denied(f"airspeed {airspeed_mps:g} m/s outside [{lo:g}, {hi:g}]")
+        self.speed_dem_mps = airspeed_mps
+        return CommandResult.ok()
+
+    def set_mission(self, items: Sequence[MissionItem], nav: NavInput) -> CommandResult:
+        reason = ms.validate(items)
+        if reason:
+            return CommandResult.denied(reason)
+        self.mission.load(items)
+        self.mission.current = self.mission.first_nav(1) or 0 if len(items) > 1 else 0
+        if self.mode == Mode.AUTO:
+            if not self.mission.flyable:
+                self._loiter_here(nav)
+            else:
+                self._start_item(nav, None)
+        return CommandResult.ok()
+
+    def set_mission_current(self, seq: int, nav: NavInput) -> CommandResult:
+        if not 1 <= seq < len(self.mission.items):
+            return CommandResult.denied(f"no mission item {seq}")
+        nxt = self.mission.first_nav(seq, self._apply_do)
+        if nxt is None:
+            return CommandResult.denied(f"no NAV item at or after {seq}")
+        self.mission.current = nxt
+        if self.mode == Mode.AUTO:
+            self._mission_done = False
+            self._start_item(nav, None)
+        return CommandResult.ok()
+
+    # ------------------------------------------------------------------ mode set-up
+    def _loiter_here(self, nav: NavInput) -> None:
+        self.leg = None
+        self.alt_dem_m = nav.alt_rel_m
+        self.loiter = _Loiter(nav.x_m, nav.y_m, self.params.get("LOITER_RADIUS"), True, nav.alt_rel_m)
+        self._target_xy = (nav.x_m, nav.y_m)
+
+    def _hold_course(self, nav: NavInput) -> None:
+        vg = math.hypot(nav.ve_mps, nav.vn_mps)
+        ux, uy = (nav.ve_mps / vg, nav.vn_mps / vg) if vg > 1.0 else (1.0, 0.0)
+        tx, ty = nav.x_m + ux * _HOLD_LINE_M, nav.y_m + uy * _HOLD_LINE_M
+        self.leg = Leg(nav.x_m, nav.y_m, tx, ty, None, None)
+        self._target_xy = (tx, ty)
+        self.alt_dem_m = nav.alt_rel_m
+
+    def _begin_takeoff(self, nav: NavInput, alt_rel_m: float, auto_after: bool) -> None:
+        self._hold_course(nav)
+        self._takeoff_alt_m = alt_rel_m
+        self.alt_dem_m = alt_rel_m
+        self._auto_after_takeoff = auto_after
+        self.say(f"Takeoff to {alt_rel_m:.0f} m")
+
+    def _apply_do(self, item: MissionItem) -> None:
+        if item.command == ms.DO_CHANGE_SPEED and item.param2 > 0.0:
+            lo, hi = self.params.get("AIRSPEED_MIN"), self.params.get("AIRSPEED_MAX")
+            self.speed_dem_mps = min(max(item.param2, lo), hi)
+            self.say(f"Airspeed demand {self.speed_dem_mps:.1f} m/s")
+
+    def _item_xy(self, item: MissionItem) -> tuple[float, float]:
+        return self._to_local(item.lat_deg, item.lon_deg)
+
+    def _start_item(
+        self, nav: NavInput, entry: Corner | None, from_xy: tuple[float, float] | None = None
+    ) -> None:
+        """Set up guidance for the current mission item, from `from_xy` (else where we are)."""
+        self.leg = None
+        self.loiter = None
+        self._corner = None
+        idx = self.mission.current
+        item = self.mission.items[idx]
+        ax, ay = from_xy if from_xy is not None else (nav.x_m, nav.y_m)
+        cmd = item.command
+        if cmd == ms.NAV_TAKEOFF:
+            self._begin_takeoff(nav, ms.alt_rel_m(item, self.home_alt_msl_m), auto_after=True)
+            self.mode = Mode.AUTO
+            return
+        if cmd == ms.NAV_RETURN_TO_LAUNCH:
+            self.alt_dem_m = self.params.get("RTL_ALTITUDE")
+            self.leg = Leg(ax, ay, 0.0, 0.0, entry, None)
+            self._target_xy = (0.0, 0.0)
+            return
+        wx, wy = self._item_xy(item)
+        self._target_xy = (wx, wy)
+        self.alt_dem_m = ms.alt_rel_m(item, self.home_alt_msl_m)
+        exit_corner = None
+        if cmd == ms.NAV_WAYPOINT:
+            nxt = self.mission.peek_nav(idx)
+            if nxt is not None and self.mission.items[nxt].command == ms.NAV_WAYPOINT:
+                nx, ny = self._item_xy(self.mission.items[nxt])
+                exit_corner = make_corner(ax, ay, wx, wy, nx, ny, self.params.get("TURN_RADIUS"))
+        self._corner = exit_corner
+        self.leg = Leg(ax, ay, wx, wy, entry, exit_corner)
+
+    def _loiter_for(self, item: MissionItem, wx: float, wy: float) -> _Loiter:
+        radius = abs(item.param3) if item.param3 != 0.0 else self.params.get("LOITER_RADIUS")
+        return _Loiter(wx, wy, radius, item.param3 >= 0.0, ms.alt_rel_m(item, self.home_alt_msl_m))
+
+    def _advance(self, nav: NavInput) -> None:
+        """The current item is done: report it and start the next NAV item."""
+        idx = self.mission.current
+        item = self.mission.items[idx]
+        self.events.append(MissionItemReached(item.seq))
+        entry = self._corner
+        from_xy = self._item_xy(item) if item.command in ms.POSITIONAL else None
+        nxt = self.mission.first_nav(idx + 1, self._apply_do)
+        if nxt is None:
+            self._mission_done = True
+            self.say("Mission complete, loitering")
+            self.leg = None
+            if item.command in ms.POSITIONAL:
+                wx, wy = self._item_xy(item)
+                self.loiter = _Loiter(wx, wy, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+            else:
+                self._loiter_here(nav)
+            return
+        self.mission.current = nxt
+        self._start_item(nav, entry, from_xy)
+
+    # ------------------------------------------------------------------ the outer loop
+    def _tecs_config(self) -> TecsConfig:
+        p = self.params
+        if p.version != self._cfg_version:
+            self._cfg = TecsConfig(
+                time_const_s=p.get("TECS_TIME_CONST"),
+                climb_max_mps=p.get("TECS_CLMB_MAX"),
+                sink_max_mps=p.get("TECS_SINK_MAX"),
+                thr_damp=p.get("TECS_THR_DAMP"),
+                pitch_damp=p.get("TECS_PTCH_DAMP"),
+                integ_gain=p.get("TECS_INTEG_GAIN"),
+                pitch_min_rad=p.get("PTCH_LIM_MIN_DEG") * _DEG,
+                pitch_max_rad=p.get("PTCH_LIM_MAX_DEG") * _DEG,
+                thr_min=p.get("THR_MIN"),
+                thr_max=p.get("THR_MAX"),
+                airspeed_min_mps=p.get("AIRSPEED_MIN"),
+            )
+            self._cfg_version = p.version
+        return self._cfg
+
+    def _fly_loiter(self, nav: NavInput, lo: _Loiter, dt_s: float, period: float, damping: float) -> float:
+        accel, err = lateral.circle(
+            nav.x_m,
+            nav.y_m,
+            nav.ve_mps,
+            nav.vn_mps,
+            lo.cx_m,
+            lo.cy_m,
+            lo.radius_m,
+            lo.clockwise,
+            period,
+            damping,
+        )
+        self.nav.xtrack_error_m = err
+        if not lo.on_circle and abs(err) < 0.25 * lo.radius_m:
+            lo.on_circle = True
+        if lo.on_circle:
+            angle = math.atan2(nav.y_m - lo.cy_m, nav.x_m - lo.cx_m)
+            if lo.last_angle is not None:
+                d = (angle - lo.last_angle + math.pi) % (2.0 * math.pi) - math.pi
+                lo.turns_rad += -d if lo.clockwise else d
+            lo.last_angle = angle
+            lo.time_s += dt_s
+        return accel
+
+    def _loiter_item_done(self, lo: _Loiter) -> bool:
+        item = self.mission.items[self.mission.current]
+        if item.command == ms.NAV_LOITER_TURNS:
+            return lo.turns_rad >= 2.0 * math.pi * max(item.param1, 0.0)
+        if item.command == ms.NAV_LOITER_TIME:
+            return lo.time_s >= max(item.param1, 0.0)
+        return False
+
+    def _lateral(self, nav: NavInput, dt_s: float) -> float:
+        """Lateral acceleration demand of the active mode (right positive, m/s^2)."""
+        p = self.params
+        period, damping = p.get("NAVL1_PERIOD"), p.get("NAVL1_DAMPING")
+        if self.leg is not None:
+            out = self.leg.update(
+                nav.x_m, nav.y_m, nav.ve_mps, nav.vn_mps, period, damping, p.get("WP_RADIUS")
+            )
+            self.nav.xtrack_error_m = out.xtrack_m
+            if out.reached:
+                self._leg_done(nav)
+            return out.accel_right_mps2
+        if self.loiter is not None:
+            accel = self._fly_loiter(nav, self.loiter, dt_s, period, damping)
+            if self.mode == Mode.AUTO and not self._mission_done and self._loiter_item_done(self.loiter):
+                self._advance(nav)
+            return accel
+        return 0.0
+
+    def _leg_done(self, nav: NavInput) -> None:
+        tx, ty = self._target_xy
+        if self.mode == Mode.AUTO and not self._mission_done:
+            item = self.mission.items[self.mission.current]
+            if item.command == ms.NAV_WAYPOINT:
+                self._advance(nav)
+            elif item.command == ms.NAV_RETURN_TO_LAUNCH:
+                self.leg = None
+                self.loiter = _Loiter(0.0, 0.0, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+            else:  # loiter items: arrived, now circle
+                self.leg = None
+                self.loiter = self._loiter_for(item, tx, ty)
+                if item.command == ms.NAV_LOITER_UNLIM:
+                    self.events.append(MissionItemReached(item.seq))
+            return
+        if self.mode in (Mode.GUIDED, Mode.RTL):
+            self.leg = None
+            self.loiter = _Loiter(tx, ty, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+        elif self.mode in (Mode.CRUISE, Mode.TAKEOFF):
+            self._hold_course(nav)
+
+    def _takeoff_check(self, nav: NavInput) -> None:
+        if nav.alt_rel_m < self._takeoff_alt_m - _TAKEOFF_DONE_MARGIN_M:
+            return
+        self.say(f"Takeoff complete at {nav.alt_rel_m:.0f} m")
+        if self.mode == Mode.AUTO:
+            self._advance(nav)
+        elif self._auto_after_takeoff and self.mission.flyable:
+            self.mode = Mode.AUTO
+            self.mission.current = self.mission.first_nav(max(self.mission.current, 1), self._apply_do) or 0
+            if self.mission.items[self.mission.current].command == ms.NAV_TAKEOFF:
+                self._advance(nav)
+            else:
+                self._start_item(nav, None)
+            self.say("Mode AUTO")
+        else:
+            self.mode = Mode.LOITER
+            self._loiter_here(nav)
+            self.alt_dem_m = self._takeoff_alt_m
+            self.say("Mode LOITER")
+
+    def update(self, nav: NavInput, dt_s: float) -> Demands:
+        """One outer-loop step: guidance and energy control for the active mode."""
+        self._last = nav
+        d = self.demands
+        mode = self.mode
+        if mode == Mode.MANUAL:
+            d.attitude_hold = False
+            return d
+        d.attitude_hold = True
+        if mode == Mode.FBWA:
+            d.roll_rad = 0.0
+            d.pitch_rad = self.pitch_trim_rad
+            d.throttle = self.thr_trim
+            return d
+        taking_off = mode == Mode.TAKEOFF or (
+            mode == Mode.AUTO and self.mission.items[self.mission.current].command == ms.NAV_TAKEOFF
+        )
+        accel = self._lateral(nav, dt_s)
+        limit = self.params.get("ROLL_LIMIT_DEG") * _DEG
+        d.roll_rad = lateral.bank_for_accel_rad(accel, limit)
+        if self.loiter is not None:
+            self.alt_dem_m = self.loiter.alt_rel_m
+        cfg = self._tecs_config()
+        pitch, thr = self.tecs.update(
+            cfg, dt_s, self.alt_dem_m, self.speed_dem_mps, nav.alt_rel_m, nav.climb_mps, nav.airspeed_mps
+        )
+        if taking_off:
+            pitch = max(pitch, _TAKEOFF_PITCH_MIN_RAD)
+            self._takeoff_check(nav)
+        d.pitch_rad = pitch
+        d.throttle = thr
+        self._fill_nav(nav, d)
+        return d
+
+    def _fill_nav(self, nav: NavInput, d: Demands) -> None:
+        s = self.nav
+        s.nav_roll_deg = d.roll_rad / _DEG
+        s.nav_pitch_deg = d.pitch_rad / _DEG
+        if self.loiter is not None:
+            tx, ty = self.loiter.cx_m, self.loiter.cy_m
+        else:
+            tx, ty = self._target_xy
+        dx, dy = tx - nav.x_m, ty - nav.y_m
+        s.wp_dist_m = math.hypot(dx, dy)
+        s.target_bearing_deg = math.degrees(math.atan2(dx, dy)) % 360.0
+        s.nav_bearing_deg = (
+            math.degrees(math.atan2(self.leg.ux, self.leg.uy)) % 360.0
+            if self.leg is not None
+            else s.target_bearing_deg
+        )
+        s.alt_error_m = self.alt_dem_m - nav.alt_rel_m
+        s.airspeed_error_mps = self.speed_dem_mps - nav.airspeed_mps

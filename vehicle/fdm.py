@@ -1,0 +1,135 @@
+"""The JSBSim flight dynamics model of one aircraft: load, initial conditions, trim, stepping.
+
+A thin shell around `jsbsim.FGFDMExec` loaded from the package's explicit root
+(`jsbsim_models.ROOT`), quiet (debug level 0). It knows no autopilot logic: it sets initial
+conditions, trims with JSBSim's own longitudinal trim, steps at `FDM_RATE_HZ` and exposes the
+cached property nodes of `vehicle.properties`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import jsbsim
+
+from jsbsim_models import FDM_RATE_HZ, MODEL_NAME, ROOT
+from vehicle.properties import Prop, PropertyNodes
+
+FT_PER_M = 1.0 / 0.3048
+M_PER_FT = 0.3048
+KTS_PER_MPS = 1.0 / 0.514444
+# Steps spun with the motor at trim-ish throttle before trimming: JSBSim's trim cannot find
+# the throttle of a propeller that is not turning yet.
+_WARMUP_STEPS = 20
+_WARMUP_THROTTLE = 0.3
+
+
+class FdmError(RuntimeError):
+    """The model could not be loaded or trimmed."""
+
+
+@dataclass(slots=True, frozen=True)
+class TrimResult:
+    """JSBSim's longitudinal trim at the initial condition."""
+
+    airspeed_mps: float
+    alpha_deg: float
+    pitch_deg: float
+    elevator_rad: float
+    pitch_trim_norm: float
+    throttle: float
+
+
+class Fdm:
+    """One JSBSim instance of the project's UAV."""
+
+    def __init__(self, rate_hz: float = FDM_RATE_HZ) -> None:
+        if not rate_hz > 0:
+            raise ValueError(f"FDM rate must be positive, got {rate_hz}")
+        jsbsim.FGJSBBase().debug_lvl = 0  # silence the banner and load messages
+        self.exec = jsbsim.FGFDMExec(str(ROOT))
+        self.exec.set_debug_level(0)
+        if not self.exec.load_model(MODEL_NAME):
+            raise FdmError(f"JSBSim could not load model {MODEL_NAME!r} from {ROOT}")
+        self.rate_hz = float(rate_hz)
+        self.dt_s = 1.0 / self.rate_hz
+        self.exec.set_dt(self.dt_s)
+        self.nodes = PropertyNodes(self.exec)
+        self.run = self.exec.run  # bound once: the hot loop calls it directly
+
+    def _set_ic(
+        self,
+        lat_deg: float,
+        lon_deg: float,
+        alt_msl_m: float,
+        terrain_m: float,
+        heading_deg: float,
+        airspeed_mps: float,
+    ) -> None:
+        n = self.nodes
+        n.set(Prop.IC_LAT_DEG, lat_deg)
+        n.set(Prop.IC_LON_DEG, lon_deg)
+        n.set(Prop.IC_TERRAIN_FT, terrain_m * FT_PER_M)
+        n.set(Prop.IC_ALT_MSL_FT, alt_msl_m * FT_PER_M)
+        n.set(Prop.IC_PSI_DEG, heading_deg % 360.0)
+        n.set(Prop.IC_VT_KTS, airspeed_mps * KTS_PER_MPS)
+        n.set(Prop.IC_PHI_DEG, 0.0)
+        n.set(Prop.IC_THETA_DEG, 0.0)
+        n.set(Prop.IC_GAMMA_DEG, 0.0)
+        n.set(Prop.IC_P_RADPS, 0.0)
+        n.set(Prop.IC_Q_RADPS, 0.0)
+        n.set(Prop.IC_R_RADPS, 0.0)
+
+    def start(
+        self,
+        lat_deg: float,
+        lon_deg: float,
+        alt_msl_m: float,
+        terrain_m: float,
+        heading_deg: float,
+        airspeed_mps: float,
+    ) -> TrimResult:
+        """Place the aircraft in level flight and trim it there (JSBSim longitudinal trim).
+
+        Deterministic: the same arguments give bit-identical FDM state.
+        """
+        if not 12.0 <= airspeed_mps <= 45.0:
+            raise FdmError(f"cannot trim at {airspeed_mps} m/s (the airframe flies 16..40 m/s)")
+        n = self.nodes
+        n.set(Prop.AP_ATTITUDE_HOLD, 0.0)
+        for prop in (
+            Prop.AILERON_CMD,
+            Prop.ELEVATOR_CMD,
+            Prop.RUDDER_CMD,
+            Prop.PITCH_TRIM_CMD,
+            Prop.ROLL_TRIM_CMD,
+            Prop.YAW_TRIM_CMD,
+        ):
+            n.set(prop, 0.0)
+        n.set(Prop.SET_RUNNING, -1.0)
+        self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+        self.exec.run_ic()
+        n.set(Prop.THROTTLE_CMD, _WARMUP_THROTTLE)
+        for _ in range(_WARMUP_STEPS):
+            self.run()
+        self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+        self.exec.run_ic()
+        try:
+            n.set(Prop.DO_SIMPLE_TRIM, 0.0)  # 0 = longitudinal trim (alpha, throttle, pitch trim)
+        except Exception as exc:  # JSBSim raises TrimFailureError, not exported as a type
+            raise FdmError(f"JSBSim trim failed at {airspeed_mps} m/s: {exc}") from exc
+        return TrimResult(
+            airspeed_mps=n.get(Prop.VT_FPS) * M_PER_FT,
+            alpha_deg=n.get(Prop.ALPHA_DEG),
+            pitch_deg=n.get(Prop.THETA_RAD) * 57.29577951308232,
+            elevator_rad=n.get(Prop.ELEVATOR_POS_RAD),
+            pitch_trim_norm=n.get(Prop.PITCH_TRIM_CMD),
+            throttle=n.get(Prop.THROTTLE_CMD),
+        )
+
+    def set_wind_ned(self, north_mps: float, east_mps: float, down_mps: float) -> None:
+        """Steady wind through JSBSim's atmosphere (direction the air moves toward)."""
+        n = self.nodes
+        n.set(Prop.WIND_NORTH_FPS, north_mps * FT_PER_M)
+        n.set(Prop.WIND_EAST_FPS, east_mps * FT_PER_M)
+        n.set(Prop.WIND_DOWN_FPS, down_mps * FT_PER_M)
