@@ -1,0 +1,273 @@
+"""Time-synchronised local routes: every UAV flies the same flown length C to its formation waypoint.
+
+A route is a heading sequence with leg lengths. It leaves along the UAV's heading h and arrives
+along the formation heading g; between them it passes the key headings phi + 90*s, phi, phi - 90*s
+(a transit heading phi with a lateral excursion to side s, the paper's four-turn design when
+h = g = phi), each change of heading split into turns of at most beta_max. For a fixed heading
+sequence the requirements are linear in the leg lengths l_j:
+
+    sum_j l_j u_j = target - start            (net displacement, 2 equations)
+    sum_j l_j - sum_corners cut(beta) = L     (flown length with arcs, cut = 2R tan(b/2) - R b)
+    l_first >= t_1, l_last >= t_m, interior l_j >= d_s = 2R tan(beta_max/2)
+
+The shortest feasible L is a two-equation linear programme solved exactly by enumerating its
+vertices (pairs of free legs); longer L adds equal length to the two opposite excursion legs,
+which changes nothing else. The common length C is the longest need (with the committed offsets)
+plus a margin; each UAV then takes the template with the common number of turns where it can.
+The printed eq. 12-13 of the paper do not close and are not used (see docs/method.md).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import combinations, pairwise
+
+import numpy as np
+
+from companion.planning.geometry import flown_length, signed_turns_deg, unit, wrap_deg
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
+
+_EPS = 1e-9
+
+
+class RouteInfeasible(ValueError):
+    """No route satisfies the constraints for one UAV; names the UAV (0-based index) and why."""
+
+    def __init__(self, uav_index: int, reason: str) -> None:
+        super().__init__(f"UAV index {uav_index}: {reason}")
+        self.uav_index = uav_index
+        self.reason = reason
+
+
+@dataclass(frozen=True, slots=True)
+class SyncPlan:
+    """Routes of equal flown length (offset included) and the common length C, metres."""
+
+    routes: list[Route]
+    common_length_m: float
+    needs_m: FloatArray = field(default_factory=lambda: np.zeros(0))
+
+
+@dataclass(frozen=True, slots=True)
+class _Template:
+    headings: FloatArray  # (m + 1,) compass heading of each leg
+    turns_deg: FloatArray  # (m,) unsigned turn at each corner
+    lower_m: FloatArray  # (m + 1,) shortest allowed leg
+    cut_m: float  # polyline length minus flown length
+    stretch: tuple[int, int]  # the two opposite excursion legs that absorb extra length
+    name: str
+
+    @property
+    def turn_count(self) -> int:
+        return len(self.turns_deg)
+
+
+def _chain(a: float, b: float, max_turn_deg: float) -> list[float]:
+    """Headings after a, ending at b, in equal steps of at most max_turn_deg (shorter way round)."""
+    diff = float(wrap_deg(b - a))
+    if abs(diff) < 1e-9:
+        return []
+    steps = math.ceil(abs(diff) / max_turn_deg - 1e-9)
+    return [a + diff * (k + 1) / steps for k in range(steps)]
+
+
+def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _Template:
+    keys = [h, phi + 90.0 * side, phi, phi - 90.0 * side, g]
+    seq = [h]
+    marks: list[int] = []
+    for a, b in pairwise(keys):
+        seq += _chain(a, b, kin.max_turn_deg)
+        marks.append(len(seq) - 1)
+    headings = np.array(seq) % 360.0
+    turns = np.abs(wrap_deg(np.diff(headings)))
+    if np.any(turns < 1e-9):
+        raise AssertionError("chains never produce a zero turn")
+    tangent = kin.turn_radius_m * np.tan(np.radians(turns) / 2.0)
+    lower = np.full(len(headings), kin.min_leg_m)
+    lower = np.maximum(lower, np.concatenate([[0.0], tangent]) + np.concatenate([tangent, [0.0]]))
+    lower[0] = tangent[0] if len(tangent) else 0.0
+    lower[-1] = tangent[-1] if len(tangent) else 0.0
+    beta = np.radians(turns)
+    cut = float(np.sum(2.0 * kin.turn_radius_m * np.tan(beta / 2.0) - kin.turn_radius_m * beta))
+    return _Template(
+        headings, turns, lower, cut, (marks[0], marks[2]), f"phi={phi % 360:.1f} side={side:+.0f}"
+    )
+
+
+def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
+    """Leg lengths of the shortest polyline with the template's headings and net displacement."""
+    u = unit(tpl.headings)
+    r = disp - u.T @ tpl.lower_m  # displacement left after every leg at its minimum
+    pairs = np.array(list(combinations(range(len(u)), 2)))
+    uj, uk = u[pairs[:, 0]], u[pairs[:, 1]]
+    det = uj[:, 0] * uk[:, 1] - uj[:, 1] * uk[:, 0]
+    ok = np.abs(det) > 1e-9
+    det = np.where(ok, det, 1.0)
+    xj = (r[0] * uk[:, 1] - r[1] * uk[:, 0]) / det
+    xk = (uj[:, 0] * r[1] - uj[:, 1] * r[0]) / det
+    tol = 1e-9 * (1.0 + float(np.hypot(*disp)))
+    feasible = ok & (xj >= -tol) & (xk >= -tol)
+    if not np.any(feasible):
+        return None
+    total = np.where(feasible, np.maximum(xj, 0) + np.maximum(xk, 0), np.inf)
+    best = int(np.argmin(total))
+    legs = tpl.lower_m.copy()
+    legs[pairs[best, 0]] += max(xj[best], 0.0)
+    legs[pairs[best, 1]] += max(xk[best], 0.0)
+    return legs
+
+
+def _candidates(start: Pose, target: Pose, kin: Kinematics) -> list[_Template]:
+    """Templates in preference order: fewest turns first, transit along the formation heading first."""
+    h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
+    d = target.xy - start.xy
+    bearing = float(np.degrees(np.arctan2(d[0], d[1]))) if np.hypot(*d) > 1e-6 else g
+    lateral = float(np.dot(d, unit(g + 90.0)))
+    first = 1.0 if lateral >= 0 else -1.0
+    phis = [g, h, bearing] + [g + 30.0 * k for k in range(1, 12)]
+    out: list[_Template] = []
+    seen: set[tuple[float, float]] = set()
+    for phi in phis:
+        for side in (first, -first):
+            key = (round(phi % 360.0, 6), side)
+            if key not in seen:
+                seen.add(key)
+                out.append(_template(h, g, phi, side, kin))
+    order = sorted(range(len(out)), key=lambda i: (out[i].turn_count, i))
+    return [out[i] for i in order]
+
+
+@dataclass(slots=True)
+class _Option:
+    tpl: _Template
+    legs: FloatArray  # shortest polyline legs
+    need_m: float  # shortest flown length
+
+
+class _UavOptions:
+    """One UAV's feasible templates grouped by turn count, solved lazily level by level."""
+
+    def __init__(self, start: Pose, target: Pose, kin: Kinematics) -> None:
+        self._disp = target.xy - start.xy
+        self._by_turns: dict[int, list[_Template]] = {}
+        for tpl in _candidates(start, target, kin):
+            self._by_turns.setdefault(tpl.turn_count, []).append(tpl)
+        self._solved: dict[int, list[_Option]] = {}
+
+    def level(self, turns: int) -> list[_Option]:
+        """Feasible options with exactly `turns` turns, shortest need first."""
+        if turns not in self._solved:
+            opts = []
+            for tpl in self._by_turns.get(turns, []):
+                legs = _shortest_legs(tpl, self._disp)
+                if legs is not None:
+                    opts.append(_Option(tpl, legs, float(legs.sum()) - tpl.cut_m))
+            opts.sort(key=lambda o: o.need_m)
+            self._solved[turns] = opts
+        return self._solved[turns]
+
+    def fewest_turns(self) -> int | None:
+        """The smallest turn count with a feasible route, or None."""
+        return next((k for k in sorted(self._by_turns) if self.level(k)), None)
+
+    def all_levels(self) -> list[int]:
+        return sorted(self._by_turns)
+
+
+def shortest_need_m(start: Pose, target: Pose, kin: Kinematics) -> float:
+    """Shortest flown length of a constraint-satisfying route (fewest turns); inf if none."""
+    opts = _UavOptions(start, target, kin)
+    k = opts.fewest_turns()
+    return math.inf if k is None else opts.level(k)[0].need_m
+
+
+def _build(option: _Option, start: Pose, target: Pose, length_m: float, kin: Kinematics) -> Route:
+    tpl = option.tpl
+    extra = length_m - option.need_m
+    legs = option.legs.copy()
+    legs[tpl.stretch[0]] += extra / 2.0
+    legs[tpl.stretch[1]] += extra / 2.0
+    steps = legs[:, None] * unit(tpl.headings)
+    wps = np.vstack([start.xy, start.xy + np.cumsum(steps, axis=0)])
+    wps[-1] = target.xy
+    flown = flown_length(wps, kin.turn_radius_m)
+    meta: dict[str, object] = {"turns": tpl.turn_count, "template": tpl.name, "extra_m": float(extra)}
+    return Route(waypoints=wps, length_m=flown, meta=meta)
+
+
+def plan_synchronised_routes(
+    starts: Sequence[Pose],
+    targets: Sequence[Pose],
+    kin: Kinematics,
+    offsets_m: Sequence[float] | None = None,
+    margin_m: float | None = None,
+) -> SyncPlan:
+    """Routes from each start to its target with offsets_m[i] + length_i == C for every UAV.
+
+    offsets_m[i] is length already committed before starts[i] (launch delay * V, or a path flown
+    first); margin_m (default d_s / 10) is added to the longest need. Raises RouteInfeasible.
+    """
+    n = len(starts)
+    if len(targets) != n:
+        raise ValueError(f"{n} starts but {len(targets)} targets")
+    if n == 0:
+        return SyncPlan([], 0.0, np.zeros(0))
+    off = np.zeros(n) if offsets_m is None else np.asarray(offsets_m, dtype=float)
+    if off.shape != (n,) or not np.all(np.isfinite(off)):
+        raise ValueError(f"offsets_m must be {n} finite numbers")
+    margin = kin.min_leg_m / 10.0 if margin_m is None else float(margin_m)
+    if margin < 0:
+        raise ValueError("margin_m must be >= 0")
+    options = [_UavOptions(s, t, kin) for s, t in zip(starts, targets, strict=True)]
+    fewest = [o.fewest_turns() for o in options]
+    for i, k in enumerate(fewest):
+        if k is None:
+            raise RouteInfeasible(i, "no route with turns <= max_turn_deg and legs >= d_s reaches the target")
+    levels = [int(k) for k in fewest if k is not None]
+    needs = np.array([o.level(k)[0].need_m for o, k in zip(options, levels, strict=True)])
+    common = float(np.max(needs + off)) + margin
+    common_turns = max(levels)
+    routes = []
+    for i, opts in enumerate(options):
+        budget = common - off[i]
+        order = [common_turns] + [k for k in opts.all_levels() if k != common_turns]
+        fits = [o for k in order for o in opts.level(k) if o.need_m <= budget + 1e-9][:1]
+        if not fits:
+            raise RouteInfeasible(
+                i, f"needs {needs[i]:.1f} m but only {budget:.1f} m is left after its offset"
+            )
+        route = _build(fits[0], starts[i], targets[i], budget, kin)
+        route.meta["offset_m"] = float(off[i])
+        routes.append(route)
+    return SyncPlan(routes, common, needs)
+
+
+def route_violations(
+    route: Route, start: Pose, target: Pose, kin: Kinematics, tol_m: float = 1e-6
+) -> list[str]:
+    """What (if anything) breaks the contract: ends, departure/arrival headings, turns, legs, length."""
+    w = np.asarray(route.waypoints, dtype=float)
+    bad: list[str] = []
+    if np.hypot(*(w[0] - start.xy)) > tol_m:
+        bad.append("does not start at the start position")
+    if np.hypot(*(w[-1] - target.xy)) > tol_m:
+        bad.append("does not end at the target")
+    legs = np.diff(w, axis=0)
+    length = np.hypot(legs[:, 0], legs[:, 1])
+    if abs(float(wrap_deg(np.degrees(np.arctan2(*legs[0])) - start.heading_deg))) > 1e-6:
+        bad.append("first leg does not leave along the start heading")
+    if abs(float(wrap_deg(np.degrees(np.arctan2(*legs[-1])) - target.heading_deg))) > 1e-6:
+        bad.append("last leg does not arrive on the target heading")
+    turns = np.abs(signed_turns_deg(w))
+    if np.any(turns > kin.max_turn_deg + 1e-6):
+        bad.append(f"turn of {turns.max():.2f} deg exceeds {kin.max_turn_deg}")
+    if len(length) > 2 and np.any(length[1:-1] < kin.min_leg_m - tol_m):
+        bad.append(f"interior leg {length[1:-1].min():.2f} m shorter than d_s {kin.min_leg_m:.2f} m")
+    try:
+        if abs(flown_length(w, kin.turn_radius_m) - route.length_m) > 1e-6 * max(1.0, route.length_m):
+            bad.append("length_m is not the flown length")
+    except ValueError as exc:
+        bad.append(str(exc))
+    return bad
