@@ -14,6 +14,7 @@ from typing import Any
 import uvicorn
 from pydantic import ValidationError
 
+from companion.net import MissingKeyError, resolve_key
 from gcs.app import create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 
@@ -35,6 +36,17 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--max-body-bytes", type=int, help="request body limit (default 262144)")
     parser.add_argument("--tlog-max-bytes", type=int, help="size at which a tlog rotates")
     parser.add_argument("--tlog-keep-files", type=int, help="rotated tlogs kept per aircraft")
+    parser.add_argument(
+        "--swarm-bus-port",
+        type=int,
+        help="join the UDP swarm bus on this port (default: no bus, commands stay pending)",
+    )
+    parser.add_argument("--swarm-bus-broadcast", help="swarm bus broadcast address (default 127.255.255.255)")
+    parser.add_argument("--key-file", type=Path, help="swarm key file (default: SWARM_KEY)")
+    parser.add_argument(
+        "--insecure", dest="insecure_demo_key", action="store_true", default=None,
+        help="demo only: use the public swarm key anyone can forge",
+    )  # fmt: skip
     return parser
 
 
@@ -62,13 +74,19 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ValidationError) as exc:
         print(f"python -m gcs: {exc}", file=sys.stderr)
         return 2
+    if settings.swarm_bus_port is not None:
+        try:
+            resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
+        except MissingKeyError as exc:
+            print(f"python -m gcs: {exc}", file=sys.stderr)
+            return 2
     token, generated = resolve_token(settings)
     url = f"http://{settings.host}:{settings.port}/"
     if generated:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
     app = create_app(settings, token=token)
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info")
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", ws="websockets-sansio")
     return 0
 
 

@@ -15,8 +15,10 @@ from contextlib import asynccontextmanager
 from fastapi import FastAPI
 from fastapi.staticfiles import StaticFiles
 
+from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR
+from gcs.bus_sink import BusSink
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink
@@ -30,6 +32,15 @@ from gcs.tlog import RotatingTlog
 DB_NAME = "gcs.sqlite3"
 
 
+async def open_bus_sink(settings: GcsSettings, store: Store) -> BusSink:
+    """Join the swarm bus as the ground station (node 255); MissingKeyError without a key."""
+    key = resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
+    assert settings.swarm_bus_port is not None
+    config = UdpBusConfig(port=settings.swarm_bus_port, broadcast_addr=settings.swarm_bus_broadcast)
+    bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config)
+    return BusSink(bus, store, frozenset(a.id for a in settings.aircraft))
+
+
 def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: str | None = None) -> FastAPI:
     """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it)."""
     bearer = token if token is not None else resolve_token(settings)[0]
@@ -39,13 +50,20 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.data_dir / DB_NAME)
         fleet = Fleet([a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s)
+        try:
+            bus_sink = (
+                await open_bus_sink(settings, store) if sink is None and settings.swarm_bus_port else None
+            )
+        except BaseException:
+            store.close()
+            raise
         state = GcsState(
             settings=settings,
             token=bearer,
             store=store,
             fleet=fleet,
             fanout=FanOut(settings.ws_queue_frames),
-            sink=sink if sink is not None else UnwiredSink(),
+            sink=sink or bus_sink or UnwiredSink(),
             http_requests=http_requests,
         )
         app.state.gcs = state
@@ -61,6 +79,8 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             async with asyncio.TaskGroup() as group:
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
+                if bus_sink is not None:
+                    tasks.append(group.create_task(bus_sink.run()))
                 try:
                     yield
                 finally:
@@ -69,6 +89,8 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         finally:
             for tlog in tlogs:
                 tlog.close()
+            if bus_sink is not None:
+                bus_sink.close()
             store.close()
 
     app = FastAPI(

@@ -75,6 +75,12 @@ class GcsSettings(BaseSettings):
     reconnect_min_s: float = Field(default=0.2, gt=0)
     reconnect_max_s: float = Field(default=5.0, gt=0)
     tlog_max_bytes: int = Field(default=16 * 1024 * 1024, ge=4096, description="per tlog file")
+    swarm_bus_port: int | None = Field(
+        default=None, ge=1, le=65535, description="UDP swarm bus port; None = no bus, commands stay pending"
+    )
+    swarm_bus_broadcast: str = "127.255.255.255"
+    key_file: Path | None = Field(default=None, description="swarm key file; else SWARM_KEY")
+    insecure_demo_key: bool = Field(default=False, description="demo only: the public key anyone can forge")
     tlog_keep_files: int = Field(default=3, ge=1, description="rotated files kept per aircraft")
 
     @field_validator("aircraft", mode="before")

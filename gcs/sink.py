@@ -28,6 +28,10 @@ class OutboundCommand:
     body: dict[str, Any]
 
 
+class SinkError(RuntimeError):
+    """The sink cannot take this command (e.g. too large for one bus frame): status `failed`."""
+
+
 class CommandSink(Protocol):
     async def submit(self, command: OutboundCommand) -> bool:
         """Hand the command on; True only when it is really on its way (status `sent`)."""

@@ -7,7 +7,7 @@ from typing import Any
 from fastapi.concurrency import run_in_threadpool
 
 from gcs.api.models import ErrorOut
-from gcs.sink import OutboundCommand
+from gcs.sink import OutboundCommand, SinkError
 from gcs.state import GcsState
 from gcs.store import CommandRecord
 
@@ -21,11 +21,15 @@ NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut, "descript
 async def submit_command(
     gcs: GcsState, kind: str, body: dict[str, Any], scenario_id: str | None = None
 ) -> CommandRecord:
-    """Store the command (`pending`), hand it to the sink, and mark it `sent` if the sink took it."""
+    """Store the command (`pending`), hand it to the sink: `sent` if it took it, `failed` if it cannot."""
     record = await run_in_threadpool(gcs.store.add_command, kind, body, scenario_id)
     gcs.commands_accepted[kind] += 1
-    if await gcs.sink.submit(OutboundCommand(record.id, kind, body)):
-        updated = await run_in_threadpool(gcs.store.update_command, record.id, "sent")
-        if updated is not None:
-            record = updated
-    return record
+    try:
+        delivered = await gcs.sink.submit(OutboundCommand(record.id, kind, body))
+    except SinkError as exc:
+        updated = await run_in_threadpool(
+            gcs.store.update_command, record.id, "failed", None, {"error": str(exc)}
+        )
+    else:
+        updated = await run_in_threadpool(gcs.store.update_command, record.id, "sent") if delivered else None
+    return updated or record

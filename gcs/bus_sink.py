@@ -1,0 +1,84 @@
+"""The real command sink: commands go onto the swarm bus, Progress comes back into the store.
+
+`BusSink.submit` seals a `companion.net.Command` (sender 255, the ground station) and
+broadcasts it; `BusSink.run` receives verified envelopes and folds Progress and refusing
+Acks into the command's stored status. A scenario `start` has no bus message in protocol
+version 1, so it is recorded but not sent (submit answers False, the status stays pending).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+
+from fastapi.concurrency import run_in_threadpool
+
+from companion.net import Ack, Command, MessageError, Progress, SwarmBus
+from companion.net.messages import COMMAND_KINDS
+from gcs.progress import ProgressTracker
+from gcs.sink import OutboundCommand, SinkError, apply_progress
+from gcs.store import Store
+
+log = logging.getLogger(__name__)
+
+
+class BusSink:
+    """Commands out, progress in, over one `SwarmBus` node."""
+
+    name = "swarm-bus"
+
+    def __init__(
+        self,
+        bus: SwarmBus,
+        store: Store,
+        expected_aircraft: frozenset[int],
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        self.bus = bus
+        self.store = store
+        self.clock = clock
+        self.tracker = ProgressTracker(expected_aircraft)
+        self.progress_received = 0
+
+    async def submit(self, command: OutboundCommand) -> bool:
+        if command.kind not in COMMAND_KINDS:
+            return False
+        try:
+            self.bus.send(Command(command_id=command.id, kind=command.kind, body=command.body), self.clock())
+        except (MessageError, ValueError) as exc:
+            raise SinkError(f"cannot put command {command.id} on the swarm bus: {exc}") from exc
+        return True
+
+    async def run(self) -> None:
+        """Receive until cancelled; every Progress or refusing Ack updates its command."""
+        while True:
+            envelope = await self.bus.recv(self.clock)
+            message = envelope.message
+            if isinstance(message, Progress):
+                self.progress_received += 1
+                summary = self.tracker.update(
+                    message.command_id,
+                    message.aircraft_id,
+                    message.status,
+                    message.comm_rounds,
+                    message.metrics,
+                )
+                await run_in_threadpool(
+                    apply_progress, self.store, message.command_id, summary.status, summary.comm_rounds,
+                    summary.metrics,
+                )  # fmt: skip
+            elif isinstance(message, Ack) and not message.ok and message.plan_id == 0:
+                log.info(
+                    "aircraft %d refused command %d: %s",
+                    message.aircraft_id,
+                    message.command_id,
+                    message.detail,
+                )
+                await run_in_threadpool(
+                    apply_progress, self.store, message.command_id, "failed", None,
+                    {"refused_by": float(message.aircraft_id)},
+                )  # fmt: skip
+
+    def close(self) -> None:
+        self.bus.close()
