@@ -1,0 +1,200 @@
+"""Formation obstacle avoidance (paper section 4, Algorithms 1-3): the `avoid` command's plan.
+
+plan_avoidance takes the swarm's start poses (on a common heading, upstream of the area), the
+rectangular area, its circular obstacles and the formation to re-form after it. It finds the
+channels through the obstacles (Delaunay gates, hull entries and exits, A*), the bands along
+the side walls, splits the swarm by channel capacity (eq. 15-16), sends the excess around the
+area, and re-assembles everyone into `reform` beyond the area with synchronised arrival: each
+UAV's transit path is its offset for routes.plan_synchronised_routes, so all full routes have
+the same flown length. Every route is checked as flown (arcs of radius R) for clearance from
+every obstacle edge and for separation between UAVs flying together; the plan reports both.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from itertools import product
+
+import numpy as np
+
+from companion.planning.assignment import assign_slots
+from companion.planning.formations import FormationSpec, slot_offsets, slot_positions
+from companion.planning.geometry import flown_length
+from companion.planning.obstacles.clearance import min_clearance_m, min_separation_m
+from companion.planning.obstacles.crossing import AvoidanceInfeasible, Params, plan_crossing
+from companion.planning.obstacles.model import (
+    Area,
+    Circle,
+    TravelFrame,
+    circles_array,
+    make_scene,
+    travel_heading_deg,
+)
+from companion.planning.obstacles.paths import drop_collinear
+from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
+
+__all__ = ["AvoidanceInfeasible", "AvoidancePlan", "SubFormation", "plan_avoidance"]
+
+_HEADING_TOL_DEG = 1e-3
+_REFORM_STRETCH = (1.0, 1.5, 2.0, 3.0)
+
+
+@dataclass(frozen=True, slots=True)
+class SubFormation:
+    """UAVs (indices into starts) crossing together, and the line they follow (k x 2, local m)."""
+
+    id: int
+    members: list[int]
+    channel: FloatArray
+    kind: str = "hull"  # "hull", "strip_low", "strip_high", "open", "around_low", "around_high"
+
+
+@dataclass(frozen=True, slots=True)
+class AvoidancePlan:
+    """Full routes (start -> area -> re-formed), sub-formations and the safety figures, metres."""
+
+    routes: list[Route]
+    subformations: list[SubFormation]
+    common_length_m: float
+    min_clearance_m: float  # along the flown routes, from every obstacle edge (inf: no obstacle)
+    min_separation_m: float  # between UAVs flying their routes together (sampled every step)
+    obstacle_violations: int  # routes that come closer than safety_m to an obstacle
+    separation_violations: int  # 1 if some pair comes closer than safety_m, else 0
+    channels_found: int  # passages through or beside the obstacles (before the split)
+    passable: bool  # False: no channel, everyone flies around
+    notes: list[str] = field(default_factory=list)
+
+
+def _check_inputs(starts: Sequence[Pose], kin: Kinematics, spacing_m: float, safety_m: float) -> float:
+    if not starts:
+        raise ValueError("plan_avoidance needs at least one start pose")
+    if not (kin.turn_radius_m > 0 and 0 < kin.max_turn_deg < 180 and kin.speed_mps > 0):
+        raise ValueError("kinematics need turn_radius_m > 0, 0 < max_turn_deg < 180, speed_mps > 0")
+    if not (math.isfinite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"spacing_m must be positive, got {spacing_m!r}")
+    if not (math.isfinite(safety_m) and safety_m > 0):
+        raise ValueError(f"safety_m must be positive, got {safety_m!r}")
+    heading = travel_heading_deg(starts)
+    for i, p in enumerate(starts):
+        off = abs((p.heading_deg - heading + 180.0) % 360.0 - 180.0)
+        if off > _HEADING_TOL_DEG:
+            raise ValueError(
+                f"start {i} heads {p.heading_deg} deg, the swarm {heading:.3f} deg: avoidance plans "
+                "from a swarm on a common heading (fly a formation command first)"
+            )
+    return heading
+
+
+def _reform(
+    exits: FloatArray,
+    heading: float,
+    reform: FormationSpec,
+    kin: Kinematics,
+    offsets: FloatArray,
+    ref_y: float,
+    frame: TravelFrame,
+    stretch: float,
+) -> tuple[list[Route], float]:
+    """Synchronised routes from the exit line into `reform`, offsets = transit lengths."""
+    n = len(exits)
+    along = slot_offsets(reform, n)[:, 0]
+    spread = float(np.max(np.abs(exits[:, 1] - ref_y)))
+    depth = float(along.max() - along.min())
+    ahead = stretch * max(4.0 * kin.min_leg_m, spread) + depth + float(along.max())
+    ref_local = frame.to_local(np.array([[exits[:, 0].max() + ahead, ref_y]]))[0]
+    slots = slot_positions(reform, n, ref_local, heading)
+    exit_local = frame.to_local(exits)
+    slot_of = assign_slots(exit_local, slots)
+    starts = [Pose(float(x), float(y), heading) for x, y in exit_local]
+    targets = [Pose(float(slots[k, 0]), float(slots[k, 1]), heading) for k in slot_of]
+    plan = plan_synchronised_routes(starts, targets, kin, offsets_m=offsets.tolist())
+    return plan.routes, plan.common_length_m
+
+
+def plan_avoidance(
+    starts: Sequence[Pose],
+    area: Area,
+    obstacles: Sequence[Circle],
+    reform: FormationSpec,
+    kin: Kinematics,
+    *,
+    spacing_m: float = 100.0,
+    safety_m: float = 50.0,
+    omega: float = 1.0,
+    step_m: float = 10.0,
+) -> AvoidancePlan:
+    """Plan the swarm through (and around) the obstacle area and back into `reform`.
+
+    starts: one pose per UAV, all on the same heading (the direction of travel), upstream of
+    the area. spacing_m: d, the lateral interval of UAVs in a channel (eq. 15). safety_m:
+    d_safe, the least distance from any obstacle edge and between UAVs. omega: eq. 15's
+    scale in (0, 1]. step_m: sampling step of the flown-path checks. Raises ValueError for
+    bad input and AvoidanceInfeasible when not even flying around the area is safe. Every
+    route arrives at its slot at the same moment (equal flown lengths, same speed).
+    """
+    heading = _check_inputs(starts, kin, spacing_m, safety_m)
+    frame = TravelFrame(heading)
+    scene = make_scene(area, obstacles, frame, safety_m)
+    xy = frame.to_travel(np.array([p.xy for p in starts], dtype=float))
+    if np.any(xy[:, 0] >= scene.x_min_m):
+        raise ValueError("every start must be upstream of the area (before its entry edge)")
+    params = Params(spacing_m, safety_m, omega, step_m)
+    crossing = plan_crossing(xy, scene, kin, params)
+    transit = [frame.to_local(p) for p in crossing.paths]
+    offsets = np.array([flown_length(p, kin.turn_radius_m) for p in transit])
+    exits = np.array([p[-1] for p in crossing.paths])
+    circles = circles_array(obstacles)
+    ref_y = float(np.mean(xy[:, 1]))
+    notes: list[str] = []
+    best: tuple[float, list[Route], float] | None = None
+    span = float(exits[:, 1].max() - exits[:, 1].min())
+    sides = (ref_y, float(exits[:, 1].max()) + span, float(exits[:, 1].min()) - span)
+    for stretch, ref_y in product(_REFORM_STRETCH, sides):
+        try:
+            tails, common = _reform(exits, heading, reform, kin, offsets, ref_y, frame, stretch)
+        except RouteInfeasible as exc:
+            notes.append(f"re-forming {stretch}x downstream: {exc}")
+            continue
+        routes = [_join(t, tail, kin) for t, tail in zip(transit, tails, strict=True)]
+        sep = min_separation_m([r.waypoints for r in routes], kin.turn_radius_m, step_m)
+        if best is None or sep > best[0]:
+            best = (sep, routes, common)
+        if sep >= params.separation_m:
+            break
+    if best is None:
+        raise AvoidanceInfeasible("; ".join(notes) or "no re-forming route")
+    sep, routes, common = best
+    owner = {m: g for g, grp in enumerate(crossing.groups) for m in grp.members}
+    for i, r in enumerate(routes):
+        r.meta.update(subformation=owner[i], transit_m=float(offsets[i]))
+    clear = [min_clearance_m([r.waypoints], circles, kin.turn_radius_m, step_m) for r in routes]
+    subs = [
+        SubFormation(g, list(grp.members), frame.to_local(grp.centreline), grp.kind)
+        for g, grp in enumerate(crossing.groups)
+    ]
+    passable = any(not s.kind.startswith("around") for s in subs) or bool(crossing.channels)
+    if not crossing.channels:
+        notes.append("no passage through or beside the obstacles: the whole swarm flies around the area")
+    return AvoidancePlan(
+        routes=routes,
+        subformations=subs,
+        common_length_m=common,
+        min_clearance_m=float(min(clear)) if clear else math.inf,
+        min_separation_m=sep,
+        obstacle_violations=int(sum(c < safety_m for c in clear)),
+        separation_violations=int(sep < safety_m),
+        channels_found=len(crossing.channels),
+        passable=passable,
+        notes=notes,
+    )
+
+
+def _join(transit: FloatArray, tail: Route, kin: Kinematics) -> Route:
+    """Transit path + re-forming tail as one route (the joint is straight, so lengths add)."""
+    wps = drop_collinear(np.vstack([transit, tail.waypoints[1:]]))
+    length = flown_length(wps, kin.turn_radius_m)
+    meta: dict[str, object] = dict(tail.meta)
+    return Route(waypoints=wps, length_m=length, meta=meta)

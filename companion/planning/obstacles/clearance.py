@@ -1,0 +1,98 @@
+"""Safety checks on routes as they are flown (tangent arcs of radius R included).
+
+Obstacle clearance: least distance from any flown point to any circle's edge. Separation:
+every UAV starts its route at the same moment and flies it at the same constant speed, so at
+time t each one is at arc length V t; routes are sampled on one arc-length grid (after its
+end a route continues straight on, as geometry.FlownPath does) and the least pairwise
+distance over the grid is reported. Between samples two UAVs close by at most one step, so
+the true minimum is >= the sampled one minus `step_m`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from companion.planning.geometry import FlownPath, sample_flown_path
+from companion.planning.types import FloatArray
+
+_NEAREST = 8
+
+
+def edge_distance_m(points: FloatArray, circles: FloatArray) -> FloatArray:
+    """Distance (m) from each point to the nearest circle edge (negative inside); inf without circles."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(circles) == 0 or len(pts) == 0:
+        return np.full(len(pts), math.inf)
+    k = min(_NEAREST, len(circles))
+    dist, idx = cKDTree(circles[:, :2]).query(pts, k=k)
+    dist, idx = dist.reshape(len(pts), k), idx.reshape(len(pts), k)
+    best = (dist - circles[idx, 2]).min(axis=1)
+    # exact when no farther circle can be nearer: its edge is >= its centre distance - r_max
+    unsure = best > dist[:, -1] - circles[:, 2].max()
+    if k < len(circles) and np.any(unsure):
+        p = pts[unsure]
+        full = np.hypot(p[:, None, 0] - circles[None, :, 0], p[:, None, 1] - circles[None, :, 1])
+        best[unsure] = (full - circles[None, :, 2]).min(axis=1)
+    return best
+
+
+def min_clearance_m(
+    routes: Sequence[FloatArray], circles: FloatArray, turn_radius_m: float, step_m: float = 10.0
+) -> float:
+    """Least clearance (m) from any circle edge along the flown routes; inf without obstacles."""
+    if len(circles) == 0 or not routes:
+        return math.inf
+    pts = np.vstack([sample_flown_path(w, turn_radius_m, step_m) for w in routes])
+    return float(edge_distance_m(pts, circles).min())
+
+
+def synchronised_positions(routes: Sequence[FloatArray], turn_radius_m: float, step_m: float) -> FloatArray:
+    """(samples x UAVs x 2) positions on a common arc-length grid (same start, same speed)."""
+    paths = [FlownPath(np.asarray(w, dtype=float), turn_radius_m) for w in routes]
+    longest = max(p.length_m for p in paths)
+    s = np.linspace(0.0, longest, max(2, math.ceil(longest / step_m) + 1))
+    return np.stack([p.at(s) for p in paths], axis=1)
+
+
+def close_pairs(
+    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float, within_m: float
+) -> FloatArray:
+    """(k x 2) UAV index pairs that come closer than within_m at some common sample time."""
+    if len(routes) < 2:
+        return np.zeros((0, 2), dtype=int)
+    pos = synchronised_positions(routes, turn_radius_m, step_m)
+    n_s, n_u = pos.shape[:2]
+    lift = np.repeat(np.arange(n_s, dtype=float) * 4.0 * within_m, n_u)[:, None]
+    pts = np.hstack([pos.reshape(-1, 2), lift])
+    pairs = cKDTree(pts).query_pairs(within_m, output_type="ndarray") % n_u
+    return np.unique(np.sort(pairs, axis=1), axis=0) if len(pairs) else pairs
+
+
+def min_separation_m(
+    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float = 10.0, near_m: float = 1000.0
+) -> float:
+    """Least distance (m) between two UAVs flying their routes together; inf for fewer than two.
+
+    Pairs closer than near_m are found with a k-d tree over (x, y, time); when no pair ever
+    comes that close, the exact minimum is computed pair by pair.
+    """
+    if len(routes) < 2:
+        return math.inf
+    pos = synchronised_positions(routes, turn_radius_m, step_m)
+    n_s, n_u = pos.shape[:2]
+    lift = np.repeat(np.arange(n_s, dtype=float) * 4.0 * near_m, n_u)[:, None]
+    pts = np.hstack([pos.reshape(-1, 2), lift])
+    pairs = cKDTree(pts).query_pairs(near_m, output_type="ndarray")
+    if len(pairs):
+        d = np.hypot(*(pts[pairs[:, 0], :2] - pts[pairs[:, 1], :2]).T)
+        return float(d.min())
+    best = math.inf
+    for i in range(n_u):
+        d = np.hypot(*(pos[:, i + 1 :, :] - pos[:, i : i + 1, :]).transpose(2, 0, 1))
+        if d.size:
+            best = min(best, float(d.min()))
+    return best
