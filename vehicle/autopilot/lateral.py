@@ -6,7 +6,8 @@ y north). Accelerations are "to the right" of the ground track, m/s^2, positive 
   (1/pi) * damping * period * groundspeed and gain 4 * damping^2.
 - `circle`: centripetal feed-forward Vt^2/R plus a PD on the radius error whose gains equal
   the small-angle L1 gains (same period and damping); the radius error is clamped to the L1
-  distance so a far-away circle is approached along a spiral instead of orbited.
+  distance; outside the circle an L1 capture toward the centre takes over whenever it asks
+  for the gentler turn (ArduPlane's switch-over), so a distant circle is not orbited.
 Pure functions; no state, no allocation beyond the returned tuple.
 """
 
@@ -80,6 +81,16 @@ def circle(
     a_center = k * vg * vg / (l1 * l1) * clamped + k * vg / l1 * v_out
     if v_tan > 0.0:
         a_center += v_tan * v_tan / radius_m
+    if error > 0.0:
+        # outside: L1 capture toward the centre when it asks for the gentler turn (ArduPlane's
+        # switch-over), so a distant circle is approached directly, not orbited
+        to_left = ve_mps * (-dy) - vn_mps * (-dx)
+        eta = math.atan2(-to_left, -(ve_mps * dx + vn_mps * dy))
+        eta = _HALF_PI if eta > _HALF_PI else -_HALF_PI if eta < -_HALF_PI else eta
+        a_cap = k * vg * vg / l1 * math.sin(eta)
+        a_cap_dir = a_cap if clockwise else -a_cap
+        if a_cap_dir < a_center:
+            a_center = a_cap_dir
     return (a_center if clockwise else -a_center), error
 
 
