@@ -6,6 +6,8 @@ import math
 import random
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.net import (
     Ack,
@@ -187,3 +189,32 @@ def test_a_node_must_share_its_stats_with_its_transport() -> None:
     bus = SwarmBus.memory(medium, node_id=1, key=KEY, boot_s=0.0)
     with pytest.raises(ValueError, match="share one BusStats"):
         SwarmBus(bus.node, medium.attach(2))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    n=st.integers(2, 6),
+    loss=st.floats(0.0, 1.0),
+    jitter_s=st.floats(0.0, 2.0),
+    cut=st.frozensets(st.integers(1, 6), max_size=3),
+    seed=st.integers(0, 2**16),
+    steps=st.integers(1, 8),
+)
+def test_every_offered_frame_is_delivered_dropped_or_rejected_exactly_once(
+    n: int, loss: float, jitter_s: float, cut: frozenset[int], seed: int, steps: int
+) -> None:
+    config = FaultConfig(loss=loss, jitter_s=jitter_s, partitions=(Partition(cut, 1.0, 3.0),))
+    medium, buses = swarm(n, config, seed)
+    for step in range(steps):
+        for i, bus in buses.items():
+            bus.send(beacon(i, step), step * 0.5)
+            medium.broadcast(i, b"\x01not-a-frame", step * 0.5)
+        for bus in buses.values():
+            bus.receive(step * 0.5)
+    for bus in buses.values():
+        bus.receive(steps * 0.5 + 3.0)
+    for bus in buses.values():
+        s = bus.stats
+        assert s.sent == steps
+        assert s.delivered + s.dropped + s.rejected == 2 * steps * (n - 1)
+        assert s.rejected_by["truncated"] == s.rejected  # only the junk, never a genuine frame

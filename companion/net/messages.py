@@ -17,7 +17,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
@@ -137,7 +137,7 @@ def message_round(message: Message) -> int | None:
 
 def to_fields(message: Message) -> list[Any]:
     """The message's field values in wire order."""
-    return [getattr(message, f.name) for f in dataclasses.fields(message)]
+    return [getattr(message, name) for name, _ in _SPECS[type(message)]]
 
 
 def from_fields(kind: int, values: object) -> Message:
@@ -145,58 +145,86 @@ def from_fields(kind: int, values: object) -> Message:
     cls = MESSAGE_TYPES.get(kind)
     if cls is None:
         raise MessageError(f"unknown message kind {kind}")
-    names = [f.name for f in dataclasses.fields(cls)]
-    if not isinstance(values, list) or len(values) != len(names):
-        raise MessageError(f"{cls.__name__} needs a list of {len(names)} fields")
-    try:
-        return cls(*values)
-    except TypeError as exc:  # pragma: no cover - arity is checked above
-        raise MessageError(str(exc)) from exc
+    arity = len(_SPECS[cls])
+    if not isinstance(values, list) or len(values) != arity:
+        raise MessageError(f"{cls.__name__} needs a list of {arity} fields")
+    return cls(*values)
 
 
-def _check_id(name: str, value: int) -> None:
-    if name == "aircraft_id" and not MIN_AIRCRAFT_ID <= value <= MAX_AIRCRAFT_ID:
-        raise MessageError(f"aircraft_id {value} outside {MIN_AIRCRAFT_ID}..{MAX_AIRCRAFT_ID}")
-    if name != "aircraft_id" and not 0 <= value < NO_ROUND:
-        raise MessageError(f"{name} {value} outside 0..{NO_ROUND - 1}")
-
-
-def _normalised(kind: str, name: str, value: Any) -> Any:
-    """`value` fitted to a field of type `kind` (numpy numbers become Python ones), else MessageError."""
-    if kind in ("int", "float") and (isinstance(value, bool) or not isinstance(value, numbers.Real)):
+def _fit_number(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise MessageError(f"{name} must be a number, got {type(value).__name__}")
-    if kind == "int":
+
+
+def _fit_uint(name: str, value: Any, low: int = 0, high: int = NO_ROUND - 1) -> int:
+    if type(value) is not int:
+        _fit_number(name, value)
         if not isinstance(value, numbers.Integral):
             raise MessageError(f"{name} must be an int, got {value!r}")
-        _check_id(name, int(value))
-        return int(value)
-    if kind == "float":
-        if not math.isfinite(value):
-            raise MessageError(f"{name} must be finite, got {value!r}")
-        return float(value)
-    if kind == "bool":
-        if type(value) is not bool:
-            raise MessageError(f"{name} must be a bool")
-        return value
-    if kind == "str":
-        if type(value) is not str or len(value) > MAX_TEXT_CHARS:
-            raise MessageError(f"{name} must be a str of at most {MAX_TEXT_CHARS} chars")
-        return value
-    if not isinstance(value, Mapping) or not all(type(k) is str for k in value):
-        raise MessageError(f"{name} must be a dict with str keys")
-    if kind == "dict[str, float]":
-        return {k: _normalised("float", f"{name}[{k!r}]", v) for k, v in value.items()}
+        value = int(value)
+    if not low <= value <= high:
+        raise MessageError(f"{name} {value} outside {low}..{high}")
     return value
 
 
+def _fit_aircraft_id(name: str, value: Any) -> int:
+    return _fit_uint(name, value, MIN_AIRCRAFT_ID, MAX_AIRCRAFT_ID)
+
+
+def _fit_float(name: str, value: Any) -> float:
+    if type(value) is not float:
+        _fit_number(name, value)
+        value = float(value)
+    if not math.isfinite(value):
+        raise MessageError(f"{name} must be finite, got {value!r}")
+    return value
+
+
+def _fit_bool(name: str, value: Any) -> bool:
+    if type(value) is not bool:
+        raise MessageError(f"{name} must be a bool")
+    return value
+
+
+def _fit_str(name: str, value: Any) -> str:
+    if type(value) is not str or len(value) > MAX_TEXT_CHARS:
+        raise MessageError(f"{name} must be a str of at most {MAX_TEXT_CHARS} chars")
+    return value
+
+
+def _fit_body(name: str, value: Any) -> dict[str, Any]:
+    if not isinstance(value, Mapping) or not all(type(k) is str for k in value):
+        raise MessageError(f"{name} must be a dict with str keys")
+    return value  # type: ignore[return-value]
+
+
+def _fit_metrics(name: str, value: Any) -> dict[str, float]:
+    return {k: _fit_float(f"{name}[{k!r}]", v) for k, v in _fit_body(name, value).items()}
+
+
+_FITTERS: dict[str, Callable[[str, Any], Any]] = {
+    "int": _fit_uint,
+    "float": _fit_float,
+    "bool": _fit_bool,
+    "str": _fit_str,
+    "dict[str, Any]": _fit_body,
+    "dict[str, float]": _fit_metrics,
+}
+
+
 def _validate(message: Message) -> None:
-    for name, kind in _FIELD_TYPES[type(message)].items():
+    """Check every field, turning numpy and int numbers into the declared Python types."""
+    for name, fit in _SPECS[type(message)]:
         value = getattr(message, name)
-        fitted = _normalised(kind, name, value)
+        fitted = fit(name, value)
         if fitted is not value:
             object.__setattr__(message, name, fitted)
 
 
-_FIELD_TYPES: dict[type, dict[str, str]] = {
-    cls: {f.name: str(f.type) for f in dataclasses.fields(cls)} for cls in MESSAGE_TYPES.values()
+_SPECS: dict[type, tuple[tuple[str, Callable[[str, Any], Any]], ...]] = {
+    cls: tuple(
+        (f.name, _fit_aircraft_id if f.name == "aircraft_id" else _FITTERS[str(f.type)])
+        for f in dataclasses.fields(cls)
+    )
+    for cls in MESSAGE_TYPES.values()
 }
