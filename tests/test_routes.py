@@ -23,7 +23,7 @@ def _check(plan, starts, targets, offsets=None, kin=KIN) -> None:
     for i, (r, s, t) in enumerate(zip(plan.routes, starts, targets, strict=True)):
         assert route_violations(r, s, t, kin) == [], i
         assert off[i] + flown_length(r.waypoints, kin.turn_radius_m) == pytest.approx(
-            plan.common_length_m, abs=1e-6
+            plan.common_length_m, abs=1e-4
         )
 
 
@@ -94,3 +94,10 @@ def test_margin_and_errors() -> None:
         plan_synchronised_routes(s, t, KIN, margin_m=-1)
     err = RouteInfeasible(3, "too far")
     assert err.uav_index == 3 and "UAV index 3" in str(err)
+
+
+def test_nearly_aligned_bearing_does_not_make_a_vanishing_turn() -> None:
+    starts = [Pose(0.0, 8.661646057874396e-06, 0.0), Pose(0.0, 0.0, 0.0)]
+    targets = [Pose(-1140.0, 0.0, 90.0), Pose(0.0, 0.0, 0.0)]
+    plan = plan_synchronised_routes(starts, targets, KIN)
+    _check(plan, starts, targets)

@@ -73,6 +73,11 @@ def _chain(a: float, b: float, max_turn_deg: float) -> list[float]:
     return [a + diff * (k + 1) / steps for k in range(steps)]
 
 
+def _snap(angle: float, to: float) -> float:
+    """`to` if the two headings differ by less than the smallest turn we fly, else `angle`."""
+    return to if abs(float(wrap_deg(angle - to))) < 1e-3 else angle
+
+
 def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _Template:
     keys = [h, phi + 90.0 * side, phi, phi - 90.0 * side, g]
     seq = [h]
@@ -129,8 +134,9 @@ def _candidates(start: Pose, target: Pose, kin: Kinematics) -> list[_Template]:
     phis = [g, h, bearing] + [g + 30.0 * k for k in range(1, 12)]
     out: list[_Template] = []
     seen: set[tuple[float, float]] = set()
-    for phi in phis:
+    for phi_raw in phis:
         for side in (first, -first):
+            phi = _snap(_snap(phi_raw, h - 90.0 * side), g + 90.0 * side)
             key = (round(phi % 360.0, 6), side)
             if key not in seen:
                 seen.add(key)
