@@ -13,9 +13,11 @@ from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
+from fastapi.exceptions import RequestValidationError
 from fastapi.staticfiles import StaticFiles
 
 from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
+from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR
 from gcs.bus_sink import BusSink
@@ -100,6 +102,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         "Every POST needs `Authorization: Bearer <token>`.",
         lifespan=lifespan,
     )
+    app.add_exception_handler(RequestValidationError, errors.validation_error)
     for module in (scenarios, aircraft, commands, telemetry, health, page):
         app.include_router(module.router)
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")

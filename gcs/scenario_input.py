@@ -15,6 +15,7 @@ import yaml
 from pydantic import ValidationError
 
 from gcs.settings import Origin
+from swarm.scenario import Scenario, ScenarioError, parse_scenario
 
 JSON_TYPES = ("application/json",)
 YAML_TYPES = ("application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml", "text/plain")
@@ -60,14 +61,15 @@ def parse_scenario_bytes(body: bytes, content_type: str) -> dict[str, Any]:
 
 def validate_scenario(data: dict[str, Any]) -> ValidatedScenario:
     """Validate with the scenario schema; the overlay lists every avoid entry's area and obstacles."""
-    from gcs.interim_scenario import Scenario
-
     try:
-        scenario = Scenario.model_validate(data)
+        Scenario.model_validate(data)  # for the per-field error list
+        scenario = parse_scenario(data, "body")  # the schema's own extra checks (finite numbers)
     except ValidationError as exc:
         raise ScenarioInputError(
             [{"loc": ["body", *e["loc"]], "msg": e["msg"], "type": e["type"]} for e in exc.errors()]
         ) from exc
+    except ScenarioError as exc:
+        raise _error((), str(exc), "value_error.scenario") from exc
     dumped = scenario.model_dump(mode="json")
     obstacles: list[Any] = []
     area = None

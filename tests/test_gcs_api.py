@@ -116,7 +116,7 @@ def test_mutating_routes_need_the_token(served: ServedApp) -> None:
     command = httpx.get(f"{served.url}/api/commands/{accepted.json()['id']}").json()
     # no swarm bus is wired: the command is stored and stays pending, never faked as sent
     assert command["status"] == "pending" and command["body"] == {
-        "formation": {"shape": "v", "spacing_m": 100.0, "half_angle_deg": 45.0}
+        "formation": {"shape": "v", "spacing_m": 100.0, "half_angle_deg": 45.0, "assignment": "optimal"}
     }
 
 
@@ -136,7 +136,9 @@ def test_oversized_bodies_get_413(served: ServedApp) -> None:
         ("formation", {"formation": {"shape": "v", "spacing_m": -5}}, ["body", "formation", "spacing_m"]),
         ("formation", {"formation": {"shape": "star", "spacing_m": 5}}, ["body", "formation", "shape"]),
         ("drop", {"aircraft": [0]}, ["body", "aircraft", 0]),
-        ("avoid", {"area": {"center": [0, 0], "length_m": 1, "width_m": 1}}, ["body", "obstacles"]),
+        ("avoid", {"area": {"center": [0, 0], "length_m": 1, "width_m": 1}}, ["body", "reform"]),
+        ("avoid", {"area": {"center": [0], "length_m": 1, "width_m": 1}}, ["body", "area", "center", 1]),
+        ("formation", {"formation": {"shape": "custom"}}, ["body", "formation"]),
         ("faults", {"loss": 2}, ["body", "loss"]),
         ("faults", {"los": 0.1}, ["body", "los"]),
     ],
@@ -149,12 +151,31 @@ def test_bad_command_bodies_get_422_naming_the_field(
     assert field in [e["loc"] for e in response.json()["detail"]]
 
 
+def test_non_finite_command_numbers_get_422(served: ServedApp) -> None:
+    raw = b'{"formation": {"shape": "v", "spacing_m": Infinity}}'
+    response = httpx.post(
+        f"{served.url}/api/commands/formation",
+        content=raw,
+        headers={**AUTH, "Content-Type": "application/json"},
+    )
+    assert response.status_code == 422
+    assert "formation.spacing_m: numbers must be finite" in response.json()["detail"][0]["msg"]
+
+
 def test_bad_scenarios_get_422_naming_the_field(served: ServedApp) -> None:
     url = f"{served.url}/api/scenarios"
     yaml_headers = {**AUTH, "Content-Type": "application/yaml"}
-    no_origin = SCENARIO_YAML.replace("origin: {lat: 47.0, lon: 8.0, alt_m: 0}\n", "")
-    response = httpx.post(url, content=no_origin, headers=yaml_headers)
-    assert response.status_code == 422 and ["body", "origin"] in [e["loc"] for e in response.json()["detail"]]
+    bad_lat = SCENARIO_YAML.replace("lat: 47.0", "lat: 147.0")
+    response = httpx.post(url, content=bad_lat, headers=yaml_headers)
+    assert response.status_code == 422 and ["body", "origin", "lat"] in [
+        e["loc"] for e in response.json()["detail"]
+    ]
+    unknown_id = SCENARIO_YAML + "  - {command: drop, aircraft: [7]}\n"
+    response = httpx.post(url, content=unknown_id, headers=yaml_headers)
+    assert response.status_code == 422 and "timeline.2.aircraft" in response.json()["detail"][0]["msg"]
+    not_finite = SCENARIO_YAML.replace("speed_mps: 30", "speed_mps: .inf")
+    response = httpx.post(url, content=not_finite, headers=yaml_headers)
+    assert response.status_code == 422 and "aircraft.speed_mps" in response.json()["detail"][0]["msg"]
     broken = httpx.post(url, content="name: [unclosed", headers=yaml_headers)
     assert broken.status_code == 422 and "YAML" in broken.json()["detail"][0]["msg"]
     not_json = httpx.post(url, content=b"\xff\xfe", headers={**AUTH, "Content-Type": "application/json"})
@@ -187,7 +208,10 @@ def test_scenarios_and_commands_survive_a_restart(tmp_path: Path, peers: list[Ma
         ]
         start_command = httpx.get(f"{served.url}/api/commands/{started.json()['command_id']}").json()
         assert start_command["kind"] == "start" and start_command["scenario_id"] == scenario_id
-        assert httpx.get(f"{served.url}/api/commands/{drop['id']}").json()["body"] == {"aircraft": [2]}
+        assert httpx.get(f"{served.url}/api/commands/{drop['id']}").json()["body"] == {
+            "aircraft": [2],
+            "at_s": 0.0,
+        }
         assert httpx.get(f"{served.url}/api/scenarios/missing").status_code == 404
     journal = (tmp_path / "gcs.sqlite3-wal").exists() or (tmp_path / "gcs.sqlite3").exists()
     assert journal

@@ -91,7 +91,7 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             assert final["metrics"]["formation_error_max_m"] == 2.0  # worst of the latest reports
             # an aircraft refusing a command fails it
             refused = (await client.post("/api/commands/drop", json={"aircraft": [2]})).json()
-            assert (await next_command(two, refused["id"])).body == {"aircraft": [2]}
+            assert (await next_command(two, refused["id"])).body == {"aircraft": [2], "at_s": 0.0}
             two.send(Ack(2, refused["id"], ok=False, detail="not in swarm"), time.time())
             await wait_status(client, refused["id"], "failed")
             # progress signed with the wrong key is rejected: the genuine report after it wins

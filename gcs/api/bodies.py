@@ -1,68 +1,66 @@
 """Command request bodies: a scenario timeline entry without its `command` key (DESIGN.md).
 
-Until swarm/scenario.py lands these mirror the DESIGN.md scenario fields; they forbid
-unknown keys so a typo is a 422 naming the field, never a silently ignored value.
+Built from the one scenario schema (`swarm.scenario`): the same Formation, Area, Obstacle
+and Network models, the same fields as Switch, Avoid and Drop less `command` (a test keeps
+them in step). Unknown keys are refused and non-finite numbers too, so a typo or a NaN is a
+422 naming the field, never a silently stored value.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any
 
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-
-def _finite(value: float) -> float:
-    if not math.isfinite(value):
-        raise ValueError("must be a finite number")
-    return value
+from swarm.scenario import Area, Formation, Network, Obstacle
 
 
-Metres = Annotated[float, AfterValidator(_finite)]
-Point = tuple[Metres, Metres]
-Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
+def non_finite_path(data: Any, path: str = "") -> str | None:
+    """The dotted path of the first NaN or infinity in parsed JSON, else None."""
+    if isinstance(data, float) and not math.isfinite(data):
+        return path or "body"
+    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else []
+    for key, value in items:
+        found = non_finite_path(value, f"{path}.{key}" if path else str(key))
+        if found is not None:
+            return found
+    return None
 
 
-class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+class FiniteBody(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _finite(cls, data: Any) -> Any:
+        where = non_finite_path(data)
+        if where is not None:
+            raise ValueError(f"{where}: numbers must be finite")
+        return data
 
 
-class Formation(Strict):
-    shape: Shape
-    spacing_m: float = Field(gt=0, le=10_000, description="the paper's interval in x direction")
-    half_angle_deg: float = Field(default=45.0, gt=0, lt=90)
-    offsets: list[Point] | None = Field(
-        default=None, max_length=254, description="custom only: (along, lateral) m per slot"
-    )
+class FormationCommand(FiniteBody):
+    """Switch to a formation (the timeline's `switch` entry)."""
 
-
-class Area(Strict):
-    center: Point
-    length_m: float = Field(gt=0, le=1_000_000)
-    width_m: float = Field(gt=0, le=1_000_000)
-
-
-class Obstacle(Strict):
-    center: Point
-    radius_m: float = Field(gt=0, le=100_000)
-
-
-class FormationCommand(Strict):
     formation: Formation
 
 
-class AvoidCommand(Strict):
+class AvoidCommand(FiniteBody):
+    """Cross an area with obstacles in sub-formations, then reform (`avoid`)."""
+
     area: Area
-    obstacles: list[Obstacle] = Field(min_length=1, max_length=256)
-    reform: Formation | None = None
+    obstacles: list[Obstacle] = Field(default_factory=list)
+    reform: Formation
 
 
-class DropCommand(Strict):
-    aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1, max_length=254)
-    at_s: float | None = Field(default=None, ge=0, description="scenario time; now when absent")
+class DropCommand(FiniteBody):
+    """Aircraft lost (ids 1..254) at a scenario time; the rest re-plan (`drop`)."""
+
+    aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)
+    at_s: float = Field(default=0.0, ge=0)
+    formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
 
 
-class FaultsCommand(Strict):
-    loss: float = Field(default=0.0, ge=0, le=1, description="broadcast loss probability")
-    delay_ms: float = Field(default=0.0, ge=0, le=60_000)
-    loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(default_factory=list, max_length=1000)
+class FaultsCommand(Network, FiniteBody):
+    """Change the swarm bus's fault injection: the scenario's `network` section."""
