@@ -51,3 +51,20 @@ def test_bus_monitor_refuses_to_start_without_a_key(
     monkeypatch.delenv("SWARM_KEY", raising=False)
     assert main(["listen", "--timeout", "0.01"]) == 2
     assert "no swarm key" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("fields", "message"),
+    [
+        ("{bad", "bad --fields"),
+        ("[1, 2]", "JSON object"),
+        ('{"command_id": 1, "kind": "takeoff"}', "takeoff"),
+        ('{"command_id": 1}', "bad --fields"),
+    ],
+)
+def test_bus_sender_refuses_bad_fields_clearly(
+    fields: str, message: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setenv("SWARM_KEY", SECRET)
+    assert main(["send", "--id", "255", "--type", "Command", "--fields", fields]) == 2
+    assert message in capsys.readouterr().err

@@ -1,9 +1,14 @@
-"""Bus monitor: `python -m companion.net listen` prints every verified message as a JSON line.
+"""Bus tools: `python -m companion.net listen` (a monitor) and `send` (put one message on the bus).
 
-A listen-only node (id 0) on the shared broadcast port: it verifies signatures and replay
-state like any node, prints {"sender", "counter", "sent_s", "type", "message"} per message,
-`{"ready": true}` once bound, and the counters ({"stats": {...}}) when it stops (after
---count messages, --timeout seconds, or Ctrl-C). Needs the swarm key like every node.
+listen: a listen-only node (id 0) on the shared broadcast port; it verifies signatures and
+replay state like any node, prints `{"ready": true}` once bound, then one JSON line
+{"sender", "counter", "sent_s", "type", "message"} per verified message, and the counters
+({"stats": {...}}) when it stops (after --count messages, --timeout seconds, or Ctrl-C).
+
+send: seals one message as node --id and broadcasts it --repeat times, e.g.
+    python -m companion.net send --id 255 --type Command \\
+        --fields '{"command_id": 1, "kind": "drop", "body": {"aircraft": [3]}}'
+Both need the swarm key like every node (--key-file, SWARM_KEY, or --insecure for a demo).
 """
 
 from __future__ import annotations
@@ -18,27 +23,44 @@ import time
 
 from companion.net.bus import SwarmBus
 from companion.net.keys import MissingKeyError, resolve_key
+from companion.net.messages import MESSAGE_TYPES, Message
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
+
+TYPES_BY_NAME = {cls.__name__: cls for cls in MESSAGE_TYPES.values()}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="python -m companion.net", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m companion.net",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     listen = sub.add_parser("listen", help="print verified bus messages as JSON lines")
-    listen.add_argument("--port", type=int, default=DEFAULT_PORT)
-    listen.add_argument("--broadcast", default=LOOPBACK_BROADCAST, help="broadcast address of the bus")
-    listen.add_argument("--bind", default=None, help="bind address (default: the broadcast address)")
-    listen.add_argument("--key-file", default=None, help="file holding the swarm key (else SWARM_KEY)")
-    listen.add_argument("--insecure", action="store_true", help="demo only: the public demo key")
+    send = sub.add_parser("send", help="broadcast one message")
+    for p in (listen, send):
+        p.add_argument("--port", type=int, default=DEFAULT_PORT)
+        p.add_argument("--broadcast", default=LOOPBACK_BROADCAST, help="broadcast address of the bus")
+        p.add_argument("--bind", default=None, help="bind address (default: the broadcast address)")
+        p.add_argument("--key-file", default=None, help="file holding the swarm key (else SWARM_KEY)")
+        p.add_argument("--insecure", action="store_true", help="demo only: the public demo key")
     listen.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     listen.add_argument("--timeout", type=float, default=0.0, help="stop after this many seconds (0: never)")
+    send.add_argument("--id", type=int, required=True, help="sender id: 1..254 aircraft, 255 ground station")
+    send.add_argument("--type", choices=sorted(TYPES_BY_NAME), required=True)
+    send.add_argument("--fields", required=True, help="the message's fields as a JSON object")
+    send.add_argument("--repeat", type=int, default=1)
+    send.add_argument("--interval", type=float, default=0.1, help="seconds between repeats")
     return parser.parse_args(argv)
+
+
+def config_of(args: argparse.Namespace) -> UdpBusConfig:
+    return UdpBusConfig(port=args.port, broadcast_addr=args.broadcast, bind_addr=args.bind)
 
 
 async def listen(args: argparse.Namespace, key: bytes) -> dict[str, object]:
     """Print messages until --count or --timeout; return the counters."""
-    config = UdpBusConfig(port=args.port, broadcast_addr=args.broadcast, bind_addr=args.bind)
-    bus = await SwarmBus.udp(node_id=0, key=key, config=config)
+    bus = await SwarmBus.udp(node_id=0, key=key, config=config_of(args))
     print(json.dumps({"ready": True}), flush=True)
     seen = 0
     try:
@@ -61,15 +83,38 @@ async def listen(args: argparse.Namespace, key: bytes) -> dict[str, object]:
     return bus.stats.detail()
 
 
+async def send(args: argparse.Namespace, key: bytes, message: Message) -> dict[str, object]:
+    """Broadcast `message` --repeat times; return the counters."""
+    with await SwarmBus.udp(node_id=args.id, key=key, config=config_of(args)) as bus:
+        for i in range(args.repeat):
+            if i:
+                await asyncio.sleep(args.interval)
+            bus.send(message, time.time())
+        await asyncio.sleep(0)  # let the loop flush the last datagram
+        return bus.stats.detail()
+
+
+def build_message(type_name: str, fields_json: str) -> Message:
+    """The message of `type_name` from a JSON object of its fields; ValueError if it does not fit."""
+    try:
+        fields = json.loads(fields_json)
+        if not isinstance(fields, dict):
+            raise ValueError("--fields must be a JSON object")
+        return TYPES_BY_NAME[type_name](**fields)
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise ValueError(f"bad --fields for {type_name}: {exc}") from exc
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         key = resolve_key(args.key_file, insecure=args.insecure)
-    except MissingKeyError as exc:
+        message = build_message(args.type, args.fields) if args.command == "send" else None
+    except (MissingKeyError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     with contextlib.suppress(KeyboardInterrupt):
-        stats = asyncio.run(listen(args, key))
+        stats = asyncio.run(listen(args, key) if message is None else send(args, key, message))
         print(json.dumps({"stats": stats}), flush=True)
     return 0
 
