@@ -52,7 +52,7 @@ def test_default_telemetry_rates(setup) -> None:
     counts = {name: len(of_type(got, name)) for name in ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT")}
     assert 9 <= counts["HEARTBEAT"] <= 11
     assert 95 <= counts["ATTITUDE"] <= 101
-    assert 38 <= counts["GLOBAL_POSITION_INT"] <= 41
+    assert 48 <= counts["GLOBAL_POSITION_INT"] <= 51
     for name in ("SYS_STATUS", "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "EXTENDED_SYS_STATE",
                  "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT", "BATTERY_STATUS", "SYSTEM_TIME"):  # fmt: skip
         assert of_type(got, name), name
@@ -231,3 +231,18 @@ def test_closed_link_gets_nothing(setup) -> None:
     aircraft.step(1.0)
     assert endpoint.poll(1.0) == []
     assert endpoint.links == ()
+
+
+def test_fast_telemetry_encoding_is_byte_identical_to_pymavlink(setup) -> None:
+    aircraft, endpoint, _ = setup
+    aircraft.step(3.3)
+    telemetry = endpoint._telemetry
+    telemetry.refresh()
+    decoder = M.MAVLink(None, 255, 190)
+    for msg_id in telemetry.message_ids():
+        data = telemetry.build(msg_id)
+        msg = decoder.parse_buffer(data)[0]
+        assert msg.get_msgId() == msg_id
+        repacker = M.MAVLink(None, 7, 1)
+        repacker.seq = msg.get_seq()
+        assert bytes(msg.pack(repacker)) == data, msg.get_type()

@@ -2,15 +2,51 @@
 
 Every outgoing message is packed here exactly once; the endpoint then hands the same bytes to each
 link that should receive them (so a broadcast costs one encoding however many clients listen).
+
+Two ways in: `pack(msg)` packs any pymavlink message object; `pack_fields(layout, values)` packs
+a message straight from its field values (declaration order), skipping the pymavlink message
+object. Telemetry uses the second: it is several times cheaper per message and byte-identical
+(tests compare both). `Layout` reads the wire order, struct and CRC extra from the pymavlink
+class, so the dialect stays the single definition of the format.
 """
 
 from __future__ import annotations
 
-from typing import TypeAlias
+import operator
+import struct
+from collections.abc import Callable, Sequence
+from typing import Any, TypeAlias
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 Message: TypeAlias = mavlink2.MAVLink_message
+_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
+_CRC = struct.Struct("<H")
+_crc16: Callable[[bytes, int], int] | None = getattr(mavlink2, "mcrf4xx", None)
+
+
+def _checksum(data: bytes) -> int:
+    if _crc16 is not None:
+        return _crc16(data, 0xFFFF)
+    return int(mavlink2.x25crc(data).crc)
+
+
+class Layout:
+    """Wire layout of one fixed-size message type (no array fields), taken from pymavlink."""
+
+    __slots__ = ("crc_extra", "msg_id", "name", "reorder", "struct")
+
+    def __init__(self, cls: type[Message]) -> None:
+        if any(n > 1 for n in cls.lengths):
+            raise ValueError(f"{cls.msgname} has array fields; pack it with Encoder.pack")
+        wire_from_decl = [0] * len(cls.orders)
+        for decl_index, wire_index in enumerate(cls.orders):
+            wire_from_decl[wire_index] = decl_index
+        self.reorder: Callable[[Sequence[Any]], tuple[Any, ...]] = operator.itemgetter(*wire_from_decl)
+        self.struct = cls.unpacker
+        self.crc_extra = bytes([cls.crc_extra])
+        self.msg_id = cls.id
+        self.name = cls.msgname
 
 
 class Encoder:
@@ -31,6 +67,20 @@ class Encoder:
         mav.seq = (mav.seq + 1) & 0xFF
         self.packed += 1
         return bytes(buf)
+
+    def pack_fields(self, layout: Layout, values: Sequence[Any]) -> bytes:
+        """MAVLink 2 wire bytes from field values in declaration order (same bytes as `pack`)."""
+        payload = layout.struct.pack(*layout.reorder(values)).rstrip(b"\x00") or b"\x00"
+        mav = self.mav
+        seq = mav.seq
+        mav.seq = (seq + 1) & 0xFF
+        self.packed += 1
+        msg_id = layout.msg_id
+        header = _HEADER.pack(
+            0xFD, len(payload), 0, 0, seq, self.system_id, self.component_id, msg_id & 0xFFFF, msg_id >> 16
+        )
+        body = header[1:] + payload
+        return header[:1] + body + _CRC.pack(_checksum(body + layout.crc_extra))
 
 
 def statustext(mav: mavlink2.MAVLink, severity: int, text: str) -> Message:

@@ -25,7 +25,7 @@ from vehicle.mavlink.mission import MissionProtocol
 from vehicle.mavlink.params import ParamProtocol
 from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
 from vehicle.mavlink.telemetry import TelemetrySource
-from vehicle.model import AircraftControl, MissionItemReached, StatusText
+from vehicle.model import AircraftControl, Event, MissionItemReached, StatusText
 
 M = mavlink2
 LinkId = Hashable
@@ -47,7 +47,6 @@ class EndpointStats:
     frames_in: int = 0
     frames_bad: int = 0
     messages_out: int = 0
-    bytes_out: int = 0
 
 
 class MavlinkEndpoint:
@@ -68,12 +67,12 @@ class MavlinkEndpoint:
         self.system_id = system_id
         self.component_id = component_id
         self._links: dict[LinkId, _Link] = {}
-        self._telemetry = TelemetrySource(aircraft, mav, epoch_unix_s)
+        self._telemetry = TelemetrySource(aircraft, self._encoder, epoch_unix_s)
         self._stream_ids = self._telemetry.message_ids()
         self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current)
         self._params = ParamProtocol(aircraft.params, mav)
         self._commands = FlightCommands(aircraft)
-        self._replies: list[tuple[LinkId, Message]] = []
+        self._replies: list[tuple[LinkId, bytes]] = []  # already encoded, in sending order
         self._next_stream_due_s = -math.inf
         self.stats = EndpointStats()
         handlers: dict[int, Callable[[LinkId, Message, float], None]] = {
@@ -137,54 +136,59 @@ class MavlinkEndpoint:
     # output -----------------------------------------------------------------------------------
     def poll(self, now_s: float) -> list[tuple[LinkId, bytes]]:
         """Replies, protocol retries, events and due telemetry as (link_id, wire bytes)."""
-        out: list[tuple[LinkId, bytes]] = []
+        out = self._replies
+        self._replies = []
         pack = self._encoder.pack
-        if self._replies:
-            for link_id, msg in self._replies:
+        if self._mission.busy:
+            for link_id, msg in self._mission.poll(now_s):
                 out.append((link_id, pack(msg)))
-            self._replies.clear()
-        for link_id, msg in self._mission.poll(now_s):
-            out.append((link_id, pack(msg)))
-        for link_id, msg in self._params.poll(now_s):
-            out.append((link_id, pack(msg)))
-        for event in self._aircraft.drain_events():
-            if isinstance(event, MissionItemReached):
-                self._broadcast(out, self._mav.mission_item_reached_encode(event.seq))
-            elif isinstance(event, StatusText):
-                self._broadcast(out, statustext(self._mav, event.severity, event.text))
+        if self._params.busy:
+            for link_id, msg in self._params.poll(now_s):
+                out.append((link_id, pack(msg)))
+        events = self._aircraft.drain_events()
+        if events:
+            self._broadcast_events(events, out)
         if now_s >= self._next_stream_due_s and self._links:
             self._poll_streams(now_s, out)
-        stats = self.stats
-        stats.messages_out += len(out)
-        for _, data in out:
-            stats.bytes_out += len(data)
+        self.stats.messages_out += len(out)
         return out
 
-    def _broadcast(self, out: list[tuple[LinkId, bytes]], msg: Message) -> None:
-        data = self._encoder.pack(msg)
-        for link_id in self._links:
-            out.append((link_id, data))
+    def _broadcast_events(self, events: list[Event], out: list[tuple[LinkId, bytes]]) -> None:
+        for event in events:
+            if isinstance(event, MissionItemReached):
+                msg = self._mav.mission_item_reached_encode(event.seq)
+            elif isinstance(event, StatusText):
+                msg = statustext(self._mav, event.severity, event.text)
+            else:
+                continue
+            data = self._encoder.pack(msg)
+            for link_id in self._links:
+                out.append((link_id, data))
 
     def _poll_streams(self, now_s: float, out: list[tuple[LinkId, bytes]]) -> None:
+        """Due telemetry on every link; a message due on several links is encoded once."""
         telemetry = self._telemetry
         telemetry.refresh()
-        frames_in, frames_bad = self.stats.frames_in, self.stats.frames_bad
-        telemetry.comm_drop_rate = frames_bad / (frames_in + frames_bad) if frames_bad else 0.0
-        links = self._links
+        stats = self.stats
+        received = stats.frames_in + stats.frames_bad
+        telemetry.comm_drop_rate = stats.frames_bad / received if stats.frames_bad else 0.0
+        encoded: dict[int, bytes] = {}
         next_due = math.inf
-        for msg_id in self._stream_ids:
-            data: bytes | None = None
-            for link_id, link in links.items():
-                if link.streams.take_due(msg_id, now_s):
-                    if data is None:
-                        data = self._encoder.pack(telemetry.build(msg_id))
-                    out.append((link_id, data))
-        for link in links.values():
-            next_due = min(next_due, link.streams.next_due_s())
+        for link_id, link in self._links.items():
+            streams = link.streams
+            for msg_id in streams.take_all_due(now_s):
+                data = encoded.get(msg_id)
+                if data is None:
+                    data = encoded[msg_id] = telemetry.build(msg_id)
+                out.append((link_id, data))
+            due = streams.earliest_due_s()
+            if due < next_due:
+                next_due = due
         self._next_stream_due_s = next_due
 
-    def _reply(self, link_id: LinkId, msg: Message) -> None:
-        self._replies.append((link_id, msg))
+    def _reply(self, link_id: LinkId, msg: Message | bytes) -> None:
+        data = msg if isinstance(msg, bytes) else self._encoder.pack(msg)
+        self._replies.append((link_id, data))
 
     # handlers ---------------------------------------------------------------------------------
     def _to_mission(self, link_id: LinkId, msg: Message, now_s: float) -> None:
@@ -204,7 +208,7 @@ class MavlinkEndpoint:
     def _command(self, link_id: LinkId, msg: Message, cmd: Command) -> None:
         """Run a command; COMMAND_ACK first, then whatever it asked for (ArduPilot's order)."""
         number = cmd.command
-        extra: list[Message] = []
+        extra: list[Message | bytes] = []
         if number in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             outcome = self._request_message(cmd, extra)
         elif number == M.MAV_CMD_GET_HOME_POSITION:
@@ -230,7 +234,7 @@ class MavlinkEndpoint:
         if outcome.reason:
             self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, outcome.reason))
 
-    def _request_message(self, cmd: Command, extra: list[Message]) -> Outcome:
+    def _request_message(self, cmd: Command, extra: list[Message | bytes]) -> Outcome:
         """REQUEST_MESSAGE (param1 = id) and the older REQUEST_AUTOPILOT_CAPABILITIES."""
         if cmd.command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             msg_id = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
@@ -258,7 +262,7 @@ class MavlinkEndpoint:
         self._next_stream_due_s = -math.inf
         return ACCEPTED
 
-    def _get_interval(self, link_id: LinkId, cmd: Command, extra: list[Message]) -> Outcome:
+    def _get_interval(self, link_id: LinkId, cmd: Command, extra: list[Message | bytes]) -> Outcome:
         msg_id = int(cmd.param1) if math.isfinite(cmd.param1) else -1
         if not 0 <= msg_id <= 0xFFFF:
             return denied("message interval: bad id")

@@ -47,14 +47,16 @@ def base_mode(state: VehicleState) -> int:
     return flags
 
 
-def heartbeat(mav: mavlink2.MAVLink, state: VehicleState) -> Message:
+def heartbeat_fields(state: VehicleState) -> tuple[int, int, int, int, int, int]:
+    """HEARTBEAT field values (type, autopilot, base_mode, custom_mode, system_status, version)."""
     status = mavlink2.MAV_STATE_ACTIVE if state.armed else mavlink2.MAV_STATE_STANDBY
-    return mav.heartbeat_encode(
+    return (
         mavlink2.MAV_TYPE_FIXED_WING,
         mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
         base_mode(state),
         int(state.mode),
         status,
+        3,
     )
 
 
@@ -81,6 +83,6 @@ def timesync_reply(mav: mavlink2.MAVLink, ts1: int, now_s: float) -> Message:
     return mav.timesync_encode(int(now_s * 1e9), ts1)
 
 
-def system_time(mav: mavlink2.MAVLink, state: VehicleState, epoch_unix_s: float) -> Message:
+def system_time_fields(state: VehicleState, epoch_unix_s: float) -> tuple[int, int]:
     """SYSTEM_TIME on simulated time: unix = epoch + simulated seconds (DESIGN: logs line up)."""
-    return mav.system_time_encode(int((epoch_unix_s + state.time_s) * 1e6), int(state.time_s * 1000))
+    return (int((epoch_unix_s + state.time_s) * 1e6), int(state.time_s * 1000))

@@ -132,8 +132,9 @@ class MissionProtocol:
         return tuple(self._handlers)
 
     @property
-    def uploading(self) -> bool:
-        return self._upload is not None
+    def busy(self) -> bool:
+        """A transfer is in progress (so `poll` has retries or expiries to look at)."""
+        return self._upload is not None or bool(self._downloads)
 
     def handle(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         return self._handlers[msg.get_msgId()](link, msg, now_s)

@@ -55,6 +55,11 @@ class ParamProtocol:
             return self._read(msg)
         return self._set(msg)
 
+    @property
+    def busy(self) -> bool:
+        """A full list is being streamed out."""
+        return bool(self._pending)
+
     def poll(self, now_s: float) -> list[tuple[LinkId, Message]]:
         """The next slice of every full-list request in progress."""
         if not self._pending:

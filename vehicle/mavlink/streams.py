@@ -13,13 +13,15 @@ from collections.abc import Iterable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 M = mavlink2
+# Periods are multiples of 0.1 s, so the slots of all default streams coincide and a poll that
+# sends anything usually sends several messages from one state read.
 DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 4.0,
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
     M.MAVLINK_MSG_ID_ATTITUDE: 10.0,
-    M.MAVLINK_MSG_ID_VFR_HUD: 4.0,
+    M.MAVLINK_MSG_ID_VFR_HUD: 5.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
     M.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 2.0,
@@ -28,6 +30,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.5,
 }
 MAX_RATE_HZ = 100.0
+_SLOT_EPS = 1e-6
 
 # The legacy REQUEST_DATA_STREAM groups, mapped as ArduPilot maps them (its SRx_* parameters).
 STREAM_GROUPS: dict[int, tuple[int, ...]] = {
@@ -51,21 +54,23 @@ STREAM_GROUPS[M.MAV_DATA_STREAM_ALL] = tuple(m for group in STREAM_GROUPS.values
 
 
 class LinkStreams:
-    """One link's stream table: interval in seconds per message id (0 = off)."""
+    """One link's stream table: interval in seconds per message id (0 = off) and when each is due."""
 
-    __slots__ = ("_last_slot", "intervals_s")
+    __slots__ = ("intervals_s", "next_due_s")
 
     def __init__(self, defaults_hz: dict[int, float] | None = None) -> None:
         rates = DEFAULT_RATES_HZ if defaults_hz is None else defaults_hz
-        self.intervals_s: dict[int, float] = {m: (1.0 / hz if hz > 0 else 0.0) for m, hz in rates.items()}
-        self._last_slot: dict[int, int] = dict.fromkeys(self.intervals_s, -1)
+        self.intervals_s: dict[int, float] = {}
+        self.next_due_s: dict[int, float] = {}
+        for msg_id, hz in rates.items():
+            self.set_interval(msg_id, 1.0 / hz if hz > 0 else 0.0)
 
     def set_interval(self, msg_id: int, interval_s: float) -> None:
-        """Set a stream's interval; 0 turns it off. Faster than MAX_RATE_HZ is capped."""
+        """Set a stream's interval (due at once); 0 turns it off. Faster than MAX_RATE_HZ is capped."""
         if interval_s > 0.0:
             interval_s = max(interval_s, 1.0 / MAX_RATE_HZ)
         self.intervals_s[msg_id] = interval_s
-        self._last_slot[msg_id] = -1
+        self.next_due_s[msg_id] = 0.0 if interval_s > 0.0 else math.inf
 
     def set_rate(self, msg_ids: Iterable[int], rate_hz: float) -> None:
         for msg_id in msg_ids:
@@ -74,24 +79,18 @@ class LinkStreams:
     def interval_s(self, msg_id: int) -> float:
         return self.intervals_s.get(msg_id, 0.0)
 
-    def take_due(self, msg_id: int, now_s: float) -> bool:
-        """True (and mark it sent) when `msg_id` is due on this link at `now_s`."""
-        interval = self.intervals_s.get(msg_id, 0.0)
-        if interval <= 0.0:
-            return False
-        slot = int(now_s / interval)
-        if slot == self._last_slot[msg_id]:
-            return False
-        self._last_slot[msg_id] = slot
-        return True
+    def take_all_due(self, now_s: float) -> list[int]:
+        """The message ids due at `now_s`, each scheduled on to its next slot."""
+        due = [msg_id for msg_id, t in self.next_due_s.items() if t <= now_s]
+        intervals, next_due = self.intervals_s, self.next_due_s
+        for msg_id in due:
+            interval = intervals[msg_id]
+            next_due[msg_id] = (math.floor(now_s / interval + _SLOT_EPS) + 1.0) * interval
+        return due
 
-    def next_due_s(self) -> float:
+    def earliest_due_s(self) -> float:
         """Earliest time any stream on this link falls due (inf when all are off)."""
-        best = math.inf
-        for msg_id, interval in self.intervals_s.items():
-            if interval > 0.0:
-                best = min(best, (self._last_slot[msg_id] + 1) * interval)
-        return best
+        return min(self.next_due_s.values(), default=math.inf)
 
 
 def interval_request_s(msg_id: int, interval_us: float) -> float | None:

@@ -1,7 +1,9 @@
 """Telemetry messages built from the aircraft's state: one builder per streamed MAVLink message.
 
-`TelemetrySource` reads the aircraft once per poll (`refresh`) and builds each message on demand,
-so a message due on several links is built and encoded once. Units on the wire follow the MAVLink
+`TelemetrySource` reads the aircraft once per poll (`refresh`) and encodes each message on demand
+(`build(msg_id)` returns wire bytes), so a message due on several links is encoded once. The
+frequent fixed-size messages go through `Encoder.pack_fields` (no pymavlink object per message);
+the rare ones with array fields through pymavlink. Units on the wire follow the MAVLink
 definitions (1e7 degrees, millimetres, cm/s, centidegrees); the conversions live only here.
 """
 
@@ -13,7 +15,7 @@ from collections.abc import Callable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from vehicle.mavlink import identity
-from vehicle.mavlink.codec import Message
+from vehicle.mavlink.codec import Encoder, Layout, Message
 from vehicle.model import AircraftControl, Mode, NavStatus, VehicleState
 
 _SENSORS = (
@@ -37,6 +39,16 @@ _UNKNOWN_CELLS = (_UINT16_MAX,) * 9
 _UNKNOWN_CELLS_EXT = (0, 0, 0, 0)
 _QUAT_IDENTITY = (1.0, 0.0, 0.0, 0.0)
 _DEG_E7 = 1e7
+M = mavlink2
+_HEARTBEAT = Layout(M.MAVLink_heartbeat_message)
+_SYS_STATUS = Layout(M.MAVLink_sys_status_message)
+_GPS_RAW_INT = Layout(M.MAVLink_gps_raw_int_message)
+_GLOBAL_POSITION_INT = Layout(M.MAVLink_global_position_int_message)
+_ATTITUDE = Layout(M.MAVLink_attitude_message)
+_VFR_HUD = Layout(M.MAVLink_vfr_hud_message)
+_EXTENDED_SYS_STATE = Layout(M.MAVLink_extended_sys_state_message)
+_NAV_CONTROLLER_OUTPUT = Layout(M.MAVLink_nav_controller_output_message)
+_SYSTEM_TIME = Layout(M.MAVLink_system_time_message)
 
 
 def _e7(deg: float) -> int:
@@ -55,14 +67,16 @@ def _clamp(value: float, low: float, high: float) -> float:
 class TelemetrySource:
     """Builds telemetry for one aircraft; `refresh()` once per poll, then `build(msg_id)`."""
 
-    def __init__(self, aircraft: AircraftControl, mav: mavlink2.MAVLink, epoch_unix_s: float) -> None:
+    def __init__(self, aircraft: AircraftControl, encoder: Encoder, epoch_unix_s: float) -> None:
         self._aircraft = aircraft
-        self._mav = mav
+        self._encoder = encoder
+        self._pack_fields = encoder.pack_fields
+        self._mav = encoder.mav
         self._epoch_unix_s = epoch_unix_s
         self.state: VehicleState = aircraft.state()
         self._nav: NavStatus | None = None
         self.comm_drop_rate = 0.0  # 0..1, fraction of received frames that were bad
-        self._builders: dict[int, Callable[[], Message]] = {
+        self._builders: dict[int, Callable[[], bytes]] = {
             mavlink2.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
             mavlink2.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
             mavlink2.MAVLINK_MSG_ID_GPS_RAW_INT: self._gps_raw_int,
@@ -72,7 +86,7 @@ class TelemetrySource:
             mavlink2.MAVLINK_MSG_ID_HOME_POSITION: self._home_position,
             mavlink2.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: self._extended_sys_state,
             mavlink2.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: self._nav_controller_output,
-            mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: self.mission_current,
+            mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery_status,
             mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME: self._system_time,
         }
@@ -89,16 +103,17 @@ class TelemetrySource:
         self.state = self._aircraft.state()
         self._nav = None
 
-    def build(self, msg_id: int) -> Message:
+    def build(self, msg_id: int) -> bytes:
+        """Wire bytes of message `msg_id` from the state read by the last `refresh`."""
         return self._builders[msg_id]()
 
     # builders ---------------------------------------------------------------------------------
-    def _heartbeat(self) -> Message:
-        return identity.heartbeat(self._mav, self.state)
+    def _heartbeat(self) -> bytes:
+        return self._pack_fields(_HEARTBEAT, identity.heartbeat_fields(self.state))
 
-    def _sys_status(self) -> Message:
+    def _sys_status(self) -> bytes:
         s = self.state
-        return self._mav.sys_status_encode(
+        return self._pack_fields(_SYS_STATUS, (
             _SENSORS,
             _SENSORS,
             _SENSORS,
@@ -112,12 +127,15 @@ class TelemetrySource:
             0,
             0,
             0,
-        )
+            0,
+            0,
+            0,
+        ))  # fmt: skip
 
-    def _gps_raw_int(self) -> Message:
+    def _gps_raw_int(self) -> bytes:
         s = self.state
         cog_deg = math.degrees(math.atan2(s.ve_mps, s.vn_mps))
-        return self._mav.gps_raw_int_encode(
+        return self._pack_fields(_GPS_RAW_INT, (
             int(s.time_s * 1e6),
             mavlink2.GPS_FIX_TYPE_3D_FIX,
             _e7(s.lat_deg),
@@ -128,11 +146,12 @@ class TelemetrySource:
             int(_clamp(s.groundspeed_mps * 100.0, 0.0, 65534.0)),
             _cdeg(cog_deg),
             12,
-        )
+            0, 0, 0, 0, 0, 0,
+        ))  # fmt: skip
 
-    def _global_position_int(self) -> Message:
+    def _global_position_int(self) -> bytes:
         s = self.state
-        return self._mav.global_position_int_encode(
+        return self._pack_fields(_GLOBAL_POSITION_INT, (
             int(s.time_s * 1000.0),
             _e7(s.lat_deg),
             _e7(s.lon_deg),
@@ -142,11 +161,11 @@ class TelemetrySource:
             int(_clamp(s.ve_mps * 100.0, -32767.0, 32767.0)),
             int(_clamp(s.vd_mps * 100.0, -32767.0, 32767.0)),
             _cdeg(s.heading_deg),
-        )
+        ))  # fmt: skip
 
-    def _attitude(self) -> Message:
+    def _attitude(self) -> bytes:
         s = self.state
-        return self._mav.attitude_encode(
+        return self._pack_fields(_ATTITUDE, (
             int(s.time_s * 1000.0),
             s.roll_rad,
             s.pitch_rad,
@@ -154,22 +173,22 @@ class TelemetrySource:
             s.rollspeed_radps,
             s.pitchspeed_radps,
             s.yawspeed_radps,
-        )
+        ))  # fmt: skip
 
-    def _vfr_hud(self) -> Message:
+    def _vfr_hud(self) -> bytes:
         s = self.state
-        return self._mav.vfr_hud_encode(
+        return self._pack_fields(_VFR_HUD, (
             s.airspeed_mps,
             s.groundspeed_mps,
             int(s.heading_deg % 360.0),
             int(_clamp(s.throttle, 0.0, 1.0) * 100.0),
             s.alt_msl_m,
             s.climb_mps,
-        )
+        ))  # fmt: skip
 
-    def _home_position(self) -> Message:
+    def _home_position(self) -> bytes:
         home = self._aircraft.home
-        return self._mav.home_position_encode(
+        msg = self._mav.home_position_encode(
             _e7(home.lat_deg),
             _e7(home.lon_deg),
             int(home.alt_msl_m * 1000.0),
@@ -182,17 +201,18 @@ class TelemetrySource:
             0.0,
             int(self.state.time_s * 1e6),
         )
+        return self._encoder.pack(msg)
 
-    def _extended_sys_state(self) -> Message:
+    def _extended_sys_state(self) -> bytes:
         in_air = self.state.in_air
         landed = mavlink2.MAV_LANDED_STATE_IN_AIR if in_air else mavlink2.MAV_LANDED_STATE_ON_GROUND
-        return self._mav.extended_sys_state_encode(mavlink2.MAV_VTOL_STATE_UNDEFINED, landed)
+        return self._pack_fields(_EXTENDED_SYS_STATE, (mavlink2.MAV_VTOL_STATE_UNDEFINED, landed))
 
-    def _nav_controller_output(self) -> Message:
+    def _nav_controller_output(self) -> bytes:
         if self._nav is None:
             self._nav = self._aircraft.nav_status()
         n = self._nav
-        return self._mav.nav_controller_output_encode(
+        return self._pack_fields(_NAV_CONTROLLER_OUTPUT, (
             n.nav_roll_deg,
             n.nav_pitch_deg,
             round(n.nav_bearing_deg),
@@ -201,7 +221,10 @@ class TelemetrySource:
             n.alt_error_m,
             n.airspeed_error_mps,
             n.xtrack_error_m,
-        )
+        ))  # fmt: skip
+
+    def _mission_current(self) -> bytes:
+        return self._encoder.pack(self.mission_current())
 
     def mission_current(self) -> Message:
         """MISSION_CURRENT; `total` excludes home (seq 0), per the message definition."""
@@ -216,9 +239,9 @@ class TelemetrySource:
             state = mavlink2.MISSION_STATE_PAUSED if seq > 1 else mavlink2.MISSION_STATE_NOT_STARTED
         return self._mav.mission_current_encode(seq, total, state, 1 if self.state.mode == Mode.AUTO else 0)
 
-    def _battery_status(self) -> Message:
+    def _battery_status(self) -> bytes:
         s = self.state
-        return self._mav.battery_status_encode(
+        msg = self._mav.battery_status_encode(
             0,
             mavlink2.MAV_BATTERY_FUNCTION_ALL,
             mavlink2.MAV_BATTERY_TYPE_LIPO,
@@ -232,6 +255,7 @@ class TelemetrySource:
             mavlink2.MAV_BATTERY_CHARGE_STATE_OK,
             _UNKNOWN_CELLS_EXT,
         )
+        return self._encoder.pack(msg)
 
-    def _system_time(self) -> Message:
-        return identity.system_time(self._mav, self.state, self._epoch_unix_s)
+    def _system_time(self) -> bytes:
+        return self._pack_fields(_SYSTEM_TIME, identity.system_time_fields(self.state, self._epoch_unix_s))
