@@ -119,14 +119,17 @@ def test_partitions_cut_then_heal() -> None:
     assert buses[3].stats.dropped_by == {"partition": 2}
 
 
-def test_range_limit_follows_positions_as_they_change() -> None:
+def test_range_limit_follows_positions_from_beacons_and_the_runtime() -> None:
     medium, buses = swarm(3, FaultConfig(range_m=1000.0))
-    port = buses[1].transport
-    for i, x_m in ((1, 0.0), (2, 900.0), (3, 1900.0)):
-        port.set_position(i, x_m, 0.0)
-    buses[1].send(beacon(1), 1.0)
+    for i, x_m in ((1, 0.0), (2, 900.0), (3, 1950.0)):
+        buses[i].send(beacon(i, x_m=x_m), 0.5)  # a beacon tells the medium where its sender is
+    buses[1].transport.set_position(3, 0.0, 0.0)  # hearsay about others does not move them
+    assert medium.positions == {1: (0.0, 0.0), 2: (900.0, 0.0), 3: (1950.0, 0.0)}
+    for bus in buses.values():
+        bus.receive(0.5)
+    buses[1].send(beacon(1, x_m=0.0), 1.0)
     assert (len(buses[2].receive(1.0)), len(buses[3].receive(1.0))) == (1, 0)
-    medium.positions[3] = (950.0, 0.0)  # 3 flew closer
+    medium.positions[3] = (950.0, 0.0)  # the runtime may move a node directly
     buses[1].send(beacon(1), 2.0)
     assert (len(buses[2].receive(2.0)), len(buses[3].receive(2.0))) == (1, 1)
     assert buses[3].stats.dropped_by == {"range": 1}

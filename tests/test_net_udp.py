@@ -15,7 +15,7 @@ from typing import Any
 
 import pytest
 
-from companion.net import Beacon, Command, FaultConfig, FaultModel, Partition, SwarmBus, UdpBusConfig
+from companion.net import Ack, Beacon, Command, FaultConfig, FaultModel, Partition, SwarmBus, UdpBusConfig
 from companion.net.udp import LOOPBACK_BROADCAST, open_broadcast_socket
 
 KEY = b"udp-loopback-test-key-0123456789"
@@ -145,5 +145,23 @@ def test_send_on_a_closed_transport_is_a_clear_error() -> None:
         bus.close()
         with pytest.raises(RuntimeError, match="not open"):
             bus.send(beacon(1), time.time())
+
+    run(scenario)
+
+
+def test_udp_range_limit_learns_positions_from_beacons() -> None:
+    async def scenario(config: UdpBusConfig, stack: ExitStack) -> None:
+        near_far = await open_bus(stack, config, 1)
+        listener = await open_bus(stack, config, 3, faults=FaultModel(FaultConfig(range_m=1000.0)))
+        listener.send(beacon(3, 0), time.time())  # x = 300 m: its own position
+        far = Beacon(1, 1.0, 5000.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 1)
+        near = Beacon(1, 1.0, 800.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 2)
+        near_far.send(far, time.time())  # judged by the position it carries: 4700 m, dropped
+        near_far.send(near, time.time())  # 500 m: delivered, and 1's position is learned
+        assert (await listener.recv()).message == near
+        assert listener.transport.positions[1] == (800.0, 0.0)  # type: ignore[attr-defined]
+        near_far.send(Ack(1, 5), time.time())  # no position of its own: the learned one counts
+        assert (await listener.recv()).message == Ack(1, 5)
+        assert listener.stats.dropped_by == {"range": 1}
 
     run(scenario)

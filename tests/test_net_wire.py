@@ -31,6 +31,7 @@ from companion.net.wire import (
     MIN_FRAME_BYTES,
     TAG_BYTES,
     VERSION,
+    peek_position,
     sign,
 )
 
@@ -221,3 +222,10 @@ def test_encode_refuses_bad_envelope_values() -> None:
         args = {"key": KEY, "sender_id": 3, "epoch": 7, "counter": 1, "sent_s": 1.0, **kwargs}
         with pytest.raises(ValueError):
             encode(BEACON, **args)  # type: ignore[arg-type]
+
+
+def test_peek_position_reads_a_beacons_position_and_nothing_else() -> None:
+    assert peek_position(seal(BEACON)) == (1000.0, 2000.0)
+    assert peek_position(seal(Ack(3, 1))) is None
+    assert peek_position(b"\x01garbage") is None
+    assert peek_position(signed_frame(msgpack.packb([3, 1.0, "x", 0.0]))) is None

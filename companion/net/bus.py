@@ -8,6 +8,9 @@ the ground station and the lockstep runtime share one code path:
     bus = await SwarmBus.udp(node_id=3, key=key, boot_s=time.time())   # live
     bus.send(Beacon(...), now_s)
     for env in bus.receive(now_s): agent.handle(env.message, now_s)
+
+Beacons keep the transport's positions current (own when sent, peers' when received), so a
+range-limited topology needs no extra wiring.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from typing import Protocol
 
 from companion.net.faults import FaultModel
 from companion.net.memory import MemoryMedium
-from companion.net.messages import Message
+from companion.net.messages import Beacon, Message
 from companion.net.node import BusNode
 from companion.net.replay import DEFAULT_WINDOW_S
 from companion.net.stats import BusStats
@@ -41,7 +44,7 @@ class Transport(Protocol):
         ...
 
     def set_position(self, node_id: int, x_m: float, y_m: float) -> None:
-        """Where a node is, for range-limited fault injection."""
+        """Where a node is, as this node knows it, for range-limited fault injection."""
         ...
 
     def close(self) -> None:
@@ -97,12 +100,15 @@ class SwarmBus:
         return cls(node, transport)
 
     def send(self, message: Message, now_s: float) -> None:
-        """Seal and broadcast one message."""
-        self.transport.send(self.node.seal(message, now_s), now_s)
+        """Seal and broadcast one message (a beacon also tells the transport where we are)."""
+        frame = self.node.seal(message, now_s)
+        if isinstance(message, Beacon):
+            self.transport.set_position(self.node.node_id, message.x_m, message.y_m)
+        self.transport.send(frame, now_s)
 
     def receive(self, now_s: float) -> list[Envelope]:
         """Every verified message that has arrived by now_s; bad frames are counted and skipped."""
-        opened = (self.node.open(frame, now_s) for frame in self.transport.receive_due(now_s))
+        opened = (self._opened(frame, now_s) for frame in self.transport.receive_due(now_s))
         return [env for env in opened if env is not None]
 
     async def recv(self, clock: Callable[[], float] = time.time) -> Envelope:
@@ -110,9 +116,16 @@ class SwarmBus:
         if not isinstance(self.transport, UdpBroadcastTransport):
             raise TypeError("recv() needs the UDP transport; in lockstep call receive(now_s)")
         while True:
-            env = self.node.open(await self.transport.recv(), clock())
+            env = self._opened(await self.transport.recv(), clock())
             if env is not None:
                 return env
+
+    def _opened(self, frame: bytes, now_s: float) -> Envelope | None:
+        """Open one frame; a peer's beacon updates where the transport thinks that peer is."""
+        env = self.node.open(frame, now_s)
+        if env is not None and isinstance(env.message, Beacon):
+            self.transport.set_position(env.sender_id, env.message.x_m, env.message.y_m)
+        return env
 
     def close(self) -> None:
         self.transport.close()

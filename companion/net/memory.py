@@ -42,8 +42,14 @@ class MemoryPort:
         return self._queue[0][0] if self._queue else None
 
     def set_position(self, node_id: int, x_m: float, y_m: float) -> None:
-        """Where `node_id` is now, for range-limited links (shared by the whole medium)."""
-        self.medium.positions[node_id] = (x_m, y_m)
+        """Where `node_id` is, as this node learned it; the medium keeps only each node's own.
+
+        The simulated channel knows the truth: a node's own position (reported when it sends
+        a beacon) goes into the shared `medium.positions`; what it heard of others, possibly
+        delayed, is not needed here. The runtime may also write `medium.positions` directly.
+        """
+        if node_id == self.node_id:
+            self.medium.positions[node_id] = (x_m, y_m)
 
     def close(self) -> None:
         """Leave the medium (a dropped or restarting aircraft); queued frames are lost."""

@@ -11,7 +11,9 @@ and bind "" (all interfaces) or that same address.
 
 Fault injection happens on the receiving side, per receiver, with the same FaultModel as the
 in-memory medium: each copy of a broadcast is dropped or delayed independently, as on a
-radio. A node ignores its own broadcasts (the kernel loops them back).
+radio. A range-limited link is judged from the sender's position in the beacon itself, or
+for other messages from its last verified beacon (SwarmBus keeps `positions` current). A
+node ignores its own broadcasts (the kernel loops them back).
 """
 
 from __future__ import annotations
@@ -21,13 +23,14 @@ import itertools
 import logging
 import socket
 import time
-from collections.abc import Callable
+from collections import ChainMap
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any, cast
 
 from companion.net.faults import FaultModel
 from companion.net.stats import BusStats
-from companion.net.wire import WireError, peek
+from companion.net.wire import WireError, peek, peek_position
 
 DEFAULT_PORT = 47474  # clear of MAVLink's 5760 + 10 (id - 1) TCP and 14540 + id UDP ports
 LOOPBACK_BROADCAST = "127.255.255.255"
@@ -123,7 +126,12 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
             self._ready(data)
             return
         now_s = self._clock()
-        verdict = self.faults.decide(header.sender_id, self.node_id, header.round, now_s, self.positions)
+        positions: Mapping[int, tuple[float, float]] = self.positions
+        if self.faults.config.range_m is not None and (sent_from := peek_position(data)) is not None:
+            positions = ChainMap(
+                {header.sender_id: sent_from}, self.positions
+            )  # a beacon says where it was sent
+        verdict = self.faults.decide(header.sender_id, self.node_id, header.round, now_s, positions)
         if verdict.deliver_at_s is None:
             self.stats.drop(verdict.reason)
         elif verdict.deliver_at_s <= now_s:

@@ -19,6 +19,7 @@ This module is pure: bytes in, typed values or `WireError(reason)` out; no state
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import hmac
 import math
@@ -27,7 +28,15 @@ from dataclasses import dataclass
 
 import msgpack
 
-from companion.net.messages import NO_ROUND, Message, MessageError, from_fields, message_round, to_fields
+from companion.net.messages import (
+    NO_ROUND,
+    Beacon,
+    Message,
+    MessageError,
+    from_fields,
+    message_round,
+    to_fields,
+)
 
 VERSION = 1
 HEADER = struct.Struct(">BBBIQId")
@@ -120,6 +129,25 @@ def peek(frame: bytes) -> Header:
         raise WireError("truncated", f"{len(frame)} bytes")
     version, kind, sender, rnd, epoch, counter, sent_s = HEADER.unpack_from(frame)
     return Header(version, kind, sender, None if rnd == NO_ROUND else rnd, epoch, counter, sent_s)
+
+
+_BEACON_X = [f.name for f in dataclasses.fields(Beacon)].index("x_m")
+
+
+def peek_position(frame: bytes) -> tuple[float, float] | None:
+    """The (x_m, y_m) a beacon frame carries, unverified, else None.
+
+    Only for a channel model deciding range from where a beacon was sent: a forged frame is
+    rejected later anyway, so trusting its position for the drop decision costs nothing.
+    """
+    try:
+        if peek(frame).kind != Beacon.KIND:
+            return None
+        values = msgpack.unpackb(frame[HEADER_BYTES:-TAG_BYTES], raw=False)
+        x_m, y_m = float(values[_BEACON_X]), float(values[_BEACON_X + 1])
+    except Exception:  # garbage of any shape: no position
+        return None
+    return (x_m, y_m) if math.isfinite(x_m) and math.isfinite(y_m) else None
 
 
 def decode(frame: bytes, key: bytes) -> Envelope:
