@@ -149,24 +149,26 @@ def plan_avoidance(
     circles = circles_array(obstacles)
     ref_y = float(np.mean(xy[:, 1]))
     notes: list[str] = []
-    best: tuple[float, list[Route], float] | None = None
+    best: tuple[tuple[bool, float], list[Route], float, float] | None = None
     span = float(exits[:, 1].max() - exits[:, 1].min())
     sides = (ref_y, float(exits[:, 1].max()) + span, float(exits[:, 1].min()) - span)
-    for stretch, ref_y in product(_REFORM_STRETCH, sides):
+    for stretch, y in product(_REFORM_STRETCH, sides):
         try:
-            tails, common = _reform(exits, heading, reform, kin, offsets, ref_y, frame, stretch)
+            tails, common = _reform(exits, heading, reform, kin, offsets, y, frame, stretch)
         except RouteInfeasible as exc:
             notes.append(f"re-forming {stretch}x downstream: {exc}")
             continue
         routes = [_join(t, tail, kin) for t, tail in zip(transit, tails, strict=True)]
+        clear = min_clearance_m([r.waypoints for r in routes], circles, kin.turn_radius_m, step_m)
         sep = min_separation_m([r.waypoints for r in routes], kin.turn_radius_m, step_m)
-        if best is None or sep > best[0]:
-            best = (sep, routes, common)
-        if sep >= params.separation_m:
+        score = (clear >= safety_m - 1e-6, min(sep, 10.0 * safety_m))
+        if best is None or score > best[0]:
+            best = (score, routes, common, sep)
+        if score[0] and sep >= safety_m:
             break
     if best is None:
         raise AvoidanceInfeasible("; ".join(notes) or "no re-forming route")
-    sep, routes, common = best
+    _, routes, common, sep = best
     owner = {m: g for g, grp in enumerate(crossing.groups) for m in grp.members}
     for i, r in enumerate(routes):
         r.meta.update(subformation=owner[i], transit_m=float(offsets[i]))
@@ -184,7 +186,7 @@ def plan_avoidance(
         common_length_m=common,
         min_clearance_m=float(min(clear)) if clear else math.inf,
         min_separation_m=sep,
-        obstacle_violations=int(sum(c < safety_m for c in clear)),
+        obstacle_violations=int(sum(c < safety_m - 1e-6 for c in clear)),
         separation_violations=int(sep < safety_m),
         channels_found=len(crossing.channels),
         passable=passable,

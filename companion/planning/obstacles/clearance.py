@@ -4,8 +4,7 @@ Obstacle clearance: least distance from any flown point to any circle's edge. Se
 every UAV starts its route at the same moment and flies it at the same constant speed, so at
 time t each one is at arc length V t; routes are sampled on one arc-length grid (after its
 end a route continues straight on, as geometry.FlownPath does) and the least pairwise
-distance over the grid is reported. Between samples two UAVs close by at most one step, so
-the true minimum is >= the sampled one minus `step_m`.
+distance is found on the segments between samples (exact to the chord error, step^2 / 8R).
 """
 
 from __future__ import annotations
@@ -58,41 +57,69 @@ def synchronised_positions(routes: Sequence[FloatArray], turn_radius_m: float, s
     return np.stack([p.at(s) for p in paths], axis=1)
 
 
-def close_pairs(
+def _segment_min(r0: FloatArray, r1: FloatArray) -> FloatArray:
+    """Least |r| on each segment r0 -> r1 (relative positions between two samples)."""
+    d = r1 - r0
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-18)
+    t = np.clip(-np.einsum("ij,ij->i", r0, d) / dd, 0.0, 1.0)
+    return np.hypot(*(r0 + t[:, None] * d).T)
+
+
+def pair_separations(
     routes: Sequence[FloatArray], turn_radius_m: float, step_m: float, within_m: float
-) -> FloatArray:
-    """(k x 2) UAV index pairs that come closer than within_m at some common sample time."""
+) -> tuple[FloatArray, FloatArray]:
+    """UAV pairs (k x 2) that come within `within_m` at a sample, and each one's least distance.
+
+    Between two samples the relative position is taken as linear (each UAV is off its chord
+    by at most step^2 / 8R, 4 cm for 10 m steps at R = 300 m), so the least distance is the
+    closest point of a segment, not just the closest sample.
+    """
     if len(routes) < 2:
-        return np.zeros((0, 2), dtype=int)
+        return np.zeros((0, 2), dtype=int), np.zeros(0)
     pos = synchronised_positions(routes, turn_radius_m, step_m)
     n_s, n_u = pos.shape[:2]
     lift = np.repeat(np.arange(n_s, dtype=float) * 4.0 * within_m, n_u)[:, None]
     pts = np.hstack([pos.reshape(-1, 2), lift])
-    pairs = cKDTree(pts).query_pairs(within_m, output_type="ndarray") % n_u
-    return np.unique(np.sort(pairs, axis=1), axis=0) if len(pairs) else pairs
+    hits = cKDTree(pts).query_pairs(within_m, output_type="ndarray")
+    if len(hits) == 0:
+        return np.zeros((0, 2), dtype=int), np.zeros(0)
+    k, a, b = hits[:, 0] // n_u, hits[:, 0] % n_u, hits[:, 1] % n_u
+    best = np.full(len(hits), np.inf)
+    for lo, hi in ((k - 1, k), (k, k + 1)):
+        lo, hi = np.clip(lo, 0, n_s - 1), np.clip(hi, 0, n_s - 1)
+        seg = _segment_min(pos[lo, a] - pos[lo, b], pos[hi, a] - pos[hi, b])
+        best = np.minimum(best, seg)
+    pair = np.sort(np.stack([a, b], axis=1), axis=1)
+    uniq, inv = np.unique(pair, axis=0, return_inverse=True)
+    least = np.full(len(uniq), np.inf)
+    np.minimum.at(least, inv.reshape(-1), best)
+    return uniq, least
+
+
+def close_pairs(
+    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float, within_m: float
+) -> FloatArray:
+    """(k x 2) UAV index pairs that come closer than within_m while flying together."""
+    pairs, least = pair_separations(routes, turn_radius_m, step_m, within_m + step_m)
+    return pairs[least < within_m]
 
 
 def min_separation_m(
-    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float = 10.0, near_m: float = 1000.0
+    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float = 10.0, near_m: float = 250.0
 ) -> float:
     """Least distance (m) between two UAVs flying their routes together; inf for fewer than two.
 
     Pairs closer than near_m are found with a k-d tree over (x, y, time); when no pair ever
-    comes that close, the exact minimum is computed pair by pair.
+    comes that close, the minimum over samples is computed pair by pair.
     """
     if len(routes) < 2:
         return math.inf
+    _, least = pair_separations(routes, turn_radius_m, step_m, near_m)
+    if len(least):
+        return float(least.min())
     pos = synchronised_positions(routes, turn_radius_m, step_m)
-    n_s, n_u = pos.shape[:2]
-    lift = np.repeat(np.arange(n_s, dtype=float) * 4.0 * near_m, n_u)[:, None]
-    pts = np.hstack([pos.reshape(-1, 2), lift])
-    pairs = cKDTree(pts).query_pairs(near_m, output_type="ndarray")
-    if len(pairs):
-        d = np.hypot(*(pts[pairs[:, 0], :2] - pts[pairs[:, 1], :2]).T)
-        return float(d.min())
     best = math.inf
-    for i in range(n_u):
+    for i in range(pos.shape[1] - 1):
         d = np.hypot(*(pos[:, i + 1 :, :] - pos[:, i : i + 1, :]).transpose(2, 0, 1))
-        if d.size:
-            best = min(best, float(d.min()))
+        best = min(best, float(d.min()))
     return best

@@ -48,8 +48,8 @@ class Params:
 
     @property
     def separation_m(self) -> float:
-        """Sampled distance that guarantees the safety distance between samples."""
-        return self.safety_m + self.step_m
+        """Least distance between UAVs: the safety distance."""
+        return self.safety_m
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,13 +107,17 @@ class _Builder:
             return straight_lanes(y, sc.x_min_m, sc.x_max_m)
         return self.hull(index, ch, len(members))
 
+    def unsafe(self, path: FloatArray) -> bool:
+        """True when the flown path comes closer than the safety distance to an obstacle."""
+        return path_clearance_m(path, self.scene.circles, self.kin, self.p.step_m) < self.p.safety_m - 1e-6
+
     def paths(self, lanes: list[FloatArray], members: list[int]) -> list[FloatArray] | None:
         out = []
         for m, lane in zip(members, lanes, strict=True):
             path = join_lane(self.xy[m], lane, self.kin)
             if path is None:
                 return None
-            if path_clearance_m(path, self.scene.circles, self.kin, self.p.step_m) < self.p.safety_m:
+            if self.unsafe(path):
                 return None
             out.append(path)
         return out
@@ -154,9 +158,11 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params) -> C
             paths.update(zip(members, built, strict=True))
             lines[j] = _centreline(slots[j], lanes, built)
         if failed is None:
-            x_exit = exit_line_m(list(paths.values()), scene, kin)
+            x_exit = exit_line_m(list(paths.values()), scene, kin, p.safety_m)
             ordered = [extend_to(paths[i], x_exit) for i in range(n)]
             pairs = close_pairs(ordered, kin.turn_radius_m, p.step_m, p.separation_m)
+            tails = [i for i in range(n) if b.unsafe(ordered[i][-2:])]
+            pairs = np.vstack([np.array([[i, i] for i in tails], dtype=int).reshape(-1, 2), pairs])
             if len(pairs) == 0:
                 groups = [Group(_kind(slots[j], j), split[j], lines[j]) for j in sorted(lines)]
                 return Crossing(groups, ordered, x_exit, channels)
@@ -171,7 +177,7 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params) -> C
 
 
 def _blame(pairs: FloatArray, split: list[list[int]], caps: list[int]) -> int | None:
-    """The channel option to shrink for the first conflicting pair (never a fly-around)."""
+    """The channel option to shrink for the first conflict (never a fly-around); (i, i): UAV i alone."""
     owner = {m: j for j, members in enumerate(split) for m in members}
     for a, b in pairs:
         choices = [owner[int(a)], owner[int(b)]]

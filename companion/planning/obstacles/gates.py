@@ -97,7 +97,8 @@ def _free_parts(ends: IntArray, scene: Scene) -> tuple[FloatArray, FloatArray]:
     t0 = np.maximum(t0, circ[ends[:, 0], 2] / dist)
     t1 = np.minimum(t1, 1.0 - circ[ends[:, 1], 2] / dist)
     length = np.maximum(t1 - t0, 0.0) * dist
-    t1 = np.maximum(t1, t0)
+    t0 = np.clip(t0, 0.0, 1.0)  # an empty free part (length 0) still gets finite end points
+    t1 = np.clip(np.maximum(t1, t0), 0.0, 1.0)
     free = np.stack([p + t0[:, None] * (q - p), p + t1[:, None] * (q - p)], axis=1)
     blocked = _blocked_by_third(free, ends, circ) if len(circ) > 2 else np.zeros(len(ends), bool)
     return free, np.where(blocked, 0.0, length)

@@ -135,7 +135,9 @@ def extend_to(path: FloatArray, x_exit_m: float) -> FloatArray:
     return drop_collinear(np.vstack([path, [x_exit_m, path[-1, 1]]]))
 
 
-def exit_line_m(paths: list[FloatArray], scene: Scene, kin: Kinematics) -> float:
-    """A common exit x: past the area and >= d_s past every path's last turn."""
+def exit_line_m(paths: list[FloatArray], scene: Scene, kin: Kinematics, safety_m: float) -> float:
+    """A common exit x: past the area and its obstacles, and >= d_s past every path's last turn."""
     last_turn = [p[-2, 0] for p in paths if len(p) > 2]
-    return max([scene.x_max_m, *(x + kin.min_leg_m for x in last_turn)])
+    circ = scene.relevant
+    beyond = [float((circ[:, 0] + circ[:, 2]).max()) + safety_m] if len(circ) else []
+    return max([scene.x_max_m, *beyond, *(x + kin.min_leg_m for x in last_turn)])
