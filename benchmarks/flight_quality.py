@@ -19,9 +19,16 @@ import math
 import time
 
 from vehicle.aircraft import Aircraft
-from vehicle.autopilot.track import Segment, fit_circle, ideal_route, nearest, route_length_m
+from vehicle.autopilot.track import (
+    Segment,
+    fit_circle,
+    ideal_route,
+    nearest,
+    route_length_m,
+    waypoint_mission,
+)
 from vehicle.fdm import Fdm
-from vehicle.model import InitialState, MissionItem, MissionItemReached, Mode, StatusText
+from vehicle.model import InitialState, MissionItemReached, Mode, StatusText
 from vehicle.properties import Prop
 
 MISSIONS: dict[str, list[tuple[float, float]]] = {
@@ -48,10 +55,7 @@ def fly(
     ac.params.set("AIRSPEED_CRUISE", speed_mps)
     if wind_east:
         ac.set_wind_ned(0.0, wind_east, 0.0)
-    items = [MissionItem(0, 16, 0, lat_deg=ac.home.lat_deg, lon_deg=ac.home.lon_deg)]
-    for i, (x, y) in enumerate(points[1:], start=1):
-        lat, lon = ac.frame.to_geodetic(x, y)
-        items.append(MissionItem(i, 16, 3, lat_deg=lat, lon_deg=lon, alt_m=300.0))
+    items = waypoint_mission(ac.frame.to_geodetic, ac.home.lat_deg, ac.home.lon_deg, points[1:], 300.0)
     assert ac.set_mission(items).accepted and ac.set_mode(Mode.AUTO).accepted
     route = ideal_route(points, radius_m)
     samples: list[tuple[float, float, float, float, float]] = []

@@ -18,10 +18,11 @@ from vehicle.properties import Prop, PropertyNodes
 FT_PER_M = 1.0 / 0.3048
 M_PER_FT = 0.3048
 KTS_PER_MPS = 1.0 / 0.514444
-# Steps spun with the motor at trim-ish throttle before trimming: JSBSim's trim cannot find
-# the throttle of a propeller that is not turning yet.
+# Steps spun with the motor at a throttle guess before trimming: JSBSim's trim cannot find the
+# throttle of a propeller that is not turning near its trimmed speed yet; guesses are tried in
+# order (deterministically) until the trim converges.
 _WARMUP_STEPS = 20
-_WARMUP_THROTTLE = 0.3
+_WARMUP_THROTTLES = (0.3, 0.15, 0.5, 0.1, 0.8)
 
 
 class FdmError(RuntimeError):
@@ -93,8 +94,10 @@ class Fdm:
 
         Deterministic: the same arguments give bit-identical FDM state.
         """
-        if not 12.0 <= airspeed_mps <= 45.0:
-            raise FdmError(f"cannot trim at {airspeed_mps} m/s (the airframe flies 16..40 m/s)")
+        if not 18.0 <= airspeed_mps <= 40.0:
+            raise FdmError(
+                f"cannot trim at {airspeed_mps} m/s (the trim range of the airframe is 18..40 m/s)"
+            )
         n = self.nodes
         n.set(Prop.AP_ATTITUDE_HOLD, 0.0)
         for prop in (
@@ -107,17 +110,24 @@ class Fdm:
         ):
             n.set(prop, 0.0)
         n.set(Prop.SET_RUNNING, -1.0)
-        self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
-        self.exec.run_ic()
-        n.set(Prop.THROTTLE_CMD, _WARMUP_THROTTLE)
-        for _ in range(_WARMUP_STEPS):
-            self.run()
-        self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
-        self.exec.run_ic()
-        try:
-            n.set(Prop.DO_SIMPLE_TRIM, 0.0)  # 0 = longitudinal trim (alpha, throttle, pitch trim)
-        except Exception as exc:  # JSBSim raises TrimFailureError, not exported as a type
-            raise FdmError(f"JSBSim trim failed at {airspeed_mps} m/s: {exc}") from exc
+        failure = ""
+        for throttle in _WARMUP_THROTTLES:
+            self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+            self.exec.run_ic()
+            n.set(Prop.THROTTLE_CMD, throttle)
+            for _ in range(_WARMUP_STEPS):
+                self.run()
+            self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+            self.exec.run_ic()
+            try:
+                # 0 = longitudinal trim (alpha, throttle, pitch trim). Through FGFDMExec, not the
+                # property node: a trim failure is a C++ exception only this path turns into Python.
+                self.exec[Prop.DO_SIMPLE_TRIM.value] = 0.0
+                break
+            except Exception as exc:  # JSBSim's TrimFailureError is not exported as a type
+                failure = str(exc)
+        else:
+            raise FdmError(f"JSBSim trim failed at {airspeed_mps} m/s: {failure}")
         return TrimResult(
             airspeed_mps=n.get(Prop.VT_FPS) * M_PER_FT,
             alpha_deg=n.get(Prop.ALPHA_DEG),

@@ -19,7 +19,7 @@ from vehicle.model import ParamSpec
 
 PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("AIRSPEED_CRUISE", 30.0, 18.0, 38.0, "cruise airspeed demand, m/s"),
-    ParamSpec("AIRSPEED_MIN", 20.0, 17.0, 30.0, "lowest airspeed demand, m/s"),
+    ParamSpec("AIRSPEED_MIN", 20.0, 18.0, 30.0, "lowest airspeed demand, m/s"),
     ParamSpec("AIRSPEED_MAX", 38.0, 25.0, 40.0, "highest airspeed demand, m/s"),
     ParamSpec("NAVL1_PERIOD", 17.0, 5.0, 40.0, "L1 guidance period, s"),
     ParamSpec("NAVL1_DAMPING", 0.75, 0.6, 1.0, "L1 guidance damping ratio"),

@@ -84,9 +84,9 @@ class PropertyNodes:
         manager = fdm.get_property_manager()
         nodes: dict[Prop, Any] = {}
         for prop in props:
-            node = manager.get_node(prop.value, False)
+            node = manager.get_node(str(prop), False)
             if node is None:
-                raise KeyError(f"JSBSim property {prop.value!r} does not exist in the loaded model")
+                raise KeyError(f"JSBSim property {str(prop)!r} does not exist in the loaded model")
             nodes[prop] = node
         self._nodes = nodes
 

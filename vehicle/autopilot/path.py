@@ -20,7 +20,6 @@ from vehicle.autopilot import lateral
 # roll loop needs to reach the arc's bank (measured in benchmarks/flight_quality.py).
 LEAD_S = 1.0
 _MIN_TURN_RAD = math.radians(2.0)
-_MAX_TURN_RAD = math.radians(175.0)
 _TWO_PI = 2.0 * math.pi
 
 
@@ -76,10 +75,11 @@ def make_corner(
     sweep = abs(turn)
     if sweep < _MIN_TURN_RAD:
         return None
-    sweep = min(sweep, _MAX_TURN_RAD)
     half_tan = math.tan(0.5 * sweep)
     tangent = min(radius_m * half_tan, l1, 0.5 * l2)
     radius = tangent / half_tan
+    if radius < 1.0:
+        return None  # a reversal on legs too short for any arc: fly to the point
     clockwise = turn < 0.0
     t1x, t1y = wx_m - u1x * tangent, wy_m - u1y * tangent
     # centre: to the right of the inbound leg for a right (clockwise) turn

@@ -8,10 +8,12 @@ Geometry comes from `vehicle.autopilot.path.make_corner`, the same function guid
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from vehicle.autopilot.mission import NAV_WAYPOINT
 from vehicle.autopilot.path import Corner, make_corner
+from vehicle.model import MissionItem
 
 
 @dataclass(slots=True, frozen=True)
@@ -93,3 +95,18 @@ def fit_circle(xs: Sequence[float], ys: Sequence[float]) -> tuple[float, float, 
     sol, *_ = np.linalg.lstsq(a, b, rcond=None)
     cx, cy = 0.5 * sol[0], 0.5 * sol[1]
     return float(cx), float(cy), float(math.sqrt(sol[2] + cx * cx + cy * cy))
+
+
+def waypoint_mission(
+    to_geodetic: Callable[[float, float], tuple[float, float]],
+    home_lat_deg: float,
+    home_lon_deg: float,
+    points: Sequence[tuple[float, float]],
+    alt_rel_m: float,
+) -> list[MissionItem]:
+    """A MISSION_ITEM list (seq 0 = home) of NAV_WAYPOINTs at local points, relative altitude."""
+    items = [MissionItem(0, NAV_WAYPOINT, 0, lat_deg=home_lat_deg, lon_deg=home_lon_deg)]
+    for i, (x, y) in enumerate(points, start=1):
+        lat, lon = to_geodetic(x, y)
+        items.append(MissionItem(i, NAV_WAYPOINT, 3, lat_deg=lat, lon_deg=lon, alt_m=alt_rel_m))
+    return items
