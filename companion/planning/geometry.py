@@ -28,7 +28,7 @@ def unit(heading_deg: float | FloatArray) -> FloatArray:
 def heading_of(vec: FloatArray) -> FloatArray:
     """Compass heading in degrees [0, 360) of vector(s) (x east, y north)."""
     v = np.asarray(vec, dtype=float)
-    return np.degrees(np.arctan2(v[..., 0], v[..., 1])) % 360.0
+    return np.round(np.degrees(np.arctan2(v[..., 0], v[..., 1])), 9) % 360.0
 
 
 def wrap_deg(angle_deg: float | FloatArray) -> FloatArray:

@@ -117,20 +117,23 @@ def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
     if not np.any(feasible):
         return None
     total = np.where(feasible, np.maximum(xj, 0) + np.maximum(xk, 0), np.inf)
-    best = int(np.argmin(total))
+    # the optimum is often a whole face (parallel legs); take its vertex with the latest free legs,
+    # so slack goes to the end of the route and UAVs keep their relative places while turning
+    ties = np.flatnonzero(total <= total.min() + 1e-6 * (1.0 + total.min()))
+    best = int(ties[np.lexsort((pairs[ties, 0], pairs[ties, 1]))[-1]])
     legs = tpl.lower_m.copy()
     legs[pairs[best, 0]] += max(xj[best], 0.0)
     legs[pairs[best, 1]] += max(xk[best], 0.0)
     return legs
 
 
-def _candidates(start: Pose, target: Pose, kin: Kinematics) -> list[_Template]:
+def _candidates(start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> list[_Template]:
     """Templates in preference order: fewest turns first, transit along the formation heading first."""
     h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
     d = target.xy - start.xy
     bearing = float(np.degrees(np.arctan2(d[0], d[1]))) if np.hypot(*d) > 1e-6 else g
     lateral = float(np.dot(d, unit(g + 90.0)))
-    first = 1.0 if lateral >= 0 else -1.0
+    first = (1.0 if lateral >= 0 else -1.0) if side is None else (1.0 if side >= 0 else -1.0)
     phis = [g, h, bearing] + [g + 30.0 * k for k in range(1, 12)]
     out: list[_Template] = []
     seen: set[tuple[float, float]] = set()
@@ -155,10 +158,10 @@ class _Option:
 class _UavOptions:
     """One UAV's feasible templates grouped by turn count, solved lazily level by level."""
 
-    def __init__(self, start: Pose, target: Pose, kin: Kinematics) -> None:
+    def __init__(self, start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> None:
         self._disp = target.xy - start.xy
         self._by_turns: dict[int, list[_Template]] = {}
-        for tpl in _candidates(start, target, kin):
+        for tpl in _candidates(start, target, kin, side):
             self._by_turns.setdefault(tpl.turn_count, []).append(tpl)
         self._solved: dict[int, list[_Option]] = {}
 
@@ -170,7 +173,7 @@ class _UavOptions:
                 legs = _shortest_legs(tpl, self._disp)
                 if legs is not None:
                     opts.append(_Option(tpl, legs, float(legs.sum()) - tpl.cut_m))
-            opts.sort(key=lambda o: o.need_m)
+            opts.sort(key=lambda o: round(o.need_m, 6))  # stable: ties keep the preferred side
             self._solved[turns] = opts
         return self._solved[turns]
 
@@ -209,11 +212,14 @@ def plan_synchronised_routes(
     kin: Kinematics,
     offsets_m: Sequence[float] | None = None,
     margin_m: float | None = None,
+    sides: Sequence[float] | None = None,
 ) -> SyncPlan:
     """Routes from each start to its target with offsets_m[i] + length_i == C for every UAV.
 
     offsets_m[i] is length already committed before starts[i] (launch delay * V, or a path flown
-    first); margin_m (default d_s / 10) is added to the longest need. Raises RouteInfeasible.
+    first); margin_m (default d_s / 10) is added to the longest need. sides[i] (+1 right of the
+    target heading, -1 left) is the preferred side of UAV i's excursion among equally short
+    ones (default: the side of its target). Raises RouteInfeasible.
     """
     n = len(starts)
     if len(targets) != n:
@@ -226,7 +232,10 @@ def plan_synchronised_routes(
     margin = kin.min_leg_m / 10.0 if margin_m is None else float(margin_m)
     if margin < 0:
         raise ValueError("margin_m must be >= 0")
-    options = [_UavOptions(s, t, kin) for s, t in zip(starts, targets, strict=True)]
+    pref = [None] * n if sides is None else list(sides)
+    if len(pref) != n:
+        raise ValueError(f"sides must have {n} entries")
+    options = [_UavOptions(s, t, kin, pref[i]) for i, (s, t) in enumerate(zip(starts, targets, strict=True))]
     fewest = [o.fewest_turns() for o in options]
     for i, k in enumerate(fewest):
         if k is None:
@@ -277,3 +286,14 @@ def route_violations(
     except ValueError as exc:
         bad.append(str(exc))
     return bad
+
+
+def forward_route_exists(start: Pose, target: Pose, kin: Kinematics) -> bool:
+    """Whether the forward family (transit on the target heading, one excursion) reaches the target."""
+    h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
+    disp = target.xy - start.xy
+    for side in (1.0, -1.0):
+        phi = _snap(_snap(g, h - 90.0 * side), g + 90.0 * side)
+        if _shortest_legs(_template(h, g, phi, side, kin), disp) is not None:
+            return True
+    return False

@@ -1,0 +1,196 @@
+"""A formation command planned for the whole swarm: slots, consensus waypoints, synchronised routes.
+
+plan_formation is the swarm-level composition of the pure parts, used by `swarm plan`, the
+ground station's preview and the tests: assign slots (optimal or index order), pick the forward
+distance D (the smallest that lets every UAV fly the forward route family), run the consensus
+rounds over the given link losses, plan equal-length routes to the agreed waypoints, and check
+separation along them, resolving conflicts with altitude layers. It reads no clock and no
+network; the companion runs the same steps one UAV at a time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from companion.planning.assignment import assign_slots
+from companion.planning.consensus import Fill, simulate_consensus
+from companion.planning.formations import FormationSpec, formation_error, slot_positions
+from companion.planning.geometry import unit
+from companion.planning.routes import forward_route_exists, plan_synchronised_routes
+from companion.planning.separation import Separation, altitude_layers, route_separation
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
+
+
+@dataclass(frozen=True, slots=True)
+class UavPlan:
+    """One UAV's part of a plan; arrival_s counts from the plan time."""
+
+    id: int
+    start: Pose
+    target: Pose
+    route: Route
+    slot: int
+    offset_m: float
+    arrival_s: float
+    altitude_layer: int = 0
+
+
+@dataclass(frozen=True, slots=True)
+class FormationPlan:
+    """The planned command for every UAV, with its consensus and separation figures."""
+
+    uavs: list[UavPlan]
+    spec: FormationSpec
+    heading_deg: float
+    common_length_m: float
+    forward_m: float
+    comm_rounds: int
+    formation_error_max_m: float
+    separation: Separation
+    resolution: str  # "none" or "altitude_layers"
+    notes: list[str] = field(default_factory=list)
+
+    def end_poses(self) -> list[Pose]:
+        """Where every UAV is when the formation is formed (all at the same moment)."""
+        return [u.target for u in self.uavs]
+
+
+def mean_heading_deg(headings_deg: Sequence[float]) -> float:
+    """Circular mean of compass headings, degrees in [0, 360)."""
+    v = unit(np.asarray(headings_deg, dtype=float)).sum(axis=0)
+    if np.hypot(*v) < 1e-9:
+        raise ValueError("headings cancel out; give the formation heading explicitly")
+    return float(np.round(np.degrees(np.arctan2(v[0], v[1])), 9) % 360.0)
+
+
+def adaptive_forward_m(
+    starts: Sequence[Pose],
+    slots_xy: FloatArray,
+    heading_deg: float,
+    kin: Kinematics,
+    resolution_m: float = 1.0,
+) -> float:
+    """Smallest D >= 0 (to resolution_m) with which every UAV has a forward route to its slot.
+
+    The reference is the full-connectivity agreement mean(x_j - r_j); the forward route family
+    (transit on the formation heading, one lateral excursion) gains feasibility as D grows.
+    """
+    x = np.array([p.xy for p in starts])
+    base = (x - slots_xy).mean(axis=0) + slots_xy
+    u = unit(heading_deg)
+
+    def ok(d: float) -> bool:
+        return all(
+            forward_route_exists(
+                s, Pose(float(base[i, 0] + d * u[0]), float(base[i, 1] + d * u[1]), heading_deg), kin
+            )
+            for i, s in enumerate(starts)
+        )
+
+    if ok(0.0):
+        return 0.0
+    hi = max(kin.min_leg_m, 1.0)
+    while not ok(hi):
+        hi *= 2.0
+        if hi > 1e6:
+            raise ValueError("no forward distance up to 1000 km lets every UAV reach its slot")
+    lo = 0.0
+    while hi - lo > resolution_m:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return math.ceil(hi / resolution_m) * resolution_m
+
+
+def plan_formation(
+    ids: Sequence[int],
+    starts: Sequence[Pose],
+    spec: FormationSpec,
+    kin: Kinematics,
+    *,
+    heading_deg: float | None = None,
+    reference_xy: FloatArray | None = None,
+    offsets_m: Sequence[float] | None = None,
+    assignment: str = "optimal",
+    losses: Sequence[float] = (0.0,),
+    fill: Fill = "drop",
+    seed: int = 0,
+    safe_distance_m: float = 50.0,
+    tol_m: float = 1.0,
+    max_rounds: int = 50,
+    margin_m: float | None = None,
+) -> FormationPlan:
+    """Plan one formation command. reference_xy fixes the formation (assembly at a point, no
+    consensus needed); otherwise the waypoints come from consensus rounds over `losses`."""
+    n = len(starts)
+    if n == 0 or len(ids) != n:
+        raise ValueError("need one id per start pose and at least one UAV")
+    heading = (
+        mean_heading_deg([p.heading_deg for p in starts]) if heading_deg is None else heading_deg % 360.0
+    )
+    rel = slot_positions(spec, n, np.zeros(2), heading)
+    x = np.array([p.xy for p in starts])
+    notes: list[str] = []
+    if reference_xy is not None:
+        slot_xy = rel + np.asarray(reference_xy, dtype=float).reshape(1, 2)
+        slot_of = assign_slots(x, slot_xy, assignment)
+        waypoints = slot_xy[slot_of]
+        forward, rounds, err = 0.0, 0, 0.0
+    else:
+        slot_of = assign_slots(x, rel + (x.mean(axis=0) - rel.mean(axis=0)), assignment)
+        mine = rel[slot_of]
+        forward = adaptive_forward_m(starts, mine, heading, kin)
+        run = simulate_consensus(
+            x, mine, heading, forward, list(losses), np.random.default_rng(seed), tol_m, max_rounds, fill
+        )
+        waypoints = run.waypoints_xy[-1]
+        rounds = len(run.waypoints_xy)
+        err = float(run.error_max_m[-1])
+        if run.rounds_to_tol is None:
+            notes.append(f"consensus stopped after {max_rounds} rounds at {err:.2f} m formation error")
+    targets = [Pose(float(w[0]), float(w[1]), heading) for w in waypoints]
+    centre = waypoints.mean(axis=0)
+    sides = np.sign((waypoints - centre) @ unit(heading + 90.0))  # excursions outward: fewer crossings
+    sync = plan_synchronised_routes(starts, targets, kin, offsets_m, margin_m, sides=sides.tolist())
+    off = np.zeros(n) if offsets_m is None else np.asarray(offsets_m, dtype=float)
+    sep = route_separation(
+        sync.routes, kin.turn_radius_m, kin.speed_mps, safe_distance_m, off / kin.speed_mps
+    )
+    layers = [0] * n
+    resolution = "none"
+    if sep.conflicts:
+        layers = altitude_layers(n, sep.conflicts)
+        resolution = "altitude_layers"
+        notes.append(
+            f"{len(sep.conflicts)} pairs closer than {safe_distance_m} m: put on {max(layers) + 1} layers"
+        )
+    arrival = sync.common_length_m / kin.speed_mps
+    uavs = [
+        UavPlan(
+            int(ids[i]),
+            starts[i],
+            targets[i],
+            sync.routes[i],
+            int(slot_of[i]),
+            float(off[i]),
+            arrival,
+            layers[i],
+        )
+        for i in range(n)
+    ]
+    final_err = float(formation_error(waypoints, rel[slot_of]).max())
+    return FormationPlan(
+        uavs,
+        spec,
+        heading,
+        sync.common_length_m,
+        forward,
+        rounds,
+        max(err, final_err),
+        sep,
+        resolution,
+        notes,
+    )
