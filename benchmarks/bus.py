@@ -2,7 +2,7 @@
 
 Prints one JSON line per measurement:
 {"benchmark": "bus", "case": ..., "messages": n, "seconds": t, "messages_per_s": r, "frame_bytes": b}
-Run: .venv/bin/python benchmarks/bus.py [--messages N]
+Run: .venv/bin/python benchmarks/bus.py [--messages N] [--repeat K]
 """
 
 from __future__ import annotations
@@ -22,11 +22,15 @@ def beacon(i: int) -> Beacon:
     return Beacon(3, i * 0.1, 1234.5 + i, 5678.25, 300.0, 29.8, 1.2, 87.5, 7, i % 1000)
 
 
-def measure(case: str, n: int, run: Callable[[], int]) -> None:
-    start = time.perf_counter()
-    frame_bytes = run()
-    seconds = time.perf_counter() - start
-    line = {"benchmark": "bus", "case": case, "messages": n, "seconds": round(seconds, 4)}
+def measure(case: str, n: int, run: Callable[[], int], repeat: int) -> None:
+    """Best of `repeat` runs: the machine is shared, the minimum is the least disturbed."""
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        frame_bytes = run()
+        times.append(time.perf_counter() - start)
+    seconds = min(times)
+    line = {"benchmark": "bus", "case": case, "messages": n, "best_of": repeat, "seconds": round(seconds, 4)}
     line |= {"messages_per_s": round(n / seconds), "frame_bytes": frame_bytes}
     print(json.dumps(line), flush=True)
 
@@ -34,13 +38,15 @@ def measure(case: str, n: int, run: Callable[[], int]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--messages", type=int, default=50_000)
-    n = parser.parse_args().messages
+    parser.add_argument("--repeat", type=int, default=3)
+    args = parser.parse_args()
+    n, repeat = args.messages, args.repeat
     beacons = [beacon(i) for i in range(n)]
     tx = BusNode(3, KEY, boot_s=0.0)
     frames: list[bytes] = []
 
     def seal() -> int:
-        frames.extend(tx.seal(b, 1.0) for b in beacons)
+        frames[:] = [tx.seal(b, 1.0) for b in beacons]
         return len(frames[0])
 
     def open_() -> int:
@@ -65,10 +71,11 @@ def main() -> None:
                 bus.receive(k * 0.1)
         return len(frames[0])
 
-    measure("beacon encode+sign", n, seal)
-    measure("beacon verify+decode", n, open_)
-    measure("beacon reject forged", n, forged)
-    measure("12-node lockstep broadcast (frame-receiver pairs)", max(1, n // 132) * 132, lockstep_round)
+    measure("beacon encode+sign", n, seal, repeat)
+    measure("beacon verify+decode", n, open_, repeat)
+    measure("beacon reject forged", n, forged, repeat)
+    pairs = max(1, n // 132) * 132
+    measure("12-node lockstep broadcast (frame-receiver pairs)", pairs, lockstep_round, repeat)
 
 
 if __name__ == "__main__":

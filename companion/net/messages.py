@@ -50,7 +50,7 @@ class Beacon:
     vy_mps: float  # north velocity
     heading_deg: float  # compass: 0 = north, 90 = east
     plan_id: int  # the plan the aircraft is flying, 0 for none
-    round: int  # communication round this beacon belongs to
+    round: int  # communication event k within the current command (0 first); loss_by_round reads it
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -216,6 +216,8 @@ def _validate(message: Message) -> None:
     """Check every field, turning numpy and int numbers into the declared Python types."""
     for name, fit in _SPECS[type(message)]:
         value = getattr(message, name)
+        if fit is _fit_float and type(value) is float and value - value == 0.0:
+            continue  # the common case, inlined: a finite Python float (inf - inf and NaN are NaN)
         fitted = fit(name, value)
         if fitted is not value:
             object.__setattr__(message, name, fitted)

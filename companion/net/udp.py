@@ -107,7 +107,11 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         """Bind the shared port and start receiving on the running loop."""
         self = cls(node_id, config, **kwargs)
         sock = open_broadcast_socket(self.config)
-        await asyncio.get_running_loop().create_datagram_endpoint(lambda: self, sock=sock)
+        try:
+            await asyncio.get_running_loop().create_datagram_endpoint(lambda: self, sock=sock)
+        except BaseException:
+            sock.close()
+            raise
         return self
 
     # asyncio.DatagramProtocol

@@ -20,7 +20,6 @@ This module is pure: bytes in, typed values or `WireError(reason)` out; no state
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import hmac
 import math
 import struct
@@ -114,7 +113,7 @@ def encode(message: Message, *, key: bytes, sender_id: int, epoch: int, counter:
 
 def sign(key: bytes, data: bytes) -> bytes:
     """HMAC-SHA256 of `data` under the swarm key."""
-    return hmac.new(key, data, hashlib.sha256).digest()
+    return hmac.digest(key, data, "sha256")  # the one-shot OpenSSL path, faster than hmac.new
 
 
 def peek(frame: bytes) -> Header:
