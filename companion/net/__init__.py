@@ -12,6 +12,7 @@ Pieces, each one concern (pure unless noted):
 - udp: UDP broadcast transport for asyncio (I/O edge).
 - bus: SwarmBus = BusNode + Transport: send(message, now_s), receive(now_s).
 - stats: BusStats counters, report() -> {"sent", "delivered", "dropped", "rejected"}.
+- __main__: `python -m companion.net listen | send`, a bus monitor and a one-message sender.
 
 See docs/swarm-bus.md.
 """
