@@ -11,10 +11,13 @@ import asyncio
 from collections import Counter
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
+from typing import Any
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
+from fastapi.openapi.utils import get_openapi
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
 from gcs import errors
@@ -30,6 +33,7 @@ from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
 from gcs.tlog import RotatingTlog
+from swarm.scenario import Scenario
 
 DB_NAME = "gcs.sqlite3"
 
@@ -41,6 +45,21 @@ async def open_bus_sink(settings: GcsSettings, store: Store) -> BusSink:
     config = UdpBusConfig(port=settings.swarm_bus_port, broadcast_addr=settings.swarm_bus_broadcast)
     bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config)
     return BusSink(bus, store, frozenset(a.id for a in settings.aircraft))
+
+
+def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:
+    """The generated OpenAPI plus the scenario schema the upload route references (built once)."""
+    if app.openapi_schema is None:
+        spec = get_openapi(
+            title=app.title, version=app.version, description=app.description, routes=app.routes
+        )
+        scenario = Scenario.model_json_schema(ref_template="#/components/schemas/{model}")
+        schemas = spec.setdefault("components", {}).setdefault("schemas", {})
+        for name, definition in scenario.pop("$defs", {}).items():
+            schemas.setdefault(name, definition)
+        schemas["Scenario"] = scenario
+        app.openapi_schema = spec
+    return app.openapi_schema
 
 
 def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: str | None = None) -> FastAPI:
@@ -103,8 +122,12 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         lifespan=lifespan,
     )
     app.add_exception_handler(RequestValidationError, errors.validation_error)
-    for module in (scenarios, aircraft, commands, telemetry, health, page):
-        app.include_router(module.router)
+    app.add_exception_handler(StarletteHTTPException, errors.http_error)
+    routers = [m.router for m in (scenarios, aircraft, commands, telemetry, health, page)]
+    for router in routers:
+        app.include_router(router)
+    app.openapi = lambda: openapi_with_scenario(app)  # type: ignore[method-assign]
+    app.state.route_methods = errors.route_methods([r for router in routers for r in router.routes])
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(CountRequests, counter=http_requests)

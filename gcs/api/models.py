@@ -13,6 +13,18 @@ class ErrorOut(BaseModel):
     detail: str
 
 
+class FieldError(BaseModel):
+    loc: list[str | int] = Field(description="where: body, then the field path")
+    msg: str
+    type: str
+    input: Any = None
+    ctx: dict[str, Any] | None = None
+
+
+class ValidationErrorsOut(BaseModel):
+    detail: list[FieldError]
+
+
 class ScenarioCreated(BaseModel):
     id: str
     name: str

@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import time
+from typing import Annotated
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Path, status
 
 from gcs.api.models import AircraftOut
 from gcs.api.routes.common import NOT_FOUND
@@ -18,8 +19,8 @@ async def list_aircraft(gcs: GcsDep) -> list[AircraftOut]:
     return [AircraftOut.model_validate(a) for a in gcs.fleet.view(time.monotonic())]
 
 
-@router.get("/{aircraft_id}", responses=NOT_FOUND)
-async def get_aircraft(aircraft_id: int, gcs: GcsDep) -> AircraftOut:
+@router.get("/{aircraft_id:int}", responses=NOT_FOUND)
+async def get_aircraft(aircraft_id: Annotated[int, Path(ge=1, le=254)], gcs: GcsDep) -> AircraftOut:
     view = gcs.fleet.view_one(aircraft_id, time.monotonic())
     if view is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"aircraft {aircraft_id} is not configured")

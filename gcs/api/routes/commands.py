@@ -2,23 +2,24 @@
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Annotated, Any
 
-from fastapi import APIRouter, HTTPException, status
+from fastapi import APIRouter, HTTPException, Path, status
 from fastapi.concurrency import run_in_threadpool
 from pydantic import BaseModel
 
 from gcs.api.bodies import AvoidCommand, DropCommand, FaultsCommand, FormationCommand
 from gcs.api.models import CommandAccepted, CommandOut
-from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, submit_command
+from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, submit_command
 from gcs.auth import Authorized
 from gcs.state import GcsDep, GcsState
 
 router = APIRouter(prefix="/api/commands", tags=["commands"])
+MAX_COMMAND_ID = 2**32 - 1  # the swarm bus carries command ids as u32
 _POST: dict[str, Any] = {
     "status_code": status.HTTP_202_ACCEPTED,
     "dependencies": [Authorized],
-    "responses": {**UNAUTHORIZED, **TOO_LARGE},
+    "responses": {**UNAUTHORIZED, **TOO_LARGE, **UNPARSEABLE},
 }
 
 
@@ -62,8 +63,8 @@ async def list_commands(gcs: GcsDep) -> list[CommandOut]:
     return [CommandOut.model_validate(r, from_attributes=True) for r in records]
 
 
-@router.get("/{command_id}", responses=NOT_FOUND)
-async def get_command(command_id: int, gcs: GcsDep) -> CommandOut:
+@router.get("/{command_id:int}", responses=NOT_FOUND)
+async def get_command(command_id: Annotated[int, Path(ge=1, le=MAX_COMMAND_ID)], gcs: GcsDep) -> CommandOut:
     record = await run_in_threadpool(gcs.store.get_command, command_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")

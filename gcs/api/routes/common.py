@@ -6,7 +6,7 @@ from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
 
-from gcs.api.models import ErrorOut
+from gcs.api.models import ErrorOut, ValidationErrorsOut
 from gcs.sink import OutboundCommand, SinkError
 from gcs.state import GcsState
 from gcs.store import CommandRecord
@@ -15,6 +15,12 @@ UNAUTHORIZED: dict[int | str, dict[str, Any]] = {
     401: {"model": ErrorOut, "description": "missing or bad token"}
 }
 TOO_LARGE: dict[int | str, dict[str, Any]] = {413: {"model": ErrorOut, "description": "body too large"}}
+UNPARSEABLE: dict[int | str, dict[str, Any]] = {
+    400: {"model": ErrorOut, "description": "the body is not decodable JSON"}
+}
+INVALID: dict[int | str, dict[str, Any]] = {
+    422: {"model": ValidationErrorsOut, "description": "invalid input; loc names the field"}
+}
 NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut, "description": "no such id"}}
 
 

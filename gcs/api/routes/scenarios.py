@@ -7,7 +7,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 
 from gcs.api.models import ScenarioCreated, ScenarioOut, ScenarioStarted, ScenarioSummary
-from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, submit_command
+from gcs.api.routes.common import INVALID, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, submit_command
 from gcs.auth import Authorized
 from gcs.scenario_input import ScenarioInputError, parse_scenario_bytes, validate_scenario
 from gcs.state import GcsDep
@@ -15,11 +15,11 @@ from gcs.store import ScenarioRecord
 
 router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
 
-_SCENARIO_BODY = {
+_SCENARIO_BODY = {  # the Scenario schema is merged into the components by gcs.app
     "required": True,
     "description": "A scenario file as DESIGN.md defines it, as JSON or YAML.",
     "content": {
-        "application/json": {"schema": {"type": "object"}},
+        "application/json": {"schema": {"$ref": "#/components/schemas/Scenario"}},
         "application/yaml": {"schema": {"type": "string"}},
     },
 }
@@ -39,7 +39,7 @@ def _out(record: ScenarioRecord) -> ScenarioOut:
     "",
     status_code=status.HTTP_201_CREATED,
     dependencies=[Authorized],
-    responses={**UNAUTHORIZED, **TOO_LARGE},
+    responses={**UNAUTHORIZED, **TOO_LARGE, **INVALID},
     openapi_extra={"requestBody": _SCENARIO_BODY},
 )
 async def create_scenario(request: Request, gcs: GcsDep) -> ScenarioCreated:
