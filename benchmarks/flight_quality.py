@@ -91,7 +91,8 @@ def fly(
     for pts in arcs.values():
         _cx, _cy, r = fit_circle([p[0] for p in pts], [p[1] for p in pts])
         radii.append(round(r, 2))
-    planned = route_length_m(route)
+    # the last waypoint counts as reached WP_RADIUS early: compare up to where the flight stopped
+    planned = route_length_m(route) - math.hypot(points[-1][0] - last[0], points[-1][1] - last[1])
     return {
         "bench": "flight_quality",
         "mission": name,
@@ -116,7 +117,7 @@ def fly(
     }
 
 
-def throughput(sim_s: float = 120.0) -> dict:
+def _bare_cpu_s(sim_s: float) -> tuple[float, int, float]:
     fdm = Fdm()
     fdm.start(47.0, 8.0, 300.0, 0.0, 90.0, 30.0)
     fdm.nodes.set(Prop.AP_ATTITUDE_HOLD, 1.0)
@@ -125,31 +126,42 @@ def throughput(sim_s: float = 120.0) -> dict:
     c0 = time.process_time()
     for _ in range(n):
         run()
-    bare_cpu = time.process_time() - c0
+    return time.process_time() - c0, n, fdm.rate_hz
+
+
+def _aircraft_cpu_s(sim_s: float, with_state: bool) -> float:
     ac = Aircraft(InitialState(airborne_alt_rel_m=300.0, heading_deg=90.0))
-    c0 = time.process_time()
     t = 0.0
-    for _ in range(int(sim_s / DT_S)):
-        t += DT_S
-        ac.step(t)
-    step_cpu = time.process_time() - c0
     c0 = time.process_time()
     for _ in range(int(sim_s / DT_S)):
         t += DT_S
         ac.step(t)
-        ac.state()
-        ac.nav_status()
-    state_cpu = time.process_time() - c0
+        if with_state:
+            ac.state()
+            ac.nav_status()
+    return time.process_time() - c0
+
+
+def throughput(sim_s: float = 60.0, rounds: int = 3) -> dict:
+    """Best of `rounds` interleaved runs each (the machine is shared: the minimum is the signal)."""
+    bare, step, state = [], [], []
+    n, rate = 0, 0.0
+    for _ in range(rounds):
+        cpu, n, rate = _bare_cpu_s(sim_s)
+        bare.append(cpu)
+        step.append(_aircraft_cpu_s(sim_s, with_state=False))
+        state.append(_aircraft_cpu_s(sim_s, with_state=True))
+    b, a, w = min(bare), min(step), min(state)
     return {
         "bench": "throughput",
-        "fdm_rate_hz": fdm.rate_hz,
-        "bare_jsbsim_steps_per_s": round(n / bare_cpu),
-        "aircraft_steps_per_s": round(n / step_cpu),
-        "ratio_aircraft_vs_bare": round(bare_cpu / step_cpu, 3),
-        "aircraft_sim_s_per_wall_s": round(sim_s / step_cpu, 1),
-        "aircraft_cpu_ms_per_sim_s": round(1000.0 * step_cpu / sim_s, 3),
-        "with_state_10hz_ratio_vs_bare": round(bare_cpu / state_cpu, 3),
-        "with_state_10hz_cpu_ms_per_sim_s": round(1000.0 * state_cpu / sim_s, 3),
+        "fdm_rate_hz": rate,
+        "bare_jsbsim_steps_per_s": round(n / b),
+        "aircraft_steps_per_s": round(n / a),
+        "ratio_aircraft_vs_bare": round(b / a, 3),
+        "aircraft_sim_s_per_wall_s": round(sim_s / a, 1),
+        "aircraft_cpu_ms_per_sim_s": round(1000.0 * a / sim_s, 3),
+        "with_state_10hz_ratio_vs_bare": round(b / w, 3),
+        "with_state_10hz_cpu_ms_per_sim_s": round(1000.0 * w / sim_s, 3),
     }
 
 

@@ -144,3 +144,16 @@ def test_do_change_speed_and_loiter_turns_in_a_mission() -> None:
     assert ac.state().airspeed_mps == pytest.approx(26.0, abs=1.0)
     # one full 250 m circle at 26 m/s takes 2*pi*250/26 = 60 s, plus the ~700 m run-in
     assert 60.0 < times[3] - times[1] < 60.0 + 90.0
+
+
+def test_a_route_starting_where_the_aircraft_was_is_flown_onward_not_back() -> None:
+    """Companion routes start at the planning position, passed by the time they arrive."""
+    ac = airborne()
+    fly(ac, 5.0)  # now 150 m east of the origin, flying east
+    pts = [(0.0, 0.0), (2000.0, 0.0), (2000.0, 1500.0)]
+    ac.set_mission(waypoint_mission(ac.frame.to_geodetic, 47.0, 8.0, pts, 300.0))
+    ac.set_mode(Mode.AUTO)
+    samples, events = fly(ac, 200.0, until=lambda ev: 2 in reached(ev))
+    assert reached(events)[:2] == [1, 2]
+    assert min(s.ve_mps for s in samples) > 5.0  # never turned back west
+    assert max(abs(s.y_north_m) for s in samples if s.x_east_m < 1600.0) < 2.0

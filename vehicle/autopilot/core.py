@@ -231,11 +231,21 @@ class Autopilot:
         exit_corner = None
         if cmd == ms.NAV_WAYPOINT:
             nxt = self.mission.peek_nav(idx)
+            if from_xy is None and nxt is not None and self._just_passed(nav, wx, wy):
+                # a route whose first point is where we were when it was planned: that point is
+                # behind us now, so fly the route's first leg from it instead of turning back
+                self._advance(nav)
+                return
             if nxt is not None and self.mission.items[nxt].command == ms.NAV_WAYPOINT:
                 nx, ny = self._item_xy(self.mission.items[nxt])
                 exit_corner = make_corner(ax, ay, wx, wy, nx, ny, self.params.get("TURN_RADIUS"))
         self._corner = exit_corner
         self.leg = Leg(ax, ay, wx, wy, entry, exit_corner)
+
+    def _just_passed(self, nav: NavInput, wx: float, wy: float) -> bool:
+        dx, dy = wx - nav.x_m, wy - nav.y_m
+        near = math.hypot(dx, dy) < max(self.params.get("WP_RADIUS"), self.params.get("TURN_RADIUS"))
+        return near and dx * nav.ve_mps + dy * nav.vn_mps <= 0.0
 
     def _loiter_for(self, item: MissionItem, wx: float, wy: float) -> _Loiter:
         radius = abs(item.param3) if item.param3 != 0.0 else self.params.get("LOITER_RADIUS")

@@ -18,7 +18,7 @@ from vehicle.autopilot import lateral
 
 # Phase switches happen this long before the geometric tangent point: about the time the
 # roll loop needs to reach the arc's bank (measured in benchmarks/flight_quality.py).
-LEAD_S = 1.0
+LEAD_S = 0.5
 _MIN_TURN_RAD = math.radians(2.0)
 _TWO_PI = 2.0 * math.pi
 
