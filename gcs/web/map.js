@@ -30,21 +30,35 @@ function viewBox(points) {
   return [cx - size / 2, -(cy + size / 2), size, size]; // SVG y grows down: draw at -y
 }
 
-function drawOverlay(overlay) {
-  const group = document.getElementById("overlay");
-  group.replaceChildren();
-  if (!overlay) return [];
+function overlayPoints(overlay) {
   const points = [];
+  if (!overlay) return points;
   if (overlay.area) {
     const [cx, cy] = overlay.area.center, l = overlay.area.length_m, w = overlay.area.width_m;
-    el("rect", { class: "area", x: cx - l / 2, y: -(cy + w / 2), width: l, height: w }, group);
     points.push([cx - l / 2, cy - w / 2], [cx + l / 2, cy + w / 2]);
   }
   for (const o of overlay.obstacles || []) {
-    el("circle", { class: "obstacle", cx: o.center[0], cy: -o.center[1], r: o.radius_m }, group);
-    points.push([o.center[0] - o.radius_m, o.center[1] - o.radius_m], [o.center[0] + o.radius_m, o.center[1] + o.radius_m]);
+    const [cx, cy] = o.center, r = o.radius_m;
+    points.push([cx - r, cy - r], [cx + r, cy + r]);
   }
   return points;
+}
+
+function drawOverlay(overlay, box) {
+  const group = document.getElementById("overlay");
+  group.replaceChildren();
+  if (!overlay) return;
+  const sw = box[2] / 400;
+  if (overlay.area) {
+    const [cx, cy] = overlay.area.center, l = overlay.area.length_m, w = overlay.area.width_m;
+    el("rect", {
+      class: "area", x: cx - l / 2, y: -(cy + w / 2), width: l, height: w,
+      "stroke-width": sw, "stroke-dasharray": `${sw * 6} ${sw * 4}`,
+    }, group);
+  }
+  for (const o of overlay.obstacles || []) {
+    el("circle", { class: "obstacle", cx: o.center[0], cy: -o.center[1], r: o.radius_m, "stroke-width": sw }, group);
+  }
 }
 
 function drawGrid(box) {
@@ -118,11 +132,10 @@ function render(frame) {
   }
   const points = [];
   for (const t of trails.values()) points.push(...t);
-  const overlayPoints = drawOverlay(frame.overlay);
-  const box = viewBox(points.concat(overlayPoints));
+  const box = viewBox(points.concat(overlayPoints(frame.overlay)));
   document.getElementById("map").setAttribute("viewBox", box.join(" "));
   drawGrid(box);
-  drawOverlay(frame.overlay);
+  drawOverlay(frame.overlay, box);
   drawAircraft(frame.aircraft, box);
   drawTable(frame.aircraft);
 }
