@@ -165,3 +165,31 @@ def test_udp_range_limit_learns_positions_from_beacons() -> None:
         assert listener.stats.dropped_by == {"range": 1}
 
     run(scenario)
+
+
+def test_a_port_held_without_sharing_is_a_clear_error() -> None:
+    config = UdpBusConfig(port=free_port())
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as hog:
+        hog.bind(config.bind)  # no SO_REUSEADDR: nobody may share it
+        with pytest.raises(OSError, match=f"cannot open the swarm bus on 127.255.255.255:{config.port}"):
+            open_broadcast_socket(config)
+
+
+def test_a_second_process_with_the_same_id_is_noticed(caplog: pytest.LogCaptureFixture) -> None:
+    async def scenario(config: UdpBusConfig, stack: ExitStack) -> None:
+        first = await open_bus(stack, config, 5, boot_s=100.0)
+        twin = await open_bus(stack, config, 5, boot_s=200.0)
+        witness = await open_bus(stack, config, 6)
+        first.send(Ack(5, 1), time.time())
+        twin.send(Ack(5, 2), time.time())
+        first.send(Ack(5, 3), time.time())  # an older epoch than the twin's: refused by peers
+        twin.send(Ack(5, 4), time.time())
+        got = [(await witness.recv()).message for _ in range(3)]
+        assert [m.command_id for m in got] == [1, 2, 4]  # type: ignore[union-attr]
+        assert witness.stats.rejected_by == {"old_epoch": 1}
+        assert first.stats.rejected_by == {"duplicate_id": 2}  # each hears the other's frames
+        assert twin.stats.rejected_by == {"duplicate_id": 2}
+
+    with caplog.at_level("WARNING", logger="companion.net.udp"):
+        run(scenario)
+    assert "another node sends as id 5" in caplog.text

@@ -95,7 +95,13 @@ class SwarmBus:
         """A node on UDP broadcast (live runtime); `clock` gives the time base of now_s and faults."""
         node = BusNode(node_id, key, boot_s=clock() if boot_s is None else boot_s, window_s=window_s)
         transport = await UdpBroadcastTransport.open(
-            node_id, config, stats=node.stats, faults=faults, clock=clock, speedup=speedup
+            node_id,
+            config,
+            stats=node.stats,
+            faults=faults,
+            clock=clock,
+            speedup=speedup,
+            own_epoch=node.epoch,
         )
         return cls(node, transport)
 

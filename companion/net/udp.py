@@ -13,7 +13,8 @@ Fault injection happens on the receiving side, per receiver, with the same Fault
 in-memory medium: each copy of a broadcast is dropped or delayed independently, as on a
 radio. A range-limited link is judged from the sender's position in the beacon itself, or
 for other messages from its last verified beacon (SwarmBus keeps `positions` current). A
-node ignores its own broadcasts (the kernel loops them back).
+node ignores its own broadcasts (the kernel loops them back); a frame with its id but
+another epoch means a second process runs with the same id: rejected as "duplicate_id".
 """
 
 from __future__ import annotations
@@ -62,9 +63,11 @@ def open_broadcast_socket(config: UdpBusConfig) -> socket.socket:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_BROADCAST, 1)
         sock.bind(config.bind)
         sock.setblocking(False)
-    except OSError:
+    except OSError as exc:
         sock.close()
-        raise
+        host, port = config.bind
+        where = f"{host or '*'}:{port}"
+        raise OSError(exc.errno, f"cannot open the swarm bus on {where}: {exc.strerror}") from exc
     return sock
 
 
@@ -85,6 +88,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         faults: FaultModel | None = None,
         clock: Callable[[], float] = time.time,
         speedup: float = 1.0,
+        own_epoch: int | None = None,
     ) -> None:
         if not speedup > 0:
             raise ValueError("speedup must be positive")
@@ -95,6 +99,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         self.positions: dict[int, tuple[float, float]] = {}
         self._clock = clock
         self._speedup = speedup
+        self._own_epoch = own_epoch
         self._queue: asyncio.Queue[bytes] = asyncio.Queue(MAX_QUEUED_FRAMES)
         self._transport: asyncio.DatagramTransport | None = None
         self._timers: dict[int, asyncio.TimerHandle] = {}  # delayed deliveries by token
@@ -125,6 +130,8 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
             self._ready(data)  # the node rejects and counts it
             return
         if header.sender_id == self.node_id and self.node_id != 0:
+            if self._own_epoch is not None and header.epoch != self._own_epoch:
+                self._duplicate_id(header.epoch)
             return  # our own broadcast, looped back
         if self.faults is None:
             self._ready(data)
@@ -182,6 +189,14 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         if self._transport is not None:
             self._transport.close()
             self._transport = None
+
+    def _duplicate_id(self, epoch: int) -> None:
+        """Another process sends with our id (or replays our old frames): count it, say it once."""
+        if not self.stats.rejected_by["duplicate_id"]:
+            log.warning(
+                "another node sends as id %d (epoch %d, ours %s)", self.node_id, epoch, self._own_epoch
+            )
+        self.stats.reject("duplicate_id")
 
     def _ready_later(self, token: int, data: bytes) -> None:
         self._timers.pop(token, None)

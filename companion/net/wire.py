@@ -64,6 +64,7 @@ REJECT_REASONS = (
     "old_epoch",  # an epoch older than one already seen from this sender
     "replayed",  # this (epoch, counter) was already accepted
     "stale_counter",  # counter too far behind the newest one to be checked
+    "duplicate_id",  # UDP: our own id with another epoch (a second process with our id)
 )
 
 
