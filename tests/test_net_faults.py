@@ -114,6 +114,11 @@ def test_a_faults_command_overrides_only_the_keys_it_gives() -> None:
     assert (changed.loss, changed.delay_s) == (0.1, 0.03)
     assert changed.partitions == (Partition(frozenset({5}), 0.0, math.inf),)
     assert FaultConfig.from_dict({"topology": "full"}, base=FaultConfig(range_m=5.0)).range_m is None
+    assert FaultConfig.from_dict({"topology": "full", "range_m": 5.0}).range_m is None
+    assert FaultConfig.from_dict({"range_m": 5.0}).range_m == 5.0
+    assert FaultConfig.from_dict({"range_m": None}, base=FaultConfig(range_m=5.0)).range_m is None
+    assert FaultConfig.from_dict({"delay_ms": None, "loss_by_round": None}, base=base) == base
+    assert FaultConfig.from_dict({"dead_reckoning": True}, base=base) == base  # an agent setting
 
 
 @pytest.mark.parametrize(

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 Positions = Mapping[int, tuple[float, float]]
+AGENT_SIDE_KEYS = frozenset({"dead_reckoning"})  # scenario network keys for the agent, not the channel
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,7 +66,9 @@ class FaultConfig:
 
         Keys: loss, loss_by_round [p0, p1, ...], delay_ms, jitter_ms, topology ("full" or
         "range"), range_m, links [{"between": [a, b], "loss": p}] (both directions),
-        partitions [{"ids": [...], "start_s": t0, "end_s": t1}]. ValueError on anything else.
+        partitions [{"ids": [...], "start_s": t0, "end_s": t1}]; a None value counts as not
+        given (except range_m: None is no range limit); AGENT_SIDE_KEYS are skipped.
+        ValueError on anything else.
         """
         known = {
             "loss",
@@ -76,6 +79,9 @@ class FaultConfig:
             "range_m",
             "links",
             "partitions",
+        }
+        spec = {
+            k: v for k, v in spec.items() if (v is not None or k == "range_m") and k not in AGENT_SIDE_KEYS
         }
         unknown = set(spec) - known
         if unknown:
@@ -92,10 +98,10 @@ class FaultConfig:
                 changes["jitter_s"] = float(spec["jitter_ms"]) / 1000.0
             if spec.get("topology", "full") not in ("full", "range"):
                 raise ValueError(f"topology {spec['topology']!r} is not 'full' or 'range'")
-            if spec.get("topology") == "full":
-                changes["range_m"] = None
             if "range_m" in spec:
                 changes["range_m"] = None if spec["range_m"] is None else float(spec["range_m"])
+            if spec.get("topology") == "full":
+                changes["range_m"] = None  # full connectivity whatever range_m says
             if (
                 spec.get("topology") == "range"
                 and changes.get("range_m", base.range_m if base else None) is None
