@@ -1,0 +1,224 @@
+"""Unit tests of the ground station's pure parts: telemetry state machine, geometry, fan-out,
+tlog rotation, store, progress folding, settings, bodies. No sockets here."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_finite_path
+from gcs.fanout import FanOut
+from gcs.fleet import Fleet
+from gcs.mavlink_client import next_backoff_s
+from gcs.progress import ProgressTracker
+from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token, vehicle_tcp_port
+from gcs.sink import apply_progress
+from gcs.store import Store
+from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
+from gcs.tlog import RotatingTlog
+from swarm.scenario import Avoid, Drop, Switch
+
+
+def frames(sysid: int, compid: int = 1) -> tuple[mavlink2.MAVLink, list[bytes]]:
+    mav = mavlink2.MAVLink(None, sysid, compid)
+    out = [
+        mav.heartbeat_encode(1, 3, mavlink2.MAV_MODE_FLAG_SAFETY_ARMED, 10, 4).pack(mav),
+        mav.global_position_int_encode(
+            1000, 470010000, 80020000, 350_000, 300_000, 100, 2500, -50, 4500
+        ).pack(mav),
+        mav.vfr_hud_encode(28.5, 27.0, 45, 60, 350.0, 1.5).pack(mav),
+        mav.attitude_encode(1000, math.radians(10), math.radians(-2), math.radians(45), 0, 0, 0).pack(mav),
+        mav.sys_status_encode(0, 0, 0, 0, 12600, 500, 87, 0, 0, 0, 0, 0, 0).pack(mav),
+    ]
+    return mav, [bytes(f) for f in out]
+
+
+def test_state_from_bytes_split_anywhere() -> None:
+    _, data = frames(3)
+    blob = b"".join(data)
+    telemetry = AircraftTelemetry(3)
+    for start in range(0, len(blob), 7):  # arbitrary TCP segmentation
+        telemetry.feed(blob[start : start + 7], now_s=1.0, unix_s=100.0)
+    s = telemetry.state
+    assert (s.mode_number, s.armed, mode_name(s.mode_number)) == (10, True, "AUTO")
+    assert (s.lat, s.lon, s.alt_msl_m, s.alt_m) == (47.001, 8.002, 350.0, 300.0)
+    assert (s.vn_mps, s.ve_mps) == (1.0, 25.0)
+    assert s.heading_deg == 45.0  # VFR_HUD came after GLOBAL_POSITION_INT's 45.00
+    assert (s.airspeed_mps, s.groundspeed_mps, s.throttle_pct) == (28.5, 27.0, 60)
+    assert s.roll_deg == pytest.approx(10.0, abs=1e-4) and s.pitch_deg == pytest.approx(-2.0, abs=1e-4)
+    assert (s.battery_remaining_pct, s.battery_voltage_v) == (87, 12.6)
+    assert s.home == Origin(lat=47.001, lon=8.002, alt_m=50.0)  # straight below, relative_alt above
+    assert telemetry.link.messages == 5 and telemetry.link.last_seen_unix_s == 100.0
+
+
+def test_other_systems_and_components_do_not_steer_the_state() -> None:
+    telemetry = AircraftTelemetry(3)
+    _, foreign = frames(4)
+    telemetry.feed(b"".join(foreign), 1.0, 1.0)
+    assert telemetry.state.lat is None and telemetry.link.foreign_messages == 5
+    _, companion = frames(3, compid=191)  # the companion's heartbeat is not the autopilot's mode
+    telemetry.feed(companion[0], 2.0, 2.0)
+    assert telemetry.state.mode_number is None and telemetry.link.messages == 1
+    mav = mavlink2.MAVLink(None, 3, 1)
+    home = mav.home_position_encode(470000000, 80000000, 10_000, 0, 0, 0, [1, 0, 0, 0], 0, 0, 0)
+    telemetry.feed(bytes(home.pack(mav)), 3.0, 3.0)
+    assert telemetry.state.home == Origin(lat=47.0, lon=8.0, alt_m=10.0)
+    assert mode_name(99) == "MODE_99"
+
+
+def test_garbage_costs_at_most_the_frame_it_hides() -> None:
+    telemetry = AircraftTelemetry(3)
+    _, data = frames(3)
+    # a false start (0xFD, length 2) swallows the start of the next real frame; later frames parse
+    telemetry.feed(b"\x00\x01garbage" + data[0] + b"\xfd\x02zz" + b"".join(data[1:]), 1.0, 1.0)
+    assert telemetry.state.armed and telemetry.state.airspeed_mps == 28.5
+    assert telemetry.state.battery_remaining_pct == 87
+    assert telemetry.link.bad_frames >= 1
+
+
+@given(east_m=st.floats(-20_000, 20_000), north_m=st.floats(-20_000, 20_000), lat0=st.floats(-60, 60))
+def test_local_xy_inverts_a_flat_offset(east_m: float, north_m: float, lat0: float) -> None:
+    origin = Origin(lat=lat0, lon=8.0)
+    lat = lat0 + north_m / 111_132.0
+    lon = 8.0 + east_m / (111_320.0 * math.cos(math.radians(lat0)))
+    x_m, y_m = local_xy_m(lat, lon, 0.0, origin)
+    assert x_m == pytest.approx(east_m, abs=20 + 0.01 * abs(east_m) + 0.002 * abs(north_m))
+    assert y_m == pytest.approx(north_m, abs=20 + 0.01 * abs(north_m))
+    assert math.copysign(1, x_m) == math.copysign(1, east_m) or abs(east_m) < 20
+
+
+def test_origin_precedence() -> None:
+    fleet = Fleet([2, 1], None, link_timeout_s=3.0)
+    assert fleet.origin() is None and list(fleet.aircraft) == [1, 2]
+    _, data = frames(2)
+    fleet.aircraft[2].feed(b"".join(data), 10.0, 10.0)
+    assert fleet.origin() == fleet.aircraft[2].state.home  # first aircraft home
+    view = fleet.view_one(2, now_s=11.5)
+    assert view is not None and view["x_m"] == pytest.approx(0.0, abs=1e-6) and view["last_seen_s"] == 1.5
+    assert view["link"]["healthy"] is False  # bytes fed, but no TCP link_up: not connected
+    fleet.set_origin(Origin(lat=47.0, lon=8.0))
+    view = fleet.view_one(2, now_s=11.5)
+    assert view is not None and view["y_m"] == pytest.approx(111.0, abs=1.0)
+    assert fleet.view_one(9, 0.0) is None
+
+
+def test_fanout_drops_only_the_full_subscriber() -> None:
+    async def run() -> None:
+        fan = FanOut(maxsize=2)
+        slow, fast = fan.subscribe(), fan.subscribe()
+        dropped_calls: list[str] = []
+        slow.on_drop = lambda: dropped_calls.append("slow")
+        for n in range(5):
+            fan.publish(f"frame{n}")
+            fast.queue.get_nowait()  # fast keeps up
+        assert slow.dropped and not fast.dropped and dropped_calls == ["slow"]
+        assert fan.subscribers == {fast} and fan.clients_dropped == 1
+        assert slow.queue.get_nowait() == "frame0"
+
+    asyncio.run(run())
+
+
+def test_tlog_rotates_under_a_size_cap(tmp_path: Path) -> None:
+    tlog = RotatingTlog(tmp_path, 7, max_bytes=4096, keep_files=2)
+    _, data = frames(7)
+    for n in range(2000):
+        tlog.write(data[n % len(data)], unix_s=1_700_000_000 + n * 0.01)
+    tlog.close()
+    files = tlog.files()
+    assert [f.name for f in files] == ["aircraft-7.tlog", "aircraft-7.tlog.1", "aircraft-7.tlog.2"]
+    assert all(f.stat().st_size <= 4096 for f in files)
+    assert sum(f.stat().st_size for f in tmp_path.iterdir()) <= 3 * 4096
+    log = mavutil.mavlink_connection(str(files[1]))
+    first = log.recv_match()
+    assert first is not None and first.get_srcSystem() == 7 and first._timestamp > 1_700_000_000
+    log.close()
+
+
+def test_store_persists_and_uses_wal(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    assert store.journal_mode() == "wal"
+    scenario = store.add_scenario("s", {"name": "s"})
+    command = store.add_command("formation", {"formation": {"shape": "v"}}, scenario.id)
+    store.record_start(scenario.id, command.id)
+    assert apply_progress(store, command.id, "executing", 3, {"x": 1.0}) is not None
+    assert apply_progress(store, command.id, "done", 4, None) is not None
+    late = apply_progress(store, command.id, "executing", 9, None)  # final status sticks
+    assert late is not None and (late.status, late.comm_rounds) == ("done", 4)
+    with pytest.raises(ValueError, match="status must be one of"):
+        apply_progress(store, command.id, "bogus")
+    assert apply_progress(store, 999, "done") is None
+    store.close()
+    again = Store(tmp_path / "db.sqlite3")
+    record = again.get_command(command.id)
+    assert record is not None and (record.status, record.metrics) == ("done", {"x": 1.0})
+    stored = again.get_scenario(scenario.id)
+    assert stored is not None and len(stored.started_unix_s) == 1
+    assert [c.id for c in again.list_commands()] == [command.id]
+    again.close()
+
+
+def test_progress_folds_per_aircraft_reports() -> None:
+    tracker = ProgressTracker(frozenset({1, 2, 3}))
+    assert tracker.update(5, 1, "done", 4, {"err_m": 2.0}).status == "executing"  # 2 and 3 not heard
+    assert tracker.update(5, 2, "planning", 2, {"err_m": 5.0}).status == "planning"
+    tracker.update(5, 2, "done", 6, {"err_m": 1.0})
+    summary = tracker.update(5, 3, "done", 5, {})
+    assert (summary.status, summary.comm_rounds, summary.metrics["err_m"]) == ("done", 6, 2.0)
+    assert summary.metrics["reporting_aircraft"] == 3.0
+    assert tracker.update(6, 1, "failed", 1, {}).status == "failed"
+    assert tracker.update(6, 2, "done", 1, {}).status == "failed"
+
+
+def test_settings_and_aircraft_lists(monkeypatch: pytest.MonkeyPatch) -> None:
+    endpoints = parse_aircraft_list("1, 2:10.0.0.9:7000,3:localhost")
+    assert [(e.id, e.host, e.tcp_port()) for e in endpoints] == [
+        (1, "127.0.0.1", 5760), (2, "10.0.0.9", 7000), (3, "localhost", vehicle_tcp_port(3)),
+    ]  # fmt: skip
+    with pytest.raises(ValueError, match="id and port must be integers"):
+        parse_aircraft_list("x")
+    monkeypatch.setenv("SWARM_GCS_AIRCRAFT", "4,5")
+    monkeypatch.setenv("SWARM_GCS_TOKEN", "from-env")
+    settings = GcsSettings()
+    assert (
+        [a.id for a in settings.aircraft] == [4, 5] and settings.host == "127.0.0.1" and settings.port == 8000
+    )
+    assert resolve_token(settings) == ("from-env", False)
+    monkeypatch.delenv("SWARM_GCS_TOKEN")
+    token, generated = resolve_token(GcsSettings())
+    assert generated and len(token) >= 24 and token != resolve_token(GcsSettings())[0]
+
+
+def test_backoff_doubles_within_bounds() -> None:
+    assert [next_backoff_s(s, 0.2, 5.0) for s in (0.1, 0.2, 1.0, 4.0, 5.0)] == [0.2, 0.4, 2.0, 5.0, 5.0]
+
+
+@pytest.mark.parametrize(
+    ("body", "entry"), [(FormationCommand, Switch), (AvoidCommand, Avoid), (DropCommand, Drop)]
+)
+def test_bodies_are_timeline_entries_without_command(body: type, entry: type) -> None:
+    assert set(body.model_fields) == set(entry.model_fields) - {"command"}
+
+
+def test_non_finite_paths_are_named() -> None:
+    assert non_finite_path({"a": [1.0, {"b": math.inf}]}) == "a.1.b"
+    assert non_finite_path({"a": [1.0, 2]}) is None
+
+
+def test_cli_help_and_bad_arguments(tmp_path: Path) -> None:
+    helped = subprocess.run(
+        [sys.executable, "-m", "gcs", "--help"], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert helped.returncode == 0 and "--aircraft" in helped.stdout and "--data-dir" in helped.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "gcs", "--aircraft", "1:x:y"], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert bad.returncode == 2 and "id and port must be integers" in bad.stderr
