@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Annotated
+
 import typer
 
 app = typer.Typer(
@@ -15,6 +17,24 @@ app = typer.Typer(
 @app.callback()
 def _root() -> None:
     """Fixed-wing UAV swarm formation flight."""
+
+
+@app.command("plan")
+def plan(
+    scenario: Annotated[str, typer.Argument(help="scenario file (YAML or JSON)")],
+    as_json: Annotated[
+        bool, typer.Option("--json", help="print the plan JSON (DESIGN.md) instead of a table")
+    ] = False,
+    command: Annotated[
+        int, typer.Option("--command", "-k", help="which timeline command, 1 = the first (default)", min=1)
+    ] = 1,
+) -> None:
+    """Plan one timeline command (no flight): from the initial state, or from the end of the one before."""
+    from rich.console import Console
+
+    from swarm.plan_cmd import run_plan
+
+    raise typer.Exit(run_plan(scenario, as_json, command, Console(stderr=False)))
 
 
 def main() -> None:

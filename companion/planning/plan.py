@@ -122,9 +122,11 @@ def plan_formation(
     tol_m: float = 1.0,
     max_rounds: int = 50,
     margin_m: float | None = None,
+    prior_xy: FloatArray | None = None,
 ) -> FormationPlan:
     """Plan one formation command. reference_xy fixes the formation (assembly at a point, no
-    consensus needed); otherwise the waypoints come from consensus rounds over `losses`."""
+    consensus needed); otherwise the waypoints come from consensus rounds over `losses`, with
+    `fill` and `prior_xy` as in simulate_consensus."""
     n = len(starts)
     if n == 0 or len(ids) != n:
         raise ValueError("need one id per start pose and at least one UAV")
@@ -144,7 +146,16 @@ def plan_formation(
         mine = rel[slot_of]
         forward = adaptive_forward_m(starts, mine, heading, kin)
         run = simulate_consensus(
-            x, mine, heading, forward, list(losses), np.random.default_rng(seed), tol_m, max_rounds, fill
+            x,
+            mine,
+            heading,
+            forward,
+            list(losses),
+            np.random.default_rng(seed),
+            tol_m,
+            max_rounds,
+            fill,
+            prior_xy,
         )
         waypoints = run.waypoints_xy[-1]
         rounds = len(run.waypoints_xy)
