@@ -8,9 +8,16 @@ machines, not flight). Tests that must show real flight use `vehicle.aircraft.Ai
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Sequence
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -219,3 +226,65 @@ class Client:
 
 def of_type(messages: Sequence[M.MAVLink_message], name: str) -> list[M.MAVLink_message]:
     return [m for m in messages if m.get_type() == name]
+
+
+# ---------------------------------------------------------------------------------------------
+# A real `python -m vehicle` process on loopback, for the live tests.
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def tcp_port(vehicle_id: int) -> int:
+    return 5760 + 10 * (vehicle_id - 1)
+
+
+def udp_port(vehicle_id: int) -> int:
+    return 14540 + vehicle_id
+
+
+@dataclass
+class VehicleProcess:
+    """A running vehicle subprocess; `returncode` is set once it has been stopped."""
+
+    vehicle_id: int
+    proc: subprocess.Popen[str]
+    returncode: int | None = None
+
+    @property
+    def tcp(self) -> str:
+        return f"tcp:127.0.0.1:{tcp_port(self.vehicle_id)}"
+
+
+def _wait_for_port(vp: VehicleProcess, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        if vp.proc.poll() is not None:
+            _, err = vp.proc.communicate()
+            raise RuntimeError(f"vehicle {vp.vehicle_id} exited early: {err.strip()}")
+        try:
+            with socket.create_connection(("127.0.0.1", tcp_port(vp.vehicle_id)), timeout=0.5):
+                return
+        except OSError:
+            time.sleep(0.05)  # polling a port that is not open yet; bounded by the deadline
+    raise TimeoutError(f"vehicle {vp.vehicle_id} did not open its TCP port in {timeout_s} s")
+
+
+@contextlib.contextmanager
+def vehicle_process(vehicle_id: int, *extra: str, speedup: float = 8.0) -> Iterator[VehicleProcess]:
+    """Start `python -m vehicle` airborne at 300 m; SIGTERM (then kill) it on exit, never orphaned."""
+    cmd = [sys.executable, "-m", "vehicle", "--id", str(vehicle_id), "--speedup", str(speedup),
+           "--airborne-alt", "300", "--status-every", "0", *extra]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    vp = VehicleProcess(vehicle_id, proc)
+    try:
+        _wait_for_port(vp, 60.0)
+        yield vp
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+        try:
+            proc.communicate(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.communicate()
+        vp.returncode = proc.returncode

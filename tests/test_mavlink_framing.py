@@ -53,3 +53,17 @@ def test_garbage_then_good_frame_always_recovers(junk: bytes, cut: int) -> None:
     good = _frame(9)
     got = parser.feed(good[:cut]) + parser.feed(good[cut:])
     assert [m.get_seq() for m in got] == [9]
+
+
+def test_junk_start_marker_then_real_frame_then_silence() -> None:
+    parser = FrameParser(1, 1)
+    junk = bytes([0xFD, 250, 0, 0, 0, 1, 1, 0, 0, 0])  # claims a 250-byte payload that never comes
+    got = parser.feed(junk + _frame(4))
+    assert [m.get_seq() for m in got] == [4]
+
+
+def test_real_frame_split_midway_is_awaited() -> None:
+    parser = FrameParser(1, 1)
+    good = _frame(5)
+    assert parser.feed(good[:9]) == []
+    assert [m.get_seq() for m in parser.feed(good[9:])] == [5]

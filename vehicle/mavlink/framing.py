@@ -4,7 +4,10 @@ pymavlink's own parser consumes a whole frame's worth of bytes when a frame fail
 corrupted length byte can swallow the good frames after it. This framer does what the MAVLink C
 library does instead: find a start marker, wait for the whole frame, check it, and on any failure
 skip just that one start byte and search again, so the stream resynchronises on the next real frame.
-Messages whose id is unknown cannot have their CRC checked and are treated the same way.
+Messages whose id is unknown cannot have their CRC checked and are treated the same way. A start
+marker whose claimed frame runs past the bytes received so far is given up on as soon as a
+complete valid frame is found after it (junk followed by a real command and then silence must not
+leave the command waiting for bytes that never come).
 """
 
 from __future__ import annotations
@@ -18,6 +21,21 @@ _HEADER_V2 = 10
 _CRC_LEN = 2
 _SIGNATURE_LEN = 13
 _MAX_BUFFER = 4096  # a frame is at most 280 bytes; more unparsed bytes than this is junk
+_MARKERS = (_STX_V2, _STX_V1)
+
+
+def _next_marker(buf: bytearray, start: int, end: int) -> int:
+    """Offset of the next start marker at or after `start` (`end` if there is none)."""
+    found = [p for p in (buf.find(_STX_V2, start, end), buf.find(_STX_V1, start, end)) if p >= 0]
+    return min(found) if found else end
+
+
+def _frame_len(buf: bytearray, pos: int) -> int:
+    """Length of the frame whose marker is at `pos`, from its header (needs 3 bytes)."""
+    if buf[pos] == _STX_V2:
+        signed = buf[pos + 2] & mavlink2.MAVLINK_IFLAG_SIGNED
+        return _HEADER_V2 + buf[pos + 1] + _CRC_LEN + (_SIGNATURE_LEN if signed else 0)
+    return _HEADER_V1 + buf[pos + 1] + _CRC_LEN
 
 
 class FrameParser:
@@ -37,28 +55,20 @@ class FrameParser:
         pos = 0
         end = len(buf)
         while pos < end:
-            stx = buf[pos]
-            if stx != _STX_V2 and stx != _STX_V1:
-                nxt_v2 = buf.find(_STX_V2, pos)
-                nxt_v1 = buf.find(_STX_V1, pos)
-                candidates = [p for p in (nxt_v1, nxt_v2) if p >= 0]
-                if not candidates:
-                    self.frames_bad += 1
-                    pos = end
-                    break
+            if buf[pos] not in _MARKERS:
                 self.frames_bad += 1
-                pos = min(candidates)
+                pos = _next_marker(buf, pos, end)
                 continue
             if end - pos < 3:
                 break
-            payload_len = buf[pos + 1]
-            if stx == _STX_V2:
-                signed = buf[pos + 2] & mavlink2.MAVLINK_IFLAG_SIGNED
-                frame_len = _HEADER_V2 + payload_len + _CRC_LEN + (_SIGNATURE_LEN if signed else 0)
-            else:
-                frame_len = _HEADER_V1 + payload_len + _CRC_LEN
+            frame_len = _frame_len(buf, pos)
             if end - pos < frame_len:
-                break
+                resync = self._later_frame(buf, pos + 1, end)
+                if resync < 0:
+                    break  # most likely a real frame still arriving: wait for the rest
+                self.frames_bad += 1
+                pos = resync  # a complete valid frame starts inside: the "frame" at pos was junk
+                continue
             msg = self._decode(buf[pos : pos + frame_len])
             if msg is None:
                 self.frames_bad += 1
@@ -72,6 +82,16 @@ class FrameParser:
             self.frames_bad += 1
             del buf[: len(buf) - _MAX_BUFFER]
         return out
+
+    def _later_frame(self, buf: bytearray, start: int, end: int) -> int:
+        """Offset of the first complete, valid frame starting in buf[start:end], or -1."""
+        pos = _next_marker(buf, start, end)
+        while pos < end - 2:
+            frame_len = _frame_len(buf, pos)
+            if pos + frame_len <= end and self._decode(buf[pos : pos + frame_len]) is not None:
+                return pos
+            pos = _next_marker(buf, pos + 1, end)
+        return -1
 
     def _decode(self, frame: bytearray) -> mavlink2.MAVLink_message | None:
         """Decode one candidate frame; None when it is not a valid, known, CRC-checked message."""

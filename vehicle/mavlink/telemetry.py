@@ -33,6 +33,8 @@ _SENSORS = (
     | mavlink2.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
     | mavlink2.MAV_SYS_STATUS_SENSOR_BATTERY
 )
+# Health also carries "geofence not breached", as ArduPilot reports it (MAVProxy warns otherwise).
+_HEALTH = _SENSORS | mavlink2.MAV_SYS_STATUS_GEOFENCE
 _UINT16_MAX = 0xFFFF
 _INT16_MAX = 0x7FFF
 _UNKNOWN_CELLS = (_UINT16_MAX,) * 9
@@ -116,7 +118,7 @@ class TelemetrySource:
         return self._pack_fields(_SYS_STATUS, (
             _SENSORS,
             _SENSORS,
-            _SENSORS,
+            _HEALTH,
             100,  # load, per mille
             int(s.battery_voltage_v * 1000.0),
             int(s.battery_current_a * 100.0),

@@ -1,0 +1,124 @@
+"""Bad input never stops the aircraft flying: the real JSBSim Aircraft flies a mission through the
+endpoint (lockstep style: simulated clock, in-memory link, real wire bytes) while random bytes,
+mutated and truncated copies of real frames, unknown messages and out-of-range commands arrive.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from tests.mavlink_support import Client, of_type
+from vehicle.aircraft import Aircraft
+from vehicle.mavlink import MavlinkEndpoint
+from vehicle.model import InitialState, Mode
+
+M = mavlink2
+VID = 9
+HOME = (47.0, 8.0, 400.0)
+WAYPOINTS = [(47.0, 8.008), (47.005, 8.008), (47.005, 8.0)]
+
+
+def _upload(client: Client, now: float) -> None:
+    points = [HOME[:2], *WAYPOINTS]
+    got = client.exchange(client.mav.mission_count_encode(VID, 1, len(points), 0), now)
+    for _ in points:
+        seq = of_type(got, "MISSION_REQUEST_INT")[0].seq
+        lat, lon = points[seq]
+        item = client.mav.mission_item_int_encode(
+            VID, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+            round(lat * 1e7), round(lon * 1e7), 300.0,
+        )  # fmt: skip
+        got = client.exchange(item, now)
+    assert of_type(got, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
+
+
+def _hostile_inputs(client: Client, rng: random.Random) -> list[bytes]:
+    """A bag of bad inputs: each is rejected or refused, none may disturb the mission."""
+    mav = client.mav
+
+    def frame(msg: M.MAVLink_message) -> bytes:
+        return bytes(msg.pack(mav))
+
+    real = [
+        frame(mav.heartbeat_encode(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)),
+        frame(mav.param_request_read_encode(VID, 1, b"WP_RADIUS", -1)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0)),
+        frame(mav.mission_clear_all_encode(VID, 1, 0)),
+    ]
+    bad_commands = [
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 99, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, math.nan, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_DO_CHANGE_SPEED, 0, 0, 500.0, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 5, 0, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_DO_SET_MISSION_CURRENT, 0, -3, 0, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, math.inf, 0, 0, 0, 0, 0, 0)),
+        frame(mav.command_long_encode(VID, 1, 55555, 0, 0, 0, 0, 0, 0, 0, 0)),
+        frame(
+            mav.command_int_encode(VID, 1, 99, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 1, 0, 0, 10**9, 10**9, 1e9)
+        ),
+        frame(mav.param_set_encode(VID, 1, b"WP_RADIUS", math.nan, M.MAV_PARAM_TYPE_REAL32)),
+        frame(mav.param_set_encode(VID, 1, b"ROLL_LIMIT_DEG", 90.0, M.MAV_PARAM_TYPE_REAL32)),
+        frame(mav.set_mode_encode(VID, 0, 15)),  # no custom-mode flag
+        frame(mav.mission_count_encode(VID, 1, 70000 % 65536, 0)),
+        frame(mav.mission_item_int_encode(VID, 1, 3, 0, 16, 0, 1, 0, 0, 0, 0, 0, 0, 0)),  # no upload open
+        frame(mav.mission_request_int_encode(VID, 1, 40, 0)),
+        frame(
+            mav.set_position_target_global_int_encode(0, VID, 1, 6, 0, 10**9, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0)
+        ),
+    ]
+    out: list[bytes] = []
+    for _ in range(60):
+        kind = rng.randrange(5)
+        if kind == 0:
+            out.append(rng.randbytes(rng.randrange(1, 400)))
+        elif kind == 1:  # a real frame with a flipped byte: fails its CRC
+            data = bytearray(rng.choice(real))
+            index = rng.randrange(1, len(data))
+            data[index] ^= 1 << rng.randrange(8)
+            out.append(bytes(data))
+        elif kind == 2:  # a truncated real frame followed by junk
+            data = rng.choice(real)
+            out.append(data[: rng.randrange(1, len(data))] + rng.randbytes(20))
+        elif kind == 3:  # a valid frame of a message id nobody knows (CRC extra unknown)
+            data = bytearray(real[0])
+            data[7], data[8], data[9] = 0x39, 0x30, 0x00
+            out.append(bytes(data))
+        else:
+            out.append(rng.choice(bad_commands))
+    return out
+
+
+def test_hostile_bytes_while_flying_a_mission() -> None:
+    aircraft = Aircraft(InitialState(*HOME, heading_deg=90.0, airborne_alt_rel_m=300.0))
+    endpoint = MavlinkEndpoint(aircraft, VID)
+    client = Client(endpoint, "gcs")
+    attacker = Client(endpoint, "attacker", system_id=66)
+    _upload(client, 0.0)
+    start = client.mav.command_long_encode(VID, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert of_type(client.exchange(start, 0.0), "COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED
+    rng = random.Random(20261214)
+    inputs = _hostile_inputs(attacker, rng)
+    reached: list[int] = []
+    min_alt, max_alt = math.inf, -math.inf
+    t = 0.0
+    while len(reached) < 2 and t < 200.0:
+        t = round(t + 0.05, 2)
+        aircraft.step(t)
+        if inputs and rng.random() < 0.5:
+            endpoint.receive("attacker", inputs.pop(), t)
+        out = endpoint.poll(t)
+        attacker.pump(out)
+        reached += [m.seq for m in of_type(client.pump(out), "MISSION_ITEM_REACHED")]
+        state = aircraft.state()
+        assert state.mode == Mode.AUTO, f"mode changed to {state.mode.name} at t={t}"
+        min_alt, max_alt = min(min_alt, state.alt_rel_m), max(max_alt, state.alt_rel_m)
+    assert not inputs, "all hostile inputs were delivered"
+    assert reached == [1, 2]
+    assert min_alt > 270.0 and max_alt < 330.0
+    assert len(aircraft.mission()) == 4 and aircraft.params.get("ROLL_LIMIT_DEG") == 30.0
+    assert endpoint.stats.frames_bad > 20
+    refusals = [m.result for m in of_type(attacker.received, "COMMAND_ACK")]
+    assert refusals and M.MAV_RESULT_ACCEPTED not in refusals
