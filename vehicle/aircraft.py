@@ -20,7 +20,8 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from vehicle.autopilot import mission as ms
-from vehicle.autopilot.core import SEV_INFO, SEV_WARNING, Autopilot, NavInput
+from vehicle.autopilot.core import SEV_INFO, SEV_WARNING, Autopilot
+from vehicle.autopilot.types import NavInput
 from vehicle.fdm import M_PER_FT, Fdm
 from vehicle.geo import LocalFrame
 from vehicle.model import (

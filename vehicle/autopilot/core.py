@@ -9,13 +9,13 @@ JSBSim inner loops; commands (mode, goto, mission...) are methods that answer a
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
 
 from vehicle.autopilot import lateral
 from vehicle.autopilot import mission as ms
 from vehicle.autopilot.path import Corner, Leg, make_corner
-from vehicle.autopilot.tecs import Tecs, TecsConfig
+from vehicle.autopilot.tecs import Tecs
+from vehicle.autopilot.types import Demands, Loiter, NavInput, Tuning
 from vehicle.model import CommandResult, Event, MissionItem, MissionItemReached, Mode, NavStatus, StatusText
 from vehicle.params import Params
 
@@ -29,47 +29,16 @@ _TAKEOFF_DONE_MARGIN_M = 5.0
 _TAKEOFF_PITCH_MIN_RAD = math.radians(5.0)
 
 
-@dataclass(slots=True)
-class NavInput:
-    """Measured state for one outer-loop step (local plane, metres above home)."""
-
-    x_m: float = 0.0
-    y_m: float = 0.0
-    alt_rel_m: float = 0.0
-    ve_mps: float = 0.0
-    vn_mps: float = 0.0
-    climb_mps: float = 0.0
-    airspeed_mps: float = 0.0
-
-
-@dataclass(slots=True)
-class Demands:
-    """What the inner loops should do until the next outer step."""
-
-    attitude_hold: bool = True
-    roll_rad: float = 0.0
-    pitch_rad: float = 0.0
-    throttle: float = 0.0
-
-
-@dataclass(slots=True)
-class _Loiter:
-    cx_m: float
-    cy_m: float
-    radius_m: float
-    clockwise: bool
-    alt_rel_m: float
-    turns_rad: float = 0.0  # angle flown on the circle (LOITER_TURNS / TIME bookkeeping)
-    time_s: float = 0.0
-    on_circle: bool = False
-    last_angle: float | None = None
-
-
 class Autopilot:
     """Modes, mission sequencing, L1/arc guidance and TECS for one aircraft."""
 
     def __init__(
-        self, params: Params, home_alt_msl_m: float, to_local, pitch_trim_rad: float, thr_trim: float
+        self,
+        params: Params,
+        home_alt_msl_m: float,
+        to_local: Callable[[float, float], tuple[float, float]],
+        pitch_trim_rad: float,
+        thr_trim: float,
     ) -> None:
         self.params = params
         self.home_alt_msl_m = home_alt_msl_m
@@ -82,14 +51,13 @@ class Autopilot:
         self.speed_dem_mps = params.get("AIRSPEED_CRUISE")
         self.alt_dem_m = 0.0
         self.leg: Leg | None = None
-        self.loiter: _Loiter | None = None
+        self.loiter: Loiter | None = None
         self.nav = NavStatus()
         self.demands = Demands()
         self.events: list[Event] = []
         self._corner: Corner | None = None  # corner of the current AUTO leg's end
         self._target_xy = (0.0, 0.0)
-        self._cfg = TecsConfig()
-        self._cfg_version = -1
+        self._tuning = Tuning()
         self._auto_after_takeoff = False
         self._takeoff_alt_m = 0.0
         self._mission_done = False
@@ -178,7 +146,7 @@ class Autopilot:
     def _loiter_here(self, nav: NavInput) -> None:
         self.leg = None
         self.alt_dem_m = nav.alt_rel_m
-        self.loiter = _Loiter(nav.x_m, nav.y_m, self.params.get("LOITER_RADIUS"), True, nav.alt_rel_m)
+        self.loiter = Loiter(nav.x_m, nav.y_m, self.params.get("LOITER_RADIUS"), True, nav.alt_rel_m)
         self._target_xy = (nav.x_m, nav.y_m)
 
     def _hold_course(self, nav: NavInput) -> None:
@@ -247,9 +215,9 @@ class Autopilot:
         near = math.hypot(dx, dy) < max(self.params.get("WP_RADIUS"), self.params.get("TURN_RADIUS"))
         return near and dx * nav.ve_mps + dy * nav.vn_mps <= 0.0
 
-    def _loiter_for(self, item: MissionItem, wx: float, wy: float) -> _Loiter:
+    def _loiter_for(self, item: MissionItem, wx: float, wy: float) -> Loiter:
         radius = abs(item.param3) if item.param3 != 0.0 else self.params.get("LOITER_RADIUS")
-        return _Loiter(wx, wy, radius, item.param3 >= 0.0, ms.alt_rel_m(item, self.home_alt_msl_m))
+        return Loiter(wx, wy, radius, item.param3 >= 0.0, ms.alt_rel_m(item, self.home_alt_msl_m))
 
     def _advance(self, nav: NavInput) -> None:
         """The current item is done: report it and start the next NAV item."""
@@ -265,7 +233,7 @@ class Autopilot:
             self.leg = None
             if item.command in ms.POSITIONAL:
                 wx, wy = self._item_xy(item)
-                self.loiter = _Loiter(wx, wy, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+                self.loiter = Loiter(wx, wy, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
             else:
                 self._loiter_here(nav)
             return
@@ -273,26 +241,7 @@ class Autopilot:
         self._start_item(nav, entry, from_xy)
 
     # ------------------------------------------------------------------ the outer loop
-    def _tecs_config(self) -> TecsConfig:
-        p = self.params
-        if p.version != self._cfg_version:
-            self._cfg = TecsConfig(
-                time_const_s=p.get("TECS_TIME_CONST"),
-                climb_max_mps=p.get("TECS_CLMB_MAX"),
-                sink_max_mps=p.get("TECS_SINK_MAX"),
-                thr_damp=p.get("TECS_THR_DAMP"),
-                pitch_damp=p.get("TECS_PTCH_DAMP"),
-                integ_gain=p.get("TECS_INTEG_GAIN"),
-                pitch_min_rad=p.get("PTCH_LIM_MIN_DEG") * _DEG,
-                pitch_max_rad=p.get("PTCH_LIM_MAX_DEG") * _DEG,
-                thr_min=p.get("THR_MIN"),
-                thr_max=p.get("THR_MAX"),
-                airspeed_min_mps=p.get("AIRSPEED_MIN"),
-            )
-            self._cfg_version = p.version
-        return self._cfg
-
-    def _fly_loiter(self, nav: NavInput, lo: _Loiter, dt_s: float, period: float, damping: float) -> float:
+    def _fly_loiter(self, nav: NavInput, lo: Loiter, dt_s: float, period: float, damping: float) -> float:
         accel, err = lateral.circle(
             nav.x_m,
             nav.y_m,
@@ -317,7 +266,7 @@ class Autopilot:
             lo.time_s += dt_s
         return accel
 
-    def _loiter_item_done(self, lo: _Loiter) -> bool:
+    def _loiter_item_done(self, lo: Loiter) -> bool:
         item = self.mission.items[self.mission.current]
         if item.command == ms.NAV_LOITER_TURNS:
             return lo.turns_rad >= 2.0 * math.pi * max(item.param1, 0.0)
@@ -325,14 +274,11 @@ class Autopilot:
             return lo.time_s >= max(item.param1, 0.0)
         return False
 
-    def _lateral(self, nav: NavInput, dt_s: float) -> float:
+    def _lateral(self, nav: NavInput, dt_s: float, tu: Tuning) -> float:
         """Lateral acceleration demand of the active mode (right positive, m/s^2)."""
-        p = self.params
-        period, damping = p.get("NAVL1_PERIOD"), p.get("NAVL1_DAMPING")
+        period, damping = tu.l1_period_s, tu.l1_damping
         if self.leg is not None:
-            out = self.leg.update(
-                nav.x_m, nav.y_m, nav.ve_mps, nav.vn_mps, period, damping, p.get("WP_RADIUS")
-            )
+            out = self.leg.update(nav.x_m, nav.y_m, nav.ve_mps, nav.vn_mps, period, damping, tu.wp_radius_m)
             self.nav.xtrack_error_m = out.xtrack_m
             if out.reached:
                 self._leg_done(nav)
@@ -352,7 +298,7 @@ class Autopilot:
                 self._advance(nav)
             elif item.command == ms.NAV_RETURN_TO_LAUNCH:
                 self.leg = None
-                self.loiter = _Loiter(0.0, 0.0, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+                self.loiter = Loiter(0.0, 0.0, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
             else:  # loiter items: arrived, now circle
                 self.leg = None
                 self.loiter = self._loiter_for(item, tx, ty)
@@ -361,7 +307,7 @@ class Autopilot:
             return
         if self.mode in (Mode.GUIDED, Mode.RTL):
             self.leg = None
-            self.loiter = _Loiter(tx, ty, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
+            self.loiter = Loiter(tx, ty, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
         elif self.mode in (Mode.CRUISE, Mode.TAKEOFF):
             self._hold_course(nav)
 
@@ -402,14 +348,13 @@ class Autopilot:
         taking_off = mode == Mode.TAKEOFF or (
             mode == Mode.AUTO and self.mission.items[self.mission.current].command == ms.NAV_TAKEOFF
         )
-        accel = self._lateral(nav, dt_s)
-        limit = self.params.get("ROLL_LIMIT_DEG") * _DEG
-        d.roll_rad = lateral.bank_for_accel_rad(accel, limit)
+        tu = self._tuning.refresh(self.params)
+        accel = self._lateral(nav, dt_s, tu)
+        d.roll_rad = lateral.bank_for_accel_rad(accel, tu.roll_limit_rad)
         if self.loiter is not None:
             self.alt_dem_m = self.loiter.alt_rel_m
-        cfg = self._tecs_config()
         pitch, thr = self.tecs.update(
-            cfg, dt_s, self.alt_dem_m, self.speed_dem_mps, nav.alt_rel_m, nav.climb_mps, nav.airspeed_mps
+            tu.tecs, dt_s, self.alt_dem_m, self.speed_dem_mps, nav.alt_rel_m, nav.climb_mps, nav.airspeed_mps
         )
         if taking_off:
             pitch = max(pitch, _TAKEOFF_PITCH_MIN_RAD)
