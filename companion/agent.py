@@ -1,0 +1,400 @@
+"""The companion agent: one aircraft's share of the distributed formation algorithm.
+
+A driven state machine (see docs/companion.md): `on_vehicle(data, now_s)` takes MAVLink bytes
+from its own vehicle, `on_bus(envelope, now_s)` a verified swarm-bus message, and
+`step(now_s)` returns what to send: MAVLink bytes for the vehicle and messages for the bus.
+No sockets, no clock reads (a timer is injected only to measure planning time).
+
+Phases: idle (no formation yet) -> planning (rounds of a PlanRun) -> flying (route to the
+slot, time-of-arrival loop) -> holding (slot keeping) -> planning again on the next command,
+a dropped member, or a lost peer.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from companion.flight import FlightTuning, RouteFlight
+from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan, Progress
+from companion.net.wire import Envelope
+from companion.plan_runs import PlanExecutor, PlanOutcome
+from companion.planning.types import Kinematics, Pose
+from companion.rounds import Estimate, PlanRun
+from companion.vehicle_link import TransferStatus, VehicleLink
+from vehicle.geo import LocalFrame
+from vehicle.model import MissionItem, Mode
+
+PERIODIC_ROUND = 65535  # beacons outside any communication event
+FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    """One companion's settings; times in seconds on the swarm clock."""
+
+    aircraft_id: int
+    origin_lat_deg: float
+    origin_lon_deg: float
+    kin: Kinematics = field(default_factory=Kinematics)
+    altitude_m: float = 300.0
+    beacon_period_s: float = 0.5
+    peer_timeout_s: float = 3.0
+    command_lead_s: float = 0.5
+    round_period_s: float = 1.0
+    collect_s: float = 0.8
+    plan_lead_s: float = 4.0
+    max_rounds: int = 6
+    agree_tol_m: float = 0.5
+    dead_reckoning: bool = True
+    control_period_s: float = 0.5
+    settle_s: float = 10.0
+    tuning: FlightTuning = field(default_factory=FlightTuning)
+
+
+@dataclass(slots=True)
+class Peer:
+    beacon: Beacon
+    heard_s: float
+
+    def pose_at(self, t_s: float, dead_reckoning: bool) -> Pose:
+        b = self.beacon
+        dt = (t_s - b.time_s) if dead_reckoning else 0.0
+        return Pose(b.x_m + b.vx_mps * dt, b.y_m + b.vy_mps * dt, b.heading_deg)
+
+
+@dataclass(slots=True)
+class Status:
+    """What this companion reports about the command it is executing."""
+
+    command_id: int = 0
+    status: str = ""
+    comm_rounds: int = 0
+    metrics: dict[str, float] = field(default_factory=dict)
+    sent: str = ""
+
+
+class CompanionAgent:
+    """The distributed formation algorithm for aircraft `config.aircraft_id`."""
+
+    def __init__(self, config: AgentConfig, timer: Callable[[], float] = time.perf_counter) -> None:
+        self.config = config
+        self.id = config.aircraft_id
+        self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
+        self.link = VehicleLink(self.id)
+        self.executor = PlanExecutor(config.kin, timer)
+        self.peers: dict[int, Peer] = {}
+        self.members: set[int] = {self.id}
+        self.dropped: set[int] = set()
+        self.seen_commands: set[int] = set()
+        self.run: PlanRun | None = None
+        self.flight: RouteFlight | None = None
+        self.last_run: PlanRun | None = None
+        self.left = False
+        self.status = Status()
+        self._outbox: list[Message] = []
+        self._next_beacon_s = 0.0
+        self._next_control_s = 0.0
+        self._airspeed_cmd = config.kin.speed_mps
+        self._mission_started = False
+
+    # ------------------------------------------------------------------ inputs
+    def on_vehicle(self, data: bytes, now_s: float) -> None:
+        self.link.receive(data, now_s)
+
+    def on_bus(self, env: Envelope, now_s: float) -> None:
+        msg = env.message
+        if isinstance(msg, Beacon):
+            if msg.aircraft_id == env.sender_id and msg.aircraft_id != self.id:
+                self.peers[msg.aircraft_id] = Peer(msg, now_s)
+                if msg.aircraft_id not in self.dropped:
+                    self.members.add(msg.aircraft_id)
+        elif isinstance(msg, Command) and env.sender_id == GCS_ID:
+            self._on_command(msg, env.sent_s, now_s)
+        elif isinstance(msg, Plan) and msg.aircraft_id == env.sender_id and msg.aircraft_id != self.id:
+            self._on_plan(msg, now_s)
+
+    def _on_command(self, cmd: Command, sent_s: float, now_s: float) -> None:
+        self._outbox.append(Ack(self.id, cmd.command_id))
+        if cmd.command_id in self.seen_commands or self.left:
+            return
+        self.seen_commands.add(cmd.command_id)
+        t0 = sent_s + self.config.command_lead_s
+        if cmd.kind == "drop":
+            ids = {int(i) for i in cmd.body.get("aircraft", [])}
+            if self.id in ids:
+                self._leave(cmd.command_id, now_s)
+                return
+            self.dropped |= ids
+            self.members -= ids
+            self._start_reform(cmd.command_id, t0, cmd.body.get("formation"))
+        elif cmd.kind in FORMATION_KINDS:
+            self._start_run(cmd.command_id, cmd.command_id, cmd.kind, dict(cmd.body), t0)
+        else:  # "faults" are applied by the transports; nothing to fly
+            self._report(cmd.command_id, "done", 0)
+
+    def _on_plan(self, msg: Plan, now_s: float) -> None:
+        run = self.run
+        if run is None or run.plan_id != msg.plan_id:
+            adopted = self._adopt_run(msg)
+            if adopted is None:
+                return
+            run = adopted
+        if msg.round == 0:
+            b = msg.body
+            try:
+                run.poses0[msg.aircraft_id] = Pose(float(b["x"]), float(b["y"]), float(b["hd"]))
+            except (KeyError, TypeError, ValueError):
+                return
+        else:
+            est = Estimate.from_body(msg.body)
+            if est is not None:
+                run.hear(msg.round, msg.aircraft_id, est)
+
+    def _adopt_run(self, msg: Plan) -> PlanRun | None:
+        """Join a plan run another member started (we missed its trigger, or saw it later)."""
+        b = msg.body
+        if self.left or (msg.command_id not in self.seen_commands and "cmd" not in b):
+            return None
+        if self.run is not None and self.run.plan_id > msg.plan_id:
+            return None
+        try:
+            t0 = float(b["t0"])
+            kind = str(b["kind"])
+            body = dict(b["cmd"])
+            members = {int(i) for i in b["members"]}
+        except (KeyError, TypeError, ValueError):
+            return None
+        self.seen_commands.add(msg.command_id)
+        self.members &= members | {self.id}
+        return self._start_run(msg.command_id, msg.plan_id, kind, body, t0)
+
+    # ------------------------------------------------------------------ runs
+    def _start_run(
+        self, command_id: int, plan_id: int, kind: str, body: dict[str, Any], t0: float
+    ) -> PlanRun:
+        c = self.config
+        run = self.executor.new_run(
+            command_id=command_id,
+            plan_id=plan_id,
+            kind=kind,
+            body=body,
+            t0_s=t0,
+            plan_at_s=t0 + c.plan_lead_s,
+            members=tuple(sorted(self.members)),
+            period_s=c.round_period_s,
+            collect_s=c.collect_s,
+            max_rounds=c.max_rounds,
+        )
+        self.run = run
+        self._report(command_id, "planning", 0)
+        return run
+
+    def _start_reform(self, command_id: int, t0: float, formation: Any) -> None:
+        """Re-plan the last formation (or `formation`) with the members that remain."""
+        last = self.last_run
+        if formation is None and last is not None:
+            formation = last.body.get("reform" if last.kind == "avoid" else "formation")
+        if formation is None:
+            self._report(command_id, "done", 0)
+            return
+        plan_id = (command_id << 8) | len(self.members)
+        self._start_run(command_id, plan_id, "switch", {"formation": formation}, t0)
+
+    def _leave(self, command_id: int, now_s: float) -> None:
+        """Dropped from the swarm: stop taking part and send the aircraft home."""
+        self.left = True
+        self.run = None
+        self.flight = None
+        self.link.set_mode(Mode.RTL, now_s)
+        self._report(command_id, "done", 0)
+
+    # ------------------------------------------------------------------ step
+    def step(self, now_s: float) -> tuple[bytes, list[Message]]:
+        """Advance to now_s; returns (bytes for the vehicle, messages for the bus)."""
+        if not self.left:
+            self._beacon(now_s)
+            self._check_peers(now_s)
+            self._advance_run(now_s)
+            self._control(now_s)
+        out, self._outbox = self._outbox, []
+        return self.link.poll(now_s), out
+
+    def own_pose(self, t_s: float) -> Pose | None:
+        s = self.link.state
+        if s.time_s < 0:
+            return None
+        x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
+        dt = t_s - s.time_s
+        return Pose(x + s.ve_mps * dt, y + s.vn_mps * dt, s.heading_deg)
+
+    def _beacon(self, now_s: float) -> None:
+        if now_s < self._next_beacon_s:
+            return
+        pose = self.own_pose(now_s)
+        if pose is None:
+            return
+        self._next_beacon_s = now_s + self.config.beacon_period_s
+        s = self.link.state
+        plan_id = self.last_run.plan_id if self.last_run else 0
+        self._outbox.append(
+            Beacon(
+                self.id,
+                now_s,
+                pose.x_m,
+                pose.y_m,
+                s.alt_rel_m,
+                s.ve_mps,
+                s.vn_mps,
+                pose.heading_deg,
+                plan_id,
+                PERIODIC_ROUND,
+            )
+        )
+
+    def _check_peers(self, now_s: float) -> None:
+        lost = {
+            i
+            for i in self.members
+            if i != self.id
+            and (p := self.peers.get(i)) is not None
+            and now_s - p.heard_s > self.config.peer_timeout_s
+        }
+        if not lost:
+            return
+        self.members -= lost
+        self.dropped |= lost
+        if self.run is None and self.last_run is not None:
+            # Everyone notices within a beacon period; a 2 s grid gives them one schedule.
+            t0 = math.ceil((now_s + 1.0) / 2.0) * 2.0
+            self._start_reform(self.last_run.command_id, t0, None)
+
+    def _advance_run(self, now_s: float) -> None:
+        run = self.run
+        if run is None:
+            return
+        k = run.due_to_send(now_s)
+        if k is not None:
+            run.sent.add(k)
+            self._outbox.append(self._round_message(run, k, now_s))
+        k = run.due_to_evaluate(now_s)
+        if k is None:
+            return
+        run.evaluated.add(k)
+        run.members = tuple(i for i in run.members if i in self.members)
+        own = run.poses0.get(self.id) or self.own_pose(run.plan_at_s)
+        if own is None:
+            return
+        if k == 0:
+            poses = {self.id: own}
+            for i in run.members:
+                if i == self.id:
+                    continue
+                if i in run.poses0:
+                    poses[i] = run.poses0[i]
+                elif (peer := self.peers.get(i)) is not None:
+                    poses[i] = peer.pose_at(run.plan_at_s, self.config.dead_reckoning)
+            run.members = tuple(sorted(poses))
+            complete = all(i in run.poses0 for i in run.members if i != self.id)
+            error = self.executor.first_estimate(run, poses, self.id, complete)
+            if error:
+                self._report(run.command_id, "failed", 1, detail=error)
+                self.run = None
+                return
+            if complete:
+                run.final_round = 0
+        elif run.combine(k, self.id, self.config.agree_tol_m):
+            run.final_round = k
+        if run.final:
+            self._finish_run(run, own, now_s)
+
+    def _round_message(self, run: PlanRun, k: int, now_s: float) -> Plan:
+        head = {"t0": run.t0_s, "kind": run.kind, "cmd": run.body, "members": list(run.members)}
+        if k == 0:
+            pose = self.own_pose(run.plan_at_s) or Pose(0.0, 0.0, 0.0)
+            run.poses0[self.id] = pose  # plan from exactly what the others heard
+            body = {**head, "x": pose.x_m, "y": pose.y_m, "hd": pose.heading_deg}
+        else:
+            assert run.estimate is not None
+            body = {**head, **run.estimate.to_body()}
+        return Plan(self.id, run.command_id, run.plan_id, k, body)
+
+    def _finish_run(self, run: PlanRun, own: Pose, now_s: float) -> None:
+        outcome: PlanOutcome | str = self.executor.own_route(run, own, self.id)
+        if isinstance(outcome, str):
+            self._report(run.command_id, "failed", run.rounds_used(), detail=outcome)
+            self.run = None
+            return
+        c = self.config
+        self.flight = RouteFlight(
+            outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, c.kin, c.tuning
+        )
+        lat, lon = self.frame.to_geodetic(0.0, 0.0)
+        home = MissionItem(seq=0, command=16, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
+        mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
+        self.link.upload_mission(mission, now_s)
+        self._mission_started = False
+        self.last_run = run
+        self.run = run if run.due_to_send(now_s + run.period_s) is not None else None
+        metrics = {"planning_ms": run.planning_ms, "planned_arrival_s": outcome.arrival_s}
+        self._report(run.command_id, "executing", run.rounds_used(), metrics)
+
+    def _control(self, now_s: float) -> None:
+        if self.run is not None and self.run.final and self.run.due_to_send(now_s) is None:
+            self.run = None  # the courtesy round after becoming final has gone out
+        flight = self.flight
+        if flight is None or now_s < self._next_control_s:
+            return
+        self._next_control_s = now_s + self.config.control_period_s
+        link = self.link
+        if link.mission_status is TransferStatus.FAILED:
+            self._report(self.status.command_id, "failed", self.status.comm_rounds, detail=link.mission_error)
+            self.flight = None
+            return
+        if link.mission_status is not TransferStatus.ACCEPTED:
+            return
+        if not self._mission_started:
+            if link.state.mode != Mode.AUTO:
+                link.set_mode(Mode.AUTO, now_s)
+            self._mission_started = True
+        pose = self.own_pose(now_s)
+        if pose is None:
+            return
+        was_arrived = flight.arrived_at_s is not None
+        speed = flight.update(pose.xy, now_s, link.state.airspeed_mps, link.state.groundspeed_mps)
+        if abs(speed - self._airspeed_cmd) > 0.05:
+            self._airspeed_cmd = speed
+            link.set_airspeed(speed, now_s)
+        if not was_arrived and flight.arrived_at_s is not None:
+            self.status.metrics["arrival_s"] = flight.arrived_at_s
+        if (
+            flight.arrived_at_s is not None
+            and self.status.status == "executing"
+            and now_s >= flight.arrived_at_s + self.config.settle_s
+        ):
+            self.status.metrics["slot_error_m"] = float(np.hypot(*(flight.slot_at(now_s) - pose.xy)))
+            self._report(self.status.command_id, "done", self.status.comm_rounds)
+
+    def _report(
+        self,
+        command_id: int,
+        status: str,
+        rounds: int,
+        metrics: dict[str, float] | None = None,
+        detail: str = "",
+    ) -> None:
+        if command_id != self.status.command_id:
+            self.status = Status(command_id)
+        self.status.status = status
+        self.status.comm_rounds = rounds
+        if metrics:
+            self.status.metrics.update(metrics)
+        progress_status = "accepted" if status == "" else status
+        self._outbox.append(Progress(self.id, command_id, progress_status, rounds, dict(self.status.metrics)))
+        if detail:
+            self._outbox.append(Ack(self.id, command_id, ok=False, detail=detail[:200]))

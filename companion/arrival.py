@@ -1,0 +1,74 @@
+"""Closing the loop on time of arrival, and holding a slot after it (pure controllers).
+
+The paper's arrival is open loop: equal flown lengths at equal speed. Wind and tracking error
+break that, so while flying its route a companion measures how much flown length remains
+(projection of its position onto the route's flown path, arcs included) and sets the airspeed
+to remaining length / time left. After arrival the slot moves with the formation reference at
+the formation speed; the along-track error is nulled with small airspeed changes (the lateral
+error is held by the autopilot's line tracking of the slot line).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from companion.planning.geometry import FlownPath
+from companion.planning.types import FloatArray, Route
+
+SAMPLE_STEP_M = 5.0
+SEARCH_AHEAD_M = 400.0
+
+
+class RouteProgress:
+    """Flown length along a route, found by projecting positions onto its sampled flown path."""
+
+    def __init__(self, route: Route, turn_radius_m: float) -> None:
+        path = FlownPath(route.waypoints, turn_radius_m)
+        count = max(2, math.ceil(path.length_m / SAMPLE_STEP_M) + 1)
+        self.s_m = np.linspace(0.0, path.length_m, count)
+        self.points = path.at(self.s_m)
+        self.length_m = path.length_m
+        self._index = 0
+        self._window = max(2, int(SEARCH_AHEAD_M / SAMPLE_STEP_M))
+
+    def update(self, xy: FloatArray) -> float:
+        """Flown length reached at position `xy`; searches forward from the last fix only."""
+        lo = self._index
+        hi = min(len(self.s_m), lo + self._window)
+        seg = self.points[lo:hi]
+        d2 = (seg[:, 0] - xy[0]) ** 2 + (seg[:, 1] - xy[1]) ** 2
+        self._index = lo + int(np.argmin(d2))
+        return float(self.s_m[self._index])
+
+    def remaining_m(self, xy: FloatArray) -> float:
+        return self.length_m - self.update(xy)
+
+
+def arrival_airspeed(
+    remaining_m: float, time_left_s: float, wind_along_mps: float, nominal_mps: float, max_delta_mps: float
+) -> float:
+    """Airspeed whose ground speed covers `remaining_m` in `time_left_s`, within nominal +- max_delta.
+
+    `wind_along_mps` is ground speed minus airspeed along the track (a tail wind is positive).
+    """
+    if time_left_s <= 0.5:
+        return _clamp(nominal_mps - wind_along_mps, nominal_mps, max_delta_mps)
+    return _clamp(remaining_m / time_left_s - wind_along_mps, nominal_mps, max_delta_mps)
+
+
+def hold_airspeed(
+    along_error_m: float,
+    formation_speed_mps: float,
+    wind_along_mps: float,
+    gain_per_s: float,
+    max_delta_mps: float,
+) -> float:
+    """Airspeed that closes an along-track slot error (positive = slot ahead of the aircraft)."""
+    wanted_ground = formation_speed_mps + gain_per_s * along_error_m
+    return _clamp(wanted_ground - wind_along_mps, formation_speed_mps, max_delta_mps)
+
+
+def _clamp(value: float, nominal: float, max_delta: float) -> float:
+    return min(nominal + max_delta, max(nominal - max_delta, value))

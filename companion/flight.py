@@ -1,0 +1,103 @@
+"""Flying a planned route and holding the slot after it (pure; the agent feeds it telemetry).
+
+`RouteFlight` turns a planned route into a mission (seq 0 home, the route's corners, then a
+long leg straight on along the slot line so the aircraft keeps its slot after arrival), tracks
+progress along the flown path, detects arrival, and gives the airspeed to command: time-of-
+arrival control while on the route, along-track slot keeping after it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
+from companion.planning.geometry import unit
+from companion.planning.types import FloatArray, Kinematics, Route
+from vehicle.model import MissionItem
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+CONTINUE_M = 30_000.0  # length of the slot line flown after arrival
+NEAR_END_M = 60.0  # arrival is judged only this close to the route's end
+
+ToGeodetic = Callable[[float, float], tuple[float, float]]
+
+
+@dataclass(frozen=True, slots=True)
+class FlightTuning:
+    toa_loop: bool = True
+    max_speed_delta_mps: float = 4.0
+    hold_gain_per_s: float = 0.08
+
+
+class RouteFlight:
+    """One aircraft's route to its slot, its arrival time and its slot afterwards."""
+
+    def __init__(
+        self,
+        route: Route,
+        arrival_s: float,
+        slot_xy: FloatArray,
+        heading_deg: float,
+        kin: Kinematics,
+        tuning: FlightTuning,
+    ) -> None:
+        self.route = route
+        self.arrival_s = arrival_s  # planned, common to the swarm
+        self.slot_xy = np.asarray(slot_xy, dtype=float)
+        self.heading_deg = heading_deg
+        self.direction = unit(heading_deg)
+        self.kin = kin
+        self.tuning = tuning
+        self.progress = RouteProgress(route, kin.turn_radius_m)
+        self.arrived_at_s: float | None = None
+        self.remaining_m = self.progress.length_m
+
+    def mission(
+        self, home: MissionItem, to_geodetic: ToGeodetic, altitude_m: float, transit_offset_m: float = 0.0
+    ) -> list[MissionItem]:
+        """Home, the route's corners (at the transit altitude layer), the slot line straight on."""
+        corners = list(self.route.waypoints[1:-1])
+        points = [*corners, self.route.waypoints[-1], self.slot_xy + CONTINUE_M * self.direction]
+        altitudes = [altitude_m + transit_offset_m] * len(corners) + [altitude_m, altitude_m]
+        items = [home]
+        for seq, ((x, y), alt) in enumerate(zip(points, altitudes, strict=True), start=1):
+            lat, lon = to_geodetic(float(x), float(y))
+            items.append(
+                MissionItem(
+                    seq=seq,
+                    command=MAV_CMD_NAV_WAYPOINT,
+                    frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    lat_deg=lat,
+                    lon_deg=lon,
+                    alt_m=alt,
+                )
+            )
+        return items
+
+    def slot_at(self, now_s: float) -> FloatArray:
+        """Where the slot is at now_s: it moves with the formation at the formation speed."""
+        return self.slot_xy + (now_s - self.arrival_s) * self.kin.speed_mps * self.direction
+
+    def update(self, xy: FloatArray, now_s: float, airspeed_mps: float, groundspeed_mps: float) -> float:
+        """Track progress from position `xy`; returns the airspeed to command."""
+        v = self.kin.speed_mps
+        delta = self.tuning.max_speed_delta_mps
+        wind_along = groundspeed_mps - airspeed_mps if airspeed_mps > 1.0 else 0.0
+        if self.arrived_at_s is None:
+            self.remaining_m = self.progress.remaining_m(xy)
+            past_m = float(np.dot(xy - self.slot_xy, self.direction))
+            if self.remaining_m <= NEAR_END_M and past_m >= 0.0:
+                # Interpolate when the slot's line abeam was crossed, at the current ground speed.
+                self.arrived_at_s = now_s - past_m / max(groundspeed_mps, 1.0)
+            elif self.tuning.toa_loop:
+                return arrival_airspeed(self.remaining_m, self.arrival_s - now_s, wind_along, v, delta)
+            else:
+                return v
+        along = float(np.dot(self.slot_at(now_s) - xy, self.direction))
+        if not self.tuning.toa_loop:
+            return v
+        return hold_airspeed(along, v, wind_along, self.tuning.hold_gain_per_s, delta)

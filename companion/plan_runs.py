@@ -1,0 +1,175 @@
+"""What a plan run computes: the first estimate from poses, and this aircraft's own route.
+
+Pure planning glue between the agent's rounds and the planning core. Formation commands
+(switch, assemble) take their first estimate from the planner's `plan_formation` (slots,
+adaptive D, heading); the own route is then planned for the agreed estimate, for every
+member so that the common length, the excursion sides and the altitude layers come out the
+same on every companion. `avoid` goes through the obstacle planner on the same poses.
+
+Every route is extended by a settling leg of `SETTLE_M` straight on past the slot, so the
+aircraft is established on its slot line before the formation counts as formed; the
+formation reference moves forward by the same distance for everyone.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from companion.planning.formations import FormationSpec, slot_offsets, to_plane
+from companion.planning.geometry import unit
+from companion.planning.obstacles.avoidance import AvoidanceInfeasible, plan_avoidance
+from companion.planning.obstacles.model import Area, Circle
+from companion.planning.plan import plan_formation
+from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
+from companion.planning.separation import altitude_layers, route_separation
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
+from companion.rounds import Estimate, PlanRun
+
+SETTLE_M = 300.0
+LAYER_STEP_M = 35.0  # altitude between layers that keep crossing routes apart
+
+
+@dataclass(frozen=True, slots=True)
+class PlanOutcome:
+    route: Route
+    arrival_s: float
+    slot_xy: FloatArray
+    heading_deg: float
+    altitude_offset_m: float = 0.0
+
+
+def formation_spec(body: Mapping[str, Any] | None) -> tuple[FormationSpec, float | None, str]:
+    """(spec, heading or None, assignment method) from a scenario `Formation` as a dict."""
+    f = dict(body or {})
+    offsets = tuple((float(a), float(b)) for a, b in (f.get("offsets") or ()))
+    spec = FormationSpec(
+        shape=str(f.get("shape", "v")),
+        spacing_m=float(f.get("spacing_m", 100.0)),
+        half_angle_deg=float(f.get("half_angle_deg", 45.0)),
+        offsets=offsets,
+    )
+    heading = f.get("heading_deg")
+    return spec, None if heading is None else float(heading), str(f.get("assignment", "optimal"))
+
+
+class PlanExecutor:
+    """Creates plan runs and computes their estimates and routes for one companion."""
+
+    def __init__(self, kin: Kinematics, timer: Callable[[], float]) -> None:
+        self.kin = kin
+        self.timer = timer
+        self._poses: dict[int, dict[int, Pose]] = {}  # plan id -> poses the estimate used
+
+    def new_run(self, *, body: dict[str, Any], kind: str, **kw: Any) -> PlanRun:
+        key = "reform" if kind == "avoid" else "formation"
+        spec, heading, _ = formation_spec(body.get(key))
+        return PlanRun(kind=kind, spec=spec, heading_deg=heading, body=body, **kw)
+
+    def first_estimate(self, run: PlanRun, poses: dict[int, Pose], own_id: int, complete: bool) -> str:
+        """Plan from the round-0 poses; returns an error text, or "" on success."""
+        t = self.timer()
+        self._poses[run.plan_id] = dict(poses)
+        try:
+            if run.kind == "avoid":
+                plan = self._avoid(run, poses)
+                ids = sorted(poses)
+                run.estimate = Estimate(
+                    np.zeros(2), 0.0, 0.0, plan.common_length_m, {i: k for k, i in enumerate(ids)}, complete
+                )
+            else:
+                _, _, method = formation_spec(run.body.get("formation"))
+                ids = sorted(poses)
+                fp = plan_formation(
+                    ids,
+                    [poses[i] for i in ids],
+                    run.spec,
+                    self.kin,
+                    heading_deg=run.heading_deg,
+                    assignment=method,
+                )
+                rel = to_plane(slot_offsets(run.spec, len(ids)), fp.heading_deg)
+                ref = np.mean([u.target.xy - rel[u.slot] for u in fp.uavs], axis=0)
+                slots = {u.id: u.slot for u in fp.uavs}
+                run.estimate = Estimate(
+                    ref, fp.heading_deg, fp.forward_m, fp.common_length_m, slots, complete
+                )
+        except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
+            return str(exc)
+        finally:
+            run.planning_ms += (self.timer() - t) * 1e3
+        return ""
+
+    def own_route(self, run: PlanRun, own: Pose, own_id: int) -> PlanOutcome | str:
+        """This aircraft's route for the agreed estimate, or an error text."""
+        est = run.estimate
+        assert est is not None
+        poses = dict(self._poses.pop(run.plan_id, {}))
+        poses[own_id] = own
+        t = self.timer()
+        try:
+            if run.kind == "avoid":
+                return self._own_avoid_route(run, poses, own_id)
+            return self._own_formation_route(run, est, poses, own_id)
+        except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
+            return str(exc)
+        finally:
+            run.planning_ms += (self.timer() - t) * 1e3
+
+    def _own_formation_route(
+        self, run: PlanRun, est: Estimate, poses: dict[int, Pose], own_id: int
+    ) -> PlanOutcome:
+        ids = [i for i in sorted(est.slots) if i in poses]
+        if own_id not in ids:
+            raise ValueError(f"aircraft {own_id} has no slot in the agreed plan")
+        rel = to_plane(slot_offsets(run.spec, len(est.slots)), est.heading_deg)
+        slot_xy = np.array([est.reference_xy + rel[est.slots[i]] for i in ids])
+        targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]
+        # Excursions outward from the formation centre cross fewer other routes (as the planner does).
+        sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0))
+        sync = plan_synchronised_routes([poses[i] for i in ids], targets, self.kin, sides=sides.tolist())
+        common = max(sync.common_length_m, est.common_length_m)
+        if common > sync.common_length_m + 1e-6:
+            sync = plan_synchronised_routes(
+                [poses[i] for i in ids],
+                targets,
+                self.kin,
+                margin_m=common - float(sync.needs_m.max()),
+                sides=sides.tolist(),
+            )
+        ahead = SETTLE_M * unit(est.heading_deg)
+        routes = [_extended(r, ahead) for r in sync.routes]
+        k = ids.index(own_id)
+        sep = route_separation(routes, self.kin.turn_radius_m, self.kin.speed_mps, 2.0 * LAYER_STEP_M)
+        layer = altitude_layers(len(ids), sep.conflicts)[k] if sep.conflicts else 0
+        arrival = run.plan_at_s + routes[k].length_m / self.kin.speed_mps
+        offset = LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
+        return PlanOutcome(routes[k], arrival, slot_xy[k] + ahead, est.heading_deg, offset)
+
+    def _avoid(self, run: PlanRun, poses: dict[int, Pose]) -> Any:
+        b = run.body
+        area = b["area"]
+        area_obj = Area(tuple(area["center"]), float(area["length_m"]), float(area["width_m"]))
+        circles = [Circle(tuple(o["center"]), float(o["radius_m"])) for o in b.get("obstacles", [])]
+        ids = sorted(poses)
+        return plan_avoidance([poses[i] for i in ids], area_obj, circles, run.spec, self.kin)
+
+    def _own_avoid_route(self, run: PlanRun, poses: dict[int, Pose], own_id: int) -> PlanOutcome:
+        plan = self._avoid(run, poses)
+        ids = sorted(poses)
+        route = plan.routes[ids.index(own_id)]
+        arrival = run.plan_at_s + route.length_m / self.kin.speed_mps
+        end = np.asarray(route.waypoints[-1], dtype=float)
+        legs = np.diff(np.asarray(route.waypoints, dtype=float), axis=0)
+        heading = float(np.degrees(np.arctan2(legs[-1][0], legs[-1][1])) % 360.0)
+        return PlanOutcome(route, arrival, end, heading)
+
+
+def _extended(route: Route, ahead_xy: FloatArray) -> Route:
+    """The route with its last leg lengthened straight on by `ahead_xy`."""
+    w = np.array(route.waypoints, dtype=float)
+    w[-1] = w[-1] + ahead_xy
+    return Route(w, route.length_m + float(np.hypot(*ahead_xy)), dict(route.meta))

@@ -1,0 +1,293 @@
+"""The lockstep runtime: a whole swarm in one process on a simulated clock.
+
+Real vehicles (JSBSim + autopilot + MAVLink endpoint) and real companions exchange real
+encoded bytes: MAVLink frames over in-memory links, signed swarm-bus frames over the in-memory
+medium with the scenario's seeded faults. The runtime also plays the ground station: it sends
+the scenario's timeline commands on the bus, one after the other, and collects progress.
+Deterministic for a given scenario and seed (no wall clock enters the simulation).
+"""
+
+from __future__ import annotations
+
+import random
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from companion.agent import AgentConfig, CompanionAgent
+from companion.flight import FlightTuning
+from companion.net.bus import SwarmBus
+from companion.net.faults import FaultConfig, FaultModel
+from companion.net.memory import MemoryMedium
+from companion.net.messages import GCS_ID, Command, Progress
+from companion.net.stats import BusStats
+from companion.planning.types import Kinematics
+from swarm.scenario import Assemble, Avoid, Drop, Scenario, Switch
+from swarm.tlog import TlogWriter
+from vehicle.aircraft import Aircraft
+from vehicle.geo import LocalFrame
+from vehicle.mavlink.endpoint import MavlinkEndpoint
+from vehicle.model import InitialState
+
+COMPANION_LINK = "companion"
+TLOG_LINK = "tlog"
+LOCKSTEP_KEY = b"lockstep-run-key-not-secret"
+
+
+@dataclass(frozen=True, slots=True)
+class RunOptions:
+    seed: int = 0
+    out_dir: Path | None = None
+    wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    toa_loop: bool = True
+    hold_s: float = 60.0
+    tick_s: float = 0.05
+    max_time_s: float = 3600.0
+    epoch_unix_s: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z: tlog times line up across runs
+
+
+@dataclass(slots=True)
+class Node:
+    """One aircraft: vehicle, its MAVLink endpoint, its companion and its bus port."""
+
+    id: int
+    aircraft: Aircraft
+    endpoint: MavlinkEndpoint
+    agent: CompanionAgent
+    bus: SwarmBus
+    tlog: TlogWriter | None
+    alive: bool = True
+
+
+@dataclass(slots=True)
+class CommandRecord:
+    """One timeline command as the runtime (in the ground station's role) saw it."""
+
+    index: int
+    command: str
+    command_id: int
+    started_at_s: float
+    members: tuple[int, ...]
+    formation: dict[str, Any] | None
+    status: str = "sent"
+    progress: dict[int, Progress] = field(default_factory=dict)
+    completed_at_s: float | None = None
+    hold_errors_m: list[float] = field(default_factory=list)
+    at_completion_m: list[float] = field(default_factory=list)
+
+
+def _timeline_entry(cmd: Assemble | Switch | Avoid | Drop) -> tuple[str, dict[str, Any]]:
+    body = cmd.model_dump(mode="json", exclude={"command"})
+    kind = cmd.command
+    if isinstance(cmd, Drop):
+        body = {k: v for k, v in body.items() if k != "at_s" and v is not None}
+    return kind, body
+
+
+class LockstepRun:
+    """Builds the swarm of a scenario and runs its timeline; `run()` returns the raw records."""
+
+    def __init__(self, scenario: Scenario, options: RunOptions) -> None:
+        self.scenario = scenario
+        self.options = options
+        ac = scenario.aircraft
+        if ac.initial is None:
+            raise ValueError(
+                "the lockstep runtime needs aircraft.initial positions (launch is not supported yet)"
+            )
+        self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
+        self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
+        net = scenario.network
+        faults = FaultConfig(
+            loss=net.loss,
+            loss_by_round=tuple(net.loss_by_round),
+            delay_s=net.delay_ms / 1000.0,
+            range_m=net.range_m if net.topology == "range" else None,
+        )
+        self.medium = MemoryMedium(FaultModel(faults, random.Random(options.seed)))
+        self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
+        self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
+        self.now_s = 0.0
+        self.records: list[CommandRecord] = []
+        self.samples: list[tuple[float, np.ndarray]] = []  # (time, n x 3 positions, NaN when gone)
+        self.min_separation_m = float("inf")
+        self.stats_by_node: dict[int, BusStats] = {}
+
+    def _make_node(self, aircraft_id: int) -> Node:
+        sc = self.scenario
+        ac = sc.aircraft
+        assert ac.initial is not None
+        x, y = ac.initial.positions[aircraft_id - 1]
+        h = ac.initial.heading_deg
+        heading = h[aircraft_id - 1] if isinstance(h, list) else h
+        lat, lon = self.frame.to_geodetic(x, y)
+        aircraft = Aircraft(
+            InitialState(
+                lat_deg=lat,
+                lon_deg=lon,
+                alt_msl_m=sc.origin.alt_m,
+                heading_deg=heading,
+                airborne_alt_rel_m=ac.altitude_m,
+                speed_mps=ac.speed_mps,
+            )
+        )
+        if any(self.options.wind_ned_mps):
+            aircraft.set_wind_ned(*self.options.wind_ned_mps)
+        endpoint = MavlinkEndpoint(aircraft, aircraft_id, epoch_unix_s=self.options.epoch_unix_s)
+        endpoint.open_link(COMPANION_LINK)
+        tlog = None
+        if self.options.out_dir is not None:
+            endpoint.open_link(TLOG_LINK)
+            tlog = TlogWriter(self.options.out_dir / "tlogs" / f"aircraft-{aircraft_id}.tlog")
+        config = AgentConfig(
+            aircraft_id=aircraft_id,
+            origin_lat_deg=sc.origin.lat,
+            origin_lon_deg=sc.origin.lon,
+            kin=self.kin,
+            altitude_m=ac.altitude_m,
+            dead_reckoning=sc.network.dead_reckoning,
+            tuning=FlightTuning(toa_loop=self.options.toa_loop),
+        )
+        agent = CompanionAgent(config)
+        bus = SwarmBus.memory(self.medium, node_id=aircraft_id, key=LOCKSTEP_KEY, boot_s=0.0)
+        return Node(aircraft_id, aircraft, endpoint, agent, bus, tlog)
+
+    # ------------------------------------------------------------------ loop
+    def run(self, progress: Callable[[float, str], None] | None = None) -> None:
+        opts = self.options
+        timeline = list(self.scenario.timeline)
+        next_index = 0
+        hold_until = 0.0
+        tick = opts.tick_s
+        step = 0
+        while True:
+            step += 1
+            self.now_s = t = step * tick
+            self._step_swarm(t)
+            self._collect_gcs(t)
+            active = self.records[-1] if self.records else None
+            if active is not None and active.status == "sent":
+                self._check_done(active, t)
+                if active.status != "sent":
+                    hold_until = t + opts.hold_s
+            if (
+                active is not None
+                and active.completed_at_s is not None
+                and t <= hold_until
+                and step % round(1.0 / tick) == 0
+            ):
+                active.hold_errors_m.extend(self._formation_errors(active))
+            idle = active is None or (active.status != "sent" and t >= hold_until)
+            if idle and next_index < len(timeline):
+                cmd = timeline[next_index]
+                if not isinstance(cmd, Drop) or t >= cmd.at_s:
+                    self._issue(next_index, cmd, t)
+                    next_index += 1
+            elif idle:
+                break
+            if t >= opts.max_time_s:
+                if active is not None and active.status == "sent":
+                    active.status = "timeout"
+                break
+            if progress is not None and step % round(1.0 / tick) == 0:
+                progress(t, active.command if active else "")
+        for node in self.nodes:
+            if node.tlog is not None:
+                node.tlog.close()
+
+    def _step_swarm(self, t: float) -> None:
+        epoch = self.options.epoch_unix_s
+        for env_node in self.nodes:
+            if not env_node.alive:
+                continue
+            for env in env_node.bus.receive(t):
+                env_node.agent.on_bus(env, t)
+        positions = np.full((len(self.nodes), 3), np.nan)
+        for k, node in enumerate(self.nodes):
+            if not node.alive:
+                continue
+            node.aircraft.step(t)
+            for link, data in node.endpoint.poll(t):
+                if link == COMPANION_LINK:
+                    node.agent.on_vehicle(data, t)
+                elif node.tlog is not None:
+                    node.tlog.write(data, epoch + t)
+            to_vehicle, messages = node.agent.step(t)
+            if to_vehicle:
+                node.endpoint.receive(COMPANION_LINK, to_vehicle, t)
+            for m in messages:
+                node.bus.send(m, t)
+            s = node.aircraft.state()
+            x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
+            positions[k] = (x, y, s.alt_msl_m)
+            node.bus.transport.set_position(node.id, x, y)
+        alive = positions[~np.isnan(positions[:, 0])]
+        if len(alive) >= 2:
+            d = alive[:, None, :] - alive[None, :, :]
+            dist = np.sqrt((d * d).sum(axis=2))
+            np.fill_diagonal(dist, np.inf)
+            self.min_separation_m = min(self.min_separation_m, float(dist.min()))
+        if round(t / self.options.tick_s) % 20 == 0:
+            self.samples.append((t, positions))
+
+    def _collect_gcs(self, t: float) -> None:
+        for env in self.gcs.receive(t):
+            msg = env.message
+            if isinstance(msg, Progress):
+                for rec in self.records:
+                    if rec.command_id == msg.command_id:
+                        rec.progress[msg.aircraft_id] = msg
+
+    def _issue(self, index: int, cmd: Assemble | Switch | Avoid | Drop, t: float) -> None:
+        kind, body = _timeline_entry(cmd)
+        members = tuple(n.id for n in self.nodes if n.alive)
+        formation = body.get("formation") or body.get("reform")
+        if isinstance(cmd, Drop):
+            for node in self.nodes:
+                if node.id in cmd.aircraft and node.alive:
+                    node.alive = False
+                    node.bus.close()
+            members = tuple(i for i in members if i not in cmd.aircraft)
+            if formation is None and self.records:
+                formation = self.records[-1].formation
+        rec = CommandRecord(index, kind, index + 1, t, members, formation)
+        self.records.append(rec)
+        self.gcs.send(Command(rec.command_id, kind, body), t)
+
+    def _check_done(self, rec: CommandRecord, t: float) -> None:
+        alive = [i for i in rec.members if self.nodes[i - 1].alive]
+        statuses = [rec.progress[i].status if i in rec.progress else "" for i in alive]
+        if "failed" in statuses:
+            rec.status = "failed"
+            rec.completed_at_s = t
+        elif statuses and all(s == "done" for s in statuses):
+            rec.status = "done"
+            rec.completed_at_s = t
+            rec.at_completion_m = self._formation_errors(rec)
+
+    def _formation_errors(self, rec: CommandRecord) -> list[float]:
+        from companion.plan_runs import formation_spec
+        from swarm.metrics import formation_errors, mean_track_deg
+
+        if rec.formation is None:
+            return []
+        spec, heading, _ = formation_spec(rec.formation)
+        states = [n.aircraft.state() for n in self.nodes if n.alive and n.id in rec.members]
+        xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])
+        v = np.array([[s.ve_mps, s.vn_mps] for s in states])
+        return [
+            float(e)
+            for e in formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))
+        ]
+
+    def network_report(self) -> dict[str, int]:
+        total = BusStats()
+        for stats in [self.gcs.stats, *(n.bus.stats for n in self.nodes)]:
+            total.sent += stats.sent
+            total.delivered += stats.delivered
+            total.dropped_by.update(stats.dropped_by)
+            total.rejected_by.update(stats.rejected_by)
+        return total.report()
