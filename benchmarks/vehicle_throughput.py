@@ -17,6 +17,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import cast
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
@@ -56,7 +57,8 @@ def _flying_aircraft() -> Aircraft:
 
 def vehicle(sim_s: float, with_mavlink: bool) -> tuple[float, int]:
     aircraft = _flying_aircraft()
-    endpoint = MavlinkEndpoint(aircraft, 1) if with_mavlink else None
+    # cast: Aircraft.params is a ParamStore, but the Protocol's mutable attribute is invariant for mypy.
+    endpoint = MavlinkEndpoint(cast(AircraftControl, aircraft), 1) if with_mavlink else None
     if endpoint is not None:
         endpoint.open_link("gcs")
     polls = int(sim_s / POLL_S)

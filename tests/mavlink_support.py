@@ -270,8 +270,10 @@ def _wait_for_port(vp: VehicleProcess, timeout_s: float) -> None:
 
 
 @contextlib.contextmanager
-def vehicle_process(vehicle_id: int, *extra: str, speedup: float = 8.0) -> Iterator[VehicleProcess]:
-    """Start `python -m vehicle` airborne at 300 m; SIGTERM (then kill) it on exit, never orphaned."""
+def vehicle_process(
+    vehicle_id: int, *extra: str, speedup: float = 8.0, stop_signal: int = signal.SIGTERM
+) -> Iterator[VehicleProcess]:
+    """Start `python -m vehicle` airborne at 300 m; signal (then kill) it on exit, never orphaned."""
     cmd = [sys.executable, "-m", "vehicle", "--id", str(vehicle_id), "--speedup", str(speedup),
            "--airborne-alt", "300", "--status-every", "0", *extra]  # fmt: skip
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
@@ -281,7 +283,7 @@ def vehicle_process(vehicle_id: int, *extra: str, speedup: float = 8.0) -> Itera
         yield vp
     finally:
         if proc.poll() is None:
-            proc.send_signal(signal.SIGTERM)
+            proc.send_signal(stop_signal)
         try:
             proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:

@@ -15,6 +15,7 @@ import math
 import os
 import queue
 import re
+import signal
 import subprocess
 import sys
 import threading
@@ -105,12 +106,13 @@ def test_pymavlink_params_mode_several_clients(tmp_path: Path) -> None:
             conn.close()
 
 
-def test_port_in_use_one_line_error() -> None:
-    with vehicle_process(36):
+def test_port_in_use_one_line_error_and_sigint_stops() -> None:
+    with vehicle_process(36, stop_signal=signal.SIGINT) as vp:
         done = subprocess.run(
             [sys.executable, "-m", "vehicle", "--id", "36", "--airborne-alt", "300"],
             cwd=ROOT, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
+    assert vp.returncode == 0, "SIGINT must stop the vehicle cleanly"
     assert done.returncode == 1
     assert "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("python -m vehicle: error: port in use")

@@ -13,8 +13,9 @@ import math
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import cast
 
-from vehicle.live import LiveConfig, LiveVehicle, install_signal_handlers, tcp_port, udp_port
+from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers, tcp_port, udp_port
 from vehicle.model import InitialState
 
 MAX_VEHICLE_ID = 250  # MAVLink system ids 251..255 are ground stations by convention
@@ -117,6 +118,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         check(args)
     except ArgumentError as exc:
         return _fail(str(exc), 2)
+    try:
+        return _run(args)
+    except KeyboardInterrupt:  # Ctrl-C before the signal handlers were installed (while loading)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
     from vehicle.aircraft import Aircraft  # JSBSim loads here, after the arguments are known good
     from vehicle.mavlink import MavlinkEndpoint
 
@@ -124,9 +132,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         aircraft = Aircraft(initial_state(args), params_path=args.params_file)
     except (OSError, ValueError, RuntimeError) as exc:
         return _fail(f"cannot build the aircraft: {exc}", 1)
-    endpoint = MavlinkEndpoint(aircraft, args.id, 1)
+    # Aircraft.params is a Params (a ParamStore); the Protocol declares the attribute mutable, so
+    # mypy holds it invariant. The cast states what is true at run time; see docs/vehicle.md.
+    control = cast(LiveAircraft, aircraft)
+    endpoint = MavlinkEndpoint(control, args.id, 1)
     config = LiveConfig(args.id, args.speedup, args.bind, list(args.out), args.status_every)
-    vehicle = LiveVehicle(aircraft, endpoint, config)
+    vehicle = LiveVehicle(control, endpoint, config)
     try:
         asyncio.run(_serve(vehicle))
     except OSError as exc:
@@ -137,6 +148,4 @@ def main(argv: Sequence[str] | None = None) -> int:
                 1,
             )
         return _fail(f"cannot serve on {args.bind}: {exc.strerror or exc}", 1)
-    except KeyboardInterrupt:
-        pass
     return 0
