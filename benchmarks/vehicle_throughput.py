@@ -25,7 +25,7 @@ from jsbsim_models import FDM_RATE_HZ, MODEL_NAME
 from vehicle.aircraft import Aircraft
 from vehicle.fdm import Fdm
 from vehicle.mavlink import MavlinkEndpoint
-from vehicle.model import InitialState, MissionItem, Mode
+from vehicle.model import AircraftControl, InitialState, MissionItem, Mode
 
 POLL_S = 0.02
 START = InitialState(lat_deg=47.0, lon_deg=8.0, alt_msl_m=400.0, heading_deg=90.0, airborne_alt_rel_m=300.0)
