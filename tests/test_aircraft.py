@@ -7,7 +7,7 @@ import math
 import pytest
 
 from vehicle.aircraft import Aircraft
-from vehicle.autopilot.track import Segment, ideal_route, nearest, waypoint_mission
+from vehicle.autopilot.track import Segment, fit_circle, ideal_route, nearest, waypoint_mission
 from vehicle.model import InitialState, MissionItem, MissionItemReached, Mode, StatusText
 
 
@@ -67,15 +67,18 @@ def test_square_mission_flies_tangent_arcs_and_reports_each_waypoint() -> None:
     assert 15.0 < max(banks) < 24.0
 
 
-def test_mission_end_loiters_at_the_last_waypoint() -> None:
+def test_mission_end_circles_through_the_last_waypoint() -> None:
     ac = airborne()
     ac.set_mission(waypoint_mission(ac.frame.to_geodetic, 47.0, 8.0, [(1000.0, 0.0)], 300.0))
     ac.set_mode(Mode.AUTO)
     samples, events = fly(ac, 200.0)
     assert reached(events) == [1]
     assert any(isinstance(e, StatusText) and "complete" in e.text for e in events)
-    r = [math.hypot(s.x_east_m - 1000.0, s.y_north_m) for s in samples[-300:]]
-    assert max(abs(x - ac.params.get("LOITER_RADIUS")) for x in r) < 10.0
+    tail = samples[-600:]
+    cx, cy, r = fit_circle([s.x_east_m for s in tail], [s.y_north_m for s in tail])
+    assert r == pytest.approx(ac.params.get("LOITER_RADIUS"), abs=3.0)
+    assert abs(math.hypot(cx - 1000.0, cy) - r) < ac.params.get("WP_RADIUS") + 5.0
+    assert all(abs(s.alt_rel_m - 300.0) < 1.0 for s in tail)
 
 
 def test_guided_goto_flies_there_then_circles_it_at_the_new_altitude_and_speed() -> None:
@@ -91,14 +94,17 @@ def test_guided_goto_flies_there_then_circles_it_at_the_new_altitude_and_speed()
     assert all(abs(s.airspeed_mps - 25.0) < 1.0 for s in tail)
 
 
-def test_loiter_circles_where_entered() -> None:
+def test_loiter_circles_from_where_entered_without_swinging_out() -> None:
+    """LOITER: a clockwise LOITER_RADIUS circle through the entry point, tangent to the track."""
     ac = airborne()
     fly(ac, 5.0)
     x0, y0 = ac.state().x_east_m, ac.state().y_north_m
     assert ac.set_mode(Mode.LOITER).accepted
     samples, _ = fly(ac, 180.0)
-    r = [math.hypot(s.x_east_m - x0, s.y_north_m - y0) for s in samples[-600:]]
-    assert max(abs(x - 200.0) for x in r) < 8.0
+    r = [
+        math.hypot(s.x_east_m - x0, s.y_north_m - (y0 - 200.0)) for s in samples
+    ]  # flying east: centre south
+    assert max(abs(x - 200.0) for x in r) < 5.0
 
 
 def test_rtl_returns_home_and_loiters_at_rtl_altitude() -> None:

@@ -50,7 +50,7 @@ def test_arm_and_takeoff_launches_climbs_and_loiters_over_the_catapult() -> None
     assert s.heading_deg == pytest.approx(45.0, abs=0.1)
     run(ac, 90.0)
     s = ac.state()
-    assert s.mode == Mode.LOITER and s.alt_rel_m == pytest.approx(80.0, abs=5.0)
+    assert s.mode == Mode.LOITER and s.alt_rel_m == pytest.approx(80.0, abs=1.5)
     assert math.hypot(s.x_east_m, s.y_north_m) < 1500.0
     assert not ac.arm(False).accepted  # in the air: needs force
     assert ac.arm(False, force=True).accepted

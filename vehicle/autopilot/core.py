@@ -78,9 +78,7 @@ class Autopilot:
         if mode in (Mode.LOITER, Mode.CIRCLE, Mode.GUIDED):
             self._loiter_here(nav)
         elif mode == Mode.RTL:
-            self.alt_dem_m = self.params.get("RTL_ALTITUDE")
-            self.leg = Leg(nav.x_m, nav.y_m, 0.0, 0.0, None, None)
-            self._target_xy = (0.0, 0.0)
+            self._circle_point(0.0, 0.0, self.params.get("RTL_ALTITUDE"))
         elif mode == Mode.CRUISE:
             self._hold_course(nav)
         elif mode == Mode.AUTO:
@@ -104,10 +102,7 @@ class Autopilot:
 
     def goto(self, x_m: float, y_m: float, alt_rel_m: float, nav: NavInput) -> CommandResult:
         self.mode = Mode.GUIDED
-        self.loiter = None
-        self.alt_dem_m = alt_rel_m
-        self.leg = Leg(nav.x_m, nav.y_m, x_m, y_m, None, None)
-        self._target_xy = (x_m, y_m)
+        self._circle_point(x_m, y_m, alt_rel_m)
         return CommandResult.ok()
 
     def set_airspeed(self, airspeed_mps: float) -> CommandResult:
@@ -143,11 +138,21 @@ class Autopilot:
         return CommandResult.ok()
 
     # ------------------------------------------------------------------ mode set-up
-    def _loiter_here(self, nav: NavInput) -> None:
+    def _loiter_here(self, nav: NavInput, alt_rel_m: float | None = None) -> None:
+        """Circle (clockwise, LOITER_RADIUS) through where we are, tangent to the track:
+        entered without any swing-out, unlike a circle centred on the aircraft."""
+        radius = self.params.get("LOITER_RADIUS")
+        vg = math.hypot(nav.ve_mps, nav.vn_mps)
+        rx, ry = (nav.vn_mps / vg, -nav.ve_mps / vg) if vg > 1.0 else (0.0, -1.0)
+        alt = nav.alt_rel_m if alt_rel_m is None else alt_rel_m
+        self._circle_point(nav.x_m + rx * radius, nav.y_m + ry * radius, alt)
+
+    def _circle_point(self, x_m: float, y_m: float, alt_rel_m: float, loiter: Loiter | None = None) -> None:
+        """Circle a point (captured from wherever we are): GUIDED, RTL, loiter items."""
         self.leg = None
-        self.alt_dem_m = nav.alt_rel_m
-        self.loiter = Loiter(nav.x_m, nav.y_m, self.params.get("LOITER_RADIUS"), True, nav.alt_rel_m)
-        self._target_xy = (nav.x_m, nav.y_m)
+        self.alt_dem_m = alt_rel_m
+        self.loiter = loiter or Loiter(x_m, y_m, self.params.get("LOITER_RADIUS"), True, alt_rel_m)
+        self._target_xy = (x_m, y_m)
 
     def _hold_course(self, nav: NavInput) -> None:
         vg = math.hypot(nav.ve_mps, nav.vn_mps)
@@ -189,11 +194,13 @@ class Autopilot:
             self.mode = Mode.AUTO
             return
         if cmd == ms.NAV_RETURN_TO_LAUNCH:
-            self.alt_dem_m = self.params.get("RTL_ALTITUDE")
-            self.leg = Leg(ax, ay, 0.0, 0.0, entry, None)
-            self._target_xy = (0.0, 0.0)
+            self._circle_point(0.0, 0.0, self.params.get("RTL_ALTITUDE"))
             return
         wx, wy = self._item_xy(item)
+        if cmd != ms.NAV_WAYPOINT:  # loiter items
+            lo = self._loiter_for(item, wx, wy)
+            self._circle_point(wx, wy, lo.alt_rel_m, lo)
+            return
         self._target_xy = (wx, wy)
         self.alt_dem_m = ms.alt_rel_m(item, self.home_alt_msl_m)
         exit_corner = None
@@ -230,12 +237,8 @@ class Autopilot:
         if nxt is None:
             self._mission_done = True
             self.say("Mission complete, loitering")
-            self.leg = None
-            if item.command in ms.POSITIONAL:
-                wx, wy = self._item_xy(item)
-                self.loiter = Loiter(wx, wy, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
-            else:
-                self._loiter_here(nav)
+            if self.loiter is None:  # (a loiter item that ended the mission keeps circling)
+                self._loiter_here(nav, self.alt_dem_m)
             return
         self.mission.current = nxt
         self._start_item(nav, entry, from_xy)
@@ -257,6 +260,10 @@ class Autopilot:
         self.nav.xtrack_error_m = err
         if not lo.on_circle and abs(err) < 0.25 * lo.radius_m:
             lo.on_circle = True
+            if self.mode == Mode.AUTO and not self._mission_done:
+                item = self.mission.items[self.mission.current]
+                if item.command == ms.NAV_LOITER_UNLIM:
+                    self.events.append(MissionItemReached(item.seq))
         if lo.on_circle:
             angle = math.atan2(nav.y_m - lo.cy_m, nav.x_m - lo.cx_m)
             if lo.last_angle is not None:
@@ -291,24 +298,9 @@ class Autopilot:
         return 0.0
 
     def _leg_done(self, nav: NavInput) -> None:
-        tx, ty = self._target_xy
         if self.mode == Mode.AUTO and not self._mission_done:
-            item = self.mission.items[self.mission.current]
-            if item.command == ms.NAV_WAYPOINT:
-                self._advance(nav)
-            elif item.command == ms.NAV_RETURN_TO_LAUNCH:
-                self.leg = None
-                self.loiter = Loiter(0.0, 0.0, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
-            else:  # loiter items: arrived, now circle
-                self.leg = None
-                self.loiter = self._loiter_for(item, tx, ty)
-                if item.command == ms.NAV_LOITER_UNLIM:
-                    self.events.append(MissionItemReached(item.seq))
-            return
-        if self.mode in (Mode.GUIDED, Mode.RTL):
-            self.leg = None
-            self.loiter = Loiter(tx, ty, self.params.get("LOITER_RADIUS"), True, self.alt_dem_m)
-        elif self.mode in (Mode.CRUISE, Mode.TAKEOFF):
+            self._advance(nav)  # only NAV_WAYPOINT items fly legs
+        elif self.mode in (Mode.CRUISE, Mode.TAKEOFF, Mode.GUIDED):
             self._hold_course(nav)
 
     def _takeoff_check(self, nav: NavInput) -> None:
@@ -327,8 +319,7 @@ class Autopilot:
             self.say("Mode AUTO")
         else:
             self.mode = Mode.LOITER
-            self._loiter_here(nav)
-            self.alt_dem_m = self._takeoff_alt_m
+            self._loiter_here(nav, self._takeoff_alt_m)
             self.say("Mode LOITER")
 
     def update(self, nav: NavInput, dt_s: float) -> Demands:
