@@ -141,6 +141,7 @@ def test_oversized_bodies_get_413(served: ServedApp) -> None:
         ("formation", {"formation": {"shape": "custom"}}, ["body", "formation"]),
         ("faults", {"loss": 2}, ["body", "loss"]),
         ("faults", {"los": 0.1}, ["body", "los"]),
+        ("faults", {"topology": "random"}, ["body"]),  # the bus's FaultConfig has no random topology
     ],
 )
 def test_bad_command_bodies_get_422_naming_the_field(

@@ -96,7 +96,11 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             await wait_status(client, refused["id"], "failed")
             # progress signed with the wrong key is rejected: the genuine report after it wins
             faults = (await client.post("/api/commands/faults", json={"loss": 0.2})).json()
-            assert (await next_command(one, faults["id"])).kind == "faults"
+            faults_command = await next_command(one, faults["id"])
+            assert (faults_command.kind, faults_command.body) == (
+                "faults",
+                {"loss": 0.2},
+            )  # only what was set
             forger.send(Progress(1, faults["id"], "done", 1, {}), time.time())
             forger.send(Progress(2, faults["id"], "done", 1, {}), time.time())
             one.send(Progress(1, faults["id"], "executing", 1, {}), time.time())

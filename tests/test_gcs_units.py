@@ -15,13 +15,14 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion.net.messages import PROGRESS_STATUSES
 from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_finite_path
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import next_backoff_s
-from gcs.progress import ProgressTracker
+from gcs.progress import ORDER, ProgressTracker
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token, vehicle_tcp_port
-from gcs.sink import apply_progress
+from gcs.sink import STATUSES, apply_progress
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from gcs.tlog import RotatingTlog
@@ -206,6 +207,11 @@ def test_backoff_doubles_within_bounds() -> None:
 )
 def test_bodies_are_timeline_entries_without_command(body: type, entry: type) -> None:
     assert set(body.model_fields) == set(entry.model_fields) - {"command"}
+
+
+def test_progress_order_covers_the_bus_statuses() -> None:
+    assert {*ORDER, "failed"} == PROGRESS_STATUSES
+    assert set(STATUSES) == PROGRESS_STATUSES | {"pending", "sent"}
 
 
 def test_non_finite_paths_are_named() -> None:

@@ -13,6 +13,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from companion.net import FaultConfig
 from swarm.scenario import Area, Formation, Network, Obstacle
 
 
@@ -63,4 +64,13 @@ class DropCommand(FiniteBody):
 
 
 class FaultsCommand(Network, FiniteBody):
-    """Change the swarm bus's fault injection: the scenario's `network` section."""
+    """Change the swarm bus's fault injection: the scenario's `network` section.
+
+    Only the keys given change (the bus applies `FaultConfig.from_dict(body, base=current)`),
+    so the route forwards exactly the fields that were set; they must parse as a FaultConfig.
+    """
+
+    @model_validator(mode="after")
+    def _bus_accepts(self) -> FaultsCommand:
+        FaultConfig.from_dict(self.model_dump(exclude_unset=True))  # ValueError -> 422
+        return self

@@ -23,8 +23,10 @@ _POST: dict[str, Any] = {
 }
 
 
-async def _accept(gcs: GcsState, kind: str, body: BaseModel) -> CommandAccepted:
-    record = await submit_command(gcs, kind, body.model_dump(mode="json", exclude_none=True))
+async def _accept(gcs: GcsState, kind: str, body: BaseModel, only_set: bool = False) -> CommandAccepted:
+    """Store and hand on; `only_set` forwards just the fields the client gave (a partial change)."""
+    dumped = body.model_dump(mode="json", exclude_unset=only_set, exclude_none=not only_set)
+    record = await submit_command(gcs, kind, dumped)
     return CommandAccepted(id=record.id, kind=record.kind, status=record.status)  # type: ignore[arg-type]
 
 
@@ -53,8 +55,8 @@ async def drop(body: DropCommand, gcs: GcsDep) -> CommandAccepted:
 
 @router.post("/faults", **_POST)
 async def faults(body: FaultsCommand, gcs: GcsDep) -> CommandAccepted:
-    """Inject link faults (loss, delay, loss per round) into the swarm bus."""
-    return await _accept(gcs, "faults", body)
+    """Change the bus's fault injection (loss, delay, loss per round); keys not given stay as they are."""
+    return await _accept(gcs, "faults", body, only_set=True)
 
 
 @router.get("", summary="Recent commands, newest first")
