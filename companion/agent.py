@@ -311,6 +311,8 @@ class CompanionAgent:
         elif run.combine(k, self.id, self.config.agree_tol_m):
             run.final_round = k
         if run.final:
+            assert run.estimate is not None
+            run.estimate.complete = True  # settled: members still deciding adopt it
             self._finish_run(run, own, now_s)
 
     def _round_message(self, run: PlanRun, k: int, now_s: float) -> Plan:

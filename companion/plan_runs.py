@@ -33,6 +33,31 @@ SETTLE_M = 300.0
 LAYER_STEP_M = 35.0  # altitude between layers that keep crossing routes apart
 
 
+def layer_offset_m(layer: int) -> float:
+    """Altitude offset of a layer: 0, +35, -35, +70, -70, ... metres."""
+    return LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmRoutes:
+    """Every member's route for one agreed estimate (member order = ids)."""
+
+    ids: list[int]
+    routes: list[Route]
+    slots_xy: FloatArray
+    heading_deg: float
+    layers: list[int]
+
+    def outcome(self, own_id: int, plan_at_s: float, speed_mps: float) -> PlanOutcome:
+        if own_id not in self.ids:
+            raise ValueError(f"aircraft {own_id} has no slot in the agreed plan")
+        k = self.ids.index(own_id)
+        arrival = plan_at_s + self.routes[k].length_m / speed_mps
+        return PlanOutcome(
+            self.routes[k], arrival, self.slots_xy[k], self.heading_deg, layer_offset_m(self.layers[k])
+        )
+
+
 @dataclass(frozen=True, slots=True)
 class PlanOutcome:
     route: Route
@@ -63,6 +88,7 @@ class PlanExecutor:
         self.kin = kin
         self.timer = timer
         self._poses: dict[int, dict[int, Pose]] = {}  # plan id -> poses the estimate used
+        self._planned: dict[int, tuple[dict[str, Any], SwarmRoutes]] = {}  # plan id -> (estimate, routes)
 
     def new_run(self, *, body: dict[str, Any], kind: str, **kw: Any) -> PlanRun:
         key = "reform" if kind == "avoid" else "formation"
@@ -94,9 +120,11 @@ class PlanExecutor:
                 rel = to_plane(slot_offsets(run.spec, len(ids)), fp.heading_deg)
                 ref = np.mean([u.target.xy - rel[u.slot] for u in fp.uavs], axis=0)
                 slots = {u.id: u.slot for u in fp.uavs}
-                run.estimate = Estimate(
-                    ref, fp.heading_deg, fp.forward_m, fp.common_length_m, slots, complete
-                )
+                est = Estimate(ref, fp.heading_deg, fp.forward_m, fp.common_length_m, slots, complete)
+                swarm = self._swarm_routes(run, est, poses)
+                est.layers = dict(zip(swarm.ids, swarm.layers, strict=True))
+                run.estimate = est
+                self._planned[run.plan_id] = (est.to_body(), swarm)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
             return str(exc)
         finally:
@@ -109,45 +137,42 @@ class PlanExecutor:
         assert est is not None
         poses = dict(self._poses.pop(run.plan_id, {}))
         poses[own_id] = own
+        planned = self._planned.pop(run.plan_id, None)
         t = self.timer()
         try:
             if run.kind == "avoid":
                 return self._own_avoid_route(run, poses, own_id)
-            return self._own_formation_route(run, est, poses, own_id)
+            if planned is not None and planned[0] == est.to_body():
+                swarm = planned[1]  # the estimate we planned is the one agreed: reuse its routes
+            else:
+                swarm = self._swarm_routes(run, est, poses)
+            return swarm.outcome(own_id, run.plan_at_s, self.kin.speed_mps)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
             return str(exc)
         finally:
             run.planning_ms += (self.timer() - t) * 1e3
 
-    def _own_formation_route(
-        self, run: PlanRun, est: Estimate, poses: dict[int, Pose], own_id: int
-    ) -> PlanOutcome:
+    def _swarm_routes(self, run: PlanRun, est: Estimate, poses: dict[int, Pose]) -> SwarmRoutes:
+        """Every member's extended route for `est`, and altitude layers (the estimate's if it has them)."""
         ids = [i for i in sorted(est.slots) if i in poses]
-        if own_id not in ids:
-            raise ValueError(f"aircraft {own_id} has no slot in the agreed plan")
         rel = to_plane(slot_offsets(run.spec, len(est.slots)), est.heading_deg)
         slot_xy = np.array([est.reference_xy + rel[est.slots[i]] for i in ids])
         targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]
+        starts = [poses[i] for i in ids]
         # Excursions outward from the formation centre cross fewer other routes (as the planner does).
-        sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0))
-        sync = plan_synchronised_routes([poses[i] for i in ids], targets, self.kin, sides=sides.tolist())
-        common = max(sync.common_length_m, est.common_length_m)
-        if common > sync.common_length_m + 1e-6:
-            sync = plan_synchronised_routes(
-                [poses[i] for i in ids],
-                targets,
-                self.kin,
-                margin_m=common - float(sync.needs_m.max()),
-                sides=sides.tolist(),
-            )
+        sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0)).tolist()
+        sync = plan_synchronised_routes(starts, targets, self.kin, sides=sides)
+        if est.common_length_m > sync.common_length_m + 1e-6:
+            margin = est.common_length_m - float(sync.needs_m.max())
+            sync = plan_synchronised_routes(starts, targets, self.kin, margin_m=margin, sides=sides)
         ahead = SETTLE_M * unit(est.heading_deg)
         routes = [_extended(r, ahead) for r in sync.routes]
-        k = ids.index(own_id)
-        sep = route_separation(routes, self.kin.turn_radius_m, self.kin.speed_mps, 2.0 * LAYER_STEP_M)
-        layer = altitude_layers(len(ids), sep.conflicts)[k] if sep.conflicts else 0
-        arrival = run.plan_at_s + routes[k].length_m / self.kin.speed_mps
-        offset = LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
-        return PlanOutcome(routes[k], arrival, slot_xy[k] + ahead, est.heading_deg, offset)
+        if est.layers and all(i in est.layers for i in ids):
+            layers = [est.layers[i] for i in ids]
+        else:
+            sep = route_separation(routes, self.kin.turn_radius_m, self.kin.speed_mps, 2.0 * LAYER_STEP_M)
+            layers = altitude_layers(len(ids), sep.conflicts) if sep.conflicts else [0] * len(ids)
+        return SwarmRoutes(ids, routes, slot_xy + ahead, est.heading_deg, layers)
 
     def _avoid(self, run: PlanRun, poses: dict[int, Pose]) -> Any:
         b = run.body

@@ -35,6 +35,7 @@ class Estimate:
     common_length_m: float
     slots: dict[int, int]  # member id -> slot index
     complete: bool
+    layers: dict[int, int] = field(default_factory=dict)  # member id -> altitude layer
 
     def to_body(self) -> dict[str, Any]:
         return {
@@ -43,6 +44,7 @@ class Estimate:
             "d": self.forward_m,
             "c": self.common_length_m,
             "slots": [[i, k] for i, k in sorted(self.slots.items())],
+            "layers": [[i, k] for i, k in sorted(self.layers.items())],
             "complete": self.complete,
         }
 
@@ -58,6 +60,7 @@ class Estimate:
                 common_length_m=float(body["c"]),
                 slots={int(i): int(k) for i, k in body["slots"]},
                 complete=bool(body["complete"]),
+                layers={int(i): int(k) for i, k in body.get("layers", [])},
             )
         except (KeyError, TypeError, ValueError, IndexError):
             return None
@@ -133,10 +136,11 @@ class PlanRun:
         own.reference_xy = mean
         own.common_length_m = max([own.common_length_m, *(e.common_length_m for e in heard.values())])
         # Slots must not clash: on any disagreement everyone converges on the lowest id's.
-        same_slots = all(e.slots == own.slots for e in heard.values())
+        same_slots = all(e.slots == own.slots and e.layers == own.layers for e in heard.values())
         if not same_slots:
             lowest = min(heard)
             if lowest < own_id:
                 own.slots = dict(heard[lowest].slots)
+                own.layers = dict(heard[lowest].layers)
         everyone = len(heard) == len(self.members) - 1
         return (everyone and same_slots and spread <= agree_tol_m) or k >= self.max_rounds

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Annotated
 
 import typer
@@ -35,6 +36,46 @@ def plan(
     from swarm.plan_cmd import run_plan
 
     raise typer.Exit(run_plan(scenario, as_json, command, Console(stderr=False)))
+
+
+@app.command("run")
+def run(
+    scenario: Annotated[str, typer.Argument(help="scenario file (YAML or JSON)")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="output directory")] = Path("out"),
+    seed: Annotated[int, typer.Option("--seed", "-s", help="seed of the network fault injection")] = 0,
+    wind_east: Annotated[
+        float, typer.Option("--wind-east", help="steady wind blowing toward east, m/s")
+    ] = 0.0,
+    wind_north: Annotated[
+        float, typer.Option("--wind-north", help="steady wind blowing toward north, m/s")
+    ] = 0.0,
+    no_toa: Annotated[
+        bool, typer.Option("--no-toa", help="fly open loop: no time-of-arrival airspeed loop")
+    ] = False,
+    hold: Annotated[
+        float, typer.Option("--hold", help="formation hold measured after each command, s")
+    ] = 60.0,
+    max_time: Annotated[
+        float, typer.Option("--max-time", help="stop after this much simulated time, s")
+    ] = 3600.0,
+) -> None:
+    """Fly a scenario headless in the lockstep runtime: DIR/report.json, trajectories.png, tlogs/."""
+    from rich.console import Console
+
+    from swarm.run_cmd import run_scenario
+
+    code = run_scenario(
+        scenario,
+        out,
+        seed,
+        Console(),
+        wind_east_mps=wind_east,
+        wind_north_mps=wind_north,
+        toa_loop=not no_toa,
+        hold_s=hold,
+        max_time_s=max_time,
+    )
+    raise typer.Exit(code)
 
 
 def main() -> None:

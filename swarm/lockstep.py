@@ -32,6 +32,7 @@ from vehicle.geo import LocalFrame
 from vehicle.mavlink.endpoint import MavlinkEndpoint
 from vehicle.model import InitialState
 
+COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts as a collision
 COMPANION_LINK = "companion"
 TLOG_LINK = "tlog"
 LOCKSTEP_KEY = b"lockstep-run-key-not-secret"
@@ -114,6 +115,10 @@ class LockstepRun:
         self.records: list[CommandRecord] = []
         self.samples: list[tuple[float, np.ndarray]] = []  # (time, n x 3 positions, NaN when gone)
         self.min_separation_m = float("inf")
+        self.close_pairs: set[tuple[int, int]] = set()  # pairs that came within COLLISION_M
+        self.obstacles = np.zeros((0, 3))  # (x, y, radius) of the active avoid command
+        self.min_clearance_m = float("inf")
+        self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
         self.stats_by_node: dict[int, BusStats] = {}
 
     def _make_node(self, aircraft_id: int) -> Node:
@@ -224,14 +229,27 @@ class LockstepRun:
             x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
             positions[k] = (x, y, s.alt_msl_m)
             node.bus.transport.set_position(node.id, x, y)
-        alive = positions[~np.isnan(positions[:, 0])]
-        if len(alive) >= 2:
-            d = alive[:, None, :] - alive[None, :, :]
+        self._check_safety(positions)
+        if round(t / self.options.tick_s) % 20 == 0:
+            self.samples.append((t, positions))
+
+    def _check_safety(self, positions: np.ndarray) -> None:
+        live = np.flatnonzero(~np.isnan(positions[:, 0]))
+        p = positions[live]
+        if len(p) >= 2:
+            d = p[:, None, :] - p[None, :, :]
             dist = np.sqrt((d * d).sum(axis=2))
             np.fill_diagonal(dist, np.inf)
             self.min_separation_m = min(self.min_separation_m, float(dist.min()))
-        if round(t / self.options.tick_s) % 20 == 0:
-            self.samples.append((t, positions))
+            for a, b in zip(*np.nonzero(dist < COLLISION_M), strict=True):
+                if a < b:
+                    self.close_pairs.add((int(live[a]) + 1, int(live[b]) + 1))
+        if len(self.obstacles) and len(p):
+            c = self.obstacles
+            gap = np.hypot(p[:, None, 0] - c[None, :, 0], p[:, None, 1] - c[None, :, 1]) - c[None, :, 2]
+            self.min_clearance_m = min(self.min_clearance_m, float(gap.min()))
+            for a, o in zip(*np.nonzero(gap < 0.0), strict=True):
+                self.violations.add((int(live[a]) + 1, int(o)))
 
     def _collect_gcs(self, t: float) -> None:
         for env in self.gcs.receive(t):
@@ -253,6 +271,10 @@ class LockstepRun:
             members = tuple(i for i in members if i not in cmd.aircraft)
             if formation is None and self.records:
                 formation = self.records[-1].formation
+        if isinstance(cmd, Avoid):
+            self.obstacles = np.array([[*o.center, o.radius_m] for o in cmd.obstacles]).reshape(-1, 3)
+        else:
+            self.obstacles = np.zeros((0, 3))
         rec = CommandRecord(index, kind, index + 1, t, members, formation)
         self.records.append(rec)
         self.gcs.send(Command(rec.command_id, kind, body), t)

@@ -1,0 +1,118 @@
+"""report.json and trajectories.png of a lockstep run (the DESIGN.md report contract).
+
+Formation errors come from the true aircraft positions (swarm.metrics), arrival spread from
+the arrival times the companions measured and reported, rounds and planning time from their
+progress reports.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarm.lockstep import CommandRecord, LockstepRun
+
+
+def _rms(values: list[float]) -> float | None:
+    return float(math.sqrt(np.mean(np.square(values)))) if values else None
+
+
+def _max(values: list[float]) -> float | None:
+    return float(max(values)) if values else None
+
+
+def command_report(rec: CommandRecord) -> dict[str, Any]:
+    """One entry of report.json's "commands"."""
+    progress = [p for i, p in sorted(rec.progress.items()) if i in rec.members]
+    arrivals = [p.metrics["arrival_s"] for p in progress if "arrival_s" in p.metrics]
+    planning = [p.metrics["planning_ms"] for p in progress if "planning_ms" in p.metrics]
+    return {
+        "command": rec.command,
+        "status": rec.status,
+        "comm_rounds": max((p.comm_rounds for p in progress), default=0),
+        "planning_ms": _max(planning),
+        "arrival_spread_s": float(max(arrivals) - min(arrivals)) if len(arrivals) >= 2 else None,
+        "formation_error_rms_m": _rms(rec.at_completion_m),
+        "formation_error_max_m": _max(rec.at_completion_m),
+        "hold_formation_error_rms_m": _rms(rec.hold_errors_m),
+        "hold_formation_error_max_m": _max(rec.hold_errors_m),
+        "started_at_s": rec.started_at_s,
+        "completed_at_s": rec.completed_at_s,
+        "members": list(rec.members),
+    }
+
+
+def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> dict[str, Any]:
+    """The whole report.json document."""
+    inf_to_none = lambda v: None if math.isinf(v) else float(v)  # noqa: E731
+    return {
+        "scenario": scenario_name,
+        "seed": run.options.seed,
+        "aircraft": len(run.nodes),
+        "epoch_unix_s": run.options.epoch_unix_s,
+        "sim_time_s": run.now_s,
+        "wall_time_s": wall_time_s,
+        "min_separation_m": inf_to_none(run.min_separation_m),
+        "min_obstacle_clearance_m": inf_to_none(run.min_clearance_m),
+        "collisions": len(run.close_pairs),
+        "obstacle_violations": len(run.violations),
+        "commands": [command_report(rec) for rec in run.records],
+        "network": run.network_report(),
+        "options": {"toa_loop": run.options.toa_loop, "wind_ned_mps": list(run.options.wind_ned_mps)},
+    }
+
+
+def write_report(report: dict[str, Any], path: Path) -> None:
+    """Write atomically, so an interrupted run never leaves half a report."""
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(report, indent=2) + "\n")
+    tmp.replace(path)
+
+
+def plot_trajectories(run: LockstepRun, path: Path) -> None:
+    """Paths of every aircraft, obstacles and areas, and the swarm at each command's completion."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.patches import Circle, Rectangle
+
+    fig, ax = plt.subplots(figsize=(10, 8), dpi=110)
+    times = np.array([t for t, _ in run.samples])
+    pos = np.stack([p for _, p in run.samples]) if run.samples else np.zeros((0, len(run.nodes), 3))
+    for k in range(pos.shape[1] if len(pos) else 0):
+        ax.plot(pos[:, k, 0], pos[:, k, 1], lw=0.8, label=f"{k + 1}")
+    for cmd in run.scenario.timeline:
+        if cmd.command == "avoid":
+            a = cmd.area
+            ax.add_patch(
+                Rectangle(
+                    (a.center[0] - a.length_m / 2, a.center[1] - a.width_m / 2),
+                    a.length_m,
+                    a.width_m,
+                    fill=False,
+                    ls="--",
+                    color="grey",
+                )
+            )
+            for o in cmd.obstacles:
+                ax.add_patch(Circle(o.center, o.radius_m, color="firebrick", alpha=0.35))
+    for rec in run.records:
+        if rec.completed_at_s is None or not len(times):
+            continue
+        i = int(np.argmin(np.abs(times - rec.completed_at_s)))
+        ax.scatter(pos[i, :, 0], pos[i, :, 1], s=14, marker="^", color="black", zorder=3)
+        ax.annotate(rec.command, pos[i, :, :2][~np.isnan(pos[i, :, 0])].mean(axis=0), fontsize=8)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x east (m)")
+    ax.set_ylabel("y north (m)")
+    ax.set_title(f"{run.scenario.name}: trajectories (triangles: swarm when each command completed)")
+    if pos.shape[1] <= 16:
+        ax.legend(fontsize=7, ncol=2, title="aircraft")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
