@@ -118,3 +118,16 @@ def test_params_are_persisted_when_a_path_is_given(tmp_path) -> None:
 def test_bad_initial_state_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="out of range"):
         Aircraft(InitialState(lat_deg=99.0))
+
+
+def test_gliding_into_the_ground_ends_the_flight_where_it_came_down() -> None:
+    ac = Aircraft(InitialState(airborne_alt_rel_m=40.0, heading_deg=0.0))
+    assert ac.arm(False, force=True).accepted  # motor off: it glides down
+    events = run(ac, 120.0)
+    s = ac.state()
+    assert not s.in_air and not s.armed
+    assert any("Ground contact" in getattr(e, "text", "") for e in events)
+    assert s.y_north_m > 200.0  # glided north before coming down, reported there
+    t = ac.sim_time_s
+    run(ac, 5.0)
+    assert ac.sim_time_s == pytest.approx(t + 5.0) and ac.state().y_north_m == s.y_north_m

@@ -20,6 +20,12 @@ def test_validate_accepts_a_plain_mission_and_names_what_is_wrong() -> None:
     assert "frame" in ms.validate([wp(0), wp(1, frame=2)])
     assert "latitude 0" in ms.validate([wp(0), wp(1, lat_deg=0.0, lon_deg=0.0)])
     assert "DO_JUMP" in ms.validate([wp(0), wp(1), MissionItem(2, ms.DO_JUMP, param1=7, param2=1)])
+    nan = float("nan")
+    assert "altitude" in ms.validate([wp(0), wp(1, alt_m=nan)])
+    assert "param1" in ms.validate([wp(0), wp(1, cmd=ms.NAV_LOITER_TURNS, param1=nan)])
+    assert "DO_JUMP" in ms.validate([wp(0), wp(1), MissionItem(2, ms.DO_JUMP, param1=nan, param2=1)])
+    assert "NAV_TAKEOFF" in ms.validate([wp(0), MissionItem(1, ms.NAV_TAKEOFF, alt_m=0.0)])
+    assert ms.validate([wp(0), wp(1, param4=nan)]) == ""  # yaw NaN (MAVSDK sends it): ignored
 
 
 def test_altitude_frames() -> None:

@@ -39,6 +39,8 @@ from vehicle.properties import Prop
 
 OUTER_DIVIDER = 10  # outer loops at FDM_RATE_HZ / 10 = 10 Hz
 CATAPULT_EXIT_HEIGHT_M = 3.0
+# Centre of gravity this close to the ground (the skids are 0.2 m below it): the flight is over.
+GROUND_CONTACT_M = 0.5
 BATTERY_CAPACITY_WH = 1500.0
 BATTERY_FULL_V = 50.4  # 12S Li-ion
 BATTERY_EMPTY_V = 42.0
@@ -81,6 +83,7 @@ class Aircraft:
         self._k = 0  # FDM steps since _t0_s
         self._time_s = 0.0
         self._energy_j = 0.0
+        self._ground_latlon = (initial.lat_deg, initial.lon_deg)  # on the catapult, or where it came down
         self._nav = NavInput()
         n = self.fdm.nodes
         self._n_lat = n.node(Prop.LAT_DEG)
@@ -184,10 +187,11 @@ class Aircraft:
 
     def _outer(self) -> None:
         nav = self._read_nav()
-        if nav.alt_rel_m < -0.5:
+        if nav.alt_rel_m < GROUND_CONTACT_M:
+            self._ground_latlon = (self._n_lat.get_double_value(), self._n_lon.get_double_value())
             self._flying = False
             self._armed = False
-            self.ap.say("Ground impact: aircraft lost", SEV_WARNING)
+            self.ap.say("Ground contact: flight ended", SEV_WARNING)
             return
         d = self.ap.update(nav, self._outer_dt_s)
         self._n_hold.set_double_value(1.0 if d.attitude_hold else 0.0)
@@ -206,7 +210,7 @@ class Aircraft:
         s.battery_remaining = max(0.0, 1.0 - used)
         s.battery_voltage_v = BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * s.battery_remaining
         if not self._flying:
-            s.lat_deg, s.lon_deg = self._ground_position()
+            s.lat_deg, s.lon_deg = self._ground_latlon
             s.alt_msl_m = self.home.alt_msl_m
             s.x_east_m, s.y_north_m = self.frame.to_local(s.lat_deg, s.lon_deg)
             s.heading_deg = self.initial.heading_deg % 360.0
@@ -234,9 +238,6 @@ class Aircraft:
         s.throttle = n.get(Prop.THROTTLE_POS)
         s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
         return s
-
-    def _ground_position(self) -> tuple[float, float]:
-        return self.home.lat_deg, self.home.lon_deg
 
     def nav_status(self) -> NavStatus:
         return self.ap.nav

@@ -223,8 +223,11 @@ class Autopilot:
         return near and dx * nav.ve_mps + dy * nav.vn_mps <= 0.0
 
     def _loiter_for(self, item: MissionItem, wx: float, wy: float) -> Loiter:
-        radius = abs(item.param3) if item.param3 != 0.0 else self.params.get("LOITER_RADIUS")
-        return Loiter(wx, wy, radius, item.param3 >= 0.0, ms.alt_rel_m(item, self.home_alt_msl_m))
+        use_param = math.isfinite(item.param3) and item.param3 != 0.0
+        radius = max(abs(item.param3), 20.0) if use_param else self.params.get("LOITER_RADIUS")
+        return Loiter(
+            wx, wy, radius, not use_param or item.param3 > 0.0, ms.alt_rel_m(item, self.home_alt_msl_m)
+        )
 
     def _advance(self, nav: NavInput) -> None:
         """The current item is done: report it and start the next NAV item."""

@@ -9,6 +9,7 @@ Frames: GLOBAL (0) and GLOBAL_INT (5) carry altitude above mean sea level, GLOBA
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 from vehicle.model import MissionItem
@@ -48,6 +49,16 @@ def validate(items: Sequence[MissionItem]) -> str:
                 return f"item {i}: position ({item.lat_deg}, {item.lon_deg}) is out of range"
             if item.lat_deg == 0.0 and item.lon_deg == 0.0:
                 return f"item {i}: waypoint at latitude 0, longitude 0"
+            if not math.isfinite(item.alt_m) or not -1000.0 <= item.alt_m <= 20_000.0:
+                return f"item {i}: altitude {item.alt_m} m is not usable"
+        if item.command in (NAV_LOITER_TURNS, NAV_LOITER_TIME) and not (
+            math.isfinite(item.param1) and item.param1 >= 0.0
+        ):
+            return f"item {i}: loiter turns/time (param1) must be a number >= 0"
+        if item.command == NAV_TAKEOFF and not (math.isfinite(item.alt_m) and item.alt_m > 0.0):
+            return f"item {i}: NAV_TAKEOFF needs a positive altitude"
+        if item.command == DO_JUMP and not (math.isfinite(item.param1) and math.isfinite(item.param2)):
+            return f"item {i}: DO_JUMP needs numeric target and repeat count"
         if item.command == DO_JUMP and not 1 <= int(item.param1) < len(items):
             return f"item {i}: DO_JUMP target {int(item.param1)} is not a mission item"
     return ""
