@@ -106,11 +106,19 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             one.send(Progress(1, faults["id"], "executing", 1, {}), time.time())
             await wait_status(client, faults["id"], "executing")
             assert (await client.get("/healthz")).json()["sink"] == "swarm-bus"
+            # a command too large for one bus frame is stored and marked failed, with the reason
+            many = [{"center": [i * 10.0, 0.0], "radius_m": 5.0} for i in range(400)]
+            area = {"center": [0, 0], "length_m": 9000, "width_m": 100}
+            body = {"area": area, "obstacles": many, "reform": {"shape": "v"}}
+            too_big = await client.post("/api/commands/avoid", json=body)
+            assert too_big.status_code == 202 and too_big.json()["status"] == "failed"
+            stored = (await client.get(f"/api/commands/{too_big.json()['id']}")).json()
+            assert "cannot put command" in stored["metrics"]["error"]
 
     with ServedApp(create_app(settings, token=TOKEN)) as served:
         asyncio.run(scenario(served.url))
         statuses = [c["status"] for c in httpx.get(f"{served.url}/api/commands").json()]
-        assert statuses == ["executing", "failed", "done"]  # newest first
+        assert statuses == ["failed", "executing", "failed", "done"]  # newest first
 
 
 async def wait_status(client: httpx.AsyncClient, command_id: int, status: str) -> dict[str, object]:
