@@ -63,7 +63,11 @@ def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:
 
 
 def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: str | None = None) -> FastAPI:
-    """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it)."""
+    """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it).
+
+    `sink` replaces the default (the swarm bus when `swarm_bus_port` is set, else UnwiredSink);
+    a BusSink passed in has its receiver run by the lifespan but is closed by its owner.
+    """
     bearer = token if token is not None else resolve_token(settings)[0]
     http_requests: Counter[tuple[str, int]] = Counter()
 
@@ -84,7 +88,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             store=store,
             fleet=fleet,
             fanout=FanOut(settings.ws_queue_frames),
-            sink=sink or bus_sink or UnwiredSink(),
+            sink=sink if sink is not None else bus_sink if bus_sink is not None else UnwiredSink(),
             http_requests=http_requests,
         )
         app.state.gcs = state
@@ -100,8 +104,8 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             async with asyncio.TaskGroup() as group:
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
-                if bus_sink is not None:
-                    tasks.append(group.create_task(bus_sink.run()))
+                if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
+                    tasks.append(group.create_task(state.sink.run()))
                 try:
                     yield
                 finally:
