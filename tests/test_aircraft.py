@@ -86,6 +86,12 @@ def test_guided_goto_flies_there_then_circles_it_at_the_new_altitude_and_speed()
     lat, lon = ac.frame.to_geodetic(0.0, 2000.0)
     assert ac.goto(lat, lon, 350.0).accepted
     assert ac.set_airspeed(25.0).accepted
+    fly(ac, 1.0)
+    ns = ac.nav_status()
+    assert ns.wp_dist_m == pytest.approx(math.hypot(30.0, 2000.0), abs=5.0)
+    assert ns.target_bearing_deg == pytest.approx(359.1, abs=0.5)
+    assert 45.0 < ns.alt_error_m < 50.0 and ns.airspeed_error_mps < -3.0
+    assert ns.nav_roll_deg < -10.0  # turning left, toward the point north
     samples, _ = fly(ac, 240.0)
     tail = samples[-400:]
     radius = ac.params.get("LOITER_RADIUS")

@@ -240,7 +240,7 @@ class Aircraft:
         return s
 
     def nav_status(self) -> NavStatus:
-        return self.ap.nav
+        return self.ap.nav_status()
 
     def drain_events(self) -> list[Event]:
         events = self.ap.events

@@ -355,11 +355,11 @@ class Autopilot:
             self._takeoff_check(nav)
         d.pitch_rad = pitch
         d.throttle = thr
-        self._fill_nav(nav, d)
         return d
 
-    def _fill_nav(self, nav: NavInput, d: Demands) -> None:
-        s = self.nav
+    def nav_status(self) -> NavStatus:
+        """Guidance state for NAV_CONTROLLER_OUTPUT, computed on request (not every step)."""
+        nav, d, s = self._last, self.demands, self.nav
         s.nav_roll_deg = d.roll_rad / _DEG
         s.nav_pitch_deg = d.pitch_rad / _DEG
         if self.loiter is not None:
@@ -376,3 +376,4 @@ class Autopilot:
         )
         s.alt_error_m = self.alt_dem_m - nav.alt_rel_m
         s.airspeed_error_mps = self.speed_dem_mps - nav.airspeed_mps
+        return s
