@@ -20,7 +20,7 @@ from companion.planning.assignment import assign_slots
 from companion.planning.consensus import Fill, simulate_consensus
 from companion.planning.formations import FormationSpec, formation_error, slot_positions
 from companion.planning.geometry import unit
-from companion.planning.routes import forward_route_exists, plan_synchronised_routes
+from companion.planning.routes import min_forward_m, plan_synchronised_routes
 from companion.planning.separation import Separation, altitude_layers, route_separation
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
@@ -74,35 +74,20 @@ def adaptive_forward_m(
     kin: Kinematics,
     resolution_m: float = 1.0,
 ) -> float:
-    """Smallest D >= 0 (to resolution_m) with which every UAV has a forward route to its slot.
+    """Smallest D >= 0 (rounded up to resolution_m) with which every UAV has a forward route.
 
-    The reference is the full-connectivity agreement mean(x_j - r_j); the forward route family
-    (transit on the formation heading, one lateral excursion) gains feasibility as D grows.
+    The reference is the full-connectivity agreement mean(x_j - r_j); each UAV's least D comes
+    from a small LP (routes.min_forward_m) and the swarm needs the largest of them.
     """
     x = np.array([p.xy for p in starts])
     base = (x - slots_xy).mean(axis=0) + slots_xy
-    u = unit(heading_deg)
-
-    def ok(d: float) -> bool:
-        return all(
-            forward_route_exists(
-                s, Pose(float(base[i, 0] + d * u[0]), float(base[i, 1] + d * u[1]), heading_deg), kin
-            )
-            for i, s in enumerate(starts)
-        )
-
-    if ok(0.0):
-        return 0.0
-    hi = max(kin.min_leg_m, 1.0)
-    while not ok(hi):
-        hi *= 2.0
-        if hi > 1e6:
-            raise ValueError("no forward distance up to 1000 km lets every UAV reach its slot")
-    lo = 0.0
-    while hi - lo > resolution_m:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-    return math.ceil(hi / resolution_m) * resolution_m
+    need = max(
+        min_forward_m(s, Pose(float(base[i, 0]), float(base[i, 1]), heading_deg), kin)
+        for i, s in enumerate(starts)
+    )
+    if not math.isfinite(need):
+        raise ValueError("no forward distance lets every UAV reach its slot")
+    return math.ceil(need / resolution_m - 1e-9) * resolution_m
 
 
 def plan_formation(

@@ -22,9 +22,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from itertools import combinations, pairwise
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.planning.geometry import flown_length, signed_turns_deg, unit, wrap_deg
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
@@ -64,87 +66,119 @@ class _Template:
         return len(self.turns_deg)
 
 
+def _wrap(a: float) -> float:
+    """wrap_deg for one float, without numpy (this runs many times per plan)."""
+    return 180.0 - (180.0 - a) % 360.0
+
+
+def _steps(a: float, b: float, max_turn_deg: float) -> int:
+    diff = _wrap(b - a)
+    return 0 if abs(diff) < 1e-9 else math.ceil(abs(diff) / max_turn_deg - 1e-9)
+
+
 def _chain(a: float, b: float, max_turn_deg: float) -> list[float]:
     """Headings after a, ending at b, in equal steps of at most max_turn_deg (shorter way round)."""
-    diff = float(wrap_deg(b - a))
-    if abs(diff) < 1e-9:
-        return []
-    steps = math.ceil(abs(diff) / max_turn_deg - 1e-9)
+    diff = _wrap(b - a)
+    steps = _steps(a, b, max_turn_deg)
     return [a + diff * (k + 1) / steps for k in range(steps)]
+
+
+def _keys(h: float, g: float, phi: float, side: float) -> list[float]:
+    return [h, phi + 90.0 * side, phi, phi - 90.0 * side, g]
+
+
+def _turn_count(h: float, g: float, phi: float, side: float, max_turn_deg: float) -> int:
+    return sum(_steps(a, b, max_turn_deg) for a, b in pairwise(_keys(h, g, phi, side)))
+
+
+@lru_cache(maxsize=64)
+def _pairs(legs: int) -> NDArray[np.int_]:
+    return np.array(list(combinations(range(legs), 2)))
 
 
 def _snap(angle: float, to: float) -> float:
     """`to` if the two headings differ by less than the smallest turn we fly, else `angle`."""
-    return to if abs(float(wrap_deg(angle - to))) < 1e-3 else angle
+    return to if abs(_wrap(angle - to)) < 1e-3 else angle
 
 
 def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _Template:
-    keys = [h, phi + 90.0 * side, phi, phi - 90.0 * side, g]
     seq = [h]
     marks: list[int] = []
-    for a, b in pairwise(keys):
+    for a, b in pairwise(_keys(h, g, phi, side)):
         seq += _chain(a, b, kin.max_turn_deg)
         marks.append(len(seq) - 1)
-    headings = np.array(seq) % 360.0
-    turns = np.abs(wrap_deg(np.diff(headings)))
-    if np.any(turns < 1e-9):
-        raise AssertionError("chains never produce a zero turn")
-    tangent = kin.turn_radius_m * np.tan(np.radians(turns) / 2.0)
-    lower = np.full(len(headings), kin.min_leg_m)
-    lower = np.maximum(lower, np.concatenate([[0.0], tangent]) + np.concatenate([tangent, [0.0]]))
-    lower[0] = tangent[0] if len(tangent) else 0.0
-    lower[-1] = tangent[-1] if len(tangent) else 0.0
-    beta = np.radians(turns)
-    cut = float(np.sum(2.0 * kin.turn_radius_m * np.tan(beta / 2.0) - kin.turn_radius_m * beta))
-    return _Template(
-        headings, turns, lower, cut, (marks[0], marks[2]), f"phi={phi % 360:.1f} side={side:+.0f}"
-    )
+    headings = [a % 360.0 for a in seq]
+    turns = [abs(_wrap(b - a)) for a, b in pairwise(headings)]
+    radius = kin.turn_radius_m
+    tangent = [radius * math.tan(math.radians(b) / 2.0) for b in turns]
+    lower = [max(kin.min_leg_m, a + b) for a, b in zip([0.0, *tangent], [*tangent, 0.0], strict=True)]
+    lower[0] = tangent[0] if tangent else 0.0
+    lower[-1] = tangent[-1] if tangent else 0.0
+    cut = sum(2.0 * t - radius * math.radians(b) for t, b in zip(tangent, turns, strict=True))
+    name = f"phi={phi % 360:.1f} side={side:+.0f}"
+    return _Template(np.array(headings), np.array(turns), np.array(lower), cut, (marks[0], marks[2]), name)
 
 
 def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
-    """Leg lengths of the shortest polyline with the template's headings and net displacement."""
-    u = unit(tpl.headings)
-    r = disp - u.T @ tpl.lower_m  # displacement left after every leg at its minimum
-    pairs = np.array(list(combinations(range(len(u)), 2)))
-    uj, uk = u[pairs[:, 0]], u[pairs[:, 1]]
-    det = uj[:, 0] * uk[:, 1] - uj[:, 1] * uk[:, 0]
-    ok = np.abs(det) > 1e-9
-    det = np.where(ok, det, 1.0)
-    xj = (r[0] * uk[:, 1] - r[1] * uk[:, 0]) / det
-    xk = (uj[:, 0] * r[1] - uj[:, 1] * r[0]) / det
-    tol = 1e-9 * (1.0 + float(np.hypot(*disp)))
-    feasible = ok & (xj >= -tol) & (xk >= -tol)
-    if not np.any(feasible):
+    """Leg lengths of the shortest polyline with the template's headings and net displacement.
+
+    A two-equation LP in the excess x = legs - lower >= 0; its optimum is at a vertex with two
+    free legs, so every pair is solved (Cramer) and the feasible one with the least excess wins.
+    """
+    rad = [math.radians(a) for a in tpl.headings.tolist()]
+    ux, uy = [math.sin(a) for a in rad], [math.cos(a) for a in rad]
+    low = tpl.lower_m.tolist()
+    rx = float(disp[0]) - sum(a * b for a, b in zip(ux, low, strict=True))
+    ry = float(disp[1]) - sum(a * b for a, b in zip(uy, low, strict=True))
+    tol = 1e-9 * (1.0 + math.hypot(float(disp[0]), float(disp[1])))
+    best: tuple[float, int, int, float, float] | None = None
+    m = len(rad)
+    for j in range(m):
+        for k in range(j + 1, m):
+            det = ux[j] * uy[k] - uy[j] * ux[k]
+            if abs(det) <= 1e-9:
+                continue
+            xj = (rx * uy[k] - ry * ux[k]) / det
+            xk = (ux[j] * ry - uy[j] * rx) / det
+            if xj < -tol or xk < -tol:
+                continue
+            total = max(xj, 0.0) + max(xk, 0.0)
+            # the optimum is often a whole face (parallel legs); take its vertex with the latest free
+            # legs, so slack goes to the end of the route and UAVs keep their places while turning
+            if best is None or total < best[0] - 1e-6 * (1.0 + best[0]):
+                best = (total, j, k, xj, xk)
+            elif total <= best[0] + 1e-6 * (1.0 + best[0]) and (k, j) > (best[2], best[1]):
+                best = (min(total, best[0]), j, k, xj, xk)
+    if best is None:
         return None
-    total = np.where(feasible, np.maximum(xj, 0) + np.maximum(xk, 0), np.inf)
-    # the optimum is often a whole face (parallel legs); take its vertex with the latest free legs,
-    # so slack goes to the end of the route and UAVs keep their relative places while turning
-    ties = np.flatnonzero(total <= total.min() + 1e-6 * (1.0 + total.min()))
-    best = int(ties[np.lexsort((pairs[ties, 0], pairs[ties, 1]))[-1]])
     legs = tpl.lower_m.copy()
-    legs[pairs[best, 0]] += max(xj[best], 0.0)
-    legs[pairs[best, 1]] += max(xk[best], 0.0)
+    legs[best[1]] += max(best[3], 0.0)
+    legs[best[2]] += max(best[4], 0.0)
     return legs
 
 
-def _candidates(start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> list[_Template]:
-    """Templates in preference order: fewest turns first, transit along the formation heading first."""
+_Spec = tuple[int, float, float, float, float]  # (turn count, h, g, phi, side)
+
+
+def _candidates(start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> list[_Spec]:
+    """Template specs in preference order: fewest turns first, transit on the formation heading first."""
     h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
-    d = target.xy - start.xy
-    bearing = float(np.degrees(np.arctan2(d[0], d[1]))) if np.hypot(*d) > 1e-6 else g
-    lateral = float(np.dot(d, unit(g + 90.0)))
+    dx, dy = target.x_m - start.x_m, target.y_m - start.y_m
+    bearing = math.degrees(math.atan2(dx, dy)) if math.hypot(dx, dy) > 1e-6 else g
+    gr = math.radians(g)
+    lateral = dx * math.cos(gr) - dy * math.sin(gr)  # to the right of the target heading
     first = (1.0 if lateral >= 0 else -1.0) if side is None else (1.0 if side >= 0 else -1.0)
     phis = [g, h, bearing] + [g + 30.0 * k for k in range(1, 12)]
-    out: list[_Template] = []
+    out: list[_Spec] = []
     seen: set[tuple[float, float]] = set()
     for phi_raw in phis:
-        for side in (first, -first):
-            phi = _snap(_snap(phi_raw, h - 90.0 * side), g + 90.0 * side)
-            key = (round(phi % 360.0, 6), side)
+        for sd in (first, -first):
+            phi = _snap(_snap(phi_raw, h - 90.0 * sd), g + 90.0 * sd)
+            key = (round(phi % 360.0, 6), sd)
             if key not in seen:
                 seen.add(key)
-                out.append(_template(h, g, phi, side, kin))
-    order = sorted(range(len(out)), key=lambda i: (out[i].turn_count, i))
+                out.append((_turn_count(h, g, phi, sd, kin.max_turn_deg), h, g, phi, sd))
+    order = sorted(range(len(out)), key=lambda i: (out[i][0], i))
     return [out[i] for i in order]
 
 
@@ -160,16 +194,18 @@ class _UavOptions:
 
     def __init__(self, start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> None:
         self._disp = target.xy - start.xy
-        self._by_turns: dict[int, list[_Template]] = {}
-        for tpl in _candidates(start, target, kin, side):
-            self._by_turns.setdefault(tpl.turn_count, []).append(tpl)
+        self._kin = kin
+        self._by_turns: dict[int, list[_Spec]] = {}
+        for spec in _candidates(start, target, kin, side):
+            self._by_turns.setdefault(spec[0], []).append(spec)
         self._solved: dict[int, list[_Option]] = {}
 
     def level(self, turns: int) -> list[_Option]:
         """Feasible options with exactly `turns` turns, shortest need first."""
         if turns not in self._solved:
             opts = []
-            for tpl in self._by_turns.get(turns, []):
+            for _, h, g, phi, sd in self._by_turns.get(turns, []):
+                tpl = _template(h, g, phi, sd, self._kin)
                 legs = _shortest_legs(tpl, self._disp)
                 if legs is not None:
                     opts.append(_Option(tpl, legs, float(legs.sum()) - tpl.cut_m))
@@ -248,7 +284,7 @@ def plan_synchronised_routes(
     for i, opts in enumerate(options):
         budget = common - off[i]
         order = [common_turns] + [k for k in opts.all_levels() if k != common_turns]
-        fits = [o for k in order for o in opts.level(k) if o.need_m <= budget + 1e-9][:1]
+        fits = next(([o] for k in order for o in opts.level(k) if o.need_m <= budget + 1e-9), [])
         if not fits:
             raise RouteInfeasible(
                 i, f"needs {needs[i]:.1f} m but only {budget:.1f} m is left after its offset"
@@ -297,3 +333,31 @@ def forward_route_exists(start: Pose, target: Pose, kin: Kinematics) -> bool:
         if _shortest_legs(_template(h, g, phi, side, kin), disp) is not None:
             return True
     return False
+
+
+def min_forward_m(start: Pose, target: Pose, kin: Kinematics) -> float:
+    """Smallest D >= 0 with which the forward family reaches `target` moved D along its heading.
+
+    An LP in (excess legs, D): D = 0 if the target is reachable already, else a vertex with D and
+    one leg free (Cramer per leg); inf if no D helps.
+    """
+    h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
+    disp = target.xy - start.xy
+    gx, gy = math.sin(math.radians(g)), math.cos(math.radians(g))
+    best = math.inf
+    for side in (1.0, -1.0):
+        phi = _snap(_snap(g, h - 90.0 * side), g + 90.0 * side)
+        tpl = _template(h, g, phi, side, kin)
+        if _shortest_legs(tpl, disp) is not None:
+            return 0.0
+        u = unit(tpl.headings)
+        r = disp - u.T @ tpl.lower_m
+        for ux, uy in u:
+            det = ux * (-gy) - uy * (-gx)
+            if abs(det) <= 1e-9:
+                continue
+            x = (r[0] * (-gy) - r[1] * (-gx)) / det
+            d = (ux * r[1] - uy * r[0]) / det
+            if x >= -1e-9 and d >= -1e-9:
+                best = min(best, max(d, 0.0))
+    return best

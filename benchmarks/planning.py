@@ -1,0 +1,126 @@
+"""Planning benchmarks, printed as JSON lines (one measurement each), all measured in this run.
+
+1. planning time per communication event per UAV for 12 UAVs (paper 6.3.2 geometry): the
+   consensus update (formation_waypoint), the adaptive forward distance and the synchronised
+   routes, against one step of the classical consensus-control baseline;
+2. communication rounds to 1 m formation error in the 6.3.2 case (18 %, 9 % link failures),
+   median over seeds, for the paper's update (drop lost messages), last known states (dead
+   reckoning) and relayed first-round states, against classical consensus control (Table 6).
+
+Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from companion.planning.baselines.consensus_control import consensus_correction, run_consensus_control
+from companion.planning.consensus import Fill, formation_waypoint, link_mask, simulate_consensus
+from companion.planning.formations import FormationSpec, slot_positions
+from companion.planning.plan import adaptive_forward_m
+from companion.planning.routes import plan_synchronised_routes
+from companion.planning.types import Kinematics, Pose
+
+KIN = Kinematics(speed_mps=30.0, turn_radius_m=300.0, max_turn_deg=90.0)
+LOSSES = [0.18, 0.09, 0.0]
+
+
+def _case(n: int) -> tuple[np.ndarray, np.ndarray]:
+    start = slot_positions(FormationSpec("inverted_v", 100.0, 45.0), n, np.array([0.0, 2000.0]), 90.0)
+    slots = slot_positions(FormationSpec("v", 100.0, 45.0), n, np.zeros(2), 90.0)
+    return start, slots
+
+
+def _time_ms(fn: Callable[[], object], repeat: int) -> float:
+    """Median wall time of one call, ms (best of a warm-up, then `repeat` timed calls)."""
+    fn()
+    samples = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - t0) * 1e3)
+    return float(np.median(samples))
+
+
+def bench_time(n: int = 12, repeat: int = 20) -> dict[str, object]:
+    x, r = _case(n)
+    starts = [Pose(float(a), float(b), 90.0) for a, b in x]
+    d = adaptive_forward_m(starts, r, 90.0, KIN)
+    others = np.arange(1, n)
+    consensus = _time_ms(lambda: formation_waypoint(x[0], r[0], x[others], r[others], d, 90.0), 200 * repeat)
+    forward = _time_ms(lambda: adaptive_forward_m(starts, r, 90.0, KIN), repeat) / n
+    w = (x - r).mean(axis=0) + r + [d, 0.0]
+    targets = [Pose(float(a), float(b), 90.0) for a, b in w]
+    routes = _time_ms(lambda: plan_synchronised_routes(starts, targets, KIN), repeat) / n
+    rng = np.random.default_rng(0)
+    mask = link_mask(n, rng, 0.0)
+    step = _time_ms(lambda: consensus_correction(x, r, mask), 200 * repeat) / n
+    total = consensus + forward + routes
+    return {
+        "metric": "planning_ms_per_event_per_uav",
+        "uavs": n,
+        "consensus_update_ms": round(consensus, 4),
+        "forward_distance_ms": round(forward, 4),
+        "routes_ms": round(routes, 4),
+        "total_ms": round(total, 4),
+        "target_ms": 1.0,
+        "consensus_update_meets_target": consensus < 1.0,
+        "total_meets_target": total < 1.0,
+        "baseline_step_ms": round(step, 5),
+        "ratio_consensus_update_to_baseline_step": round(consensus / step, 2),
+    }
+
+
+def bench_rounds(n: int, seeds: int, baseline_seeds: int) -> dict[str, object]:
+    x, r = _case(n)
+    out: dict[str, object] = {"metric": "rounds_to_1m", "uavs": n, "losses": LOSSES[:2], "seeds": seeds}
+    modes: list[tuple[str, Fill, np.ndarray | None]] = [
+        ("paper_drop", "drop", None),
+        ("last_known_dr", "last_known", x),
+        ("relay", "relay", None),
+    ]
+    medians: dict[str, float] = {}
+    for name, fill, prior in modes:
+        rounds = [
+            simulate_consensus(
+                x, r, 90.0, 0.0, LOSSES, np.random.default_rng(s), 1.0, 50, fill, prior
+            ).rounds_to_tol
+            for s in range(seeds)
+        ]
+        medians[name] = float(np.median([k for k in rounds if k is not None]))
+        out[f"{name}_median"] = medians[name]
+        out[f"{name}_max"] = max(k for k in rounds if k is not None)
+    base = [
+        run_consensus_control(
+            x, np.full(n, 90.0), r, 90.0, KIN, LOSSES, np.random.default_rng(s), max_rounds=20000
+        )
+        for s in range(baseline_seeds)
+    ]
+    reached = [b.rounds_to_tol for b in base if b.rounds_to_tol is not None]
+    out["baseline_seeds"] = baseline_seeds
+    out["baseline_reached"] = len(reached)
+    out["baseline_median"] = float(np.median(reached)) if reached else None
+    out["baseline_cap"] = 20000
+    if reached:
+        out["ratio_baseline_to_paper_drop"] = round(float(np.median(reached)) / medians["paper_drop"], 1)
+    out["target_median_rounds"] = 2
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--baseline-seeds", type=int, default=20)
+    args = ap.parse_args()
+    print(json.dumps(bench_time()), flush=True)
+    for n in (12, 6):
+        print(json.dumps(bench_rounds(n, args.seeds, args.baseline_seeds)), flush=True)
+
+
+if __name__ == "__main__":
+    main()
