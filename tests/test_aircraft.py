@@ -9,6 +9,7 @@ import pytest
 from vehicle.aircraft import Aircraft
 from vehicle.autopilot.track import Segment, fit_circle, ideal_route, nearest, waypoint_mission
 from vehicle.model import InitialState, MissionItem, MissionItemReached, Mode, StatusText
+from vehicle.properties import Prop
 
 
 def airborne(**kw) -> Aircraft:
@@ -169,3 +170,24 @@ def test_a_route_starting_where_the_aircraft_was_is_flown_onward_not_back() -> N
     assert reached(events)[:2] == [1, 2]
     assert min(s.ve_mps for s in samples) > 5.0  # never turned back west
     assert max(abs(s.y_north_m) for s in samples if s.x_east_m < 1600.0) < 2.0
+
+
+def test_fbwa_cruise_and_manual() -> None:
+    ac = airborne()
+    lat, lon = ac.frame.to_geodetic(0.0, 3000.0)
+    ac.goto(lat, lon, 300.0)
+    fly(ac, 8.0)  # now turning left toward the north
+    assert abs(math.degrees(ac.state().roll_rad)) > 10.0
+    assert ac.set_mode(Mode.FBWA).accepted
+    samples, _ = fly(ac, 30.0)
+    assert all(abs(math.degrees(s.roll_rad)) < 3.0 for s in samples[50:])  # wings level
+    assert abs(samples[-1].alt_rel_m - samples[0].alt_rel_m) < 15.0  # trimmed pitch and throttle
+    assert ac.set_mode(Mode.CRUISE).accepted
+    course = math.atan2(ac.state().ve_mps, ac.state().vn_mps)
+    samples, _ = fly(ac, 60.0)
+    assert all(abs(math.atan2(s.ve_mps, s.vn_mps) - course) < math.radians(2.0) for s in samples)
+    assert max(s.alt_rel_m for s in samples) - min(s.alt_rel_m for s in samples) < 3.0
+    assert ac.set_mode(Mode.MANUAL).accepted
+    samples, _ = fly(ac, 10.0)
+    assert ac.state().mode == Mode.MANUAL and ac.state().in_air
+    assert ac.fdm.nodes.get(Prop.AP_ATTITUDE_HOLD) == 0.0
