@@ -2,12 +2,15 @@
 
 Measured in one run on the same model (jsbsim_models.MODEL_NAME) at the same FDM rate:
 - bare: JSBSim alone (`vehicle.fdm.Fdm`, trimmed in level flight), `run()` in a loop;
-- aircraft: `vehicle.aircraft.Aircraft` (JSBSim + autopilot) flying a waypoint mission in AUTO;
+- aircraft: `vehicle.aircraft.Aircraft` (JSBSim + autopilot) flying a waypoint square in AUTO;
 - full: the same plus its `MavlinkEndpoint` with one open link, polled every 20 ms of simulated
-  time (as the lockstep runtime does), so all telemetry at the default rates is really encoded.
-Each case runs `--repeats` times interleaved; the best run of each is reported (the machine is
-shared, the best run is the least disturbed). Prints JSON lines; the last is the ratio
-full / bare against the 0.5 target. Usage: `python benchmarks/vehicle_throughput.py [--sim-s 60]`.
+  time (as a lockstep runtime would), so all telemetry at the default rates is really encoded.
+The machine is shared, so the three run side by side: each advances `--chunk-s` simulated seconds
+in turn (the order rotating every round) and only its own chunks are timed; load from other
+processes then falls on all three alike. Rates = simulated seconds / summed wall (perf_counter)
+and CPU (process_time) seconds. Prints one JSON line per case, then one with the ratios
+full / bare (target >= 0.5) and the share of the full vehicle's time spent in the endpoint.
+Usage: `python benchmarks/vehicle_throughput.py [--sim-s 300] [--chunk-s 2]`.
 """
 
 from __future__ import annotations
@@ -31,73 +34,96 @@ POLL_S = 0.02
 START = InitialState(lat_deg=47.0, lon_deg=8.0, alt_msl_m=400.0, heading_deg=90.0, airborne_alt_rel_m=300.0)
 
 
-def bare(sim_s: float) -> float:
-    fdm = Fdm()
-    fdm.start(START.lat_deg, START.lon_deg, START.alt_msl_m + 300.0, START.alt_msl_m, 90.0, 30.0)
-    run = fdm.run
-    steps = int(sim_s * FDM_RATE_HZ)
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        run()
-    return sim_s / (time.perf_counter() - t0)
+class Bare:
+    """JSBSim alone, trimmed at the same flight condition."""
+
+    def __init__(self) -> None:
+        self.fdm = Fdm()
+        self.fdm.start(START.lat_deg, START.lon_deg, START.alt_msl_m + 300.0, START.alt_msl_m, 90.0, 30.0)
+
+    def advance(self, sim_s: float) -> None:
+        run = self.fdm.run
+        for _ in range(round(sim_s * FDM_RATE_HZ)):
+            run()
 
 
-def _flying_aircraft() -> Aircraft:
-    aircraft = Aircraft(START)
-    lat, lon = START.lat_deg, START.lon_deg
-    square = [(lat, lon + 0.02), (lat + 0.015, lon + 0.02), (lat + 0.015, lon), (lat, lon)]
-    items = [MissionItem(0, 16, 0, lat_deg=lat, lon_deg=lon, alt_m=START.alt_msl_m)]
-    items += [MissionItem(i + 1, 16, 3, lat_deg=a, lon_deg=b, alt_m=300.0) for i, (a, b) in enumerate(square)]
-    items.append(MissionItem(len(items), 177, 2, param1=1, param2=-1))  # DO_JUMP back to 1, forever
-    for result in (aircraft.set_mission(items), aircraft.set_mode(Mode.AUTO)):
-        if not result.accepted:
-            raise SystemExit(f"benchmark setup refused: {result.reason}")
-    return aircraft
+class Vehicle:
+    """Aircraft flying a mission in AUTO, with or without its MAVLink endpoint."""
 
+    def __init__(self, with_mavlink: bool) -> None:
+        self.aircraft = aircraft = Aircraft(START)
+        lat, lon = START.lat_deg, START.lon_deg
+        square = [(lat, lon + 0.02), (lat + 0.015, lon + 0.02), (lat + 0.015, lon), (lat, lon)]
+        items = [MissionItem(0, 16, 0, lat_deg=lat, lon_deg=lon, alt_m=START.alt_msl_m)]
+        items += [
+            MissionItem(k + 1, 16, 3, lat_deg=a, lon_deg=b, alt_m=300.0) for k, (a, b) in enumerate(square)
+        ]
+        items.append(MissionItem(len(items), 177, 2, param1=1, param2=-1))  # DO_JUMP back to 1, forever
+        for result in (aircraft.set_mission(items), aircraft.set_mode(Mode.AUTO)):
+            if not result.accepted:
+                raise SystemExit(f"benchmark setup refused: {result.reason}")
+        # cast: Aircraft.params is a ParamStore; the Protocol's mutable attribute is invariant for mypy.
+        self.endpoint = MavlinkEndpoint(cast(AircraftControl, aircraft), 1) if with_mavlink else None
+        if self.endpoint is not None:
+            self.endpoint.open_link("gcs")
+        self.polls = 0
+        self.messages = 0
 
-def vehicle(sim_s: float, with_mavlink: bool) -> tuple[float, int]:
-    aircraft = _flying_aircraft()
-    # cast: Aircraft.params is a ParamStore, but the Protocol's mutable attribute is invariant for mypy.
-    endpoint = MavlinkEndpoint(cast(AircraftControl, aircraft), 1) if with_mavlink else None
-    if endpoint is not None:
-        endpoint.open_link("gcs")
-    polls = int(sim_s / POLL_S)
-    sent = 0
-    t0 = time.perf_counter()
-    for i in range(1, polls + 1):
-        now = i * POLL_S
-        aircraft.step(now)
-        if endpoint is not None:
-            sent += len(endpoint.poll(now))
-        else:
-            aircraft.drain_events()
-    return sim_s / (time.perf_counter() - t0), sent
+    def advance(self, sim_s: float) -> None:
+        aircraft, endpoint = self.aircraft, self.endpoint
+        for _ in range(round(sim_s / POLL_S)):
+            self.polls += 1
+            now = self.polls * POLL_S
+            aircraft.step(now)
+            if endpoint is not None:
+                self.messages += len(endpoint.poll(now))
+            else:
+                aircraft.drain_events()
+
+    def check(self) -> None:
+        state = self.aircraft.state()
+        if state.mode != Mode.AUTO or abs(state.alt_rel_m - 300.0) > 50.0:
+            raise SystemExit("benchmark flight went wrong: these are not the numbers of a flying vehicle")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--sim-s", type=float, default=60.0, help="simulated seconds per run")
-    parser.add_argument("--repeats", type=int, default=3, help="interleaved runs of each case")
+    parser.add_argument("--sim-s", type=float, default=300.0, help="simulated seconds per case")
+    parser.add_argument("--chunk-s", type=float, default=2.0, help="simulated seconds per timed turn")
     args = parser.parse_args()
-    results: dict[str, list[float]] = {"bare": [], "aircraft": [], "full": []}
-    messages = 0
-    for _ in range(args.repeats):
-        results["bare"].append(bare(args.sim_s))
-        results["aircraft"].append(vehicle(args.sim_s, False)[0])
-        rate, messages = vehicle(args.sim_s, True)
-        results["full"].append(rate)
-    common = {"model": MODEL_NAME, "fdm_rate_hz": FDM_RATE_HZ, "sim_s": args.sim_s, "repeats": args.repeats}
-    for name, runs in results.items():
-        line = {"case": name, "sim_s_per_wall_s": round(max(runs), 1), "runs": [round(r, 1) for r in runs]}
-        if name == "full":
-            line["messages_per_sim_s"] = round(messages / args.sim_s, 1)
-        print(json.dumps({**line, **common}), flush=True)
-    ratio = max(results["full"]) / max(results["bare"])
-    mavlink_share = 1.0 - max(results["full"]) / max(results["aircraft"])
+    if not (args.sim_s > 0 and 0 < args.chunk_s <= args.sim_s):
+        parser.error("need --sim-s > 0 and 0 < --chunk-s <= --sim-s")
+    cases: dict[str, Bare | Vehicle] = {"bare": Bare(), "aircraft": Vehicle(False), "full": Vehicle(True)}
+    wall = dict.fromkeys(cases, 0.0)
+    cpu = dict.fromkeys(cases, 0.0)
+    names = list(cases)
+    rounds = round(args.sim_s / args.chunk_s)
+    for r in range(rounds):
+        for name in names[r % 3 :] + names[: r % 3]:
+            w0, c0 = time.perf_counter(), time.process_time()
+            cases[name].advance(args.chunk_s)
+            wall[name] += time.perf_counter() - w0
+            cpu[name] += time.process_time() - c0
+    sim_s = rounds * args.chunk_s
+    for name, case in cases.items():
+        line: dict[str, object] = {
+            "case": name,
+            "sim_s_per_wall_s": round(sim_s / wall[name], 1),
+            "sim_s_per_cpu_s": round(sim_s / cpu[name], 1),
+        }
+        if isinstance(case, Vehicle):
+            case.check()
+            if case.endpoint is not None:
+                line["messages_per_sim_s"] = round(case.messages / sim_s, 1)
+        line.update(model=MODEL_NAME, fdm_rate_hz=FDM_RATE_HZ, sim_s=sim_s)
+        print(json.dumps(line), flush=True)
+    ratio = wall["bare"] / wall["full"]
     print(json.dumps({
-        "metric": "full_vehicle_over_bare_jsbsim", "ratio": round(ratio, 3), "target": 0.5,
-        "met": ratio >= 0.5, "aircraft_over_bare": round(max(results["aircraft"]) / max(results["bare"]), 3),
-        "mavlink_share_of_full_time": round(mavlink_share, 3), **common,
+        "metric": "full_vehicle_over_bare_jsbsim", "ratio": round(ratio, 3),
+        "ratio_cpu": round(cpu["bare"] / cpu["full"], 3), "target": 0.5, "met": ratio >= 0.5,
+        "aircraft_over_bare": round(wall["bare"] / wall["aircraft"], 3),
+        "endpoint_share_of_full": round(1.0 - wall["aircraft"] / wall["full"], 3),
+        "model": MODEL_NAME, "fdm_rate_hz": FDM_RATE_HZ, "sim_s": sim_s,
     }), flush=True)  # fmt: skip
 
 

@@ -51,7 +51,7 @@ def test_default_telemetry_rates(setup) -> None:
     got = _run(client, aircraft, 0.0, 10.0)
     counts = {name: len(of_type(got, name)) for name in ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT")}
     assert 9 <= counts["HEARTBEAT"] <= 11
-    assert 95 <= counts["ATTITUDE"] <= 101
+    assert 48 <= counts["ATTITUDE"] <= 51
     assert 48 <= counts["GLOBAL_POSITION_INT"] <= 51
     for name in ("SYS_STATUS", "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "EXTENDED_SYS_STATE",
                  "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT", "BATTERY_STATUS", "SYSTEM_TIME"):  # fmt: skip
@@ -98,7 +98,7 @@ def test_set_message_interval_is_per_link(setup) -> None:
         other_got += other.pump(out)
     assert 19 <= len(of_type(got, "ATTITUDE")) <= 21  # 2 Hz over 10 s
     assert not of_type(got, "VFR_HUD")
-    assert len(of_type(other_got, "ATTITUDE")) >= 95  # other link keeps the default 10 Hz
+    assert len(of_type(other_got, "ATTITUDE")) >= 48  # other link keeps the default 5 Hz
     got = client.exchange(_command(client, M.MAV_CMD_SET_MESSAGE_INTERVAL, 99999, 1000), 11)
     assert _ack(got, M.MAV_CMD_SET_MESSAGE_INTERVAL) == M.MAV_RESULT_DENIED
     got = client.exchange(_command(client, M.MAV_CMD_GET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE), 11)
@@ -229,7 +229,7 @@ def test_closed_link_gets_nothing(setup) -> None:
     aircraft, endpoint, _client = setup
     endpoint.close_link("gcs")
     aircraft.step(1.0)
-    assert endpoint.poll(1.0) == []
+    assert not endpoint.poll(1.0)
     assert endpoint.links == ()
 
 

@@ -12,7 +12,7 @@ while message timestamps come from the aircraft's simulated time.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Hashable
+from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -134,8 +134,15 @@ class MavlinkEndpoint:
         return target_component in (0, self.component_id)
 
     # output -----------------------------------------------------------------------------------
-    def poll(self, now_s: float) -> list[tuple[LinkId, bytes]]:
-        """Replies, protocol retries, events and due telemetry as (link_id, wire bytes)."""
+    def poll(self, now_s: float) -> Sequence[tuple[LinkId, bytes]]:
+        """Replies, protocol retries, events and due telemetry as (link_id, wire bytes).
+
+        Cheap when nothing is due (an empty tuple, no allocation), so it can be called every step.
+        """
+        events = self._aircraft.drain_events()
+        streams_due = now_s >= self._next_stream_due_s and bool(self._links)
+        if not (events or self._replies or streams_due or self._mission.busy or self._params.busy):
+            return ()
         out = self._replies
         self._replies = []
         pack = self._encoder.pack
@@ -145,10 +152,9 @@ class MavlinkEndpoint:
         if self._params.busy:
             for link_id, msg in self._params.poll(now_s):
                 out.append((link_id, pack(msg)))
-        events = self._aircraft.drain_events()
         if events:
             self._broadcast_events(events, out)
-        if now_s >= self._next_stream_due_s and self._links:
+        if streams_due:
             self._poll_streams(now_s, out)
         self.stats.messages_out += len(out)
         return out

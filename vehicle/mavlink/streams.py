@@ -13,14 +13,15 @@ from collections.abc import Iterable
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 M = mavlink2
-# Periods are multiples of 0.1 s, so the slots of all default streams coincide and a poll that
-# sends anything usually sends several messages from one state read.
+# Periods are multiples of 0.2 s, so the slots of all default streams coincide and a poll that
+# sends anything sends several messages from one state read (5 state reads per second). These are
+# ground-station rates (MAVProxy asks for 4 Hz); a client wanting more asks SET_MESSAGE_INTERVAL.
 DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     M.MAVLINK_MSG_ID_SYS_STATUS: 1.0,
     M.MAVLINK_MSG_ID_GPS_RAW_INT: 2.0,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
-    M.MAVLINK_MSG_ID_ATTITUDE: 10.0,
+    M.MAVLINK_MSG_ID_ATTITUDE: 5.0,
     M.MAVLINK_MSG_ID_VFR_HUD: 5.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.2,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 1.0,
