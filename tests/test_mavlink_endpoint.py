@@ -225,6 +225,16 @@ def test_params_list_read_set(setup) -> None:
     assert of_type(client.exchange(nan, 1), "PARAM_VALUE")[0].param_value == 60.0
 
 
+def test_param_set_answer_reaches_every_link(setup) -> None:
+    _, endpoint, client = setup
+    other = Client(endpoint, link_id="other")
+    client.send(client.mav.param_set_encode(7, 1, b"WP_RADIUS_M", 80.0, M.MAV_PARAM_TYPE_REAL32), 1.0)
+    out = endpoint.poll(1.0)
+    for peer in (client, other):
+        values = of_type(peer.pump(out), "PARAM_VALUE")
+        assert [(v.param_id, v.param_value) for v in values] == [("WP_RADIUS_M", 80.0)]
+
+
 def test_closed_link_gets_nothing(setup) -> None:
     aircraft, endpoint, _client = setup
     endpoint.close_link("gcs")

@@ -202,8 +202,15 @@ class MavlinkEndpoint:
             self._reply(link_id, reply)
 
     def _to_params(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        """Parameter replies; the PARAM_VALUE answering a PARAM_SET goes to every link (spec), so
+        all consoles see the value now in force."""
+        is_set = msg.get_msgId() == M.MAVLINK_MSG_ID_PARAM_SET
         for reply in self._params.handle(link_id, msg, now_s):
-            self._reply(link_id, reply)
+            if is_set and reply.get_msgId() == M.MAVLINK_MSG_ID_PARAM_VALUE:
+                data = self._encoder.pack(reply)
+                self._replies.extend((other, data) for other in self._links)
+            else:
+                self._reply(link_id, reply)
 
     def _on_command_long(self, link_id: LinkId, msg: Message, now_s: float) -> None:
         self._command(link_id, msg, Command.from_long(msg))
