@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import pytest
@@ -10,7 +11,7 @@ from hypothesis import strategies as st
 
 from vehicle.autopilot import lateral
 from vehicle.autopilot.path import make_corner
-from vehicle.autopilot.track import ideal_route, nearest, route_length_m
+from vehicle.autopilot.track import Segment, ideal_route, nearest, route_length_m
 
 pt = st.floats(min_value=-5000.0, max_value=5000.0, allow_nan=False)
 
@@ -79,3 +80,18 @@ def test_far_circle_is_approached_not_orbited() -> None:
 def test_bank_is_limited() -> None:
     assert lateral.bank_for_accel_rad(100.0, math.radians(30.0)) == pytest.approx(math.radians(30.0))
     assert lateral.bank_for_accel_rad(9.80665, math.radians(60.0)) == pytest.approx(math.radians(45.0))
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    pts=st.lists(st.tuples(pt, pt), min_size=3, max_size=7, unique=True),
+    radius=st.floats(50.0, 800.0),
+)
+def test_ideal_route_pieces_never_overlap(pts, radius) -> None:
+    """Arcs sharing a leg never overlap: each leg's straight piece runs forward along it."""
+    assume(all(math.hypot(b[0] - a[0], b[1] - a[1]) > 1.0 for a, b in itertools.pairwise(pts)))
+    segments = [el for el in ideal_route(pts, radius) if isinstance(el, Segment)]
+    assert len(segments) == len(pts) - 1
+    for seg, p, q in zip(segments, pts, pts[1:], strict=False):
+        ux, uy = q[0] - p[0], q[1] - p[1]
+        assert (seg.bx_m - seg.ax_m) * ux + (seg.by_m - seg.ay_m) * uy >= -1e-6 * (ux * ux + uy * uy)

@@ -213,7 +213,8 @@ class Autopilot:
                 return
             if nxt is not None and self.mission.items[nxt].command == ms.NAV_WAYPOINT:
                 nx, ny = self._item_xy(self.mission.items[nxt])
-                exit_corner = make_corner(ax, ay, wx, wy, nx, ny, self.params.get("TURN_RADIUS"))
+                free = math.hypot(wx - ax, wy - ay) - (entry.tangent_m if entry is not None else 0.0)
+                exit_corner = make_corner(ax, ay, wx, wy, nx, ny, self.params.get("TURN_RADIUS"), free)
         self._corner = exit_corner
         self.leg = Leg(ax, ay, wx, wy, entry, exit_corner)
 

@@ -60,10 +60,13 @@ def make_corner(
     nx_m: float,
     ny_m: float,
     radius_m: float,
+    inbound_free_m: float | None = None,
 ) -> Corner | None:
     """The tangent arc at W for legs P->W->N, or None if the legs are (nearly) straight.
 
-    If a leg is too short for the full tangent distance the arc is tightened to fit.
+    If a leg is too short for the full tangent distance the arc is tightened to fit: it may
+    use `inbound_free_m` of the inbound leg (default: all of it; pass what the previous
+    corner's arc leaves free) and half of the outbound leg (the rest is the next corner's).
     """
     l1 = math.hypot(wx_m - px_m, wy_m - py_m)
     l2 = math.hypot(nx_m - wx_m, ny_m - wy_m)
@@ -76,7 +79,7 @@ def make_corner(
     if sweep < _MIN_TURN_RAD:
         return None
     half_tan = math.tan(0.5 * sweep)
-    tangent = min(radius_m * half_tan, l1, 0.5 * l2)
+    tangent = min(radius_m * half_tan, l1 if inbound_free_m is None else inbound_free_m, 0.5 * l2)
     radius = tangent / half_tan
     if radius < 1.0:
         return None  # a reversal on legs too short for any arc: fly to the point

@@ -40,7 +40,9 @@ def ideal_route(points: Sequence[tuple[float, float]], radius_m: float) -> list[
     corners: list[Corner | None] = [None]
     for i in range(1, len(points) - 1):
         (px, py), (wx, wy), (nx, ny) = points[i - 1], points[i], points[i + 1]
-        corners.append(make_corner(px, py, wx, wy, nx, ny, radius_m))
+        prev = corners[-1]
+        free = math.hypot(wx - px, wy - py) - (prev.tangent_m if prev is not None else 0.0)
+        corners.append(make_corner(px, py, wx, wy, nx, ny, radius_m, free))
     corners.append(None)
     out: list[Element] = []
     for i in range(len(points) - 1):
