@@ -98,6 +98,13 @@ class Aircraft:
         self._n_pitch = n.node(Prop.AP_PITCH_CMD_RAD)
         self._n_thr = n.node(Prop.THROTTLE_CMD)
         self._n_trig = n.node(Prop.AP_INTEGRATOR_TRIGGER)
+        self._attitude_getters = tuple(
+            n.node(p).get_double_value
+            for p in (Prop.PHI_RAD, Prop.THETA_RAD, Prop.PSI_RAD, Prop.P_RADPS, Prop.Q_RADPS, Prop.R_RADPS,
+                      Prop.THROTTLE_POS)
+        )  # fmt: skip
+        self._state: VehicleState | None = None
+        self._state_key: tuple[float, int, bool, bool, Mode] | None = None
         if initial.airborne_alt_rel_m is not None:
             self._start_airborne(initial)
 
@@ -204,7 +211,15 @@ class Aircraft:
 
     # ------------------------------------------------------------------ telemetry
     def state(self) -> VehicleState:
-        """Everything telemetry needs, at `sim_time_s`."""
+        """Everything telemetry needs, at `sim_time_s` (one object per instant: do not mutate)."""
+        key = (self._time_s, self._k, self._flying, self._armed, self.ap.mode)
+        if key == self._state_key and self._state is not None:
+            return self._state
+        self._state = s = self._make_state()
+        self._state_key = key
+        return s
+
+    def _make_state(self) -> VehicleState:
         s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
         used = self._energy_j / 3600.0 / BATTERY_CAPACITY_WH
         s.battery_remaining = max(0.0, 1.0 - used)
@@ -216,7 +231,6 @@ class Aircraft:
             s.heading_deg = self.initial.heading_deg % 360.0
             s.yaw_rad = math.radians(s.heading_deg)
             return s
-        n = self.fdm.nodes
         nav = self._read_nav()
         s.lat_deg = self._n_lat.get_double_value()
         s.lon_deg = self._n_lon.get_double_value()
@@ -227,15 +241,12 @@ class Aircraft:
         s.climb_mps = nav.climb_mps
         s.airspeed_mps = nav.airspeed_mps
         s.groundspeed_mps = math.hypot(nav.vn_mps, nav.ve_mps)
-        s.roll_rad = n.get(Prop.PHI_RAD)
-        s.pitch_rad = n.get(Prop.THETA_RAD)
-        yaw = n.get(Prop.PSI_RAD)
+        phi, theta, yaw, p, q, r, throttle = (get() for get in self._attitude_getters)
+        s.roll_rad, s.pitch_rad = phi, theta
         s.yaw_rad = yaw if yaw <= math.pi else yaw - 2.0 * math.pi
         s.heading_deg = math.degrees(yaw) % 360.0
-        s.rollspeed_radps = n.get(Prop.P_RADPS)
-        s.pitchspeed_radps = n.get(Prop.Q_RADPS)
-        s.yawspeed_radps = n.get(Prop.R_RADPS)
-        s.throttle = n.get(Prop.THROTTLE_POS)
+        s.rollspeed_radps, s.pitchspeed_radps, s.yawspeed_radps = p, q, r
+        s.throttle = throttle
         s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
         return s
 
