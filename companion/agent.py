@@ -23,7 +23,7 @@ import numpy as np
 from companion.flight import FlightTuning, RouteFlight
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan, Progress
 from companion.net.wire import Envelope
-from companion.plan_runs import PlanExecutor, PlanOutcome
+from companion.plan_runs import PlanExecutor, PlanOutcome, launch_order, launch_pose
 from companion.planning.types import Kinematics, Pose
 from companion.rounds import Estimate, PlanRun
 from companion.vehicle_link import TransferStatus, VehicleLink
@@ -31,6 +31,9 @@ from vehicle.geo import LocalFrame
 from vehicle.model import MissionItem, Mode
 
 PERIODIC_ROUND = 65535  # beacons outside any communication event
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_NAV_TAKEOFF = 22
+TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
 FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 
 
@@ -102,6 +105,7 @@ class CompanionAgent:
         self._next_control_s = 0.0
         self._airspeed_cmd = config.kin.speed_mps
         self._mission_started = False
+        self._launch_at_s: float | None = None  # catapult launch time of an assembly
 
     # ------------------------------------------------------------------ inputs
     def on_vehicle(self, data: bytes, now_s: float) -> None:
@@ -290,7 +294,18 @@ class CompanionAgent:
         own = run.poses0.get(self.id) or self.own_pose(run.plan_at_s)
         if own is None:
             return
-        if k == 0:
+        if k == 0 and run.kind == "assemble":
+            # Everyone starts from the catapult; the plan needs no one's telemetry.
+            pose = launch_pose(run)
+            poses = {i: pose for i in run.members}
+            error = self.executor.first_estimate(run, poses, self.id, True)
+            if error:
+                self._report(run.command_id, "failed", 1, detail=error)
+                self.run = None
+                return
+            run.final_round = 0
+            own = pose
+        elif k == 0:
             poses = {self.id: own}
             for i in run.members:
                 if i == self.id:
@@ -341,6 +356,10 @@ class CompanionAgent:
         mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
         self.link.upload_mission(mission, now_s)
         self._mission_started = False
+        self._launch_at_s = None
+        if run.kind == "assemble":
+            interval = float(run.body["launch"]["interval_s"])
+            self._launch_at_s = run.plan_at_s + launch_order(run).index(self.id) * interval
         self.last_run = run
         self.run = run if run.due_to_send(now_s + run.period_s) is not None else None
         metrics = {"planning_ms": run.planning_ms, "planned_arrival_s": outcome.arrival_s}
@@ -361,9 +380,8 @@ class CompanionAgent:
         if link.mission_status is not TransferStatus.ACCEPTED:
             return
         if not self._mission_started:
-            if link.state.mode != Mode.AUTO:
-                link.set_mode(Mode.AUTO, now_s)
-            self._mission_started = True
+            if not self._start_mission(now_s):
+                return
         pose = self.own_pose(now_s)
         if pose is None:
             return
@@ -381,6 +399,19 @@ class CompanionAgent:
         ):
             self.status.metrics["slot_error_m"] = float(np.hypot(*(flight.slot_at(now_s) - pose.xy)))
             self._report(self.status.command_id, "done", self.status.comm_rounds)
+
+    def _start_mission(self, now_s: float) -> bool:
+        """AUTO on the uploaded route; from the catapult: arm and launch at the launch time."""
+        link = self.link
+        if link.state.mode != Mode.AUTO:
+            link.set_mode(Mode.AUTO, now_s)
+        if self._launch_at_s is not None:
+            if now_s < self._launch_at_s:
+                return False
+            link.command(MAV_CMD_COMPONENT_ARM_DISARM, [1.0], now_s)
+            link.command(MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M], now_s)
+        self._mission_started = True
+        return True
 
     def _report(
         self,

@@ -33,6 +33,28 @@ SETTLE_M = 300.0
 LAYER_STEP_M = 35.0  # altitude between layers that keep crossing routes apart
 
 
+def launch_pose(run: PlanRun) -> Pose:
+    """Where an assembly's routes start: the catapult, on the launch heading."""
+    launch = run.body["launch"]
+    x, y = launch["point"]
+    return Pose(float(x), float(y), float(launch["heading_deg"]))
+
+
+def launch_order(run: PlanRun) -> list[int]:
+    """Members in launch order (the command's "order", else by id)."""
+    order = [int(i) for i in run.body.get("launch", {}).get("order", [])]
+    return order or sorted(run.members)
+
+
+def launch_offsets_m(run: PlanRun, ids: list[int], speed_mps: float) -> list[float]:
+    """Length committed before each member's route starts: launch delay * V (0 unless assembling)."""
+    if run.kind != "assemble":
+        return [0.0] * len(ids)
+    interval = float(run.body["launch"]["interval_s"])
+    order = launch_order(run)
+    return [order.index(i) * interval * speed_mps for i in ids]
+
+
 def layer_offset_m(layer: int) -> float:
     """Altitude offset of a layer: 0, +35, -35, +70, -70, ... metres."""
     return LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
@@ -47,12 +69,14 @@ class SwarmRoutes:
     slots_xy: FloatArray
     heading_deg: float
     layers: list[int]
+    offsets_m: list[float]
 
     def outcome(self, own_id: int, plan_at_s: float, speed_mps: float) -> PlanOutcome:
         if own_id not in self.ids:
             raise ValueError(f"aircraft {own_id} has no slot in the agreed plan")
         k = self.ids.index(own_id)
-        arrival = plan_at_s + self.routes[k].length_m / speed_mps
+        # A route with a committed offset (launch delay * V) starts that much later.
+        arrival = plan_at_s + (self.routes[k].length_m + self.offsets_m[k]) / speed_mps
         return PlanOutcome(
             self.routes[k], arrival, self.slots_xy[k], self.heading_deg, layer_offset_m(self.layers[k])
         )
@@ -109,6 +133,7 @@ class PlanExecutor:
             else:
                 _, _, method = formation_spec(run.body.get("formation"))
                 ids = sorted(poses)
+                assemble = run.kind == "assemble"
                 fp = plan_formation(
                     ids,
                     [poses[i] for i in ids],
@@ -116,6 +141,8 @@ class PlanExecutor:
                     self.kin,
                     heading_deg=run.heading_deg,
                     assignment=method,
+                    reference_xy=np.asarray(run.body["point"], dtype=float) if assemble else None,
+                    offsets_m=launch_offsets_m(run, ids, self.kin.speed_mps),
                 )
                 rel = to_plane(slot_offsets(run.spec, len(ids)), fp.heading_deg)
                 ref = np.mean([u.target.xy - rel[u.slot] for u in fp.uavs], axis=0)
@@ -159,20 +186,24 @@ class PlanExecutor:
         slot_xy = np.array([est.reference_xy + rel[est.slots[i]] for i in ids])
         targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]
         starts = [poses[i] for i in ids]
+        offsets = launch_offsets_m(run, ids, self.kin.speed_mps)
         # Excursions outward from the formation centre cross fewer other routes (as the planner does).
         sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0)).tolist()
-        sync = plan_synchronised_routes(starts, targets, self.kin, sides=sides)
+        sync = plan_synchronised_routes(starts, targets, self.kin, offsets, sides=sides)
         if est.common_length_m > sync.common_length_m + 1e-6:
-            margin = est.common_length_m - float(sync.needs_m.max())
-            sync = plan_synchronised_routes(starts, targets, self.kin, margin_m=margin, sides=sides)
+            margin = est.common_length_m - float((sync.needs_m + np.asarray(offsets)).max())
+            sync = plan_synchronised_routes(starts, targets, self.kin, offsets, margin_m=margin, sides=sides)
         ahead = SETTLE_M * unit(est.heading_deg)
         routes = [_extended(r, ahead) for r in sync.routes]
         if est.layers and all(i in est.layers for i in ids):
             layers = [est.layers[i] for i in ids]
         else:
-            sep = route_separation(routes, self.kin.turn_radius_m, self.kin.speed_mps, 2.0 * LAYER_STEP_M)
+            start_s = np.asarray(offsets) / self.kin.speed_mps
+            sep = route_separation(
+                routes, self.kin.turn_radius_m, self.kin.speed_mps, 2.0 * LAYER_STEP_M, start_s=start_s
+            )
             layers = altitude_layers(len(ids), sep.conflicts) if sep.conflicts else [0] * len(ids)
-        return SwarmRoutes(ids, routes, slot_xy + ahead, est.heading_deg, layers)
+        return SwarmRoutes(ids, routes, slot_xy + ahead, est.heading_deg, layers, offsets)
 
     def _avoid(self, run: PlanRun, poses: dict[int, Pose]) -> Any:
         b = run.body

@@ -25,7 +25,7 @@ from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID, Command, Progress
 from companion.net.stats import BusStats
 from companion.planning.types import Kinematics
-from swarm.scenario import Assemble, Avoid, Drop, Scenario, Switch
+from swarm.scenario import Assemble, Avoid, Drop, Launch, Scenario, Switch
 from swarm.tlog import TlogWriter
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
@@ -80,9 +80,13 @@ class CommandRecord:
     at_completion_m: list[float] = field(default_factory=list)
 
 
-def _timeline_entry(cmd: Assemble | Switch | Avoid | Drop) -> tuple[str, dict[str, Any]]:
+def _timeline_entry(
+    cmd: Assemble | Switch | Avoid | Drop, launch: Launch | None, count: int
+) -> tuple[str, dict[str, Any]]:
     body = cmd.model_dump(mode="json", exclude={"command"})
     kind = cmd.command
+    if isinstance(cmd, Assemble) and launch is not None:
+        body["launch"] = {**launch.model_dump(mode="json"), "order": list(range(1, count + 1))}
     if isinstance(cmd, Drop):
         body = {k: v for k, v in body.items() if k != "at_s" and v is not None}
     return kind, body
@@ -95,10 +99,6 @@ class LockstepRun:
         self.scenario = scenario
         self.options = options
         ac = scenario.aircraft
-        if ac.initial is None:
-            raise ValueError(
-                "the lockstep runtime needs aircraft.initial positions (launch is not supported yet)"
-            )
         self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
         net = scenario.network
@@ -124,10 +124,14 @@ class LockstepRun:
     def _make_node(self, aircraft_id: int) -> Node:
         sc = self.scenario
         ac = sc.aircraft
-        assert ac.initial is not None
-        x, y = ac.initial.positions[aircraft_id - 1]
-        h = ac.initial.heading_deg
-        heading = h[aircraft_id - 1] if isinstance(h, list) else h
+        if ac.initial is not None:
+            x, y = ac.initial.positions[aircraft_id - 1]
+            h = ac.initial.heading_deg
+            heading = h[aircraft_id - 1] if isinstance(h, list) else h
+            airborne: float | None = ac.altitude_m
+        else:
+            assert ac.launch is not None  # the scenario schema demands one of the two
+            (x, y), heading, airborne = ac.launch.point, ac.launch.heading_deg, None  # on the catapult
         lat, lon = self.frame.to_geodetic(x, y)
         aircraft = Aircraft(
             InitialState(
@@ -135,7 +139,7 @@ class LockstepRun:
                 lon_deg=lon,
                 alt_msl_m=sc.origin.alt_m,
                 heading_deg=heading,
-                airborne_alt_rel_m=ac.altitude_m,
+                airborne_alt_rel_m=airborne,
                 speed_mps=ac.speed_mps,
             )
         )
@@ -227,8 +231,9 @@ class LockstepRun:
                 node.bus.send(m, t)
             s = node.aircraft.state()
             x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
-            positions[k] = (x, y, s.alt_msl_m)
             node.bus.transport.set_position(node.id, x, y)
+            if s.in_air:  # aircraft waiting on the catapult are not flying yet
+                positions[k] = (x, y, s.alt_msl_m)
         self._check_safety(positions)
         if round(t / self.options.tick_s) % 20 == 0:
             self.samples.append((t, positions))
@@ -260,7 +265,7 @@ class LockstepRun:
                         rec.progress[msg.aircraft_id] = msg
 
     def _issue(self, index: int, cmd: Assemble | Switch | Avoid | Drop, t: float) -> None:
-        kind, body = _timeline_entry(cmd)
+        kind, body = _timeline_entry(cmd, self.scenario.aircraft.launch, len(self.nodes))
         members = tuple(n.id for n in self.nodes if n.alive)
         formation = body.get("formation") or body.get("reform")
         if isinstance(cmd, Drop):
