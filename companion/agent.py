@@ -379,9 +379,8 @@ class CompanionAgent:
             return
         if link.mission_status is not TransferStatus.ACCEPTED:
             return
-        if not self._mission_started:
-            if not self._start_mission(now_s):
-                return
+        if not self._mission_started and not self._start_mission(now_s):
+            return
         pose = self.own_pose(now_s)
         if pose is None:
             return
