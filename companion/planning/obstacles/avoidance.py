@@ -15,14 +15,11 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from itertools import product
 
 import numpy as np
 
-from companion.planning.assignment import assign_slots
-from companion.planning.formations import FormationSpec, slot_offsets, slot_positions
-from companion.planning.geometry import flown_length
-from companion.planning.obstacles.clearance import min_clearance_m, min_separation_m
+from companion.planning.formations import FormationSpec
+from companion.planning.obstacles.clearance import min_clearance_m
 from companion.planning.obstacles.crossing import AvoidanceInfeasible, Params, plan_crossing
 from companion.planning.obstacles.model import (
     Area,
@@ -32,14 +29,12 @@ from companion.planning.obstacles.model import (
     make_scene,
     travel_heading_deg,
 )
-from companion.planning.obstacles.paths import drop_collinear
-from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
+from companion.planning.obstacles.reform import reform_after_crossing
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
 __all__ = ["AvoidanceInfeasible", "AvoidancePlan", "SubFormation", "plan_avoidance"]
 
 _HEADING_TOL_DEG = 1e-3
-_REFORM_STRETCH = (1.0, 1.5, 2.0, 3.0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,32 +83,6 @@ def _check_inputs(starts: Sequence[Pose], kin: Kinematics, spacing_m: float, saf
     return heading
 
 
-def _reform(
-    exits: FloatArray,
-    heading: float,
-    reform: FormationSpec,
-    kin: Kinematics,
-    offsets: FloatArray,
-    ref_y: float,
-    frame: TravelFrame,
-    stretch: float,
-) -> tuple[list[Route], float]:
-    """Synchronised routes from the exit line into `reform`, offsets = transit lengths."""
-    n = len(exits)
-    along = slot_offsets(reform, n)[:, 0]
-    spread = float(np.max(np.abs(exits[:, 1] - ref_y)))
-    depth = float(along.max() - along.min())
-    ahead = stretch * max(4.0 * kin.min_leg_m, spread) + depth + float(along.max())
-    ref_local = frame.to_local(np.array([[exits[:, 0].max() + ahead, ref_y]]))[0]
-    slots = slot_positions(reform, n, ref_local, heading)
-    exit_local = frame.to_local(exits)
-    slot_of = assign_slots(exit_local, slots)
-    starts = [Pose(float(x), float(y), heading) for x, y in exit_local]
-    targets = [Pose(float(slots[k, 0]), float(slots[k, 1]), heading) for k in slot_of]
-    plan = plan_synchronised_routes(starts, targets, kin, offsets_m=offsets.tolist())
-    return plan.routes, plan.common_length_m
-
-
 def plan_avoidance(
     starts: Sequence[Pose],
     area: Area,
@@ -143,32 +112,11 @@ def plan_avoidance(
         raise ValueError("every start must be upstream of the area (before its entry edge)")
     params = Params(spacing_m, safety_m, omega, step_m)
     crossing = plan_crossing(xy, scene, kin, params)
-    transit = [frame.to_local(p) for p in crossing.paths]
-    offsets = np.array([flown_length(p, kin.turn_radius_m) for p in transit])
-    exits = np.array([p[-1] for p in crossing.paths])
     circles = circles_array(obstacles)
     ref_y = float(np.mean(xy[:, 1]))
-    notes: list[str] = []
-    best: tuple[tuple[bool, float], list[Route], float, float] | None = None
-    span = float(exits[:, 1].max() - exits[:, 1].min())
-    sides = (ref_y, float(exits[:, 1].max()) + span, float(exits[:, 1].min()) - span)
-    for stretch, y in product(_REFORM_STRETCH, sides):
-        try:
-            tails, common = _reform(exits, heading, reform, kin, offsets, y, frame, stretch)
-        except RouteInfeasible as exc:
-            notes.append(f"re-forming {stretch}x downstream: {exc}")
-            continue
-        routes = [_join(t, tail, kin) for t, tail in zip(transit, tails, strict=True)]
-        clear = min_clearance_m([r.waypoints for r in routes], circles, kin.turn_radius_m, step_m)
-        sep = min_separation_m([r.waypoints for r in routes], kin.turn_radius_m, step_m)
-        score = (clear >= safety_m - 1e-6, min(sep, 10.0 * safety_m))
-        if best is None or score > best[0]:
-            best = (score, routes, common, sep)
-        if score[0] and sep >= safety_m:
-            break
-    if best is None:
-        raise AvoidanceInfeasible("; ".join(notes) or "no re-forming route")
-    _, routes, common, sep = best
+    routes, common, sep, offsets, notes = reform_after_crossing(
+        crossing.paths, frame, reform, kin, circles, ref_y, safety_m, step_m
+    )
     owner = {m: g for g, grp in enumerate(crossing.groups) for m in grp.members}
     for i, r in enumerate(routes):
         r.meta.update(subformation=owner[i], transit_m=float(offsets[i]))
@@ -192,11 +140,3 @@ def plan_avoidance(
         passable=passable,
         notes=notes,
     )
-
-
-def _join(transit: FloatArray, tail: Route, kin: Kinematics) -> Route:
-    """Transit path + re-forming tail as one route (the joint is straight, so lengths add)."""
-    wps = drop_collinear(np.vstack([transit, tail.waypoints[1:]]))
-    length = flown_length(wps, kin.turn_radius_m)
-    meta: dict[str, object] = dict(tail.meta)
-    return Route(waypoints=wps, length_m=length, meta=meta)

@@ -20,6 +20,7 @@ from companion.planning.obstacles.gates import build_gates
 from companion.planning.obstacles.model import Scene
 from companion.planning.obstacles.split import Option, split_by_capacity
 from companion.planning.obstacles.transit import (
+    approach_part,
     around_lane_y,
     exit_line_m,
     extend_to,
@@ -83,8 +84,8 @@ def _slot(ch: Channel | None, side: int, scene: Scene, p: Params, cap: int) -> O
 class _Builder:
     """Builds lanes and transit paths for one split; remembers what could not be built."""
 
-    def __init__(self, xy: FloatArray, scene: Scene, kin: Kinematics, p: Params) -> None:
-        self.xy, self.scene, self.kin, self.p = xy, scene, kin, p
+    def __init__(self, xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, verify: bool) -> None:
+        self.xy, self.scene, self.kin, self.p, self.verify = xy, scene, kin, p, verify
         self._hull_cache: dict[tuple[int, int], list[FloatArray] | None] = {}
 
     def hull(self, index: int, ch: Channel, k: int) -> list[FloatArray] | None:
@@ -117,7 +118,7 @@ class _Builder:
             path = join_lane(self.xy[m], lane, self.kin)
             if path is None:
                 return None
-            if self.unsafe(path):
+            if self.verify and self.unsafe(approach_part(path, lane, self.kin)):  # lanes are clear
                 return None
             out.append(path)
         return out
@@ -131,13 +132,17 @@ def _feasible_lanes(b: _Builder, index: int, ch: Channel, p: Params) -> int:
     return k
 
 
-def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params) -> Crossing:
-    """Split the swarm (start positions xy, travel frame, heading +x) over channels and fly-arounds."""
+def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, verify: bool = True) -> Crossing:
+    """Split the swarm (start positions xy, travel frame, heading +x) over channels and fly-arounds.
+
+    verify=False skips the flown-path checks of approaches and of separation (lanes are still
+    built clear): the construction alone, as the paper times it; plan_avoidance always verifies.
+    """
     n = len(xy)
     channels = hull_channels(build_gates(scene), scene, p.spacing_m, p.safety_m, p.omega)
     channels += strip_channels(scene, p.spacing_m, p.safety_m, p.omega)
     channels.sort(key=lambda c: c.entry_y_m if c.band_m is None else 0.5 * sum(c.band_m))
-    b = _Builder(xy, scene, kin, p)
+    b = _Builder(xy, scene, kin, p, verify)
     slots: list[Channel | None] = [None, *channels, None]
     caps = [-1] + [_feasible_lanes(b, i, ch, p) for i, ch in enumerate(channels)] + [-1]
     ref = float(np.mean(xy[:, 1]))
@@ -160,9 +165,13 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params) -> C
         if failed is None:
             x_exit = exit_line_m(list(paths.values()), scene, kin, p.safety_m)
             ordered = [extend_to(paths[i], x_exit) for i in range(n)]
-            pairs = close_pairs(ordered, kin.turn_radius_m, p.step_m, p.separation_m)
-            tails = [i for i in range(n) if b.unsafe(ordered[i][-2:])]
-            pairs = np.vstack([np.array([[i, i] for i in tails], dtype=int).reshape(-1, 2), pairs])
+            if not b.verify:
+                pairs = np.zeros((0, 2), dtype=int)
+            else:
+                pairs = close_pairs(ordered, kin.turn_radius_m, 2.0 * p.step_m, p.separation_m)
+                ext = [np.vstack([paths[i][-1], ordered[i][-1]]) for i in range(n)]
+                tails = [i for i, e in enumerate(ext) if e[1, 0] > e[0, 0] + 1e-6 and b.unsafe(e)]
+                pairs = np.vstack([np.array([[i, i] for i in tails], dtype=int).reshape(-1, 2), pairs])
             if len(pairs) == 0:
                 groups = [Group(_kind(slots[j], j), split[j], lines[j]) for j in sorted(lines)]
                 return Crossing(groups, ordered, x_exit, channels)

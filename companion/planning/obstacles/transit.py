@@ -128,6 +128,22 @@ def join_lane(start_xy: FloatArray, lane: FloatArray, kin: Kinematics) -> FloatA
     return None if flyable_problems(pts, kin) else pts
 
 
+def approach_part(path: FloatArray, lane: FloatArray, kin: Kinematics) -> FloatArray:
+    """The part of a joined path before its lane: start, dogleg, and the leg onto the lane.
+
+    The last leg is cut at R + d_s (more than any tangent), so its corner arcs are the flown
+    ones; what follows is the lane, whose clearance its builder has already checked.
+    """
+    hit = np.flatnonzero(np.all(np.abs(path - lane[1]) < 1e-6, axis=1))
+    if len(hit) == 0:
+        return path
+    i = int(hit[0])
+    leg = path[i] - path[i - 1]
+    length = float(np.hypot(*leg))
+    cut = path[i - 1] + leg * min(1.0, (kin.turn_radius_m + kin.min_leg_m) / length)
+    return np.vstack([path[:i], cut])
+
+
 def extend_to(path: FloatArray, x_exit_m: float) -> FloatArray:
     """Continue the path's last leg (heading +x) to the exit line."""
     if x_exit_m <= path[-1, 0] + 1e-6:
