@@ -191,3 +191,18 @@ def test_fbwa_cruise_and_manual() -> None:
     samples, _ = fly(ac, 10.0)
     assert ac.state().mode == Mode.MANUAL and ac.state().in_air
     assert ac.fdm.nodes.get(Prop.AP_ATTITUDE_HOLD) == 0.0
+
+
+def test_waypoint_acceptance_radius_from_param2() -> None:
+    """A final waypoint is reached within its param2 radius (else WP_RADIUS), or abeam."""
+    where = {}
+    for radius in (0.0, 200.0):
+        ac = airborne()
+        items = waypoint_mission(ac.frame.to_geodetic, 47.0, 8.0, [(1500.0, 0.0)], 300.0)
+        items[1].param2 = radius
+        ac.set_mission(items)
+        ac.set_mode(Mode.AUTO)
+        samples, _ = fly(ac, 80.0, until=lambda ev: 1 in reached(ev))
+        where[radius] = samples[-1].x_east_m
+    assert 1500.0 - 30.0 < where[0.0] < 1500.0 - 30.0 + 7.0  # detected at 10 Hz, sampled after the step
+    assert 1500.0 - 200.0 < where[200.0] < 1500.0 - 200.0 + 7.0

@@ -56,6 +56,7 @@ class Autopilot:
         self.demands = Demands()
         self.events: list[Event] = []
         self._corner: Corner | None = None  # corner of the current AUTO leg's end
+        self._accept_m = 0.0
         self._target_xy = (0.0, 0.0)
         self._tuning = Tuning()
         self._auto_after_takeoff = False
@@ -216,6 +217,8 @@ class Autopilot:
                 free = math.hypot(wx - ax, wy - ay) - (entry.tangent_m if entry is not None else 0.0)
                 exit_corner = make_corner(ax, ay, wx, wy, nx, ny, self.params.get("TURN_RADIUS"), free)
         self._corner = exit_corner
+        # NAV_WAYPOINT param2: acceptance radius (0 or not a number: WP_RADIUS)
+        self._accept_m = item.param2 if math.isfinite(item.param2) and item.param2 > 0.0 else 0.0
         self.leg = Leg(ax, ay, wx, wy, entry, exit_corner)
 
     def _just_passed(self, nav: NavInput, wx: float, wy: float) -> bool:
@@ -289,7 +292,8 @@ class Autopilot:
         """Lateral acceleration demand of the active mode (right positive, m/s^2)."""
         period, damping = tu.l1_period_s, tu.l1_damping
         if self.leg is not None:
-            out = self.leg.update(nav.x_m, nav.y_m, nav.ve_mps, nav.vn_mps, period, damping, tu.wp_radius_m)
+            accept = self._accept_m if self.mode == Mode.AUTO and self._accept_m > 0.0 else tu.wp_radius_m
+            out = self.leg.update(nav.x_m, nav.y_m, nav.ve_mps, nav.vn_mps, period, damping, accept)
             self.nav.xtrack_error_m = out.xtrack_m
             if out.reached:
                 self._leg_done(nav)
