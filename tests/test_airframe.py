@@ -85,3 +85,20 @@ def test_missing_property_is_a_clear_error() -> None:
     fdm = Fdm()
     with pytest.raises(KeyError, match="does not exist"):
         PropertyNodes(fdm.exec, (Prop.LAT_DEG, "no/such-property"))  # type: ignore[arg-type]
+
+
+def test_stall_alpha_is_reached_only_below_16_mps() -> None:
+    """Power off, nose raised slowly: the 13 deg stall angle comes at about 15.4 m/s."""
+    fdm = Fdm()
+    fdm.start(47.0, 8.0, 300.0, 0.0, 90.0, 25.0)
+    n = fdm.nodes
+    n.set(Prop.AP_ATTITUDE_HOLD, 1.0)
+    n.set(Prop.THROTTLE_CMD, 0.0)
+    stall_mps = None
+    for i in range(6000):
+        n.set(Prop.AP_PITCH_CMD_RAD, math.radians(min(2.0 + i * 0.004, 25.0)))
+        fdm.run()
+        if n.get(Prop.ALPHA_DEG) >= 13.0:
+            stall_mps = n.get(Prop.VT_FPS) * M_PER_FT
+            break
+    assert stall_mps is not None and 14.0 < stall_mps < 16.5
