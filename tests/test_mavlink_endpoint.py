@@ -235,6 +235,16 @@ def test_param_set_answer_reaches_every_link(setup) -> None:
         assert [(v.param_id, v.param_value) for v in values] == [("WP_RADIUS_M", 80.0)]
 
 
+def test_unencodable_state_costs_messages_not_the_vehicle(setup) -> None:
+    aircraft, endpoint, client = setup
+    aircraft.step(1.0)
+    aircraft.state().lat_deg = math.nan  # e.g. a diverged FDM: int() of NaN fails
+    got = client.pump(endpoint.poll(1.0))
+    names = {m.get_type() for m in got}
+    assert "ATTITUDE" in names and "HEARTBEAT" in names
+    assert "GLOBAL_POSITION_INT" not in names and endpoint._telemetry.build_errors >= 2
+
+
 def test_closed_link_gets_nothing(setup) -> None:
     aircraft, endpoint, _client = setup
     endpoint.close_link("gcs")

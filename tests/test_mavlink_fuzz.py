@@ -8,9 +8,11 @@ from __future__ import annotations
 import math
 import random
 
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import Client, of_type
+from tests.mavlink_support import Client, KinematicAircraft, of_type
 from vehicle.aircraft import Aircraft
 from vehicle.mavlink import MavlinkEndpoint
 from vehicle.model import InitialState, Mode
@@ -120,5 +122,76 @@ def test_hostile_bytes_while_flying_a_mission() -> None:
     assert min_alt > 270.0 and max_alt < 330.0
     assert len(aircraft.mission()) == 4 and aircraft.params.get("ROLL_LIMIT_DEG") == 30.0
     assert endpoint.stats.frames_bad > 20
+    assert endpoint.stats.handler_errors == 0
     refusals = [m.result for m in of_type(attacker.received, "COMMAND_ACK")]
     assert refusals and M.MAV_RESULT_ACCEPTED not in refusals
+
+
+_HANDLED = [
+    M.MAVLink_command_long_message, M.MAVLink_command_int_message, M.MAVLink_set_mode_message,
+    M.MAVLink_set_position_target_global_int_message, M.MAVLink_request_data_stream_message,
+    M.MAVLink_timesync_message, M.MAVLink_mission_count_message, M.MAVLink_mission_item_int_message,
+    M.MAVLink_mission_item_message, M.MAVLink_mission_request_list_message,
+    M.MAVLink_mission_request_int_message, M.MAVLink_mission_request_message, M.MAVLink_mission_ack_message,
+    M.MAVLink_mission_clear_all_message, M.MAVLink_mission_set_current_message,
+    M.MAVLink_param_request_list_message, M.MAVLink_param_request_read_message, M.MAVLink_param_set_message,
+]  # fmt: skip
+_INT_BITS = {
+    "uint8_t": (8, False), "int8_t": (8, True), "uint16_t": (16, False), "int16_t": (16, True),
+    "uint32_t": (32, False), "int32_t": (32, True), "uint64_t": (64, False), "int64_t": (64, True),
+}  # fmt: skip
+
+
+def _field(ftype: str, length: int) -> st.SearchStrategy:
+    """Any value the wire can carry for one field (NaN and infinities included)."""
+    base_type = ftype.split("[")[0]
+    if base_type == "char":
+        return st.binary(max_size=length)
+    if base_type in ("float", "double"):
+        base: st.SearchStrategy = st.floats(width=32 if base_type == "float" else 64)
+    else:
+        bits, signed = _INT_BITS[base_type]
+        low, high = (-(2 ** (bits - 1)), 2 ** (bits - 1) - 1) if signed else (0, 2**bits - 1)
+        base = st.one_of(st.integers(low, high), st.sampled_from([low, high, 0, 1, VID]))
+    return st.lists(base, min_size=length, max_size=length) if length > 1 else base
+
+
+_TARGETS = {  # mostly addressed to us, so the handlers behind the address check really run
+    "target_system": st.sampled_from([VID, VID, VID, 0, 3]),
+    "target_component": st.sampled_from([1, 1, 0, 7]),
+}
+
+
+def _message(cls: type) -> st.SearchStrategy:
+    # fieldtypes are in declaration order, array_lengths in wire order: orders maps one to the other.
+    fields = [
+        _TARGETS[name] if name in _TARGETS else _field(t, cls.array_lengths[cls.orders[i]])
+        for i, (name, t) in enumerate(zip(cls.fieldnames, cls.fieldtypes, strict=True))
+    ]
+    return st.tuples(st.just(cls), st.tuples(*fields))
+
+
+_BATCHES = st.lists(st.one_of(*[_message(cls) for cls in _HANDLED]), min_size=1, max_size=8)
+
+
+def test_any_handled_message_with_any_field_values_never_breaks_a_handler() -> None:
+    """Every message type we handle, with arbitrary (CRC-valid) field values: no handler raises."""
+    aircraft = KinematicAircraft()
+    endpoint = MavlinkEndpoint(aircraft, VID)
+    encoder = M.MAVLink(None, 255, 190)
+    answers = Client(endpoint, "fuzz")
+    clock = [0.0]
+
+    @settings(max_examples=400, deadline=None)
+    @given(batch=_BATCHES)
+    def run(batch: list) -> None:
+        for cls, values in batch:
+            clock[0] += 0.05
+            endpoint.receive("fuzz", bytes(cls(*values).pack(encoder)), clock[0])
+            aircraft.step(clock[0])
+            answers.pump(endpoint.poll(clock[0]))
+        assert endpoint.stats.handler_errors == 0
+
+    run()
+    kinds = {m.get_type() for m in answers.received}
+    assert {"COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE", "TIMESYNC", "MISSION_COUNT"} <= kinds

@@ -47,6 +47,7 @@ class EndpointStats:
     frames_in: int = 0
     frames_bad: int = 0
     messages_out: int = 0
+    handler_errors: int = 0
 
 
 class MavlinkEndpoint:
@@ -124,7 +125,10 @@ class MavlinkEndpoint:
                 continue
             handler = self._handlers.get(msg.get_msgId())
             if handler is not None:
-                handler(link_id, msg, now_s)
+                try:
+                    handler(link_id, msg, now_s)
+                except Exception:  # a handler bug must not take the aircraft down; tests assert 0
+                    self.stats.handler_errors += 1
 
     def _addressed_to_us(self, msg: Message) -> bool:
         target_system = getattr(msg, "target_system", 0)
@@ -186,7 +190,8 @@ class MavlinkEndpoint:
                 data = encoded.get(msg_id)
                 if data is None:
                     data = encoded[msg_id] = telemetry.build(msg_id)
-                out.append((link_id, data))
+                if data:
+                    out.append((link_id, data))
             due = streams.earliest_due_s()
             if due < next_due:
                 next_due = due
@@ -259,7 +264,10 @@ class MavlinkEndpoint:
             extra.append(identity.autopilot_version(self._mav, self.system_id))
         elif self._telemetry.can_build(msg_id):
             self._telemetry.refresh()
-            extra.append(self._telemetry.build(msg_id))
+            data = self._telemetry.build(msg_id)
+            if not data:
+                return Outcome(M.MAV_RESULT_FAILED, f"request message: {msg_id} cannot be encoded now")
+            extra.append(data)
         else:
             return denied(f"request message: {msg_id} not available")
         return ACCEPTED

@@ -10,6 +10,7 @@ definitions (1e7 degrees, millimetres, cm/s, centidegrees); the conversions live
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -78,6 +79,7 @@ class TelemetrySource:
         self.state: VehicleState = aircraft.state()
         self._nav: NavStatus | None = None
         self.comm_drop_rate = 0.0  # 0..1, fraction of received frames that were bad
+        self.build_errors = 0
         self._builders: dict[int, Callable[[], bytes]] = {
             mavlink2.MAVLINK_MSG_ID_HEARTBEAT: self._heartbeat,
             mavlink2.MAVLINK_MSG_ID_SYS_STATUS: self._sys_status,
@@ -106,8 +108,16 @@ class TelemetrySource:
         self._nav = None
 
     def build(self, msg_id: int) -> bytes:
-        """Wire bytes of message `msg_id` from the state read by the last `refresh`."""
-        return self._builders[msg_id]()
+        """Wire bytes of message `msg_id` from the state read by the last `refresh`.
+
+        b"" (and a count in `build_errors`) when the state cannot be encoded, e.g. a NaN that
+        an integer field cannot hold: one bad value must cost one message, not the vehicle.
+        """
+        try:
+            return self._builders[msg_id]()
+        except (ValueError, OverflowError, struct.error):
+            self.build_errors += 1
+            return b""
 
     # builders ---------------------------------------------------------------------------------
     def _heartbeat(self) -> bytes:
