@@ -5,7 +5,9 @@
    routes, against one step of the classical consensus-control baseline;
 2. communication rounds to 1 m formation error in the 6.3.2 case (18 %, 9 % link failures),
    median over seeds, for the paper's update (drop lost messages), last known states (dead
-   reckoning) and relayed first-round states, against classical consensus control (Table 6).
+   reckoning) and relayed first-round states, against classical consensus control (Table 6),
+   with the wall time of planning the whole switch (ours: plan_formation for the swarm; the
+   baseline: its whole control run), as in Table 6's "total running time".
 
 Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20]
 """
@@ -22,7 +24,7 @@ import numpy as np
 from companion.planning.baselines.consensus_control import consensus_correction, run_consensus_control
 from companion.planning.consensus import Fill, formation_waypoint, link_mask, simulate_consensus
 from companion.planning.formations import FormationSpec, slot_positions
-from companion.planning.plan import adaptive_forward_m
+from companion.planning.plan import adaptive_forward_m, plan_formation
 from companion.planning.routes import plan_synchronised_routes
 from companion.planning.types import Kinematics, Pose
 
@@ -95,19 +97,26 @@ def bench_rounds(n: int, seeds: int, baseline_seeds: int) -> dict[str, object]:
         medians[name] = float(np.median([k for k in rounds if k is not None]))
         out[f"{name}_median"] = medians[name]
         out[f"{name}_max"] = max(k for k in rounds if k is not None)
-    base = [
-        run_consensus_control(
-            x, np.full(n, 90.0), r, 90.0, KIN, LOSSES, np.random.default_rng(s), max_rounds=20000
+    cap = 20000
+    base_rounds, base_ms = [], []
+    for seed in range(baseline_seeds):
+        t0 = time.perf_counter()
+        run = run_consensus_control(
+            x, np.full(n, 90.0), r, 90.0, KIN, LOSSES, np.random.default_rng(seed), max_rounds=cap
         )
-        for s in range(baseline_seeds)
-    ]
-    reached = [b.rounds_to_tol for b in base if b.rounds_to_tol is not None]
+        base_ms.append((time.perf_counter() - t0) * 1e3)
+        base_rounds.append(cap if run.rounds_to_tol is None else run.rounds_to_tol)
+    starts = [Pose(float(a), float(b), 90.0) for a, b in x]
+    spec = FormationSpec("v", 100.0, 45.0)
+    ours_ms = _time_ms(lambda: plan_formation(range(n), starts, spec, KIN, losses=LOSSES, seed=1), 5)
     out["baseline_seeds"] = baseline_seeds
-    out["baseline_reached"] = len(reached)
-    out["baseline_median"] = float(np.median(reached)) if reached else None
-    out["baseline_cap"] = 20000
-    if reached:
-        out["ratio_baseline_to_paper_drop"] = round(float(np.median(reached)) / medians["paper_drop"], 1)
+    out["baseline_not_reached_by_cap"] = sum(k >= cap for k in base_rounds)
+    out["baseline_cap"] = cap
+    base_median = float(np.median(base_rounds))  # a lower bound when runs hit the cap
+    out["baseline_median"] = base_median
+    out["ratio_baseline_to_paper_drop"] = round(base_median / medians["paper_drop"], 1)
+    out["whole_switch_ms_ours"] = round(ours_ms, 2)  # consensus rounds + D + routes + separation
+    out["whole_switch_ms_baseline"] = round(float(np.median(base_ms)), 2)
     out["target_median_rounds"] = 2
     return out
 
