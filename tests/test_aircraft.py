@@ -206,3 +206,21 @@ def test_waypoint_acceptance_radius_from_param2() -> None:
         where[radius] = samples[-1].x_east_m
     assert 1500.0 - 30.0 < where[0.0] < 1500.0 - 30.0 + 7.0  # detected at 10 Hz, sampled after the step
     assert 1500.0 - 200.0 < where[200.0] < 1500.0 - 200.0 + 7.0
+
+
+def test_leading_do_change_speed_applies_and_auto_after_completion_restarts() -> None:
+    ac = airborne()
+    items = waypoint_mission(ac.frame.to_geodetic, 47.0, 8.0, [(600.0, 0.0), (1200.0, 0.0)], 300.0)
+    items.insert(1, MissionItem(1, 178, param2=26.0))
+    for seq, item in enumerate(items):
+        item.seq = seq
+    assert ac.set_mission(items).accepted and ac.mission_current == 2
+    assert ac.set_mode(Mode.AUTO).accepted
+    _, events = fly(ac, 80.0)
+    assert reached(events) == [2, 3]
+    assert ac.state().airspeed_mps == pytest.approx(26.0, abs=0.5)
+    ac.set_airspeed(30.0)
+    assert ac.set_mode(Mode.AUTO).accepted  # after "Mission complete": from the start again
+    assert ac.mission_current == 2
+    fly(ac, 20.0)
+    assert ac.state().airspeed_mps == pytest.approx(26.0, abs=0.5)

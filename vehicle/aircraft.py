@@ -286,11 +286,12 @@ class Aircraft:
         if mode == Mode.AUTO and not self.ap.mission.flyable:
             return CommandResult.denied("AUTO needs a mission with at least one NAV item")
         if mode == Mode.AUTO and self._armed:
-            first = self.ap.mission.first_nav(max(self.ap.mission.current, 1))
+            first = self.ap.mission.current if self.ap.mission.current >= 1 else self.ap.mission.peek_nav(0)
             if first is not None and self.ap.mission.items[first].command == ms.NAV_TAKEOFF:
                 self.ap.mission.current = first
                 self._launch(ms.alt_rel_m(self.ap.mission.items[first], self.home.alt_msl_m), auto_after=True)
                 self.ap.mode = Mode.AUTO
+                self.ap.apply_leading_do()
                 self.ap.say("Mode AUTO")
                 return CommandResult.ok()
         self.ap.mode = mode

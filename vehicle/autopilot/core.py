@@ -62,6 +62,7 @@ class Autopilot:
         self._auto_after_takeoff = False
         self._takeoff_alt_m = 0.0
         self._mission_done = False
+        self._leading_do_pending = False
         self._last = NavInput()
 
     # ------------------------------------------------------------------ commands
@@ -72,6 +73,7 @@ class Autopilot:
         if mode == Mode.AUTO and not self.mission.flyable:
             return CommandResult.denied("AUTO needs a mission with at least one NAV item")
         self._last = nav
+        restart = self._mission_done  # AUTO after a completed mission flies it again from the start
         self.mode = mode
         self.leg = None
         self.loiter = None
@@ -83,8 +85,11 @@ class Autopilot:
         elif mode == Mode.CRUISE:
             self._hold_course(nav)
         elif mode == Mode.AUTO:
-            if self.mission.current < 1:
-                self.mission.current = self.mission.first_nav(1, self._apply_do) or 0
+            if restart or self.mission.current < 1:
+                self.mission.load(self.mission.items)  # fresh DO_JUMP counters
+                self.mission.current = self.mission.peek_nav(0) or 0
+                self._leading_do_pending = True
+            self.apply_leading_do()
             self._start_item(nav, None)
         elif mode == Mode.TAKEOFF:
             self._begin_takeoff(nav, self.params.get("TKOFF_ALT"), auto_after=False)
@@ -118,13 +123,23 @@ class Autopilot:
         if reason:
             return CommandResult.denied(reason)
         self.mission.load(items)
-        self.mission.current = self.mission.first_nav(1) or 0 if len(items) > 1 else 0
+        self.mission.current = (self.mission.peek_nav(0) or 0) if len(items) > 1 else 0
+        self._leading_do_pending = True
+        self._mission_done = False
         if self.mode == Mode.AUTO:
             if not self.mission.flyable:
                 self._loiter_here(nav)
             else:
+                self.apply_leading_do()
                 self._start_item(nav, None)
         return CommandResult.ok()
+
+    def apply_leading_do(self) -> None:
+        """DO items before the first NAV item take effect when the mission starts."""
+        if self._leading_do_pending:
+            self._leading_do_pending = False
+            for item in self.mission.items[1 : self.mission.current]:
+                self._apply_do(item)
 
     def set_mission_current(self, seq: int, nav: NavInput) -> CommandResult:
         if not 1 <= seq < len(self.mission.items):
@@ -319,7 +334,9 @@ class Autopilot:
             self._advance(nav)
         elif self._auto_after_takeoff and self.mission.flyable:
             self.mode = Mode.AUTO
-            self.mission.current = self.mission.first_nav(max(self.mission.current, 1), self._apply_do) or 0
+            if self.mission.current < 1:
+                self.mission.current = self.mission.peek_nav(0) or 0
+            self.apply_leading_do()
             if self.mission.items[self.mission.current].command == ms.NAV_TAKEOFF:
                 self._advance(nav)
             else:
