@@ -6,7 +6,8 @@ error on straight legs, airspeed and altitude error after the first turn has set
 achieved radius of every corner arc against the commanded TURN_RADIUS, and the flown length
 against the planner's model (lines + tangent arcs). A last line measures throughput: bare
 JSBSim steps/s of the model at the FDM rate, against the whole Aircraft (FDM + autopilot,
-with and without a state() read at 10 Hz) in the same run.
+with and without a state() read at 10 Hz) in the same run, and a fleet line: 100 aircraft
+stepped together in one process (the lockstep runtime's vehicle share of the budget).
 
     .venv/bin/python benchmarks/flight_quality.py [--radius 300] [--speed 30]
 """
@@ -165,17 +166,44 @@ def throughput(sim_s: float = 60.0, rounds: int = 3) -> dict:
     }
 
 
+def fleet(count: int, sim_s: float = 10.0) -> dict:
+    """`count` aircraft in one process stepped together on one simulated clock at 10 Hz."""
+    fleet_ = [
+        Aircraft(InitialState(lat_deg=47.0 + 0.001 * i, airborne_alt_rel_m=300.0, heading_deg=90.0))
+        for i in range(count)
+    ]
+    t = 0.0
+    c0 = time.process_time()
+    for _ in range(int(sim_s / DT_S)):
+        t += DT_S
+        for ac in fleet_:
+            ac.step(t)
+            ac.state()
+    cpu = time.process_time() - c0
+    return {
+        "bench": "fleet",
+        "aircraft": count,
+        "sim_s": sim_s,
+        "cpu_s": round(cpu, 3),
+        "realtime_factor": round(sim_s / cpu, 2),
+        "cpu_ms_per_aircraft_sim_s": round(1000.0 * cpu / (count * sim_s), 3),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--radius", type=float, default=300.0, help="TURN_RADIUS, m")
     parser.add_argument("--speed", type=float, default=30.0, help="airspeed, m/s")
     parser.add_argument("--wind", type=float, default=5.0, help="also fly in this east wind, m/s (0: skip)")
+    parser.add_argument("--fleet", type=int, default=100, help="aircraft in the fleet line (0: skip)")
     args = parser.parse_args()
     winds = [0.0] + ([args.wind] if args.wind else [])
     for wind in winds:
         for name, pts in MISSIONS.items():
             print(json.dumps(fly(name, pts, args.radius, args.speed, wind)), flush=True)
     print(json.dumps(throughput()), flush=True)
+    if args.fleet:
+        print(json.dumps(fleet(args.fleet)), flush=True)
 
 
 if __name__ == "__main__":
