@@ -166,6 +166,18 @@ def test_commands_for_other_systems_ignored(setup) -> None:
     assert not aircraft.state().armed
 
 
+def test_own_frames_echoed_back_are_ignored(setup) -> None:
+    aircraft, endpoint, _ = setup
+    echo = Client(endpoint, link_id="loop", system_id=7)
+    echo.mav.srcComponent = 1  # exactly our identity: a routing loop, not a peer
+    echo.send(echo.mav.command_long_encode(7, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0), 0)
+    assert not of_type(echo.pump(endpoint.poll(0)), "COMMAND_ACK") and not aircraft.state().armed
+    companion = Client(endpoint, link_id="companion", system_id=7)
+    companion.mav.srcComponent = 191  # same system, companion component: a real peer
+    arm = companion.mav.command_long_encode(7, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    assert _ack(companion.exchange(arm, 0), M.MAV_CMD_COMPONENT_ARM_DISARM) == M.MAV_RESULT_ACCEPTED
+
+
 def test_reposition_and_position_target(setup) -> None:
     aircraft, _, client = setup
     reposition = client.mav.command_int_encode(

@@ -131,6 +131,9 @@ class MavlinkEndpoint:
                     self.stats.handler_errors += 1
 
     def _addressed_to_us(self, msg: Message) -> bool:
+        """Targeted at us (or broadcast), and not our own frames echoed back by a loop."""
+        if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
+            return False
         target_system = getattr(msg, "target_system", 0)
         if target_system not in (0, self.system_id):
             return False
