@@ -32,6 +32,7 @@ from vehicle.model import (
     MissionItem,
     Mode,
     NavStatus,
+    ParamStore,
     VehicleState,
 )
 from vehicle.params import Params
@@ -56,7 +57,9 @@ class Aircraft:
             raise ValueError(f"initial position ({initial.lat_deg}, {initial.lon_deg}) is out of range")
         self.initial = initial
         self.home = Home(initial.lat_deg, initial.lon_deg, initial.alt_msl_m)
-        self.params = Params(path=params_path)
+        self.param_store = Params(path=params_path)
+        # typed as the Protocol's ParamStore so `Aircraft` satisfies `AircraftControl` as it is
+        self.params: ParamStore = self.param_store
         self.frame = LocalFrame(initial.lat_deg, initial.lon_deg)
         self.fdm = Fdm()
         self._dt_s = self.fdm.dt_s
@@ -71,7 +74,7 @@ class Aircraft:
         )
         self.trim = cruise
         self.ap = Autopilot(
-            self.params,
+            self.param_store,
             initial.alt_msl_m,
             self.frame.to_local,
             math.radians(cruise.pitch_deg),
