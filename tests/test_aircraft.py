@@ -224,3 +224,13 @@ def test_leading_do_change_speed_applies_and_auto_after_completion_restarts() ->
     assert ac.mission_current == 2
     fly(ac, 20.0)
     assert ac.state().airspeed_mps == pytest.approx(26.0, abs=0.5)
+
+
+def test_speed_changes_keep_the_altitude() -> None:
+    """TECS trades through throttle: 30 -> 22 -> 34 m/s with the altitude held within 2.5 m."""
+    ac = airborne()
+    for speed in (22.0, 34.0):
+        assert ac.set_airspeed(speed).accepted
+        samples, _ = fly(ac, 30.0)
+        assert max(abs(s.alt_rel_m - 300.0) for s in samples) < 2.5
+        assert all(abs(s.airspeed_mps - speed) < 0.5 for s in samples[250:])

@@ -20,6 +20,11 @@ from vehicle.autopilot.lateral import GRAVITY_MPS2
 # / 25 kg (docs/airframe.md).
 SPECIFIC_POWER_PER_THROTTLE_WPKG = 90.0
 _VDOT_MAX_MPS2 = 1.5
+# Energy rates the airframe can really make (measured, docs/airframe.md): about 6.5 m/s climb
+# at full throttle, about 3 m/s sink gliding at idle, both at 30 m/s. Speed changes may use
+# half of them (ArduPlane's rule), so a deceleration does not outrun idle drag and balloon.
+_STE_RATE_MAX_WPKG = 9.80665 * 6.0
+_STE_RATE_MIN_WPKG = -9.80665 * 3.0
 _VDOT_FILTER = 0.5  # first-order smoothing of the measured airspeed rate (per update)
 
 
@@ -81,7 +86,9 @@ class Tecs:
         v = max(v_mps, 5.0)
         tc = cfg.time_const_s
         hdot_dem = _clip((h_dem_m - h_m) / tc, -cfg.sink_max_mps, cfg.climb_max_mps)
-        vdot_dem = _clip(2.0 * (v_dem_mps - v_mps) / tc, -_VDOT_MAX_MPS2, _VDOT_MAX_MPS2)
+        vdot_lo = max(-_VDOT_MAX_MPS2, 0.5 * _STE_RATE_MIN_WPKG / v)
+        vdot_hi = min(_VDOT_MAX_MPS2, 0.5 * _STE_RATE_MAX_WPKG / v)
+        vdot_dem = _clip(2.0 * (v_dem_mps - v_mps) / tc, vdot_lo, vdot_hi)
         # total energy -> throttle
         ste_rate_dem = g * hdot_dem + v * vdot_dem
         ste_rate_err = ste_rate_dem - (g * climb_mps + v * vdot)
