@@ -87,3 +87,21 @@ def test_mean_heading_wraps() -> None:
     assert mean_heading_deg([350.0, 10.0]) == pytest.approx(0.0, abs=1e-9)
     with pytest.raises(ValueError):
         mean_heading_deg([0.0, 180.0])
+
+
+def test_launched_swarm_assembles_without_conflicts_by_choosing_the_launch_order() -> None:
+    """Aircraft launched from one point: every slot order is as short, so the planner picks one
+    whose routes nest (shared prefix in trail, parting late) and needs no altitude layers."""
+    offsets = [5.0 * k * KIN.speed_mps for k in range(12)]
+    for shape in ("inverted_v", "v"):
+        plan = plan_formation(
+            range(1, 13),
+            [Pose(0.0, 0.0, 90.0)] * 12,
+            FormationSpec(shape),
+            KIN,
+            reference_xy=np.array([0.0, 2000.0]),
+            offsets_m=offsets,
+        )
+        assert plan.separation.conflicts == [] and plan.separation.min_m >= 50.0
+        assert plan.resolution in ("none", "assignment")
+        assert {u.altitude_layer for u in plan.uavs} == {0}

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.planning.assignment import assign_slots
 from companion.planning.consensus import Fill, simulate_consensus
@@ -51,7 +52,7 @@ class FormationPlan:
     comm_rounds: int
     formation_error_max_m: float
     separation: Separation
-    resolution: str  # "none" or "altitude_layers"
+    resolution: str  # "none", "assignment", "excursion_sides" or "altitude_layers"
     notes: list[str] = field(default_factory=list)
 
     def end_poses(self) -> list[Pose]:
@@ -90,6 +91,14 @@ def adaptive_forward_m(
     return math.ceil(need / resolution_m - 1e-9) * resolution_m
 
 
+def _launch_orders(rel: FloatArray, heading_deg: float) -> list[NDArray[np.int_]]:
+    """Slot orders for aircraft launched one by one from one point: by lateral and along offset,
+    both ways (launch order k takes slot order[k]); nested routes often need no layers."""
+    lateral = rel @ unit(heading_deg + 90.0)
+    along = rel @ unit(heading_deg)
+    return [np.argsort(key, kind="stable") for key in (lateral, -lateral, along, -along)]
+
+
 def plan_formation(
     ids: Sequence[int],
     starts: Sequence[Pose],
@@ -121,11 +130,14 @@ def plan_formation(
     rel = slot_positions(spec, n, np.zeros(2), heading)
     x = np.array([p.xy for p in starts])
     notes: list[str] = []
+    off = np.zeros(n) if offsets_m is None else np.asarray(offsets_m, dtype=float)
     if reference_xy is not None:
         slot_xy = rel + np.asarray(reference_xy, dtype=float).reshape(1, 2)
-        slot_of = assign_slots(x, slot_xy, assignment)
-        waypoints = slot_xy[slot_of]
-        forward, rounds, err = 0.0, 0, 0.0
+        orders = [assign_slots(x, slot_xy, assignment)]
+        if assignment == "optimal" and np.ptp(x, axis=0).max() < 1e-6:
+            orders += _launch_orders(rel, heading)  # one launch point: every order is as short
+        variants = [(order, slot_xy[order], None) for order in orders]
+        forward, rounds, err, fix = 0.0, 0, 0.0, "assignment"
     else:
         slot_of = assign_slots(x, rel + (x.mean(axis=0) - rel.mean(axis=0)), assignment)
         mine = rel[slot_of]
@@ -142,21 +154,34 @@ def plan_formation(
             fill,
             prior_xy,
         )
-        waypoints = run.waypoints_xy[-1]
         rounds = len(run.waypoints_xy)
         err = float(run.error_max_m[-1])
         if run.rounds_to_tol is None:
             notes.append(f"consensus stopped after {max_rounds} rounds at {err:.2f} m formation error")
-    targets = [Pose(float(w[0]), float(w[1]), heading) for w in waypoints]
-    centre = waypoints.mean(axis=0)
-    sides = np.sign((waypoints - centre) @ unit(heading + 90.0))  # excursions outward: fewer crossings
-    sync = plan_synchronised_routes(starts, targets, kin, offsets_m, margin_m, sides=sides.tolist())
-    off = np.zeros(n) if offsets_m is None else np.asarray(offsets_m, dtype=float)
-    sep = route_separation(
-        sync.routes, kin.turn_radius_m, kin.speed_mps, safe_distance_m, off / kin.speed_mps
-    )
+        wp = run.waypoints_xy[-1]
+        outward = np.sign((wp - wp.mean(axis=0)) @ unit(heading + 90.0))  # excursions outward
+        variants = [(slot_of, wp, outward), (slot_of, wp, None), (slot_of, wp, -outward)]
+        fix = "excursion_sides"
+    best = None
+    first_conflicts = 0
+    for k, (order, wp, sides) in enumerate(variants):
+        targets = [Pose(float(w[0]), float(w[1]), heading) for w in wp]
+        sync = plan_synchronised_routes(
+            starts, targets, kin, offsets_m, margin_m, sides=None if sides is None else sides.tolist()
+        )
+        sep = route_separation(
+            sync.routes, kin.turn_radius_m, kin.speed_mps, safe_distance_m, off / kin.speed_mps
+        )
+        score = (len(sep.conflicts), round(sync.common_length_m, 3), -sep.min_m, k)
+        first_conflicts = len(sep.conflicts) if k == 0 else first_conflicts
+        if best is None or score < best[0]:
+            best = (score, order, wp, targets, sync, sep)
+        if not sep.conflicts and reference_xy is None:
+            break  # switch variants share targets, hence C: the first without conflicts is best
+    assert best is not None
+    _, slot_of, waypoints, targets, sync, sep = best
     layers = [0] * n
-    resolution = "none"
+    resolution = fix if first_conflicts and not sep.conflicts else "none"
     if sep.conflicts:
         layers = altitude_layers(n, sep.conflicts)
         resolution = "altitude_layers"

@@ -116,7 +116,11 @@ def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _
     lower[-1] = tangent[-1] if tangent else 0.0
     cut = sum(2.0 * t - radius * math.radians(b) for t, b in zip(tangent, turns, strict=True))
     name = f"phi={phi % 360:.1f} side={side:+.0f}"
-    return _Template(np.array(headings), np.array(turns), np.array(lower), cut, (marks[0], marks[2]), name)
+    # extra length goes to the last legs on the two excursion headings: late in the route, so UAVs
+    # starting together (a launch) stay in trail on a common prefix and part in nested paths
+    out_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[0]])) < 1e-6)
+    back_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[2]])) < 1e-6)
+    return _Template(np.array(headings), np.array(turns), np.array(lower), cut, (out_leg, back_leg), name)
 
 
 def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
