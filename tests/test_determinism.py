@@ -2,6 +2,12 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 from vehicle.aircraft import Aircraft
 from vehicle.autopilot.track import waypoint_mission
 from vehicle.model import InitialState, Mode
@@ -52,3 +58,17 @@ def test_a_different_start_gives_a_different_trajectory() -> None:
     """The comparison above can fail: a 0.01 deg change of heading shows up."""
     a, b = trajectory(True), trajectory(True, heading_deg=30.01)
     assert max(abs(ra[1] - rb[1]) + abs(ra[2] - rb[2]) for ra, rb in zip(a, b, strict=True)) > 1e-7
+
+
+def test_a_separate_process_flies_the_same_trajectory() -> None:
+    """Nothing process-specific (addresses, hash seeds, import order) leaks into the physics."""
+    code = (
+        "import importlib.util, json, sys\n"
+        f"spec = importlib.util.spec_from_file_location('det', {str(Path(__file__))!r})\n"
+        "mod = importlib.util.module_from_spec(spec); spec.loader.exec_module(mod)\n"
+        "json.dump(mod.trajectory(True), sys.stdout)\n"
+    )
+    env = dict(os.environ, PYTHONHASHSEED="12345")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, env=env)
+    other = [tuple(row) for row in json.loads(out.stdout)]
+    assert_same(trajectory(True), other)
