@@ -9,6 +9,7 @@ cached property nodes of `vehicle.properties`.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jsbsim
 
@@ -23,6 +24,17 @@ KTS_PER_MPS = 1.0 / 0.514444
 # order (deterministically) until the trim converges.
 _WARMUP_STEPS = 20
 _WARMUP_THROTTLES = (0.3, 0.15, 0.5, 0.1, 0.8)
+
+
+class _LevelIC(NamedTuple):
+    """Level, wings-level flight at a point, heading and airspeed."""
+
+    lat_deg: float
+    lon_deg: float
+    alt_msl_m: float
+    terrain_m: float
+    heading_deg: float
+    airspeed_mps: float
 
 
 class FdmError(RuntimeError):
@@ -58,28 +70,17 @@ class Fdm:
         self.nodes = PropertyNodes(self.exec)
         self.run = self.exec.run  # bound once: the hot loop calls it directly
 
-    def _set_ic(
-        self,
-        lat_deg: float,
-        lon_deg: float,
-        alt_msl_m: float,
-        terrain_m: float,
-        heading_deg: float,
-        airspeed_mps: float,
-    ) -> None:
+    def _set_ic(self, ic: _LevelIC) -> None:
         n = self.nodes
-        n.set(Prop.IC_LAT_DEG, lat_deg)
-        n.set(Prop.IC_LON_DEG, lon_deg)
-        n.set(Prop.IC_TERRAIN_FT, terrain_m * FT_PER_M)
-        n.set(Prop.IC_ALT_MSL_FT, alt_msl_m * FT_PER_M)
-        n.set(Prop.IC_PSI_DEG, heading_deg % 360.0)
-        n.set(Prop.IC_VT_KTS, airspeed_mps * KTS_PER_MPS)
-        n.set(Prop.IC_PHI_DEG, 0.0)
-        n.set(Prop.IC_THETA_DEG, 0.0)
-        n.set(Prop.IC_GAMMA_DEG, 0.0)
-        n.set(Prop.IC_P_RADPS, 0.0)
-        n.set(Prop.IC_Q_RADPS, 0.0)
-        n.set(Prop.IC_R_RADPS, 0.0)
+        n.set(Prop.IC_LAT_DEG, ic.lat_deg)
+        n.set(Prop.IC_LON_DEG, ic.lon_deg)
+        n.set(Prop.IC_TERRAIN_FT, ic.terrain_m * FT_PER_M)
+        n.set(Prop.IC_ALT_MSL_FT, ic.alt_msl_m * FT_PER_M)
+        n.set(Prop.IC_PSI_DEG, ic.heading_deg % 360.0)
+        n.set(Prop.IC_VT_KTS, ic.airspeed_mps * KTS_PER_MPS)
+        for prop in (Prop.IC_PHI_DEG, Prop.IC_THETA_DEG, Prop.IC_GAMMA_DEG, Prop.IC_P_RADPS, Prop.IC_Q_RADPS,
+                     Prop.IC_R_RADPS):  # fmt: skip
+            n.set(prop, 0.0)
 
     def start(
         self,
@@ -110,14 +111,15 @@ class Fdm:
         ):
             n.set(prop, 0.0)
         n.set(Prop.SET_RUNNING, -1.0)
+        ic = _LevelIC(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
         failure = ""
         for throttle in _WARMUP_THROTTLES:
-            self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+            self._set_ic(ic)
             self.exec.run_ic()
             n.set(Prop.THROTTLE_CMD, throttle)
             for _ in range(_WARMUP_STEPS):
                 self.run()
-            self._set_ic(lat_deg, lon_deg, alt_msl_m, terrain_m, heading_deg, airspeed_mps)
+            self._set_ic(ic)
             self.exec.run_ic()
             try:
                 # 0 = longitudinal trim (alpha, throttle, pitch trim). Through FGFDMExec, not the
