@@ -25,7 +25,7 @@ from companion.planning.baselines.consensus_control import consensus_correction,
 from companion.planning.consensus import Fill, formation_waypoint, link_mask, simulate_consensus
 from companion.planning.formations import FormationSpec, slot_positions
 from companion.planning.plan import adaptive_forward_m, plan_formation
-from companion.planning.routes import plan_synchronised_routes
+from companion.planning.routes import clear_template_cache, plan_synchronised_routes
 from companion.planning.types import Kinematics, Pose
 
 KIN = Kinematics(speed_mps=30.0, turn_radius_m=300.0, max_turn_deg=90.0)
@@ -58,7 +58,13 @@ def bench_time(n: int = 12, repeat: int = 20) -> dict[str, object]:
     forward = _time_ms(lambda: adaptive_forward_m(starts, r, 90.0, KIN), repeat) / n
     w = (x - r).mean(axis=0) + r + [d, 0.0]
     targets = [Pose(float(a), float(b), 90.0) for a, b in w]
-    routes = _time_ms(lambda: plan_synchronised_routes(starts, targets, KIN), repeat) / n
+
+    def cold() -> object:
+        clear_template_cache()  # templates are cached across events; time without that help
+        return plan_synchronised_routes(starts, targets, KIN)
+
+    routes = _time_ms(cold, repeat) / n
+    routes_warm = _time_ms(lambda: plan_synchronised_routes(starts, targets, KIN), repeat) / n
     rng = np.random.default_rng(0)
     mask = link_mask(n, rng, 0.0)
     step = _time_ms(lambda: consensus_correction(x, r, mask), 200 * repeat) / n
@@ -69,6 +75,7 @@ def bench_time(n: int = 12, repeat: int = 20) -> dict[str, object]:
         "consensus_update_ms": round(consensus, 4),
         "forward_distance_ms": round(forward, 4),
         "routes_ms": round(routes, 4),
+        "routes_warm_cache_ms": round(routes_warm, 4),
         "total_ms": round(total, 4),
         "target_ms": 1.0,
         "consensus_update_meets_target": consensus < 1.0,

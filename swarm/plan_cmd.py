@@ -145,6 +145,7 @@ def _plan_formation_command(
             fill=fill,
             prior_xy=np.array([p.xy for p in state.poses]) if net.dead_reckoning else None,
             safe_distance_m=scn.aircraft.safe_distance_m,
+            range_m=net.range_m if net.topology == "range" else None,
         )
     except RouteInfeasible as exc:
         raise PlanError(f"aircraft {state.ids[exc.uav_index]}: {exc.reason}") from None

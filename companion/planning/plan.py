@@ -117,10 +117,11 @@ def plan_formation(
     max_rounds: int = 50,
     margin_m: float | None = None,
     prior_xy: FloatArray | None = None,
+    range_m: float | None = None,
 ) -> FormationPlan:
     """Plan one formation command. reference_xy fixes the formation (assembly at a point, no
     consensus needed); otherwise the waypoints come from consensus rounds over `losses`, with
-    `fill` and `prior_xy` as in simulate_consensus."""
+    `fill`, `prior_xy` and `range_m` (link range) as in simulate_consensus."""
     n = len(starts)
     if n == 0 or len(ids) != n:
         raise ValueError("need one id per start pose and at least one UAV")
@@ -153,6 +154,7 @@ def plan_formation(
             max_rounds,
             fill,
             prior_xy,
+            range_m=range_m,
         )
         rounds = len(run.waypoints_xy)
         err = float(run.error_max_m[-1])

@@ -60,6 +60,8 @@ class _Template:
     cut_m: float  # polyline length minus flown length
     stretch: tuple[int, int]  # the two opposite excursion legs that absorb extra length
     name: str
+    ux: tuple[float, ...] = ()  # unit vectors of the legs, as plain floats for the scalar LP
+    uy: tuple[float, ...] = ()
 
     @property
     def turn_count(self) -> int:
@@ -101,7 +103,10 @@ def _snap(angle: float, to: float) -> float:
     return to if abs(_wrap(angle - to)) < 1e-3 else angle
 
 
+@lru_cache(maxsize=4096)
 def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _Template:
+    """The heading sequence of a (phi, side) route and its leg bounds; cached, since a swarm
+    shares headings and most transit candidates (templates are never mutated)."""
     seq = [h]
     marks: list[int] = []
     for a, b in pairwise(_keys(h, g, phi, side)):
@@ -120,7 +125,10 @@ def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _
     # starting together (a launch) stay in trail on a common prefix and part in nested paths
     out_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[0]])) < 1e-6)
     back_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[2]])) < 1e-6)
-    return _Template(np.array(headings), np.array(turns), np.array(lower), cut, (out_leg, back_leg), name)
+    ux = tuple(math.sin(math.radians(a)) for a in headings)
+    uy = tuple(math.cos(math.radians(a)) for a in headings)
+    arrays = np.array(headings), np.array(turns), np.array(lower)
+    return _Template(*arrays, cut, (out_leg, back_leg), name, ux, uy)
 
 
 def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
@@ -129,14 +137,13 @@ def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
     A two-equation LP in the excess x = legs - lower >= 0; its optimum is at a vertex with two
     free legs, so every pair is solved (Cramer) and the feasible one with the least excess wins.
     """
-    rad = [math.radians(a) for a in tpl.headings.tolist()]
-    ux, uy = [math.sin(a) for a in rad], [math.cos(a) for a in rad]
+    ux, uy = tpl.ux, tpl.uy
     low = tpl.lower_m.tolist()
     rx = float(disp[0]) - sum(a * b for a, b in zip(ux, low, strict=True))
     ry = float(disp[1]) - sum(a * b for a, b in zip(uy, low, strict=True))
     tol = 1e-9 * (1.0 + math.hypot(float(disp[0]), float(disp[1])))
     best: tuple[float, int, int, float, float] | None = None
-    m = len(rad)
+    m = len(ux)
     for j in range(m):
         for k in range(j + 1, m):
             det = ux[j] * uy[k] - uy[j] * ux[k]
@@ -365,3 +372,8 @@ def min_forward_m(start: Pose, target: Pose, kin: Kinematics) -> float:
             if x >= -1e-9 and d >= -1e-9:
                 best = min(best, max(d, 0.0))
     return best
+
+
+def clear_template_cache() -> None:
+    """Forget cached route templates (benchmarks time planning without the cache's help)."""
+    _template.cache_clear()
