@@ -89,23 +89,23 @@ def pair_separations(
         lo, hi = np.clip(lo, 0, n_s - 1), np.clip(hi, 0, n_s - 1)
         seg = _segment_min(pos[lo, a] - pos[lo, b], pos[hi, a] - pos[hi, b])
         best = np.minimum(best, seg)
-    pair = np.sort(np.stack([a, b], axis=1), axis=1)
-    uniq, inv = np.unique(pair, axis=0, return_inverse=True)
+    key = np.minimum(a, b).astype(np.int64) * n_u + np.maximum(a, b)
+    uniq, inv = np.unique(key, return_inverse=True)
     least = np.full(len(uniq), np.inf)
     np.minimum.at(least, inv.reshape(-1), best)
-    return uniq, least
+    return np.stack([uniq // n_u, uniq % n_u], axis=1), least
 
 
 def close_pairs(
     routes: Sequence[FloatArray], turn_radius_m: float, step_m: float, within_m: float
-) -> FloatArray:
-    """(k x 2) UAV index pairs that come closer than within_m while flying together."""
+) -> tuple[FloatArray, FloatArray]:
+    """UAV index pairs (k x 2) that come closer than within_m while flying together, and how close."""
     pairs, least = pair_separations(routes, turn_radius_m, step_m, within_m + step_m)
-    return pairs[least < within_m]
+    return pairs[least < within_m], least[least < within_m]
 
 
 def min_separation_m(
-    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float = 10.0, near_m: float = 250.0
+    routes: Sequence[FloatArray], turn_radius_m: float, step_m: float = 10.0, near_m: float = 120.0
 ) -> float:
     """Least distance (m) between two UAVs flying their routes together; inf for fewer than two.
 
@@ -117,7 +117,7 @@ def min_separation_m(
     _, least = pair_separations(routes, turn_radius_m, step_m, near_m)
     if len(least):
         return float(least.min())
-    pos = synchronised_positions(routes, turn_radius_m, step_m)
+    pos = synchronised_positions(routes, turn_radius_m, step_m)  # nobody within near_m: any pair
     best = math.inf
     for i in range(pos.shape[1] - 1):
         d = np.hypot(*(pos[:, i + 1 :, :] - pos[:, i : i + 1, :]).transpose(2, 0, 1))

@@ -168,7 +168,7 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, veri
             if not b.verify:
                 pairs = np.zeros((0, 2), dtype=int)
             else:
-                pairs = close_pairs(ordered, kin.turn_radius_m, 2.0 * p.step_m, p.separation_m)
+                pairs, _ = close_pairs(ordered, kin.turn_radius_m, 2.0 * p.step_m, p.separation_m)
                 ext = [np.vstack([paths[i][-1], ordered[i][-1]]) for i in range(n)]
                 tails = [i for i, e in enumerate(ext) if e[1, 0] > e[0, 0] + 1e-6 and b.unsafe(e)]
                 pairs = np.vstack([np.array([[i, i] for i in tails], dtype=int).reshape(-1, 2), pairs])

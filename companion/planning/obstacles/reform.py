@@ -10,37 +10,32 @@ tails nearly alike, so the swarm re-forms almost as a rigid body: that set-up co
 
 from __future__ import annotations
 
+from itertools import pairwise
+
 import numpy as np
 
 from companion.planning.assignment import assign_slots
 from companion.planning.formations import FormationSpec, slot_offsets, slot_positions
 from companion.planning.geometry import flown_length
-from companion.planning.obstacles.clearance import min_clearance_m, min_separation_m
+from companion.planning.obstacles.clearance import close_pairs, min_clearance_m, min_separation_m
 from companion.planning.obstacles.crossing import AvoidanceInfeasible
 from companion.planning.obstacles.model import TravelFrame
-from companion.planning.obstacles.paths import drop_collinear
+from companion.planning.obstacles.paths import drop_collinear, segment_clearance_m
 from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
-# fmt: off
-# re-forming set-ups tried in turn until one keeps clearance and separation: (hand over at
-# the same moment, distance factor, formation laterally at 0 mean / 1 high / 2 low side,
-# slots by lateral order instead of the optimal assignment)
-_CANDIDATES = (
-    (True, 1.0, 0, False),
-    (True, 1.0, 0, True),
-    (True, 1.5, 0, False),
-    (True, 2.0, 0, False),
-    (True, 1.0, 1, False),
-    (True, 1.0, 2, False),
-    (True, 3.0, 0, False),
-    (False, 1.0, 0, False),
-    (False, 1.0, 0, True),
-    (False, 1.5, 0, False),
-    (False, 1.0, 1, False),
-    (False, 1.0, 2, False),
+# re-forming set-ups tried in turn until one keeps clearance and separation: (distance
+# factor, formation laterally at 0 the mean / 1 the high / 2 the low side, slots by lateral
+# order instead of the optimal assignment), first handing over at the same moment, then not
+_SETUPS = (
+    (1.0, 0, False),
+    (1.0, 0, True),
+    (1.5, 0, False),
+    (2.0, 0, False),
+    (1.0, 1, False),
+    (1.0, 2, False),
 )
-# fmt: on
+_CANDIDATES = [(same, *setup) for same in (True, False) for setup in _SETUPS]
 
 
 def _reform(
@@ -105,17 +100,48 @@ def reform_after_crossing(
             notes.append(f"re-forming {stretch}x downstream: {exc}")
             continue
         routes = [_join(t, tail, kin) for t, tail in zip(transit, tails, strict=True)]
-        clearance = min_clearance_m([r.waypoints for r in routes], circles, kin.turn_radius_m, step_m)
-        sep = min_separation_m([r.waypoints for r in routes], kin.turn_radius_m, 2.0 * step_m)
-        score = (clearance >= safety_m - 1e-6, min(sep, 10.0 * safety_m))
+        wps = [r.waypoints for r in routes]
+        # the crossing is verified up to its exit line; what follows is checked here
+        after = [frame.to_local(p[-1:]) for p in paths]
+        legs = [np.vstack([a, t[-1:]]) for a, t in zip(after, transit, strict=True) if _moved(a[0], t[-1])]
+        clear_ok = _clear(legs, [t.waypoints for t in tails], circles, kin, safety_m, step_m)
+        _, closest = close_pairs(wps, kin.turn_radius_m, 2.0 * step_m, safety_m)
+        if clear_ok and len(closest) == 0:
+            return routes, common, min_separation_m(wps, kin.turn_radius_m, 2.0 * step_m), offsets, notes
+        sep = float(closest.min()) if len(closest) else min_separation_m(wps, kin.turn_radius_m, 2.0 * step_m)
+        score = (clear_ok, sep)
         if best is None or score > best[0]:
             best = (score, routes, common, sep, offsets)
-        if score[0] and sep >= safety_m:
-            break
     if best is None:
         raise AvoidanceInfeasible("; ".join(notes) or "no re-forming route")
     _, routes, common, sep, offsets = best
+    notes.append("no re-forming set-up kept every safety distance; the closest is reported")
     return routes, common, sep, offsets, notes
+
+
+def _moved(a: FloatArray, b: FloatArray) -> bool:
+    return bool(np.hypot(*(b - a)) > 1e-6)
+
+
+def _clear(
+    legs: list[FloatArray],
+    tails: list[FloatArray],
+    circles: FloatArray,
+    kin: Kinematics,
+    safety_m: float,
+    step_m: float,
+) -> bool:
+    """True when the hand-over legs and the flown tails keep safety_m from every obstacle."""
+    pts = np.vstack([*legs, *tails])
+    lo, hi = pts.min(axis=0), pts.max(axis=0)  # flown arcs stay inside their corners
+    gap = np.hypot(*np.maximum(np.maximum(lo - circles[:, :2], circles[:, :2] - hi), 0.0).T)
+    near = circles[gap < circles[:, 2] + safety_m]
+    if len(near) == 0:
+        return True
+    edge = min((segment_clearance_m(a, b, near) for leg in legs for a, b in pairwise(leg)), default=np.inf)
+    return bool(
+        edge >= safety_m - 1e-6 and min_clearance_m(tails, near, kin.turn_radius_m, step_m) >= safety_m - 1e-6
+    )
 
 
 def _handoff(paths: list[FloatArray], kin: Kinematics, same_time: bool) -> list[FloatArray]:
