@@ -296,12 +296,18 @@ def _summary(doc: dict[str, object]) -> Table:
 
 
 def run_plan(path: str, as_json: bool, command: int, console: Console) -> int:
-    """The `swarm plan` command: 0 on success, 1 for a bad file or unplannable command."""
+    """The `swarm plan` command: 0 on success, 1 for a bad file or unplannable command, 2 for a
+    --command out of range. Errors are one line on stderr."""
+    errors = Console(stderr=True)
     try:
         doc = plan_command(load_scenario(path), command)
     except (ScenarioError, PlanError) as exc:
-        console.print(f"swarm plan: {exc}", style="red", markup=False, highlight=False, soft_wrap=True)
+        errors.print(f"swarm plan: {exc}", style="red", markup=False, highlight=False, soft_wrap=True)
         return 2 if isinstance(exc, PlanError) and str(exc).startswith("--command") else 1
+    except Exception as exc:  # a bug, but the user still gets one line, not a traceback
+        msg = f"swarm plan: internal error ({type(exc).__name__}: {exc}); please report it"
+        errors.print(msg, style="red", markup=False, highlight=False, soft_wrap=True)
+        return 1
     if as_json:
         console.print_json(json.dumps(doc)) if console.is_terminal else print(json.dumps(doc))
         return 0
