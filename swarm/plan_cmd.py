@@ -96,8 +96,8 @@ def _formation_doc(plan: FormationPlan, ids: list[int], speed_mps: float) -> dic
         "aircraft": [
             {
                 "id": u.id,
-                "waypoints": np.round(u.route.waypoints, 3).tolist(),
-                "route_length_m": round(u.route.length_m, 3),
+                "waypoints": np.round(u.route.waypoints, 6).tolist(),
+                "route_length_m": round(u.route.length_m, 6),
                 "arrival_s": round(u.arrival_s, 3),
                 "subformation": 0,
                 "slot": u.slot,
@@ -182,8 +182,8 @@ def _plan_avoid(
         "aircraft": [
             {
                 "id": state.ids[i],
-                "waypoints": np.round(r.waypoints, 3).tolist(),
-                "route_length_m": round(r.length_m, 3),
+                "waypoints": np.round(r.waypoints, 6).tolist(),
+                "route_length_m": round(r.length_m, 6),
                 "arrival_s": round(arrival, 3),
                 "subformation": owner.get(i),
             }

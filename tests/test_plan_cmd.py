@@ -48,9 +48,12 @@ def _check_contract(doc: dict, scn_path: Path, number: int) -> None:
 def test_every_paper_scenario_plans_every_command(path: Path) -> None:
     scn = load_scenario(path)
     for k in range(1, len(scn.timeline) + 1):
-        if scn.timeline[k - 1].command == "avoid":
-            continue  # helper D's planner; its own tests cover it (slow)
-        _check_contract(plan_command(scn, k), path, k)
+        doc = plan_command(scn, k)
+        _check_contract(doc, path, k)
+        if scn.timeline[k - 1].command == "avoid":  # planned by companion.planning.obstacles
+            members = sorted(m for s in doc["subformations"] for m in s["members"])
+            assert members == list(range(1, scn.aircraft.count + 1))
+            assert doc["obstacle_violations"] == 0
 
 
 def test_last_leg_arrives_on_the_formation_heading_and_drop_replans_the_rest() -> None:

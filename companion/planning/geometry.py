@@ -16,7 +16,8 @@ import numpy as np
 
 from companion.planning.types import FloatArray
 
-_TOL_M = 1e-6
+_TOL_M = 1e-6  # shorter legs are zero legs
+_FLY_TOL_M = 1e-3  # a leg may miss its corners' tangents by this much (rounded waypoints)
 
 
 def unit(heading_deg: float | FloatArray) -> FloatArray:
@@ -78,7 +79,7 @@ def check_flyable(waypoints: FloatArray, turn_radius_m: float) -> None:
     need = np.zeros_like(length)
     need[:-1] += t
     need[1:] += t
-    short = length + _TOL_M * np.maximum(1.0, length) < need
+    short = length + _FLY_TOL_M < need
     if np.any(short):
         j = int(np.argmax(short))
         raise ValueError(
