@@ -7,7 +7,8 @@
    median over seeds, for the paper's update (drop lost messages), last known states (dead
    reckoning) and relayed first-round states, against classical consensus control (Table 6),
    with the wall time of planning the whole switch (ours: plan_formation for the swarm; the
-   baseline: its whole control run), as in Table 6's "total running time".
+   baseline: its whole control run), as in Table 6's "total running time". The integrator
+   reference is eq. 2 without the fixed-wing constraints (any speed, any turn).
 
 Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20]
 """
@@ -113,6 +114,13 @@ def bench_rounds(n: int, seeds: int, baseline_seeds: int) -> dict[str, object]:
         )
         base_ms.append((time.perf_counter() - t0) * 1e3)
         base_rounds.append(cap if run.rounds_to_tol is None else run.rounds_to_tol)
+    free = [
+        run_consensus_control(
+            x, np.full(n, 90.0), r, 90.0, KIN, LOSSES, np.random.default_rng(s), model="integrator"
+        ).rounds_to_tol
+        for s in range(baseline_seeds)
+    ]
+    out["integrator_reference_median"] = float(np.median([cap if k is None else k for k in free]))
     starts = [Pose(float(a), float(b), 90.0) for a, b in x]
     spec = FormationSpec("v", 100.0, 45.0)
     ours_ms = _time_ms(lambda: plan_formation(range(n), starts, spec, KIN, losses=LOSSES, seed=1), 5)

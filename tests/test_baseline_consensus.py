@@ -69,3 +69,15 @@ def test_paper_case_needs_orders_of_magnitude_more_rounds_than_the_waypoint_meth
     ours = simulate_consensus(x, r, 90.0, 0.0, losses, np.random.default_rng(1))
     assert ours.rounds_to_tol is not None and ours.rounds_to_tol <= 3
     assert base.rounds_to_tol is None or base.rounds_to_tol > 100 * ours.rounds_to_tol
+
+
+def test_unconstrained_integrator_reference_converges_in_hundreds_of_rounds() -> None:
+    """Eq. 2 as printed (any speed, any turn): the order of the paper's 200 rounds."""
+    n = 6
+    x = slot_positions(FormationSpec("inverted_v"), n, np.array([0.0, 2000.0]), 90.0)
+    r = slot_positions(FormationSpec("v"), n, np.zeros(2), 90.0)
+    run = run_consensus_control(
+        x, np.full(n, 90.0), r, 90.0, KIN, [0.18, 0.09, 0.0], np.random.default_rng(0), model="integrator"
+    )
+    assert run.rounds_to_tol is not None and 100 < run.rounds_to_tol < 1000
+    assert np.all(np.diff(run.error_max_m[5:]) <= 1e-9)  # full links after round 2: monotone decay

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 
@@ -72,10 +73,13 @@ def run_consensus_control(
     tol_m: float = 1.0,
     max_rounds: int = 20000,
     deadband_mps: float = 0.2,
+    model: Literal["fixed_wing", "integrator"] = "fixed_wing",
 ) -> ControlRun:
     """Run the discretised protocol until the formation error is within tol_m.
 
-    losses[k] is the link failure rate at step k (the last value repeats).
+    losses[k] is the link failure rate at step k (the last value repeats). model="integrator" is
+    eq. 2 as printed (x' = u: any speed, any turn), a reference for what the paper's baseline
+    could do without the fixed-wing constraints.
     """
     x = np.array(positions_xy, dtype=float)
     psi = np.array(headings_deg, dtype=float) % 360.0
@@ -92,11 +96,15 @@ def run_consensus_control(
         mask = link_mask(n, rng, losses[min(k, len(losses) - 1)])
         corr = gain_per_s * consensus_correction(x, r, mask)
         wanted = drift + corr
-        lateral = corr @ unit(heading_deg + 90.0)  # m/s to the right of the formation heading
-        side = weave_side(side, lateral, deadband_mps)
-        cmd = heading_command_deg(wanted, side, kin.speed_mps)
-        psi = (psi + np.clip(wrap_deg(cmd - psi), -max_step_deg, max_step_deg)) % 360.0
-        x = x + kin.speed_mps * step_s * unit(psi)
+        if model == "integrator":
+            x = x + step_s * wanted
+            psi = np.degrees(np.arctan2(wanted[:, 0], wanted[:, 1])) % 360.0
+        else:
+            lateral = corr @ unit(heading_deg + 90.0)  # m/s to the right of the formation heading
+            side = weave_side(side, lateral, deadband_mps)
+            cmd = heading_command_deg(wanted, side, kin.speed_mps)
+            psi = (psi + np.clip(wrap_deg(cmd - psi), -max_step_deg, max_step_deg)) % 360.0
+            x = x + kin.speed_mps * step_s * unit(psi)
         errors.append(float(formation_error(x, r).max()))
         if errors[-1] <= tol_m:
             hit = k + 1
