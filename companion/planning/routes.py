@@ -11,9 +11,10 @@ sequence the requirements are linear in the leg lengths l_j:
     l_first >= t_1, l_last >= t_m, interior l_j >= d_s = 2R tan(beta_max/2)
 
 The shortest feasible L is a two-equation linear programme solved exactly by enumerating its
-vertices (pairs of free legs); longer L adds equal length to the two opposite excursion legs,
-which changes nothing else. The common length C is the longest need (with the committed offsets)
-plus a margin; each UAV then takes the template with the common number of turns where it can.
+vertices (pairs of free legs); longer L adds equal length to the last legs on the two opposite
+excursion headings, which changes nothing else. The common length C is the longest need (with
+the committed offsets) plus a margin; each UAV then takes the template with the common number
+of turns where it can.
 The printed eq. 12-13 of the paper do not close and are not used (see docs/method.md).
 """
 
@@ -30,8 +31,6 @@ from numpy.typing import NDArray
 
 from companion.planning.geometry import flown_length, signed_turns_deg, unit, wrap_deg
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
-
-_EPS = 1e-9
 
 
 class RouteInfeasible(ValueError):
