@@ -19,7 +19,7 @@ from vehicle.live import LiveConfig, LiveVehicle, tcp_port, udp_port
 from vehicle.mavlink import MavlinkEndpoint
 
 M = mavlink2
-VEHICLE_ID = 41
+VEHICLE_ID = 39  # 35..39 are this suite's; the companion live test uses 41..44
 
 
 def _free_udp_port() -> int:
