@@ -249,6 +249,7 @@ class VehicleProcess:
     vehicle_id: int
     proc: subprocess.Popen[str]
     returncode: int | None = None
+    stderr: str = ""
 
     @property
     def tcp(self) -> str:
@@ -285,8 +286,8 @@ def vehicle_process(
         if proc.poll() is None:
             proc.send_signal(stop_signal)
         try:
-            proc.communicate(timeout=15)
+            _, vp.stderr = proc.communicate(timeout=15)
         except subprocess.TimeoutExpired:
             proc.kill()
-            proc.communicate()
+            _, vp.stderr = proc.communicate()
         vp.returncode = proc.returncode

@@ -95,7 +95,7 @@ def test_pymavlink_params_mode_several_clients(tmp_path: Path) -> None:
         finally:
             for conn in (a, b, u):
                 conn.close()
-    assert vp.returncode == 0, "SIGTERM must stop the vehicle cleanly"
+    assert vp.returncode == 0 and "Traceback" not in vp.stderr, "SIGTERM must stop the vehicle cleanly"
     assert json.loads(params_file.read_text())  # the change was persisted
     with vehicle_process(vid, "--params-file", str(params_file)) as vp:
         conn = _connect(vp.tcp, 255)
@@ -112,7 +112,7 @@ def test_port_in_use_one_line_error_and_sigint_stops() -> None:
             [sys.executable, "-m", "vehicle", "--id", "36", "--airborne-alt", "300"],
             cwd=ROOT, capture_output=True, text=True, timeout=60,
         )  # fmt: skip
-    assert vp.returncode == 0, "SIGINT must stop the vehicle cleanly"
+    assert vp.returncode == 0 and "Traceback" not in vp.stderr, "SIGINT must stop the vehicle cleanly"
     assert done.returncode == 1
     assert "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines()[-1].startswith("python -m vehicle: error: port in use")
@@ -185,7 +185,7 @@ def test_mavsdk_discovers_flies_mission_raw() -> None:
             assert reached is not None and reached.seq == 1
         finally:
             watcher.close()
-    assert vp.returncode == 0
+    assert vp.returncode == 0 and "Traceback" not in vp.stderr
 
 
 class _Console:
@@ -259,4 +259,4 @@ def test_mavproxy_shows_mode_and_mission(tmp_path: Path) -> None:
             console.expect(r"Mode RTL")
         finally:
             console.close()
-    assert vp.returncode == 0
+    assert vp.returncode == 0 and "Traceback" not in vp.stderr
