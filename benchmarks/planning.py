@@ -39,24 +39,23 @@ def _case(n: int) -> tuple[np.ndarray, np.ndarray]:
     return start, slots
 
 
-def _time_ms(fn: Callable[[], object], repeat: int) -> float:
-    """Median wall time of one call, ms (best of a warm-up, then `repeat` timed calls)."""
+def _time_ms(fn: Callable[[], object], repeat: int) -> tuple[float, float]:
+    """(median, minimum) wall time of one call in ms, after one warm-up call. The machine is
+    shared: the median carries the load of the moment, the minimum is the unloaded cost."""
     fn()
     samples = []
     for _ in range(repeat):
         t0 = time.perf_counter()
         fn()
         samples.append((time.perf_counter() - t0) * 1e3)
-    return float(np.median(samples))
+    return float(np.median(samples)), float(np.min(samples))
 
 
-def bench_time(n: int = 12, repeat: int = 20) -> dict[str, object]:
+def bench_time(n: int = 12, repeat: int = 30) -> dict[str, object]:
     x, r = _case(n)
     starts = [Pose(float(a), float(b), 90.0) for a, b in x]
     d = adaptive_forward_m(starts, r, 90.0, KIN)
     others = np.arange(1, n)
-    consensus = _time_ms(lambda: formation_waypoint(x[0], r[0], x[others], r[others], d, 90.0), 200 * repeat)
-    forward = _time_ms(lambda: adaptive_forward_m(starts, r, 90.0, KIN), repeat) / n
     w = (x - r).mean(axis=0) + r + [d, 0.0]
     targets = [Pose(float(a), float(b), 90.0) for a, b in w]
 
@@ -64,26 +63,30 @@ def bench_time(n: int = 12, repeat: int = 20) -> dict[str, object]:
         clear_template_cache()  # templates are cached across events; time without that help
         return plan_synchronised_routes(starts, targets, KIN)
 
-    routes = _time_ms(cold, repeat) / n
-    routes_warm = _time_ms(lambda: plan_synchronised_routes(starts, targets, KIN), repeat) / n
-    rng = np.random.default_rng(0)
-    mask = link_mask(n, rng, 0.0)
-    step = _time_ms(lambda: consensus_correction(x, r, mask), 200 * repeat) / n
-    total = consensus + forward + routes
-    return {
-        "metric": "planning_ms_per_event_per_uav",
-        "uavs": n,
-        "consensus_update_ms": round(consensus, 4),
-        "forward_distance_ms": round(forward, 4),
-        "routes_ms": round(routes, 4),
-        "routes_warm_cache_ms": round(routes_warm, 4),
-        "total_ms": round(total, 4),
-        "target_ms": 1.0,
-        "consensus_update_meets_target": consensus < 1.0,
-        "total_meets_target": total < 1.0,
-        "baseline_step_ms": round(step, 5),
-        "ratio_consensus_update_to_baseline_step": round(consensus / step, 2),
+    mask = link_mask(n, np.random.default_rng(0), 0.0)
+    parts = {  # (function, repeats, calls it covers: per UAV = 1, per swarm = n)
+        "consensus_update": (lambda: formation_waypoint(x[0], r[0], x[others], r[others], d, 90.0), 200, 1),
+        "forward_distance": (lambda: adaptive_forward_m(starts, r, 90.0, KIN), 1, n),
+        "routes": (cold, 1, n),
+        "routes_warm_cache": (lambda: plan_synchronised_routes(starts, targets, KIN), 1, n),
+        "baseline_step": (lambda: consensus_correction(x, r, mask), 200, n),
     }
+    out: dict[str, object] = {"metric": "planning_ms_per_event_per_uav", "uavs": n, "target_ms": 1.0}
+    med: dict[str, float] = {}
+    low: dict[str, float] = {}
+    for name, (fn, times, per) in parts.items():
+        m, lo = _time_ms(fn, times * repeat)
+        med[name], low[name] = m / per, lo / per
+        out[f"{name}_ms"] = round(med[name], 5)
+        out[f"{name}_min_ms"] = round(low[name], 5)
+    total = med["consensus_update"] + med["forward_distance"] + med["routes"]
+    total_min = low["consensus_update"] + low["forward_distance"] + low["routes"]
+    out["total_ms"] = round(total, 4)
+    out["total_min_ms"] = round(total_min, 4)
+    out["total_meets_target"] = total < 1.0
+    out["total_min_meets_target"] = total_min < 1.0
+    out["ratio_total_to_baseline_step"] = round(total / med["baseline_step"], 1)
+    return out
 
 
 def bench_rounds(n: int, seeds: int, baseline_seeds: int) -> dict[str, object]:
@@ -123,7 +126,7 @@ def bench_rounds(n: int, seeds: int, baseline_seeds: int) -> dict[str, object]:
     out["integrator_reference_median"] = float(np.median([cap if k is None else k for k in free]))
     starts = [Pose(float(a), float(b), 90.0) for a, b in x]
     spec = FormationSpec("v", 100.0, 45.0)
-    ours_ms = _time_ms(lambda: plan_formation(range(n), starts, spec, KIN, losses=LOSSES, seed=1), 5)
+    ours_ms, _ = _time_ms(lambda: plan_formation(range(n), starts, spec, KIN, losses=LOSSES, seed=1), 5)
     out["baseline_seeds"] = baseline_seeds
     out["baseline_not_reached_by_cap"] = sum(k >= cap for k in base_rounds)
     out["baseline_cap"] = cap

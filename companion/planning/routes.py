@@ -170,15 +170,21 @@ def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
 _Spec = tuple[int, float, float, float, float]  # (turn count, h, g, phi, side)
 
 
-def _candidates(start: Pose, target: Pose, kin: Kinematics, side: float | None = None) -> list[_Spec]:
-    """Template specs in preference order: fewest turns first, transit on the formation heading first."""
+def _candidates(
+    start: Pose, target: Pose, kin: Kinematics, side: float | None = None, wide: bool = False
+) -> list[_Spec]:
+    """Template specs in preference order: fewest turns first, transit on the formation heading first.
+
+    The first tier tries the formation heading, the start heading and the bearing to the target;
+    `wide` adds 11 more transit headings 30 degrees apart for geometries the first tier misses.
+    """
     h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
     dx, dy = target.x_m - start.x_m, target.y_m - start.y_m
     bearing = math.degrees(math.atan2(dx, dy)) if math.hypot(dx, dy) > 1e-6 else g
     gr = math.radians(g)
     lateral = dx * math.cos(gr) - dy * math.sin(gr)  # to the right of the target heading
     first = (1.0 if lateral >= 0 else -1.0) if side is None else (1.0 if side >= 0 else -1.0)
-    phis = [g, h, bearing] + [g + 30.0 * k for k in range(1, 12)]
+    phis = [g + 30.0 * k for k in range(1, 12)] if wide else [g, h, bearing]
     out: list[_Spec] = []
     seen: set[tuple[float, float]] = set()
     for phi_raw in phis:
@@ -206,9 +212,15 @@ class _UavOptions:
         self._disp = target.xy - start.xy
         self._kin = kin
         self._by_turns: dict[int, list[_Spec]] = {}
-        for spec in _candidates(start, target, kin, side):
-            self._by_turns.setdefault(spec[0], []).append(spec)
         self._solved: dict[int, list[_Option]] = {}
+        self._add(_candidates(start, target, kin, side))
+        if self.fewest_turns() is None:  # the first tier misses: widen the transit headings
+            self._add(_candidates(start, target, kin, side, wide=True))
+
+    def _add(self, specs: list[_Spec]) -> None:
+        for spec in specs:
+            self._by_turns.setdefault(spec[0], []).append(spec)
+        self._solved.clear()
 
     def level(self, turns: int) -> list[_Option]:
         """Feasible options with exactly `turns` turns, shortest need first."""
@@ -247,7 +259,7 @@ def _build(option: _Option, start: Pose, target: Pose, length_m: float, kin: Kin
     steps = legs[:, None] * unit(tpl.headings)
     wps = np.vstack([start.xy, start.xy + np.cumsum(steps, axis=0)])
     wps[-1] = target.xy
-    flown = flown_length(wps, kin.turn_radius_m)
+    flown = float(legs.sum()) - tpl.cut_m  # legs respect their bounds by construction (the LP)
     meta: dict[str, object] = {"turns": tpl.turn_count, "template": tpl.name, "extra_m": float(extra)}
     return Route(waypoints=wps, length_m=flown, meta=meta)
 
