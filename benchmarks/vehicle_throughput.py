@@ -7,9 +7,11 @@ Measured in one run on the same model (jsbsim_models.MODEL_NAME) at the same FDM
   time (as a lockstep runtime would), so all telemetry at the default rates is really encoded.
 The machine is shared, so the three run side by side: each advances `--chunk-s` simulated seconds
 in turn (the order rotating every round) and only its own chunks are timed; load from other
-processes then falls on all three alike. Rates = simulated seconds / summed wall (perf_counter)
-and CPU (process_time) seconds. Prints one JSON line per case, then one with the ratios
-full / bare (target >= 0.5) and the share of the full vehicle's time spent in the endpoint.
+processes then falls on all three alike. Rates: simulated seconds / summed wall (perf_counter)
+seconds, / summed CPU (process_time) seconds, and chunk length / median chunk wall time (robust
+to the preemptions of a loaded machine; the headline `ratio`). Prints one JSON line per case, then
+one with the three ratios full / bare (`met` only if all three reach 0.5) and the share of the
+full vehicle's time spent in the endpoint.
 Usage: `python benchmarks/vehicle_throughput.py [--sim-s 300] [--chunk-s 2]`.
 """
 
@@ -17,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -96,20 +99,25 @@ def main() -> None:
     cases: dict[str, Bare | Vehicle] = {"bare": Bare(), "aircraft": Vehicle(False), "full": Vehicle(True)}
     wall = dict.fromkeys(cases, 0.0)
     cpu = dict.fromkeys(cases, 0.0)
+    chunks: dict[str, list[float]] = {name: [] for name in cases}
     names = list(cases)
     rounds = round(args.sim_s / args.chunk_s)
     for r in range(rounds):
         for name in names[r % 3 :] + names[: r % 3]:
             w0, c0 = time.perf_counter(), time.process_time()
             cases[name].advance(args.chunk_s)
-            wall[name] += time.perf_counter() - w0
+            chunk_wall = time.perf_counter() - w0
+            wall[name] += chunk_wall
             cpu[name] += time.process_time() - c0
+            chunks[name].append(chunk_wall)
     sim_s = rounds * args.chunk_s
+    median = {name: args.chunk_s / statistics.median(times) for name, times in chunks.items()}
     for name, case in cases.items():
         line: dict[str, object] = {
             "case": name,
             "sim_s_per_wall_s": round(sim_s / wall[name], 1),
             "sim_s_per_cpu_s": round(sim_s / cpu[name], 1),
+            "sim_s_per_wall_s_median_chunk": round(median[name], 1),
         }
         if isinstance(case, Vehicle):
             case.check()
@@ -117,12 +125,14 @@ def main() -> None:
                 line["messages_per_sim_s"] = round(case.messages / sim_s, 1)
         line.update(model=MODEL_NAME, fdm_rate_hz=FDM_RATE_HZ, sim_s=sim_s)
         print(json.dumps(line), flush=True)
-    ratio = wall["bare"] / wall["full"]
+    ratio = median["full"] / median["bare"]
+    ratio_wall, ratio_cpu = wall["bare"] / wall["full"], cpu["bare"] / cpu["full"]
     print(json.dumps({
         "metric": "full_vehicle_over_bare_jsbsim", "ratio": round(ratio, 3),
-        "ratio_cpu": round(cpu["bare"] / cpu["full"], 3), "target": 0.5, "met": ratio >= 0.5,
-        "aircraft_over_bare": round(wall["bare"] / wall["aircraft"], 3),
-        "endpoint_share_of_full": round(1.0 - wall["aircraft"] / wall["full"], 3),
+        "ratio_summed_wall": round(ratio_wall, 3), "ratio_cpu": round(ratio_cpu, 3), "target": 0.5,
+        "met": min(ratio, ratio_wall, ratio_cpu) >= 0.5,  # conservative: every estimate must pass
+        "aircraft_over_bare": round(median["aircraft"] / median["bare"], 3),
+        "endpoint_share_of_full": round(1.0 - median["full"] / median["aircraft"], 3),
         "model": MODEL_NAME, "fdm_rate_hz": FDM_RATE_HZ, "sim_s": sim_s,
     }), flush=True)  # fmt: skip
 
