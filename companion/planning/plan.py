@@ -54,6 +54,7 @@ class FormationPlan:
     separation: Separation
     resolution: str  # "none", "assignment", "excursion_sides" or "altitude_layers"
     notes: list[str] = field(default_factory=list)
+    sides: list[float] | None = None  # excursion side per UAV passed to the route planner (None: default)
 
     def end_poses(self) -> list[Pose]:
         """Where every UAV is when the formation is formed (all at the same moment)."""
@@ -177,11 +178,11 @@ def plan_formation(
         score = (len(sep.conflicts), round(sync.common_length_m, 3), -sep.min_m, k)
         first_conflicts = len(sep.conflicts) if k == 0 else first_conflicts
         if best is None or score < best[0]:
-            best = (score, order, wp, targets, sync, sep)
+            best = (score, order, wp, targets, sync, sep, sides)
         if not sep.conflicts and reference_xy is None:
             break  # switch variants share targets, hence C: the first without conflicts is best
     assert best is not None
-    _, slot_of, waypoints, targets, sync, sep = best
+    _, slot_of, waypoints, targets, sync, sep, chosen_sides = best
     layers = [0] * n
     resolution = fix if first_conflicts and not sep.conflicts else "none"
     if sep.conflicts:
@@ -216,4 +217,5 @@ def plan_formation(
         sep,
         resolution,
         notes,
+        None if chosen_sides is None else [float(v) for v in chosen_sides],
     )
