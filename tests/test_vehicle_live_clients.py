@@ -2,9 +2,10 @@
 
 pymavlink fetches and sets parameters (persisted across a restart) and changes mode with several
 clients attached at once (two TCP, one UDP); MAVSDK (4.x asyncio API) discovers the aircraft,
-reads position, mode and arming, uploads a MissionRaw mission, starts it and sees items reached;
-MAVProxy connects headless, uploads and lists a mission and changes mode. Ids 35..38 keep clear
-of the ports other test suites use.
+reads position, mode and arming, uploads a MissionRaw mission, starts it, sees items reached, then
+sends it to a point in GUIDED (DO_REPOSITION) and home (RTL); MAVProxy connects headless, uploads
+and lists a mission and changes mode. Ids 35..39 are this suite's (the companion's live test uses
+41..44, the gcs's picks free ids from 100 up).
 """
 
 from __future__ import annotations
@@ -133,8 +134,25 @@ def _mission_items(raw_item: type) -> list:
     return items
 
 
+def _guided_towards(conn: mavutil.mavfile, target: tuple[float, float]) -> tuple[float, float]:
+    """Wait for GUIDED in the heartbeat; then (NAV_CONTROLLER_OUTPUT.wp_dist, true distance), m."""
+    for _ in range(200):
+        hb = conn.recv_match(type="HEARTBEAT", blocking=True, timeout=10)
+        assert hb is not None
+        if hb.custom_mode == 15:
+            break
+    assert conn.flightmode == "GUIDED"
+    pos = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=10)
+    nav = conn.recv_match(type="NAV_CONTROLLER_OUTPUT", blocking=True, timeout=10)
+    assert pos is not None and nav is not None
+    north = math.radians(target[0] - pos.lat * 1e-7) * 6_371_000.0
+    east = math.radians(target[1] - pos.lon * 1e-7) * 6_371_000.0 * math.cos(math.radians(target[0]))
+    return float(nav.wp_dist), math.hypot(north, east)
+
+
 def test_mavsdk_discovers_flies_mission_raw() -> None:
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+    from mavsdk.asyncio.plugins.action.action import ActionAsync
     from mavsdk.asyncio.plugins.mission_raw.mission_raw import MissionRawAsync
     from mavsdk.asyncio.plugins.telemetry.telemetry import TelemetryAsync
     from mavsdk.plugins.mission_raw import MissionItem
@@ -176,13 +194,27 @@ def test_mavsdk_discovers_flies_mission_raw() -> None:
                     if progress.current >= 2:
                         break
             assert seen[-1] >= 2, seen  # item 1 reached, flying to item 2
+            reached = await asyncio.to_thread(
+                watcher.recv_match, type="MISSION_ITEM_REACHED", blocking=True, timeout=30
+            )
+            assert reached is not None and reached.seq == 1
+
+            # GUIDED by DO_REPOSITION (MAVSDK sends it as COMMAND_INT, altitude AMSL), then RTL.
+            action = ActionAsync(system)
+            target = (HOME[0] - 0.01, HOME[1] + 0.012)
+            await action.goto_location_fixedwing(target[0], target[1], 250.0, 0.0)
+            wp_dist, distance = await asyncio.to_thread(_guided_towards, watcher, target)
+            assert abs(wp_dist - distance) < 150.0
+            await action.return_to_launch()
+            async with asyncio.timeout(20):
+                async for mode in telemetry.subscribe_flight_mode():
+                    if mode == FlightMode.RETURN_TO_LAUNCH:
+                        break
 
     with vehicle_process(vid, speedup=10.0) as vp:
-        watcher = _connect(vp.tcp, 250)
+        watcher = _connect(vp.tcp, 250)  # an independent pymavlink view of the same vehicle
         try:
             asyncio.run(scenario())
-            reached = watcher.recv_match(type="MISSION_ITEM_REACHED", blocking=True, timeout=30)
-            assert reached is not None and reached.seq == 1
         finally:
             watcher.close()
     assert vp.returncode == 0 and "Traceback" not in vp.stderr
