@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from companion.planning.formations import FormationSpec, formation_error, slot_positions
 from companion.planning.plan import adaptive_forward_m, mean_heading_deg, plan_formation
@@ -105,3 +107,21 @@ def test_launched_swarm_assembles_without_conflicts_by_choosing_the_launch_order
         assert plan.separation.conflicts == [] and plan.separation.min_m >= 50.0
         assert plan.resolution in ("none", "assignment")
         assert {u.altitude_layer for u in plan.uavs} == {0}
+
+
+@settings(max_examples=15, deadline=None)
+@given(
+    n=st.integers(2, 8),
+    seed=st.integers(0, 10_000),
+    heading=st.floats(0, 360, exclude_max=True),
+    shape=st.sampled_from(["v", "inverted_v", "line_abreast", "column", "echelon_left"]),
+)
+def test_random_swarms_switch_into_any_shape_on_any_heading(n, seed, heading, shape) -> None:
+    rng = np.random.default_rng(seed)
+    starts = [Pose(*rng.uniform(-3000, 3000, 2), float(rng.uniform(0, 360))) for _ in range(n)]
+    plan = plan_formation(range(n), starts, FormationSpec(shape), KIN, heading_deg=heading)
+    assert plan.formation_error_max_m < 1e-6
+    for u in plan.uavs:
+        assert route_violations(u.route, u.start, u.target, KIN) == []
+        assert u.route.length_m == pytest.approx(plan.common_length_m, abs=1e-4)
+        assert u.target.heading_deg == pytest.approx(heading % 360.0)
