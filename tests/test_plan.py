@@ -118,7 +118,8 @@ def test_launched_swarm_assembles_without_conflicts_by_choosing_the_launch_order
 )
 def test_random_swarms_switch_into_any_shape_on_any_heading(n, seed, heading, shape) -> None:
     rng = np.random.default_rng(seed)
-    starts = [Pose(*rng.uniform(-3000, 3000, 2), float(rng.uniform(0, 360))) for _ in range(n)]
+    xy = rng.uniform(-3000, 3000, (n, 2))
+    starts = [Pose(float(x), float(y), float(rng.uniform(0, 360))) for x, y in xy]
     plan = plan_formation(range(n), starts, FormationSpec(shape), KIN, heading_deg=heading)
     assert plan.formation_error_max_m < 1e-6
     for u in plan.uavs:
