@@ -115,13 +115,26 @@ class CompanionAgent:
         msg = env.message
         if isinstance(msg, Beacon):
             if msg.aircraft_id == env.sender_id and msg.aircraft_id != self.id:
-                self.peers[msg.aircraft_id] = Peer(msg, now_s)
-                if msg.aircraft_id not in self.dropped:
-                    self.members.add(msg.aircraft_id)
+                self._on_beacon(msg, now_s)
         elif isinstance(msg, Command) and env.sender_id == GCS_ID:
             self._on_command(msg, env.sent_s, now_s)
         elif isinstance(msg, Plan) and msg.aircraft_id == env.sender_id and msg.aircraft_id != self.id:
             self._on_plan(msg, now_s)
+
+    def _on_beacon(self, beacon: Beacon, now_s: float) -> None:
+        i = beacon.aircraft_id
+        self.peers[i] = Peer(beacon, now_s)
+        if i in self.dropped or i in self.members:
+            return
+        self.members.add(i)
+        if self.last_run is not None and self.run is None and not self.left:
+            # A peer (re)joined a flying formation, e.g. a restarted companion: give it a slot.
+            self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
+
+    def _grid_start(self, now_s: float) -> float:
+        """A start time every member that notices the same event picks alike: the next grid point."""
+        grid = 2.0 * self.config.round_period_s
+        return math.ceil((now_s + self.config.round_period_s) / grid) * grid
 
     def _on_command(self, cmd: Command, sent_s: float, now_s: float) -> None:
         self._outbox.append(Ack(self.id, cmd.command_id))
@@ -204,10 +217,16 @@ class CompanionAgent:
         last = self.last_run
         if formation is None and last is not None:
             formation = last.body.get("reform" if last.kind == "avoid" else "formation")
+            if formation is not None and last.estimate is not None and last.kind != "avoid":
+                # Keep flying the way the formation was planned, even if caught mid-turn.
+                formation = {
+                    **formation,
+                    "heading_deg": formation.get("heading_deg") or last.estimate.heading_deg,
+                }
         if formation is None:
             self._report(command_id, "done", 0)
             return
-        plan_id = (command_id << 8) | len(self.members)
+        plan_id = ((command_id % (1 << 24)) << 7) | len(self.members)
         self._start_run(command_id, plan_id, "switch", {"formation": formation}, t0)
 
     def _leave(self, command_id: int, now_s: float) -> None:
@@ -272,20 +291,20 @@ class CompanionAgent:
         if not lost:
             return
         self.members -= lost
-        self.dropped |= lost
         if self.run is None and self.last_run is not None:
-            # Everyone notices within a beacon period; a 2 s grid gives them one schedule.
-            t0 = math.ceil((now_s + 1.0) / 2.0) * 2.0
-            self._start_reform(self.last_run.command_id, t0, None)
+            self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
 
     def _advance_run(self, now_s: float) -> None:
         run = self.run
         if run is None:
             return
+        self._evaluate_round(run, now_s)
         k = run.due_to_send(now_s)
-        if k is not None:
+        if k is not None and self.run is run:
             run.sent.add(k)
             self._outbox.append(self._round_message(run, k, now_s))
+
+    def _evaluate_round(self, run: PlanRun, now_s: float) -> None:
         k = run.due_to_evaluate(now_s)
         if k is None:
             return

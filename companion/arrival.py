@@ -19,6 +19,7 @@ from companion.planning.types import FloatArray, Route
 
 SAMPLE_STEP_M = 5.0
 SEARCH_AHEAD_M = 400.0
+REACQUIRE_M = 60.0
 
 
 class RouteProgress:
@@ -39,7 +40,12 @@ class RouteProgress:
         hi = min(len(self.s_m), lo + self._window)
         seg = self.points[lo:hi]
         d2 = (seg[:, 0] - xy[0]) ** 2 + (seg[:, 1] - xy[1]) ** 2
-        self._index = lo + int(np.argmin(d2))
+        best = int(np.argmin(d2))
+        if d2[best] > REACQUIRE_M**2:  # lost the thread (a gap in telemetry): search all that is ahead
+            seg = self.points[lo:]
+            d2 = (seg[:, 0] - xy[0]) ** 2 + (seg[:, 1] - xy[1]) ** 2
+            best = int(np.argmin(d2))
+        self._index = lo + best
         return float(self.s_m[self._index])
 
     def remaining_m(self, xy: FloatArray) -> float:

@@ -107,6 +107,8 @@ class PlanRun:
             return None
         if k > self.max_rounds:
             return None
+        if k >= 1 and self.estimate is None:
+            return None  # round k - 1 not evaluated yet: nothing to say
         return k if now_s >= self.round_start_s(k) else None
 
     def due_to_evaluate(self, now_s: float) -> int | None:

@@ -1,0 +1,149 @@
+"""The live companion runtime: one agent on real sockets and the swarm clock.
+
+The agent's MAVLink link is a TCP connection to its own vehicle (reconnected with backoff);
+the swarm bus is UDP broadcast. Every companion of a swarm reads the same swarm clock,
+`epoch + (wall - epoch) * speedup`, so their round schedules and the bus's replay windows
+agree across processes; the ground station must use the same clock (see `swarm up`).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from companion.agent import CompanionAgent
+from companion.net.bus import SwarmBus
+from companion.net.messages import Progress
+from companion.net.udp import UdpBusConfig
+
+TICK_S = 0.02  # wall seconds between agent steps
+RECONNECT_MAX_S = 2.0
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmClock:
+    """Simulated swarm time: `speedup` times the wall clock, anchored at a shared epoch."""
+
+    epoch_s: float
+    speedup: float = 1.0
+    wall: Callable[[], float] = time.time
+
+    def __call__(self) -> float:
+        return self.epoch_s + (self.wall() - self.epoch_s) * self.speedup
+
+
+def live_timing(speedup: float) -> dict[str, float]:
+    """Agent timings (swarm seconds) that keep a sane floor in wall seconds at any speedup.
+
+    The lockstep defaults assume no scheduling jitter; live processes share two cores with
+    their vehicles, so beacons, round windows and liveness get at least these wall times.
+    """
+    return {
+        "beacon_period_s": max(0.5, 0.1 * speedup),
+        "peer_timeout_s": max(3.0, 1.5 * speedup),
+        "round_period_s": max(1.0, 0.2 * speedup),
+        "collect_s": 0.8 * max(1.0, 0.2 * speedup),
+        "plan_lead_s": max(4.0, 0.6 * speedup),
+    }
+
+
+class LiveCompanion:
+    """Runs `agent` against its vehicle at `vehicle_host:vehicle_port` and the UDP bus."""
+
+    def __init__(
+        self,
+        agent: CompanionAgent,
+        key: bytes,
+        clock: SwarmClock,
+        *,
+        vehicle_host: str,
+        vehicle_port: int,
+        bus_config: UdpBusConfig,
+        log: Callable[[str], None] = lambda text: print(text, flush=True),
+    ) -> None:
+        self.agent = agent
+        self.key = key
+        self.clock = clock
+        self.vehicle_host = vehicle_host
+        self.vehicle_port = vehicle_port
+        self.bus_config = bus_config
+        self.log = log
+        self._writer: asyncio.StreamWriter | None = None
+        self._stop = asyncio.Event()
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    async def run(self) -> None:
+        bus = await SwarmBus.udp(
+            node_id=self.agent.id,
+            key=self.key,
+            boot_s=self.clock(),
+            config=self.bus_config,
+            clock=self.clock,
+            speedup=self.clock.speedup,
+        )
+        self.log(
+            f"companion {self.agent.id}: vehicle tcp:{self.vehicle_host}:{self.vehicle_port}, "
+            f"bus udp:{self.bus_config.broadcast_addr}:{self.bus_config.port}"
+        )
+        try:
+            async with asyncio.TaskGroup() as tasks:
+                link = tasks.create_task(self._vehicle_link())
+                tick = tasks.create_task(self._tick(bus))
+                await self._stop.wait()
+                link.cancel()
+                tick.cancel()
+        finally:
+            bus.close()
+            if self._writer is not None:
+                self._writer.close()
+
+    async def _vehicle_link(self) -> None:
+        backoff = 0.1
+        while True:
+            try:
+                reader, writer = await asyncio.open_connection(self.vehicle_host, self.vehicle_port)
+            except OSError:
+                await asyncio.sleep(backoff)
+                backoff = min(backoff * 2.0, RECONNECT_MAX_S)
+                continue
+            backoff = 0.1
+            self._writer = writer
+            self.log(f"companion {self.agent.id}: connected to its vehicle")
+            try:
+                while data := await reader.read(65536):
+                    self.agent.on_vehicle(data, self.clock())
+            except OSError:
+                pass
+            self._writer = None
+            self.log(f"companion {self.agent.id}: vehicle link lost, reconnecting")
+
+    async def _tick(self, bus: SwarmBus) -> None:
+        while True:
+            now = self.clock()
+            for env in bus.receive(now):
+                self.agent.on_bus(env, now)
+            to_vehicle, messages = self.agent.step(now)
+            if to_vehicle and self._writer is not None:
+                self._writer.write(to_vehicle)
+            for message in messages:
+                bus.send(message, now)
+                if isinstance(message, Progress):
+                    self.log(
+                        f"companion {self.agent.id}: t={now - self.clock.epoch_s:.1f} s command "
+                        f"{message.command_id} {message.status} (rounds {message.comm_rounds}, "
+                        f"members {sorted(self.agent.members)})"
+                    )
+            await asyncio.sleep(TICK_S)
+
+
+def install_signal_handlers(companion: LiveCompanion) -> None:
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, companion.stop)

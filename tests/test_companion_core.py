@@ -1,0 +1,143 @@
+"""The companion's pure parts: rounds bookkeeping, arrival controllers, and its MAVLink client
+against the real vehicle endpoint (JSBSim aircraft) over in-memory bytes."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
+from companion.planning.formations import FormationSpec
+from companion.planning.types import Route
+from companion.rounds import Estimate, PlanRun
+from companion.vehicle_link import TransferStatus, VehicleLink
+from vehicle.aircraft import Aircraft
+from vehicle.geo import LocalFrame
+from vehicle.mavlink.endpoint import MavlinkEndpoint
+from vehicle.model import InitialState, MissionItem, Mode
+
+
+def _run(members: tuple[int, ...] = (1, 2, 3)) -> PlanRun:
+    return PlanRun(
+        command_id=1,
+        plan_id=1,
+        kind="switch",
+        spec=FormationSpec("v"),
+        heading_deg=None,
+        t0_s=10.0,
+        plan_at_s=14.0,
+        members=members,
+        period_s=1.0,
+        collect_s=0.8,
+        max_rounds=4,
+    )
+
+
+def _estimate(x: float, complete: bool = False, slots: dict[int, int] | None = None) -> Estimate:
+    return Estimate(np.array([x, 0.0]), 90.0, 0.0, 1000.0 + x, slots or {1: 0, 2: 1, 3: 2}, complete)
+
+
+def test_estimate_survives_the_wire_body() -> None:
+    est = _estimate(12.5, True)
+    est.layers = {1: 0, 2: 1, 3: 0}
+    back = Estimate.from_body(est.to_body())
+    assert back is not None
+    assert back.to_body() == est.to_body()
+    assert Estimate.from_body({"ref": "nonsense"}) is None
+
+
+def test_round_schedule_sends_then_evaluates_each_round_once() -> None:
+    run = _run()
+    assert run.due_to_send(9.9) is None
+    assert run.due_to_send(10.0) == 0
+    run.sent.add(0)
+    assert run.due_to_evaluate(10.7) is None
+    assert run.due_to_evaluate(10.8) == 0
+    run.evaluated.add(0)
+    assert run.due_to_send(10.9) is None
+    assert run.due_to_send(11.0) == 1
+
+
+def test_a_complete_estimate_is_adopted_whole() -> None:
+    run = _run()
+    run.estimate = _estimate(0.0)
+    run.hear(1, 3, _estimate(30.0, complete=True, slots={1: 2, 2: 1, 3: 0}))
+    assert run.combine(1, own_id=1, agree_tol_m=0.5)
+    assert run.estimate.reference_xy[0] == 30.0
+    assert run.estimate.slots == {1: 2, 2: 1, 3: 0}
+
+
+def test_partial_estimates_average_and_need_everyone_to_agree() -> None:
+    run = _run()
+    run.estimate = _estimate(0.0)
+    run.hear(1, 2, _estimate(3.0))
+    assert not run.combine(1, own_id=1, agree_tol_m=0.5)  # member 3 not heard
+    assert run.estimate.reference_xy[0] == pytest.approx(1.5)  # self-inclusive mean
+    run.hear(2, 2, _estimate(1.5))
+    run.hear(2, 3, _estimate(1.6))
+    assert run.combine(2, own_id=1, agree_tol_m=0.5)
+
+
+def test_clashing_slots_converge_on_the_lowest_id() -> None:
+    run = _run()
+    run.estimate = _estimate(0.0, slots={1: 0, 2: 1, 3: 2})
+    run.hear(1, 1, _estimate(0.0, slots={1: 1, 2: 0, 3: 2}))
+    run.hear(1, 2, _estimate(0.0, slots={1: 1, 2: 0, 3: 2}))
+    assert not run.combine(1, own_id=3, agree_tol_m=0.5)
+    assert run.estimate.slots == {1: 1, 2: 0, 3: 2}
+
+
+def test_arrival_airspeed_covers_the_remaining_length_in_the_time_left() -> None:
+    assert arrival_airspeed(310.0, 10.0, 0.0, 30.0, 4.0) == pytest.approx(31.0)
+    assert arrival_airspeed(310.0, 10.0, 2.0, 30.0, 4.0) == pytest.approx(29.0)  # tail wind helps
+    assert arrival_airspeed(1000.0, 10.0, 0.0, 30.0, 4.0) == 34.0  # limited
+    assert hold_airspeed(20.0, 30.0, 0.0, 0.05, 3.0) == pytest.approx(31.0)
+    assert hold_airspeed(-200.0, 30.0, 0.0, 0.05, 3.0) == 27.0
+
+
+def test_route_progress_projects_onto_the_flown_path_with_arcs() -> None:
+    w = np.array([[0.0, 0.0], [1000.0, 0.0], [1000.0, 1000.0]])
+    route = Route(w, 0.0)
+    prog = RouteProgress(route, 300.0)
+    expected_length = 2000.0 - 2 * 300.0 + np.pi * 300.0 / 2
+    assert prog.length_m == pytest.approx(expected_length, rel=1e-6)
+    assert prog.remaining_m(np.array([500.0, 3.0])) == pytest.approx(expected_length - 500.0, abs=5.0)
+    # it only searches forward: a position back at the start does not undo progress
+    assert prog.remaining_m(np.array([0.0, 0.0])) == pytest.approx(expected_length - 500.0, abs=5.0)
+
+
+def test_vehicle_link_uploads_a_mission_the_real_autopilot_flies() -> None:
+    """Companion client <-> real MAVLink endpoint <-> real JSBSim aircraft, bytes in memory."""
+    init = InitialState(lat_deg=47.0, lon_deg=8.0, heading_deg=90.0, airborne_alt_rel_m=300.0)
+    aircraft = Aircraft(init)
+    endpoint = MavlinkEndpoint(aircraft, 7)
+    endpoint.open_link("c")
+    link = VehicleLink(7)
+    frame = LocalFrame(47.0, 8.0)
+
+    def wp(seq: int, x: float, y: float) -> MissionItem:
+        lat, lon = frame.to_geodetic(x, y)
+        return MissionItem(seq=seq, command=16, frame=6, lat_deg=lat, lon_deg=lon, alt_m=300.0)
+
+    t = 0.0
+    uploaded = moded = False
+    while t < 90.0:
+        t = round(t + 0.05, 2)
+        aircraft.step(t)
+        for _, data in endpoint.poll(t):
+            link.receive(data, t)
+        out = link.poll(t)
+        if out:
+            endpoint.receive("c", out, t)
+        if t >= 1.0 and not uploaded:
+            link.upload_mission([wp(0, 0, 0), wp(1, 1500, 0), wp(2, 1500, 1500)], t)
+            uploaded = True
+        if link.mission_status is TransferStatus.ACCEPTED and not moded:
+            link.set_mode(Mode.AUTO, t)
+            moded = True
+    assert link.mission_status is TransferStatus.ACCEPTED
+    assert link.state.mode == Mode.AUTO
+    assert link.command_results.get(176) == 0  # DO_SET_MODE accepted
+    assert 1 in link.reached  # the first waypoint was reached
+    x, y = frame.to_local(link.state.lat_deg, link.state.lon_deg)
+    assert x > 1200.0 and y > 300.0  # turned north toward the second waypoint

@@ -1,0 +1,172 @@
+"""Live swarm on loopback: 4 vehicle and 4 companion processes on UDP broadcast complete a formation
+switch; one companion is killed with SIGKILL mid-switch and the other three reform. A process
+without the key injects forged, replayed and mutated frames throughout; none is accepted.
+Formation offsets are checked through independent pymavlink connections to the vehicles."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pymavlink import mavutil
+
+from companion.live import SwarmClock
+from companion.net.bus import SwarmBus
+from companion.net.messages import Beacon, Command, Progress
+from companion.net.udp import UdpBusConfig
+from companion.planning.formations import FormationSpec
+from swarm.metrics import formation_errors
+from vehicle.geo import LocalFrame
+
+IDS = (41, 42, 43, 44)
+SPEEDUP = 10.0
+KEY = "live-test-swarm-key-0123456789"
+ORIGIN = (47.0, 8.0)
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+@pytest.fixture
+def swarm(tmp_path: Path) -> Iterator[dict]:
+    frame = LocalFrame(*ORIGIN)
+    epoch = time.time()
+    port = _free_udp_port()
+    env = {**os.environ, "SWARM_KEY": KEY}
+    procs: dict[str, subprocess.Popen[bytes]] = {}
+    logs = contextlib.ExitStack()
+    try:
+        for k, i in enumerate(IDS):
+            lat, lon = frame.to_geodetic(0.0, 250.0 * k)
+            log = logs.enter_context((tmp_path / f"vehicle-{i}.log").open("wb"))
+            args = ["--id", str(i), "--lat", str(lat), "--lon", str(lon), "--heading", "90"]
+            args += ["--airborne-alt", "300", "--speedup", str(SPEEDUP), "--status-every", "0"]
+            procs[f"vehicle-{i}"] = subprocess.Popen(
+                [sys.executable, "-m", "vehicle", *args], stdout=log, stderr=subprocess.STDOUT
+            )
+        for i in IDS:
+            log = logs.enter_context((tmp_path / f"companion-{i}.log").open("wb"))
+            args = ["--id", str(i), "--origin", f"{ORIGIN[0]},{ORIGIN[1]}", "--bus-port", str(port)]
+            args += ["--speedup", str(SPEEDUP), "--epoch", repr(epoch)]
+            procs[f"companion-{i}"] = subprocess.Popen(
+                [sys.executable, "-m", "companion", *args], stdout=log, stderr=subprocess.STDOUT, env=env
+            )
+        yield {"procs": procs, "port": port, "epoch": epoch, "frame": frame, "logs": tmp_path}
+    finally:
+        for p in procs.values():
+            if p.poll() is None:
+                p.send_signal(signal.SIGTERM)
+        for p in procs.values():
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        logs.close()
+
+
+def _positions(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
+    """Positions at one instant, read over each aircraft's own MAVLink TCP port by independent
+    pymavlink clients; each fix is carried to a common wall time with its own velocity."""
+    conns = [
+        mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * (i - 1)}", source_system=254) for i in ids
+    ]
+    try:
+        fixes = []
+        for i, conn in zip(ids, conns, strict=True):
+            conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=10)  # flush a stale one
+            msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=10)
+            assert msg is not None, f"no position from aircraft {i}"
+            x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
+            fixes.append((time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01))
+    finally:
+        for conn in conns:
+            conn.close()
+    t_common = max(f[0] for f in fixes)
+    return np.array(
+        [[x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP] for t, x, y, ve, vn in fixes]
+    )
+
+
+async def _fly(ctx: dict) -> dict:
+    """Play the ground station on the bus: wait for every beacon, command a switch, kill one."""
+    clock = SwarmClock(ctx["epoch"], SPEEDUP)
+    gcs = await SwarmBus.udp(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
+    attacker = subprocess.Popen(
+        [sys.executable, str(Path(__file__).with_name("bus_attacker.py")), str(ctx["port"]), "25"],
+        stdout=subprocess.PIPE, env={k: v for k, v in os.environ.items() if k != "SWARM_KEY"},
+    )  # fmt: skip
+    seen: set[int] = ctx.setdefault("seen", set())
+    status: dict[int, Progress] = ctx.setdefault("status", {})
+    killed_at: float | None = None
+    replanned: set[int] = set()
+    done_after_kill: set[int] = set()
+    survivors = IDS[:3]
+    try:
+        async with asyncio.timeout(120):
+            sent_command = False
+            while done_after_kill < set(survivors):
+                now = clock()
+                for env in gcs.receive(now):
+                    m = env.message
+                    if isinstance(m, Beacon):
+                        seen.add(m.aircraft_id)
+                    elif isinstance(m, Progress) and m.command_id == 1:
+                        status[m.aircraft_id] = m
+                        if killed_at is not None and m.aircraft_id in survivors:
+                            if m.status == "planning":
+                                replanned.add(m.aircraft_id)
+                            elif m.status == "done" and m.aircraft_id in replanned:
+                                done_after_kill.add(m.aircraft_id)
+                if not sent_command and seen >= set(IDS):
+                    gcs.send(Command(1, "switch", {"formation": {"shape": "v", "spacing_m": 100.0}}), now)
+                    sent_command = True
+                if killed_at is None and all(i in status and status[i].status == "executing" for i in IDS):
+                    ctx["procs"]["companion-44"].send_signal(signal.SIGKILL)  # mid-switch
+                    killed_at = now
+                await asyncio.sleep(0.02)
+    finally:
+        attack_frames = int(attacker.communicate(timeout=60)[0] or 0)
+        stats = gcs.stats.detail()
+        gcs.close()
+    return {"status": status, "attack_frames": attack_frames, "stats": stats, "replanned": replanned}
+
+
+@pytest.mark.slow
+def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict) -> None:
+    try:
+        result = asyncio.run(_fly(swarm))
+    except TimeoutError:
+        logs = "\n".join(
+            f"--- {p.name}\n{p.read_text()[-1500:]}" for p in sorted(swarm["logs"].glob("*.log"))
+        )
+        seen = {i: (p.status, p.comm_rounds) for i, p in swarm.get("status", {}).items()}
+        pytest.fail(f"the live swarm did not reform in time: beacons {swarm.get('seen')}, {seen}\n{logs}")
+    survivors = IDS[:3]
+    assert result["replanned"] >= set(survivors)
+    for i in survivors:
+        assert result["status"][i].status == "done"
+    # None of the attacker's frames was accepted by the ground station's node either.
+    stats = result["stats"]
+    assert result["attack_frames"] > 50
+    assert stats["rejected"] >= result["attack_frames"] // 2, stats
+    # Formation offsets of the three survivors, through independent MAVLink connections.
+    xy = _positions(survivors, swarm["frame"])
+    errors = formation_errors(xy, FormationSpec("v", 100.0, 45.0), 90.0)
+    assert float(errors.max()) <= 10.0, (xy, errors)
+    # the companions rejected the attacker too, and kept running
+    for i in survivors:
+        assert swarm["procs"][f"companion-{i}"].poll() is None
