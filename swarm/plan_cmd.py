@@ -91,6 +91,11 @@ def _propagate(state: SwarmState, to_s: float, speed_mps: float) -> SwarmState:
     return replace(state, poses=poses, time_s=to_s, offsets_m=[0.0] * len(poses))
 
 
+def _finite(value: float) -> float | None:
+    """A distance for JSON: rounded to mm, None when there is none (one aircraft, no obstacle)."""
+    return round(value, 3) if math.isfinite(value) else None
+
+
 def _formation_doc(plan: FormationPlan, ids: list[int], speed_mps: float) -> dict[str, object]:
     return {
         "aircraft": [
@@ -117,7 +122,7 @@ def _formation_doc(plan: FormationPlan, ids: list[int], speed_mps: float) -> dic
         "comm_rounds": plan.comm_rounds,
         "forward_m": plan.forward_m,
         "formation_error_max_m": plan.formation_error_max_m,
-        "min_separation_m": round(plan.separation.min_m, 3),
+        "min_separation_m": _finite(plan.separation.min_m),
         "separation_resolution": plan.resolution,
     }
 
@@ -198,8 +203,8 @@ def _plan_avoid(
             for s in plan.subformations
         ],
         "common_length_m": round(plan.common_length_m, 3),
-        "min_clearance_m": plan.min_clearance_m if math.isfinite(plan.min_clearance_m) else None,
-        "min_separation_m": round(plan.min_separation_m, 3),
+        "min_clearance_m": _finite(plan.min_clearance_m),
+        "min_separation_m": _finite(plan.min_separation_m),
         "obstacle_violations": plan.obstacle_violations,
         "comm_rounds": 1,
     }
@@ -309,7 +314,8 @@ def run_plan(path: str, as_json: bool, command: int, console: Console) -> int:
         errors.print(msg, style="red", markup=False, highlight=False, soft_wrap=True)
         return 1
     if as_json:
-        console.print_json(json.dumps(doc)) if console.is_terminal else print(json.dumps(doc))
+        text = json.dumps(doc, allow_nan=False)  # strict JSON: no Infinity or NaN
+        console.print_json(text) if console.is_terminal else print(text)
         return 0
     console.print(_summary(doc))
     facts = [

@@ -100,3 +100,17 @@ def test_cli_json_table_and_errors(tmp_path: Path) -> None:
     lines = (err.stdout + err.stderr).strip().splitlines()
     assert len(lines) == 1 and "aircraft.count" in lines[0] and "Traceback" not in err.stderr
     assert _cli(path, "--command", "5").returncode == 2
+
+
+def test_a_single_aircraft_left_gives_strict_json(tmp_path: Path) -> None:
+    path = tmp_path / "one.yaml"
+    path.write_text(
+        "name: one\naircraft:\n  count: 2\n  initial: {positions: [[0, 0], [0, 300]], heading_deg: 90}\n"
+        "timeline:\n  - {command: switch, formation: {shape: line_abreast}}\n"
+        "  - {command: drop, aircraft: [2], at_s: 10}\n"
+    )
+    out = _cli(str(path), "--json", "--command", "2")
+    assert out.returncode == 0, out.stderr
+    doc = json.loads(out.stdout, parse_constant=lambda c: pytest.fail(f"non-JSON constant {c}"))
+    assert doc["min_separation_m"] is None and [a["id"] for a in doc["aircraft"]] == [1]
+    assert doc["start_s"] > 0 and doc["dropped"] == [2]
