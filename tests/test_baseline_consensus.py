@@ -35,7 +35,11 @@ def test_weaving_keeps_progress_along_the_wanted_velocity() -> None:
     progress = 30.0 * np.sin(np.radians(h))
     assert progress[0] == pytest.approx(20.0)
     assert h[1] == pytest.approx(90.0)
-    assert weave_side(np.array([1.0, 1.0]), np.array([-0.1, -1.0]), 0.2).tolist() == [1.0, -1.0]
+    side, held = weave_side(
+        np.array([1.0, 1.0, 1.0]), np.array([-0.1, -1.0, -1.0]), np.array([20.0, 20.0, 3.0]), 10.0, 0.2
+    )
+    assert side.tolist() == [1.0, -1.0, 1.0]  # within the deadband; flips; held too briefly
+    assert held.tolist() == [20.0, 0.0, 3.0]
 
 
 def test_one_step_turns_at_most_the_rate_limit() -> None:

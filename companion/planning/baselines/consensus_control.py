@@ -8,8 +8,9 @@ round) it receives its neighbours' positions and forms the consensus correction
 and wants the velocity V u(g) + K e_i (the formation moving on at speed V on heading g). A
 fixed-wing cannot change speed here, so the wanted velocity is turned into a heading: its
 direction when it is at least V long, else that direction rotated by acos(|v| / V) toward the
-side the correction points to (weaving, so that the progress along it is |v|). The heading turns
-at most V / R rad/s, positions advance V dt. Rounds are counted until the formation error
+side the correction points to (weaving, so that the progress along it is |v|), a side being
+kept at least hold_s so the weave does not chatter. The heading turns at most V / R rad/s,
+positions advance V dt. Rounds are counted until the formation error
 (translation-fit, as everywhere) is within the tolerance.
 """
 
@@ -54,10 +55,14 @@ def heading_command_deg(wanted: FloatArray, side: FloatArray, speed_mps: float) 
     return (base + side * weave) % 360.0
 
 
-def weave_side(side: FloatArray, lateral_mps: FloatArray, deadband_mps: float) -> FloatArray:
-    """Keep weaving to the same side until the correction across the track points the other way
-    by more than the deadband (hysteresis: no chatter between the two weaving headings)."""
-    return np.where(side * lateral_mps < -deadband_mps, -side, side)
+def weave_side(
+    side: FloatArray, lateral_mps: FloatArray, held_s: FloatArray, hold_s: float, deadband_mps: float
+) -> tuple[FloatArray, FloatArray]:
+    """Weave to the side the correction across the track points to, but keep a side at least
+    hold_s (or while the correction is within the deadband): no chatter between the two weaving
+    headings, and no residual error once the correction has settled. Returns (side, held_s)."""
+    flip = (side * lateral_mps < -deadband_mps) & (held_s >= hold_s)
+    return np.where(flip, -side, side), np.where(flip, 0.0, held_s)
 
 
 def run_consensus_control(
@@ -72,7 +77,8 @@ def run_consensus_control(
     step_s: float = 0.2,
     tol_m: float = 1.0,
     max_rounds: int = 20000,
-    deadband_mps: float = 0.2,
+    deadband_mps: float = 0.0,
+    hold_s: float = 10.0,
     model: Literal["fixed_wing", "integrator"] = "fixed_wing",
 ) -> ControlRun:
     """Run the discretised protocol until the formation error is within tol_m.
@@ -90,6 +96,7 @@ def run_consensus_control(
     max_step_deg = np.degrees(kin.speed_mps / kin.turn_radius_m * step_s)
     drift = kin.speed_mps * unit(heading_deg)
     side = np.ones(n)
+    held = np.zeros(n)
     errors = []
     hit: int | None = None
     for k in range(max_rounds):
@@ -101,7 +108,7 @@ def run_consensus_control(
             psi = np.degrees(np.arctan2(wanted[:, 0], wanted[:, 1])) % 360.0
         else:
             lateral = corr @ unit(heading_deg + 90.0)  # m/s to the right of the formation heading
-            side = weave_side(side, lateral, deadband_mps)
+            side, held = weave_side(side, lateral, held + step_s, hold_s, deadband_mps)
             cmd = heading_command_deg(wanted, side, kin.speed_mps)
             psi = (psi + np.clip(wrap_deg(cmd - psi), -max_step_deg, max_step_deg)) % 360.0
             x = x + kin.speed_mps * step_s * unit(psi)
