@@ -28,7 +28,7 @@ obstacle = st.tuples(
     gap=st.sampled_from([300.0, 500.0]),
     omega=st.sampled_from([0.1, 0.5, 1.0]),
 )
-def test_random_fields_keep_flown_routes_clear_of_every_obstacle(field, n, gap, omega) -> None:
+def test_random_fields_keep_flown_routes_clear_and_apart(field, n, gap, omega) -> None:
     obs = [Circle((x, y), r) for x, y, r in field if x - r > 2500.0]
     starts = [Pose(1000.0, 5000.0 + (k - (n - 1) / 2) * gap, 90.0) for k in range(n)]
     plan = plan_avoidance(starts, AREA, obs, FormationSpec("v", 100.0, 45.0), KIN, omega=omega)
@@ -40,6 +40,7 @@ def test_random_fields_keep_flown_routes_clear_of_every_obstacle(field, n, gap, 
             p = sample_flown_path(r.waypoints, KIN.turn_radius_m, 5.0)
             d = np.hypot(p[:, None, 0] - c[None, :, 0], p[:, None, 1] - c[None, :, 1]) - c[None, :, 2]
             assert d.min() >= SAFETY - 0.05
+    assert plan.separation_violations == 0 and plan.min_separation_m >= SAFETY
     lengths = [r.length_m for r in plan.routes]
     assert max(lengths) - min(lengths) < 1e-6  # synchronised arrival
 

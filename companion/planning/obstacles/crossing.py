@@ -24,10 +24,10 @@ from companion.planning.obstacles.transit import (
     around_lane_y,
     exit_line_m,
     extend_to,
+    flown_clear,
     hull_lanes,
     join_lane,
     max_lanes,
-    path_clearance_m,
     straight_lanes,
     strip_lane_y,
 )
@@ -110,7 +110,7 @@ class _Builder:
 
     def unsafe(self, path: FloatArray) -> bool:
         """True when the flown path comes closer than the safety distance to an obstacle."""
-        return path_clearance_m(path, self.scene.circles, self.kin, self.p.step_m) < self.p.safety_m - 1e-6
+        return not flown_clear(path, self.scene.circles, self.kin, self.p.safety_m, self.p.step_m)
 
     def paths(self, lanes: list[FloatArray], members: list[int]) -> list[FloatArray] | None:
         out = []

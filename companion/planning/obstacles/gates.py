@@ -16,15 +16,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.spatial import Delaunay
+from scipy.spatial import Delaunay, cKDTree
 
 from companion.planning.obstacles.model import Scene
 from companion.planning.types import FloatArray
 
 IntArray = NDArray[np.int_]
 BoolArray = NDArray[np.bool_]
-
-_CHUNK = 512
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,22 +65,25 @@ def _clip_params(p: FloatArray, q: FloatArray, scene: Scene) -> tuple[FloatArray
 
 
 def _blocked_by_third(free: FloatArray, ends: IntArray, circles: FloatArray) -> BoolArray:
-    """True where a circle other than the gate's own two cuts the gate's free part."""
+    """True where a circle other than the gate's own two cuts the gate's free part.
+
+    Candidates come from a k-d tree (centres within half the gate plus the largest radius of
+    its midpoint), so the test costs O(gates x neighbours), not O(gates x obstacles).
+    """
+    a, b = free[:, 0], free[:, 1]
+    mid, half = (a + b) / 2.0, np.hypot(*(b - a).T) / 2.0
+    near = cKDTree(circles[:, :2]).query_ball_point(mid, half + circles[:, 2].max())
+    gate = np.repeat(np.arange(len(free)), [len(n) for n in near])
+    circ = np.fromiter((c for n in near for c in n), dtype=int, count=len(gate))
+    keep = (circ != ends[gate, 0]) & (circ != ends[gate, 1])
+    gate, circ = gate[keep], circ[keep]
+    d = b[gate] - a[gate]
+    dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
+    rel = circles[circ, :2] - a[gate]
+    t = np.clip(np.einsum("ij,ij->i", rel, d) / dd, 0.0, 1.0)
+    dist = np.hypot(*(a[gate] + t[:, None] * d - circles[circ, :2]).T)
     out = np.zeros(len(free), dtype=bool)
-    c, r = circles[:, :2], circles[:, 2]
-    for s in range(0, len(free), _CHUNK):
-        a, b = free[s : s + _CHUNK, 0], free[s : s + _CHUNK, 1]
-        d = b - a
-        dd = np.maximum(np.einsum("ij,ij->i", d, d), 1e-12)
-        rel = c[None, :, :] - a[:, None, :]
-        t = np.clip(np.einsum("gmk,gk->gm", rel, d) / dd[:, None], 0.0, 1.0)
-        near = a[:, None, :] + t[..., None] * d[:, None, :]
-        dist = np.hypot(*(near - c[None]).transpose(2, 0, 1))
-        own = np.zeros_like(dist, dtype=bool)
-        idx = np.arange(len(a))
-        own[idx, ends[s : s + _CHUNK, 0]] = True
-        own[idx, ends[s : s + _CHUNK, 1]] = True
-        out[s : s + _CHUNK] = np.any((dist < r[None]) & ~own, axis=1)
+    out[gate[dist < circles[circ, 2]]] = True
     return out
 
 

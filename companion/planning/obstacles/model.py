@@ -13,6 +13,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
 
 from companion.planning.types import FloatArray, Pose
 
@@ -117,6 +119,21 @@ class Scene:
         return self.circles[self.inside.astype(bool)]
 
 
+def _contained(circ: FloatArray) -> NDArray[np.bool_]:
+    """Discs lying inside another disc (duplicates: all but the first); they add no gate."""
+    out = np.zeros(len(circ), dtype=bool)
+    if len(circ) < 2:
+        return out
+    pairs = cKDTree(circ[:, :2]).query_pairs(float(circ[:, 2].max()), output_type="ndarray")
+    for i, j in pairs:
+        d = math.hypot(*(circ[i, :2] - circ[j, :2]))
+        if d + circ[i, 2] <= circ[j, 2] and not (out[j] or (d == 0 and circ[i, 2] == circ[j, 2] and i < j)):
+            out[i] = True
+        elif d + circ[j, 2] <= circ[i, 2] and not out[i]:
+            out[j] = True
+    return out
+
+
 def make_scene(area: Area, obstacles: Sequence[Circle], frame: TravelFrame, safety_m: float) -> Scene:
     """Rotate area and obstacles into the travel frame; the area becomes its bounding box there."""
     corners = frame.to_travel(area.corners)
@@ -127,5 +144,5 @@ def make_scene(area: Area, obstacles: Sequence[Circle], frame: TravelFrame, safe
     # distance from each centre to the rectangle, against radius + safety
     dx = np.maximum(np.maximum(lo[0] - circ[:, 0], circ[:, 0] - hi[0]), 0.0)
     dy = np.maximum(np.maximum(lo[1] - circ[:, 1], circ[:, 1] - hi[1]), 0.0)
-    inside = np.hypot(dx, dy) < circ[:, 2] + safety_m
+    inside = (np.hypot(dx, dy) < circ[:, 2] + safety_m) & ~_contained(circ)
     return Scene(float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]), circ, inside)

@@ -35,7 +35,7 @@ _SETUPS = (
     (1.0, 1, False),
     (1.0, 2, False),
 )
-_CANDIDATES = [(same, *setup) for same in (True, False) for setup in _SETUPS]
+_CANDIDATES = [(same, out, *setup) for same in (True, False) for setup in _SETUPS for out in (False, True)]
 
 
 def _reform(
@@ -48,6 +48,7 @@ def _reform(
     frame: TravelFrame,
     stretch: float,
     lateral_order: bool,
+    outward: bool,
 ) -> tuple[list[Route], float]:
     """Synchronised routes from the exit line into `reform`, offsets = transit lengths."""
     n = len(exits)
@@ -67,7 +68,10 @@ def _reform(
         slot_of = assign_slots(exit_local, slots)
     starts = [Pose(float(x), float(y), heading) for x, y in exit_local]
     targets = [Pose(float(slots[k, 0]), float(slots[k, 1]), heading) for k in slot_of]
-    plan = plan_synchronised_routes(starts, targets, kin, offsets_m=offsets.tolist())
+    # outward: excursions away from the formation's centre line (+1 = right of travel), so
+    # neighbours on either side never swing across each other
+    sides = np.where(exits[:, 1] > ref_y, -1.0, 1.0).tolist() if outward else None
+    plan = plan_synchronised_routes(starts, targets, kin, offsets_m=offsets.tolist(), sides=sides)
     return plan.routes, plan.common_length_m
 
 
@@ -86,7 +90,7 @@ def reform_after_crossing(
     notes: list[str] = []
     best: tuple[tuple[bool, float], list[Route], float, float, FloatArray] | None = None
     handoffs: dict[bool, tuple[list[FloatArray], FloatArray, FloatArray]] = {}
-    for same_time, stretch, side, lateral in _CANDIDATES:
+    for same_time, outward, stretch, side, lateral in _CANDIDATES:
         if same_time not in handoffs:
             transit = [frame.to_local(p) for p in _handoff(paths, kin, same_time)]
             offsets = np.array([flown_length(p, kin.turn_radius_m) for p in transit])
@@ -95,7 +99,7 @@ def reform_after_crossing(
         span = float(exits[:, 1].max() - exits[:, 1].min())
         y = (ref_y, float(exits[:, 1].max()) + span, float(exits[:, 1].min()) - span)[side]
         try:
-            tails, common = _reform(exits, heading, reform, kin, offsets, y, frame, stretch, lateral)
+            tails, common = _reform(exits, heading, reform, kin, offsets, y, frame, stretch, lateral, outward)
         except RouteInfeasible as exc:
             notes.append(f"re-forming {stretch}x downstream: {exc}")
             continue

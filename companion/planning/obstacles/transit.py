@@ -12,6 +12,7 @@ start; a transit path ends on the lane at a common downstream x (the exit line),
 from __future__ import annotations
 
 import math
+from itertools import pairwise
 
 import numpy as np
 
@@ -25,6 +26,7 @@ from companion.planning.obstacles.paths import (
     drop_collinear,
     flyable_problems,
     offset_polyline,
+    segment_clearance_m,
     shortcut,
 )
 from companion.planning.types import FloatArray, Kinematics
@@ -40,6 +42,23 @@ def path_clearance_m(path: FloatArray, circles: FloatArray, kin: Kinematics, ste
     if len(circles) == 0:
         return math.inf
     return float(edge_distance_m(sample_flown_path(path, kin.turn_radius_m, step_m), circles).min())
+
+
+def flown_clear(
+    path: FloatArray, circles: FloatArray, kin: Kinematics, safety_m: float, step_m: float
+) -> bool:
+    """Whether the flown path keeps safety_m from every circle edge.
+
+    An arc point is within R (1 - cos(b/2)) <= R (sec(b/2) - 1) of its corner's legs, so legs
+    that keep safety + that corner cut prove the flown path clear at once; otherwise the flown
+    path is sampled.
+    """
+    if len(circles) == 0:
+        return True
+    margin = safety_m + corner_cut_m(kin)
+    if all(segment_clearance_m(a, b, circles) >= margin for a, b in pairwise(path)):
+        return True
+    return path_clearance_m(path, circles, kin, step_m) >= safety_m - 1e-6
 
 
 def max_lanes(channel: Channel, spacing_m: float, safety_m: float, separation_m: float) -> int:
@@ -66,7 +85,7 @@ def hull_lanes(
     out = []
     for off in offsets:
         lane = drop_collinear(offset_polyline(line, float(off)))
-        if flyable_problems(lane, kin) or path_clearance_m(lane, circles, kin, step_m) < safety_m:
+        if flyable_problems(lane, kin) or not flown_clear(lane, circles, kin, safety_m, step_m):
             return None
         out.append(lane)
     return out
@@ -152,8 +171,14 @@ def extend_to(path: FloatArray, x_exit_m: float) -> FloatArray:
 
 
 def exit_line_m(paths: list[FloatArray], scene: Scene, kin: Kinematics, safety_m: float) -> float:
-    """A common exit x: past the area and its obstacles, and >= d_s past every path's last turn."""
+    """A common exit x: past the area, >= d_s past every path's last turn, and past every
+    obstacle that starts within 2 d_s of it (so re-forming begins in open air)."""
     last_turn = [p[-2, 0] for p in paths if len(p) > 2]
-    circ = scene.relevant
-    beyond = [float((circ[:, 0] + circ[:, 2]).max()) + safety_m] if len(circ) else []
-    return max([scene.x_max_m, *beyond, *(x + kin.min_leg_m for x in last_turn)])
+    x = max([scene.x_max_m, *(t + kin.min_leg_m for t in last_turn)])
+    c = scene.circles
+    while True:
+        lo, hi = c[:, 0] - c[:, 2] - safety_m, c[:, 0] + c[:, 2] + safety_m
+        blocking = (lo < x + 2.0 * kin.min_leg_m) & (hi > x)
+        if not np.any(blocking):
+            return float(x)
+        x = float(hi[blocking].max())
