@@ -132,6 +132,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3, help="runs per timing, best kept")
     ap.add_argument("--max-uavs", type=int, default=256, help="largest swarm of the UAV sweep")
     args = ap.parse_args()
+    warm = line_abreast(8)  # first calls pay for imports and caches; keep them out of the figures
+    plan_avoidance(warm, AREA, [Circle((7000.0, 5000.0), 800.0)], V, KIN)
+    plan_grid_astar(warm, AREA, [Circle((7000.0, 5000.0), 800.0)], KIN)
     uav_scaling([n for n in (8, 16, 32, 64, 128, 256) if n <= args.max_uavs], args.repeat)
     obstacle_scaling([10, 100, 1000], args.repeat)
 

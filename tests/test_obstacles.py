@@ -16,7 +16,7 @@ from companion.planning.obstacles.capacity import (
     lane_spacing_m,
 )
 from companion.planning.obstacles.channels import hull_channels, strip_channels
-from companion.planning.obstacles.clearance import edge_distance_m, min_separation_m
+from companion.planning.obstacles.clearance import flown_clearance_m, min_separation_m
 from companion.planning.obstacles.gates import build_gates
 from companion.planning.obstacles.model import Area, Circle, TravelFrame, make_scene
 from companion.planning.obstacles.paths import dogleg, drop_collinear, flyable_problems, offset_polyline
@@ -212,14 +212,21 @@ def test_flyable_problems_names_short_legs_and_sharp_turns() -> None:
 # --- checks --------------------------------------------------------------------------------------
 
 
-def test_edge_distance_is_exact_against_brute_force() -> None:
+def test_flown_clearance_is_exact_against_dense_sampling() -> None:
     rng = np.random.default_rng(7)
-    circ = np.column_stack([rng.uniform(0, 5000, (50, 2)), rng.uniform(10, 900, 50)])
-    pts = rng.uniform(0, 5000, (400, 2))
+    circ = np.column_stack([rng.uniform(0, 6000, (60, 2)), rng.uniform(10, 400, 60)])
+    route = np.array([[0.0, 0.0], [1500.0, 0.0], [2500.0, 1400.0], [4200.0, 1100.0], [5000.0, 3000.0]])
+    dense = sample_flown_path(route, 300.0, 0.25)
     brute = (
-        np.hypot(pts[:, None, 0] - circ[None, :, 0], pts[:, None, 1] - circ[None, :, 1]) - circ[:, 2]
-    ).min(1)
-    assert np.allclose(edge_distance_m(pts, circ), brute)
+        np.hypot(dense[:, None, 0] - circ[None, :, 0], dense[:, None, 1] - circ[None, :, 1]) - circ[:, 2]
+    ).min()
+    assert flown_clearance_m(route, circ, 300.0) == pytest.approx(brute, abs=0.02)
+    # a circle sitting inside a corner: only the arc, not the polyline, decides
+    corner = np.array([[1500.0 - 80.0, 150.0, 20.0]])
+    exact = flown_clearance_m(route, corner, 300.0)
+    pts = sample_flown_path(route, 300.0, 0.25)
+    assert exact == pytest.approx((np.hypot(*(pts - corner[0, :2]).T) - 20.0).min(), abs=0.02)
+    assert math.isinf(flown_clearance_m(route, np.zeros((0, 3)), 300.0))
 
 
 def test_min_separation_finds_the_closest_approach_between_samples() -> None:

@@ -120,7 +120,7 @@ def plan_avoidance(
     owner = {m: g for g, grp in enumerate(crossing.groups) for m in grp.members}
     for i, r in enumerate(routes):
         r.meta.update(subformation=owner[i], transit_m=float(offsets[i]))
-    clear = [min_clearance_m([r.waypoints], circles, kin.turn_radius_m, step_m) for r in routes]
+    clear = [min_clearance_m([r.waypoints], circles, kin.turn_radius_m) for r in routes]
     subs = [
         SubFormation(g, list(grp.members), frame.to_local(grp.centreline), grp.kind)
         for g, grp in enumerate(crossing.groups)

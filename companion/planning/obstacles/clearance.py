@@ -1,6 +1,7 @@
 """Safety checks on routes as they are flown (tangent arcs of radius R included).
 
-Obstacle clearance: least distance from any flown point to any circle's edge. Separation:
+Obstacle clearance: least distance from any flown point to any circle's edge, exact, from
+the flown path's straight pieces and arcs. Separation:
 every UAV starts its route at the same moment and flies it at the same constant speed, so at
 time t each one is at arc length V t; routes are sampled on one arc-length grid (after its
 end a route continues straight on, as geometry.FlownPath does) and the least pairwise
@@ -15,38 +16,65 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from companion.planning.geometry import FlownPath, sample_flown_path
+from companion.planning.geometry import FlownPath
 from companion.planning.types import FloatArray
 
-_NEAREST = 8
+
+def _cross(a: FloatArray, b: FloatArray) -> FloatArray:
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
-def edge_distance_m(points: FloatArray, circles: FloatArray) -> FloatArray:
-    """Distance (m) from each point to the nearest circle edge (negative inside); inf without circles."""
-    pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    if len(circles) == 0 or len(pts) == 0:
-        return np.full(len(pts), math.inf)
-    k = min(_NEAREST, len(circles))
-    dist, idx = cKDTree(circles[:, :2]).query(pts, k=k)
-    dist, idx = dist.reshape(len(pts), k), idx.reshape(len(pts), k)
-    best = (dist - circles[idx, 2]).min(axis=1)
-    # exact when no farther circle can be nearer: its edge is >= its centre distance - r_max
-    unsure = best > dist[:, -1] - circles[:, 2].max()
-    if k < len(circles) and np.any(unsure):
-        p = pts[unsure]
-        full = np.hypot(p[:, None, 0] - circles[None, :, 0], p[:, None, 1] - circles[None, :, 1])
-        best[unsure] = (full - circles[None, :, 2]).min(axis=1)
+def flown_pieces(waypoints: FloatArray, turn_radius_m: float) -> tuple[FloatArray, FloatArray]:
+    """The flown path as straight pieces (s x 2 x 2: ends) and arcs (a x 3 x 2: centre, from, to).
+
+    Corner i is cut by its tangent length t = R tan(beta/2) on both legs and flown as the arc
+    of radius R tangent to them (the same geometry as geometry.FlownPath).
+    """
+    w = np.asarray(waypoints, dtype=float)
+    d = np.diff(w, axis=0)
+    u = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+    cross = _cross(u[:-1], u[1:])
+    beta = np.arctan2(np.abs(cross), np.einsum("ij,ij->i", u[:-1], u[1:]))
+    t = turn_radius_m * np.tan(beta / 2.0)
+    a_pts = w[1:-1] - t[:, None] * u[:-1]  # tangent point on the incoming leg
+    b_pts = w[1:-1] + t[:, None] * u[1:]  # tangent point on the outgoing leg
+    left = np.stack([-u[:-1, 1], u[:-1, 0]], axis=1)
+    normal = np.where((cross > 0)[:, None], left, -left)
+    centre = a_pts + turn_radius_m * normal
+    starts = np.vstack([w[:1], b_pts])
+    ends = np.vstack([a_pts, w[-1:]])
+    turning = beta > 1e-12
+    arcs = np.stack([centre, a_pts, b_pts], axis=1)[turning]
+    return np.stack([starts, ends], axis=1), arcs
+
+
+def flown_clearance_m(waypoints: FloatArray, circles: FloatArray, turn_radius_m: float) -> float:
+    """Exact least distance (m) of the flown path from any circle edge; inf without circles."""
+    if len(circles) == 0:
+        return math.inf
+    segs, arcs = flown_pieces(waypoints, turn_radius_m)
+    c = circles[:, :2][None]
+    a, b = segs[:, None, 0], segs[:, None, 1]
+    d = b - a
+    dd = np.maximum(np.einsum("sij,sij->si", d, d), 1e-18)
+    t = np.clip(np.einsum("smj,smj->sm", c - a, np.broadcast_to(d, (len(segs), len(circles), 2))) / dd, 0, 1)
+    best = float((np.hypot(*(a + t[..., None] * d - c).transpose(2, 0, 1)) - circles[:, 2]).min())
+    if len(arcs):
+        o, p0, p1 = arcs[:, None, 0], arcs[:, None, 1], arcs[:, None, 2]
+        rel = c - o
+        s = np.sign(_cross(p0 - o, p1 - o))
+        inside = (_cross(p0 - o, rel) * s >= 0) & (_cross(rel, p1 - o) * s >= 0)
+        radial = np.abs(np.hypot(rel[..., 0], rel[..., 1]) - turn_radius_m)
+        ends = np.minimum(np.hypot(*(c - p0).transpose(2, 0, 1)), np.hypot(*(c - p1).transpose(2, 0, 1)))
+        best = min(best, float((np.where(inside, radial, ends) - circles[:, 2]).min()))
     return best
 
 
-def min_clearance_m(
-    routes: Sequence[FloatArray], circles: FloatArray, turn_radius_m: float, step_m: float = 10.0
-) -> float:
+def min_clearance_m(routes: Sequence[FloatArray], circles: FloatArray, turn_radius_m: float) -> float:
     """Least clearance (m) from any circle edge along the flown routes; inf without obstacles."""
     if len(circles) == 0 or not routes:
         return math.inf
-    pts = np.vstack([sample_flown_path(w, turn_radius_m, step_m) for w in routes])
-    return float(edge_distance_m(pts, circles).min())
+    return min(flown_clearance_m(w, circles, turn_radius_m) for w in routes)
 
 
 def synchronised_positions(routes: Sequence[FloatArray], turn_radius_m: float, step_m: float) -> FloatArray:

@@ -93,7 +93,7 @@ class _Builder:
         if key not in self._hull_cache:
             circ = self.scene.circles
             p = self.p
-            self._hull_cache[key] = hull_lanes(ch, k, circ, self.kin, p.spacing_m, p.safety_m, p.step_m)
+            self._hull_cache[key] = hull_lanes(ch, k, circ, self.kin, p.spacing_m, p.safety_m)
         return self._hull_cache[key]
 
     def lanes(self, index: int, ch: Channel | None, side: int, members: list[int]) -> list[FloatArray] | None:
@@ -110,7 +110,7 @@ class _Builder:
 
     def unsafe(self, path: FloatArray) -> bool:
         """True when the flown path comes closer than the safety distance to an obstacle."""
-        return not flown_clear(path, self.scene.circles, self.kin, self.p.safety_m, self.p.step_m)
+        return not flown_clear(path, self.scene.circles, self.kin, self.p.safety_m)
 
     def paths(self, lanes: list[FloatArray], members: list[int]) -> list[FloatArray] | None:
         out = []

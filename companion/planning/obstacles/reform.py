@@ -10,8 +10,6 @@ tails nearly alike, so the swarm re-forms almost as a rigid body: that set-up co
 
 from __future__ import annotations
 
-from itertools import pairwise
-
 import numpy as np
 
 from companion.planning.assignment import assign_slots
@@ -20,7 +18,7 @@ from companion.planning.geometry import flown_length
 from companion.planning.obstacles.clearance import close_pairs, min_clearance_m, min_separation_m
 from companion.planning.obstacles.crossing import AvoidanceInfeasible
 from companion.planning.obstacles.model import TravelFrame
-from companion.planning.obstacles.paths import drop_collinear, segment_clearance_m
+from companion.planning.obstacles.paths import drop_collinear
 from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
@@ -108,7 +106,7 @@ def reform_after_crossing(
         # the crossing is verified up to its exit line; what follows is checked here
         after = [frame.to_local(p[-1:]) for p in paths]
         legs = [np.vstack([a, t[-1:]]) for a, t in zip(after, transit, strict=True) if _moved(a[0], t[-1])]
-        clear_ok = _clear(legs, [t.waypoints for t in tails], circles, kin, safety_m, step_m)
+        clear_ok = _clear(legs, [t.waypoints for t in tails], circles, kin, safety_m)
         _, closest = close_pairs(wps, kin.turn_radius_m, 2.0 * step_m, safety_m)
         if clear_ok and len(closest) == 0:
             return routes, common, min_separation_m(wps, kin.turn_radius_m, 2.0 * step_m), offsets, notes
@@ -133,7 +131,6 @@ def _clear(
     circles: FloatArray,
     kin: Kinematics,
     safety_m: float,
-    step_m: float,
 ) -> bool:
     """True when the hand-over legs and the flown tails keep safety_m from every obstacle."""
     pts = np.vstack([*legs, *tails])
@@ -142,10 +139,7 @@ def _clear(
     near = circles[gap < circles[:, 2] + safety_m]
     if len(near) == 0:
         return True
-    edge = min((segment_clearance_m(a, b, near) for leg in legs for a, b in pairwise(leg)), default=np.inf)
-    return bool(
-        edge >= safety_m - 1e-6 and min_clearance_m(tails, near, kin.turn_radius_m, step_m) >= safety_m - 1e-6
-    )
+    return min_clearance_m([*legs, *tails], near, kin.turn_radius_m) >= safety_m - 1e-6
 
 
 def _handoff(paths: list[FloatArray], kin: Kinematics, same_time: bool) -> list[FloatArray]:

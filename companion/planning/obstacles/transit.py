@@ -12,21 +12,18 @@ start; a transit path ends on the lane at a common downstream x (the exit line),
 from __future__ import annotations
 
 import math
-from itertools import pairwise
 
 import numpy as np
 
-from companion.planning.geometry import sample_flown_path
 from companion.planning.obstacles.capacity import lane_count, lane_offsets_m, lane_spacing_m
 from companion.planning.obstacles.channels import Channel
-from companion.planning.obstacles.clearance import edge_distance_m
+from companion.planning.obstacles.clearance import flown_clearance_m
 from companion.planning.obstacles.model import Scene
 from companion.planning.obstacles.paths import (
     dogleg,
     drop_collinear,
     flyable_problems,
     offset_polyline,
-    segment_clearance_m,
     shortcut,
 )
 from companion.planning.types import FloatArray, Kinematics
@@ -37,28 +34,9 @@ def corner_cut_m(kin: Kinematics) -> float:
     return kin.turn_radius_m * (1.0 / math.cos(math.radians(kin.max_turn_deg) / 2.0) - 1.0)
 
 
-def path_clearance_m(path: FloatArray, circles: FloatArray, kin: Kinematics, step_m: float) -> float:
-    """Least clearance of the flown path (arcs included) from the obstacles."""
-    if len(circles) == 0:
-        return math.inf
-    return float(edge_distance_m(sample_flown_path(path, kin.turn_radius_m, step_m), circles).min())
-
-
-def flown_clear(
-    path: FloatArray, circles: FloatArray, kin: Kinematics, safety_m: float, step_m: float
-) -> bool:
-    """Whether the flown path keeps safety_m from every circle edge.
-
-    An arc point is within R (1 - cos(b/2)) <= R (sec(b/2) - 1) of its corner's legs, so legs
-    that keep safety + that corner cut prove the flown path clear at once; otherwise the flown
-    path is sampled.
-    """
-    if len(circles) == 0:
-        return True
-    margin = safety_m + corner_cut_m(kin)
-    if all(segment_clearance_m(a, b, circles) >= margin for a, b in pairwise(path)):
-        return True
-    return path_clearance_m(path, circles, kin, step_m) >= safety_m - 1e-6
+def flown_clear(path: FloatArray, circles: FloatArray, kin: Kinematics, safety_m: float) -> bool:
+    """Whether the flown path (arcs included) keeps safety_m from every circle edge."""
+    return flown_clearance_m(path, circles, kin.turn_radius_m) >= safety_m - 1e-6
 
 
 def max_lanes(channel: Channel, spacing_m: float, safety_m: float, separation_m: float) -> int:
@@ -73,7 +51,6 @@ def hull_lanes(
     kin: Kinematics,
     spacing_m: float,
     safety_m: float,
-    step_m: float,
 ) -> list[FloatArray] | None:
     """`lanes` lane polylines (low y to high y) for a hull channel, or None if any is unsafe."""
     gap = lane_spacing_m(channel.narrowest_m, lanes, spacing_m, safety_m)
@@ -85,7 +62,7 @@ def hull_lanes(
     out = []
     for off in offsets:
         lane = drop_collinear(offset_polyline(line, float(off)))
-        if flyable_problems(lane, kin) or not flown_clear(lane, circles, kin, safety_m, step_m):
+        if flyable_problems(lane, kin) or not flown_clear(lane, circles, kin, safety_m):
             return None
         out.append(lane)
     return out
