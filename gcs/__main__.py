@@ -42,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="join the UDP swarm bus on this port (default: no bus, commands stay pending)",
     )
     parser.add_argument("--swarm-bus-broadcast", help="swarm bus broadcast address (default 127.255.255.255)")
+    parser.add_argument("--speedup", type=float, help="swarm clock rate, simulated s per wall s (default 1)")
+    parser.add_argument("--epoch", type=float, help="swarm clock anchor, Unix s (as the companions)")
     parser.add_argument("--key-file", type=Path, help="swarm key file (default: SWARM_KEY)")
     parser.add_argument(
         "--insecure", dest="insecure_demo_key", action="store_true", default=None,

@@ -1,13 +1,15 @@
 """The app factory: `create_app(settings)` wires store, fleet, MAVLink links, fan-out and routes.
 
 The lifespan owns every background task (one MAVLink link per aircraft, the telemetry
-broadcaster) in an asyncio.TaskGroup and cancels them on shutdown, then closes the tlogs
-and the store. Nothing is global: two apps in one process share nothing.
+broadcaster, the bus receiver, the timeline runner) in an asyncio.TaskGroup and cancels
+them on shutdown, then closes the tlogs and the store. Nothing is global: two apps in one
+process share nothing.
 """
 
 from __future__ import annotations
 
 import asyncio
+import time
 from collections import Counter
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -19,6 +21,7 @@ from fastapi.openapi.utils import get_openapi
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
+from companion.live import SwarmClock
 from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
@@ -32,19 +35,25 @@ from gcs.settings import GcsSettings, resolve_token
 from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
+from gcs.timeline import TimelineRunner
 from gcs.tlog import RotatingTlog
 from swarm.scenario import Scenario
 
 DB_NAME = "gcs.sqlite3"
 
 
-async def open_bus_sink(settings: GcsSettings, store: Store) -> BusSink:
-    """Join the swarm bus as the ground station (node 255); MissingKeyError without a key."""
+def swarm_clock(settings: GcsSettings) -> SwarmClock:
+    """The companions' swarm clock (`--epoch`, `--speedup`); without an epoch it starts now."""
+    return SwarmClock(time.time() if settings.epoch is None else settings.epoch, settings.speedup)
+
+
+async def open_bus_sink(settings: GcsSettings, store: Store, clock: SwarmClock) -> BusSink:
+    """Join the swarm bus as node 255 on the swarm clock; MissingKeyError without a key."""
     key = resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
     assert settings.swarm_bus_port is not None
     config = UdpBusConfig(port=settings.swarm_bus_port, broadcast_addr=settings.swarm_bus_broadcast)
-    bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config)
-    return BusSink(bus, store, frozenset(a.id for a in settings.aircraft))
+    bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config, clock=clock, speedup=clock.speedup)
+    return BusSink(bus, store, frozenset(a.id for a in settings.aircraft), clock=clock)
 
 
 def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:
@@ -75,10 +84,10 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.data_dir / DB_NAME)
         fleet = Fleet([a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s)
+        clock = swarm_clock(settings)
         try:
-            bus_sink = (
-                await open_bus_sink(settings, store) if sink is None and settings.swarm_bus_port else None
-            )
+            wants_bus = sink is None and settings.swarm_bus_port
+            bus_sink = await open_bus_sink(settings, store, clock) if wants_bus else None
         except BaseException:
             store.close()
             raise
@@ -92,6 +101,10 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             http_requests=http_requests,
         )
         app.state.gcs = state
+        timeline = TimelineRunner(
+            state, clock, speedup=clock.speedup, command_timeout_s=settings.command_timeout_s
+        )
+        app.state.timeline = timeline
         tlogs = [
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
             for a in settings.aircraft
@@ -104,6 +117,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             async with asyncio.TaskGroup() as group:
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
+                tasks.append(group.create_task(timeline.run()))
                 if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
                     tasks.append(group.create_task(state.sink.run()))
                 try:

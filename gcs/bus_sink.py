@@ -3,7 +3,13 @@
 `BusSink.submit` seals a `companion.net.Command` (sender 255, the ground station) and
 broadcasts it; `BusSink.run` receives verified envelopes and folds Progress and refusing
 Acks into the command's stored status. A scenario `start` has no bus message in protocol
-version 1, so it is recorded but not sent (submit answers False, the status stays pending).
+version 1: submit answers False and the timeline runner (`gcs.timeline`) plays the scenario.
+
+Membership: a command is done when every current member reports done; a `drop` takes its
+aircraft out of the members for every later command. Beacons are remembered by sender
+(`heard_s`, on the swarm clock) so the timeline can wait until the whole swarm is on the bus.
+The clock must be the companions' swarm clock (`companion.live.SwarmClock`), else every frame
+falls outside their replay window at a speedup other than 1.
 """
 
 from __future__ import annotations
@@ -14,7 +20,7 @@ from collections.abc import Callable
 
 from fastapi.concurrency import run_in_threadpool
 
-from companion.net import Ack, Command, MessageError, Progress, SwarmBus
+from companion.net import Ack, Beacon, Command, MessageError, Progress, SwarmBus
 from companion.net.messages import COMMAND_KINDS
 from gcs.progress import ProgressTracker
 from gcs.sink import OutboundCommand, SinkError, apply_progress
@@ -39,6 +45,8 @@ class BusSink:
         self.store = store
         self.clock = clock
         self.tracker = ProgressTracker(expected_aircraft)
+        self.members: set[int] = set(expected_aircraft)
+        self.heard_s: dict[int, float] = {}
         self.progress_received = 0
 
     async def submit(self, command: OutboundCommand) -> bool:
@@ -48,6 +56,9 @@ class BusSink:
             self.bus.send(Command(command_id=command.id, kind=command.kind, body=command.body), self.clock())
         except (MessageError, ValueError) as exc:
             raise SinkError(f"cannot put command {command.id} on the swarm bus: {exc}") from exc
+        if command.kind == "drop":
+            self.members -= {int(i) for i in command.body.get("aircraft", [])}
+        self.tracker.expect(command.id, frozenset(self.members))
         return True
 
     async def run(self) -> None:
@@ -55,7 +66,9 @@ class BusSink:
         while True:
             envelope = await self.bus.recv(self.clock)
             message = envelope.message
-            if isinstance(message, Progress):
+            if isinstance(message, Beacon):
+                self.heard_s[message.aircraft_id] = envelope.sent_s
+            elif isinstance(message, Progress):
                 self.progress_received += 1
                 summary = self.tracker.update(
                     message.command_id,

@@ -23,17 +23,25 @@ class CommandProgress:
 
 @dataclass
 class ProgressTracker:
-    """Per-command, per-aircraft latest report; `expected` are the aircraft that must finish."""
+    """Per-command, per-aircraft latest report; `expected` are the aircraft that must finish.
+
+    `expect(command_id, aircraft)` names the aircraft one command waits for (the swarm's members
+    when it was sent: fewer after a drop); other commands wait for `expected`.
+    """
 
     expected: frozenset[int]
     reports: dict[int, dict[int, tuple[str, int, dict[str, float]]]] = field(default_factory=dict)
+    expected_by_command: dict[int, frozenset[int]] = field(default_factory=dict)
+
+    def expect(self, command_id: int, aircraft: frozenset[int]) -> None:
+        self.expected_by_command[command_id] = aircraft
 
     def update(
         self, command_id: int, aircraft_id: int, status: str, comm_rounds: int, metrics: dict[str, float]
     ) -> CommandProgress:
         by_aircraft = self.reports.setdefault(command_id, {})
         by_aircraft[aircraft_id] = (status, comm_rounds, dict(metrics))
-        return summarise(by_aircraft, self.expected)
+        return summarise(by_aircraft, self.expected_by_command.get(command_id, self.expected))
 
 
 def summarise(

@@ -82,6 +82,15 @@ class GcsSettings(BaseSettings):
     key_file: Path | None = Field(default=None, description="swarm key file; else SWARM_KEY")
     insecure_demo_key: bool = Field(default=False, description="demo only: the public key anyone can forge")
     tlog_keep_files: int = Field(default=3, ge=1, description="rotated files kept per aircraft")
+    speedup: float = Field(
+        default=1.0, gt=0, le=1000, description="swarm clock rate (simulated s per wall s), as the companions"
+    )
+    epoch: float | None = Field(
+        default=None, ge=0, description="swarm clock anchor, Unix s, as the companions; default: start time"
+    )
+    command_timeout_s: float = Field(
+        default=1800.0, gt=0, description="swarm seconds a timeline command may take before it is failed"
+    )
 
     @field_validator("aircraft", mode="before")
     @classmethod

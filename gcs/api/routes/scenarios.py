@@ -12,6 +12,7 @@ from gcs.auth import Authorized
 from gcs.scenario_input import ScenarioInputError, parse_scenario_bytes, validate_scenario
 from gcs.state import GcsDep
 from gcs.store import ScenarioRecord
+from swarm.scenario import Scenario
 
 router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
 
@@ -78,8 +79,8 @@ async def get_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioOut:
     dependencies=[Authorized],
     responses={**UNAUTHORIZED, **NOT_FOUND, **TOO_LARGE},
 )
-async def start_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioStarted:
-    """Record the start, take the scenario's origin and obstacles for the map, hand it to the sink."""
+async def start_scenario(scenario_id: str, request: Request, gcs: GcsDep) -> ScenarioStarted:
+    """Record the start, take the origin and obstacles for the map, run the timeline (`start` command)."""
     record = await run_in_threadpool(gcs.store.get_scenario, scenario_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no scenario {scenario_id!r}")
@@ -90,4 +91,5 @@ async def start_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioStarted:
         gcs, "start", {"scenario_id": record.id, "scenario": record.body}, record.id
     )
     await run_in_threadpool(gcs.store.record_start, record.id, command.id)
+    request.app.state.timeline.start(Scenario.model_validate(record.body), record.id, command.id)
     return ScenarioStarted(scenario_id=record.id, command_id=command.id, status=command.status)  # type: ignore[arg-type]
