@@ -78,5 +78,44 @@ def run(
     raise typer.Exit(code)
 
 
+@app.command("up")
+def up(
+    count: Annotated[
+        int | None,
+        typer.Option("-n", "--count", help="aircraft (default 12; with --scenario: its count)"),
+    ] = None,
+    scenario: Annotated[
+        Path | None, typer.Option("--scenario", help="scenario file to fly (YAML or JSON)")
+    ] = None,
+    speedup: Annotated[float, typer.Option("--speedup", help="simulated seconds per wall second")] = 1.0,
+    gcs_port: Annotated[int, typer.Option("--gcs-port", help="ground station HTTP port")] = 8000,
+    bus_port: Annotated[int, typer.Option("--bus-port", help="swarm bus UDP port")] = 47474,
+    data_dir: Annotated[
+        Path, typer.Option("--data-dir", help="logs/, the ground station's store, swarm.json")
+    ] = Path("swarm-data"),
+    key_file: Annotated[
+        Path | None, typer.Option("--key-file", help="swarm key file (default: SWARM_KEY)")
+    ] = None,
+    insecure: Annotated[
+        bool, typer.Option("--insecure", help="demo only: the public swarm key anyone can forge")
+    ] = False,
+) -> None:
+    """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it."""
+    from swarm.up import run_up
+    from swarm.up_plan import UpOptions
+
+    options = UpOptions(
+        count=count,
+        scenario_path=scenario,
+        speedup=speedup,
+        gcs_port=gcs_port,
+        bus_port=bus_port,
+        data_dir=data_dir,
+        key_file=key_file.absolute() if key_file is not None else None,
+        insecure=insecure,
+    )
+    raise typer.Exit(run_up(options))
+
+
 def main() -> None:
     app()

@@ -1,0 +1,199 @@
+"""`swarm up`: a whole swarm as local processes on loopback, driven through the ground station.
+
+Checks everything it can before starting anything (scenario, -n, swarm key, every port),
+then starts N vehicles, N companions and one ground station on one swarm clock (epoch =
+now, `--speedup`) and one swarm key, waits until the ground station sees every aircraft,
+uploads the scenario and starts it over the REST API (the ground station runs its timeline),
+prints the map URL, the token and every aircraft's MAVLink ports, and shows each command's
+status as it changes. SIGINT or SIGTERM stops every child (their process groups), waits for
+them and removes `<data dir>/swarm.json`. Errors are one line on stderr: exit 2 for bad
+input, 1 when the swarm cannot start or a child dies.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import secrets
+import signal
+import sys
+import threading
+import time
+import urllib.error
+import urllib.request
+from collections.abc import Callable
+from pathlib import Path
+from types import FrameType
+from typing import Any, TextIO
+
+from companion.net.keys import MissingKeyError, resolve_key
+from swarm.scenario import Scenario
+from swarm.up_plan import (
+    HOST,
+    UpError,
+    UpOptions,
+    check_options,
+    ports_in_use_plan,
+    process_specs,
+    resolve_scenario,
+    vehicle_ports,
+)
+from swarm.up_procs import Children, Stopped, check_ports
+
+READY_TIMEOUT_S = 180.0  # wall seconds for the vehicles to load and the ground station to see them
+POLL_S = 0.2
+PROGRESS_EVERY_S = 2.0  # wall seconds between looks at the command statuses
+
+
+class GcsApi:
+    """The few REST calls swarm up makes (stdlib HTTP, loopback)."""
+
+    def __init__(self, url: str, token: str) -> None:
+        self.url = url
+        self.token = token
+
+    def call(self, method: str, path: str, body: Any = None) -> Any:
+        data = None if body is None else json.dumps(body).encode()
+        request = urllib.request.Request(self.url + path, data=data, method=method)
+        request.add_header("Content-Type", "application/json")
+        if method == "POST":
+            request.add_header("Authorization", f"Bearer {self.token}")
+        try:
+            with urllib.request.urlopen(request, timeout=5) as response:
+                return json.loads(response.read())
+        except urllib.error.HTTPError as exc:
+            detail = exc.read().decode(errors="replace")[:300]
+            raise UpError(f"ground station answered {exc.code} to {method} {path}: {detail}") from None
+
+    def reachable(self) -> bool:
+        try:
+            return bool(self.call("GET", "/healthz"))
+        except (OSError, ValueError):
+            return False
+
+    def aircraft_with_fix(self) -> int:
+        try:
+            rows = self.call("GET", "/api/aircraft")
+        except (OSError, ValueError):
+            return 0
+        return sum(1 for row in rows if row.get("x_m") is not None)
+
+
+def _wait(predicate: Callable[[], bool], what: str, children: Children, stop: threading.Event) -> None:
+    deadline = time.monotonic() + READY_TIMEOUT_S
+    while not predicate():
+        children.check()
+        if stop.is_set():
+            raise Stopped
+        if time.monotonic() > deadline:
+            raise UpError(f"timed out after {READY_TIMEOUT_S:g} s waiting for {what}")
+        stop.wait(POLL_S)
+
+
+def _write_atomic(path: Path, data: dict[str, Any]) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n")
+    os.replace(tmp, path)
+
+
+def _summary(scenario: Scenario, options: UpOptions, url: str, token: str, out: TextIO) -> dict[str, Any]:
+    n = scenario.aircraft.count
+    lines = [
+        f"swarm up: {n} aircraft ({scenario.name}), speedup {options.speedup:g}, swarm bus "
+        f"udp:127.255.255.255:{options.bus_port}, logs in {options.data_dir / 'logs'}",
+        f"ground station: {url}/  API docs: {url}/docs",
+        f"live map: {url}/#token={token}",
+        f"API token: {token}",
+    ]
+    aircraft = []
+    for i in range(1, n + 1):
+        tcp, udp = vehicle_ports(i)
+        lines.append(f"aircraft {i}: MAVLink tcp:{HOST}:{tcp} udp:{HOST}:{udp}")
+        aircraft.append({"id": i, "tcp": tcp, "udp": udp})
+    print("\n".join(lines), file=out, flush=True)
+    return {"url": url, "token": token, "bus_port": options.bus_port, "aircraft": aircraft}
+
+
+def _show_progress(api: GcsApi, shown: dict[int, str], out: TextIO) -> None:
+    try:
+        commands = api.call("GET", "/api/commands")
+    except (OSError, ValueError):
+        return
+    for c in reversed(commands):
+        text = f"{c['status']} (rounds {c['comm_rounds'] or 0})"
+        if shown.get(c["id"]) != text:
+            shown[c["id"]] = text
+            print(f"command {c['id']} {c['kind']}: {text}", file=out, flush=True)
+
+
+def _install_stop() -> threading.Event:
+    stop = threading.Event()
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        stop.set()
+
+    signal.signal(signal.SIGINT, handler)
+    signal.signal(signal.SIGTERM, handler)
+    return stop
+
+
+def prepare(options: UpOptions, env: dict[str, str]) -> Scenario:
+    """Everything checked before any process starts; UpError (one line) on the first problem."""
+    check_options(options)
+    scenario = resolve_scenario(options)
+    try:
+        resolve_key(str(options.key_file) if options.key_file else None, env=env, insecure=options.insecure)
+    except (MissingKeyError, OSError, ValueError) as exc:
+        raise UpError(str(exc).splitlines()[0]) from None
+    check_ports(ports_in_use_plan(scenario, options))
+    return scenario
+
+
+def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> int:
+    """The whole `swarm up`; returns the exit code."""
+    stop = _install_stop()
+    env = dict(os.environ)
+    try:
+        scenario = prepare(options, env)
+        log_dir = options.data_dir / "logs"
+        log_dir.mkdir(parents=True, exist_ok=True)
+    except (UpError, OSError) as exc:
+        print(f"swarm up: error: {exc}", file=err)
+        return 2
+    token = env.get("SWARM_GCS_TOKEN") or secrets.token_urlsafe(24)
+    env["SWARM_GCS_TOKEN"] = token
+    url = f"http://{HOST}:{options.gcs_port}"
+    api = GcsApi(url, token)
+    children = Children(log_dir, env)
+    state_file = options.data_dir / "swarm.json"
+    code = 0
+    try:
+        for spec in process_specs(scenario, options, epoch_s=time.time()):
+            children.spawn(spec)
+        n = scenario.aircraft.count
+        print(f"swarm up: starting {n} vehicles, {n} companions and the ground station", file=out, flush=True)
+        _wait(api.reachable, "the ground station", children, stop)
+        _wait(lambda: api.aircraft_with_fix() >= n, "telemetry from every aircraft", children, stop)
+        created = api.call("POST", "/api/scenarios", scenario.model_dump(mode="json"))
+        started = api.call("POST", f"/api/scenarios/{created['id']}/start")
+        info = _summary(scenario, options, url, token, out)
+        pids = {name: p.pid for name, p in children.procs.items()}
+        _write_atomic(state_file, {**info, "scenario_id": created["id"], **started, "pids": pids})
+        shown: dict[int, str] = {}
+        while not stop.is_set():
+            children.check()
+            _show_progress(api, shown, out)
+            stop.wait(PROGRESS_EVERY_S)
+    except Stopped:
+        pass
+    except UpError as exc:
+        print(f"swarm up: error: {exc}", file=err, flush=True)
+        code = 1
+    finally:
+        print("swarm up: stopping", file=out, flush=True)
+        killed = children.stop_all()
+        state_file.unlink(missing_ok=True)
+        if killed:
+            print(f"swarm up: killed {', '.join(killed)} (did not stop in time)", file=err, flush=True)
+        print("swarm up: stopped", file=out, flush=True)
+    return code

@@ -1,0 +1,155 @@
+"""What `swarm up` starts, decided before anything starts (pure: no sockets, no processes).
+
+`UpOptions` are the command line; `resolve_scenario` gives the scenario to fly (the default:
+the paper's 12 aircraft on the catapult at (0, 0) heading 90, launched 5 s apart and
+assembled into an inverted V at (0, 2000)); `process_specs` gives every child's command line:
+N `python -m vehicle` (ids 1..N, DESIGN.md ports), N `python -m companion` and one
+`python -m gcs`, all on one swarm clock (`--epoch`, `--speedup`) and one swarm bus.
+Any problem is an `UpError` whose message is one line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarm.scenario import (
+    Aircraft,
+    Assemble,
+    Formation,
+    Launch,
+    Scenario,
+    ScenarioError,
+    load_scenario,
+)
+from vehicle.geo import LocalFrame
+
+DEFAULT_COUNT = 12
+HOST = "127.0.0.1"
+MAX_PORT = 65535
+
+
+class UpError(RuntimeError):
+    """swarm up cannot start; the message is one line for the user."""
+
+
+@dataclass(frozen=True, slots=True)
+class UpOptions:
+    count: int | None = None
+    scenario_path: Path | None = None
+    speedup: float = 1.0
+    gcs_port: int = 8000
+    bus_port: int = 47474
+    data_dir: Path = Path("swarm-data")
+    key_file: Path | None = None
+    insecure: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class ProcessSpec:
+    """One child: a name for messages and its log file, and its argv after `python`."""
+
+    name: str
+    args: tuple[str, ...]
+
+
+def vehicle_ports(aircraft_id: int) -> tuple[int, int]:
+    """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (DESIGN.md)."""
+    return 5760 + 10 * (aircraft_id - 1), 14540 + aircraft_id
+
+
+def default_scenario(count: int = DEFAULT_COUNT) -> Scenario:
+    """The paper's start: aircraft launched from (0, 0) heading 90 assemble an inverted V at (0, 2000)."""
+    return Scenario(
+        name=f"swarm-up-default-{count}",
+        aircraft=Aircraft(count=count, launch=Launch(point=(0.0, 0.0), interval_s=5.0, heading_deg=90.0)),
+        timeline=[
+            Assemble(
+                point=(0.0, 2000.0),
+                formation=Formation(shape="inverted_v", spacing_m=100.0, half_angle_deg=45.0),
+            )
+        ],
+    )
+
+
+def check_options(options: UpOptions) -> None:
+    """Ranges the command line cannot express; UpError names the option."""
+    if not 0 < options.speedup <= 1000:
+        raise UpError(f"--speedup {options.speedup:g}: must be in (0, 1000]")
+    for flag, port in (("--gcs-port", options.gcs_port), ("--bus-port", options.bus_port)):
+        if not 1 <= port <= MAX_PORT:
+            raise UpError(f"{flag} {port}: not a port number (1..{MAX_PORT})")
+    if options.count is not None and not 1 <= options.count <= 64:
+        raise UpError(f"-n {options.count}: the swarm has 1..64 aircraft")
+
+
+def resolve_scenario(options: UpOptions) -> Scenario:
+    """The scenario file's (with -n matching its count or omitted), else the default for -n."""
+    if options.scenario_path is None:
+        return default_scenario(options.count if options.count is not None else DEFAULT_COUNT)
+    try:
+        scenario = load_scenario(options.scenario_path)
+    except ScenarioError as exc:
+        raise UpError(str(exc)) from None
+    if options.count is not None and options.count != scenario.aircraft.count:
+        raise UpError(
+            f"-n {options.count} does not match the {scenario.aircraft.count} aircraft of "
+            f"{options.scenario_path} (omit -n)"
+        )
+    return scenario
+
+
+def ports_in_use_plan(scenario: Scenario, options: UpOptions) -> list[tuple[str, str, int]]:
+    """Every (what, protocol, port) the swarm will bind, for the clash check before starting."""
+    wanted = [("the ground station", "tcp", options.gcs_port), ("the swarm bus", "udp", options.bus_port)]
+    for i in range(1, scenario.aircraft.count + 1):
+        tcp, udp = vehicle_ports(i)
+        wanted += [(f"vehicle {i}", "tcp", tcp), (f"vehicle {i}", "udp", udp)]
+    seen: dict[tuple[str, int], str] = {}
+    for what, proto, port in wanted:
+        if (proto, port) in seen:
+            raise UpError(f"{what} and {seen[proto, port]} would both use {proto} port {port}")
+        seen[proto, port] = what
+    return wanted
+
+
+def key_args(options: UpOptions) -> list[str]:
+    if options.key_file is not None:
+        return ["--key-file", str(options.key_file)]
+    return ["--insecure"] if options.insecure else []
+
+
+def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
+    """Vehicles first, then companions, then the ground station."""
+    ac = scenario.aircraft
+    origin = scenario.origin
+    frame = LocalFrame(origin.lat, origin.lon)
+    clock = ["--speedup", repr(options.speedup)]
+    specs: list[ProcessSpec] = []
+    for i in range(1, ac.count + 1):
+        if ac.initial is not None:
+            x, y = ac.initial.positions[i - 1]
+            h = ac.initial.heading_deg
+            heading = h[i - 1] if isinstance(h, list) else h
+            airborne = ["--airborne-alt", repr(ac.altitude_m)]
+        else:
+            assert ac.launch is not None  # the schema demands launch or initial
+            (x, y), heading, airborne = ac.launch.point, ac.launch.heading_deg, []
+        lat, lon = frame.to_geodetic(x, y)
+        args = ["-m", "vehicle", "--id", str(i), "--lat", repr(lat), "--lon", repr(lon)]
+        args += ["--alt", repr(origin.alt_m), "--heading", repr(heading), "--speed", repr(ac.speed_mps)]
+        specs.append(ProcessSpec(f"vehicle-{i}", (*args, *airborne, *clock)))
+    shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
+    for i in range(1, ac.count + 1):
+        args = ["-m", "companion", "--id", str(i), "--origin", f"{origin.lat!r},{origin.lon!r}"]
+        args += ["--altitude", repr(ac.altitude_m), "--speed", repr(ac.speed_mps)]
+        args += ["--turn-radius", repr(ac.turn_radius_m), "--max-turn", repr(ac.max_turn_deg)]
+        args += ["--bus-port", str(options.bus_port), *shared]
+        specs.append(ProcessSpec(f"companion-{i}", tuple(args)))
+    ids = ",".join(str(i) for i in range(1, ac.count + 1))
+    gcs = ["-m", "gcs", "--host", HOST, "--port", str(options.gcs_port), "--aircraft", ids]
+    gcs += ["--data-dir", str(options.data_dir / "gcs")]
+    gcs += ["--origin", f"{origin.lat!r},{origin.lon!r},{origin.alt_m!r}"]
+    gcs += ["--swarm-bus-port", str(options.bus_port), *shared]
+    specs.append(ProcessSpec("gcs", tuple(gcs)))
+    return specs
