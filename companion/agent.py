@@ -33,6 +33,7 @@ from vehicle.model import MissionItem, Mode
 PERIODIC_ROUND = 65535  # beacons outside any communication event
 MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_NAV_TAKEOFF = 22
+LIVENESS_CHECK_S = 0.5  # how often silent peers are looked for
 TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
 FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 
@@ -46,7 +47,7 @@ class AgentConfig:
     origin_lon_deg: float
     kin: Kinematics = field(default_factory=Kinematics)
     altitude_m: float = 300.0
-    beacon_period_s: float = 0.5
+    beacon_period_s: float = 1.0
     peer_timeout_s: float = 3.0
     command_lead_s: float = 0.5
     round_period_s: float = 1.0
@@ -106,6 +107,7 @@ class CompanionAgent:
         self._airspeed_cmd = config.kin.speed_mps
         self._mission_started = False
         self._launch_at_s: float | None = None  # catapult launch time of an assembly
+        self._next_liveness_s = 0.0
 
     # ------------------------------------------------------------------ inputs
     def on_vehicle(self, data: bytes, now_s: float) -> None:
@@ -281,6 +283,9 @@ class CompanionAgent:
         )
 
     def _check_peers(self, now_s: float) -> None:
+        if now_s < self._next_liveness_s:
+            return
+        self._next_liveness_s = now_s + LIVENESS_CHECK_S
         lost = {
             i
             for i in self.members

@@ -148,6 +148,8 @@ class PlanExecutor:
                 ref = np.mean([u.target.xy - rel[u.slot] for u in fp.uavs], axis=0)
                 slots = {u.id: u.slot for u in fp.uavs}
                 est = Estimate(ref, fp.heading_deg, fp.forward_m, fp.common_length_m, slots, complete)
+                if fp.sides is not None:  # the sides the planner chose to keep routes apart
+                    est.sides = {u.id: float(v) for u, v in zip(fp.uavs, fp.sides, strict=True)}
                 swarm = self._swarm_routes(run, est, poses)
                 est.layers = dict(zip(swarm.ids, swarm.layers, strict=True))
                 run.estimate = est
@@ -187,8 +189,10 @@ class PlanExecutor:
         targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]
         starts = [poses[i] for i in ids]
         offsets = launch_offsets_m(run, ids, self.kin.speed_mps)
-        # Excursions outward from the formation centre cross fewer other routes (as the planner does).
-        sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0)).tolist()
+        if est.sides and all(i in est.sides for i in ids):
+            sides = [est.sides[i] for i in ids]
+        else:  # excursions outward from the formation centre cross fewer routes (the planner's default)
+            sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0)).tolist()
         sync = plan_synchronised_routes(starts, targets, self.kin, offsets, sides=sides)
         if est.common_length_m > sync.common_length_m + 1e-6:
             margin = est.common_length_m - float((sync.needs_m + np.asarray(offsets)).max())

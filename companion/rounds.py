@@ -36,6 +36,7 @@ class Estimate:
     slots: dict[int, int]  # member id -> slot index
     complete: bool
     layers: dict[int, int] = field(default_factory=dict)  # member id -> altitude layer
+    sides: dict[int, float] = field(default_factory=dict)  # member id -> excursion side (+1 right)
 
     def to_body(self) -> dict[str, Any]:
         return {
@@ -45,6 +46,7 @@ class Estimate:
             "c": self.common_length_m,
             "slots": [[i, k] for i, k in sorted(self.slots.items())],
             "layers": [[i, k] for i, k in sorted(self.layers.items())],
+            "sides": [[i, v] for i, v in sorted(self.sides.items())],
             "complete": self.complete,
         }
 
@@ -61,6 +63,7 @@ class Estimate:
                 slots={int(i): int(k) for i, k in body["slots"]},
                 complete=bool(body["complete"]),
                 layers={int(i): int(k) for i, k in body.get("layers", [])},
+                sides={int(i): float(v) for i, v in body.get("sides", [])},
             )
         except (KeyError, TypeError, ValueError, IndexError):
             return None
@@ -144,5 +147,6 @@ class PlanRun:
             if lowest < own_id:
                 own.slots = dict(heard[lowest].slots)
                 own.layers = dict(heard[lowest].layers)
+                own.sides = dict(heard[lowest].sides)
         everyone = len(heard) == len(self.members) - 1
         return (everyone and same_slots and spread <= agree_tol_m) or k >= self.max_rounds

@@ -24,11 +24,20 @@ AUTOPILOT_COMPONENT_ID = 1
 RETRY_S = 1.0
 MAX_RETRIES = 5
 HEARTBEAT_PERIOD_S = 1.0
-# Telemetry the companion needs, and how often (Hz).
+# Telemetry the companion needs, and how often (Hz); 0 turns off a default stream it never reads,
+# which saves the vehicle encoding it and the companion parsing it.
 STREAMS_HZ = {
-    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 10.0,
-    mavlink.MAVLINK_MSG_ID_VFR_HUD: 5.0,
-    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 2.0,
+    mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 5.0,
+    mavlink.MAVLINK_MSG_ID_VFR_HUD: 2.0,
+    mavlink.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
+    mavlink.MAVLINK_MSG_ID_SYS_STATUS: 0.0,
+    mavlink.MAVLINK_MSG_ID_GPS_RAW_INT: 0.0,
+    mavlink.MAVLINK_MSG_ID_ATTITUDE: 0.0,
+    mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
+    mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 0.0,
+    mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: 0.0,
+    mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: 0.0,
+    mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
 }
 STREAM_REFRESH_S = 10.0
 
@@ -253,7 +262,7 @@ class VehicleLink:
                         mavlink.MAV_CMD_SET_MESSAGE_INTERVAL,
                         0,
                         msg_id,
-                        1e6 / rate_hz,
+                        1e6 / rate_hz if rate_hz > 0 else -1.0,
                         0,
                         0,
                         0,

@@ -45,7 +45,7 @@ class RunOptions:
     wind_ned_mps: tuple[float, float, float] = (0.0, 0.0, 0.0)
     toa_loop: bool = True
     hold_s: float = 60.0
-    tick_s: float = 0.05
+    tick_s: float = 0.1
     max_time_s: float = 3600.0
     epoch_unix_s: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z: tlog times line up across runs
 

@@ -55,7 +55,7 @@ class Initial(_Model):
 class Aircraft(_Model):
     """The swarm's airframes and their constant-speed turn constraints."""
 
-    count: int = Field(ge=1, le=64)
+    count: int = Field(ge=1, le=254, description="aircraft ids 1..count; the bus carries ids up to 254")
     speed_mps: float = Field(default=30.0, gt=0)
     turn_radius_m: float = Field(default=300.0, gt=0)
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)

@@ -19,6 +19,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink
 _STAMP = struct.Struct(">Q")
 
 
+def _single_frame(data: bytes) -> bool:
+    """True if `data` is exactly one MAVLink 2 frame (magic, payload length, optional signature)."""
+    if len(data) < 12 or data[0] != 0xFD:
+        return False
+    size = 12 + data[1] + (13 if data[2] & 0x01 else 0)
+    return len(data) == size
+
+
 class TlogWriter:
     """Appends every complete MAVLink frame of a byte stream to a .tlog file."""
 
@@ -31,6 +39,11 @@ class TlogWriter:
         self.frames = 0
 
     def write(self, data: bytes, unix_time_s: float) -> None:
+        if _single_frame(data):  # the endpoint hands out one frame per chunk: no parsing needed
+            self._file.write(_STAMP.pack(round(unix_time_s * 1e6)))
+            self._file.write(data)
+            self.frames += 1
+            return
         try:
             messages = self._parser.parse_buffer(data) or []
         except mavlink.MAVError:

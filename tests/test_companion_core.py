@@ -54,6 +54,8 @@ def test_round_schedule_sends_then_evaluates_each_round_once() -> None:
     assert run.due_to_evaluate(10.7) is None
     assert run.due_to_evaluate(10.8) == 0
     run.evaluated.add(0)
+    assert run.due_to_send(11.0) is None  # round 0 left no estimate yet: nothing to say
+    run.estimate = _estimate(0.0)
     assert run.due_to_send(10.9) is None
     assert run.due_to_send(11.0) == 1
 

@@ -20,13 +20,6 @@ from vehicle.geo import LocalFrame
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
 
-# Known gaps, reported honestly rather than hidden: the test fails loudly if they get fixed.
-KNOWN_GAPS = {
-    "paper-6.1-scene1": "assembly routes share their return leg; crossing aircraft still climbing meet",
-    "paper-6.1-scene2": "assembly routes share their return leg; crossing aircraft still climbing meet",
-    "paper-6.3.1-dropout": "assembly routes share their return leg; crossing aircraft still climbing meet",
-}
-
 
 def _swarm_run(scenario: Path, out: Path, *extra: str) -> dict:
     proc = subprocess.run(
@@ -76,10 +69,6 @@ def test_paper_scenario_meets_the_targets(name: str, tmp_path: Path) -> None:
     assert len(report["commands"]) >= 1
     assert (tmp_path / "trajectories.png").stat().st_size > 10_000
     bad = _check_targets(report)
-    if name in KNOWN_GAPS:
-        if not bad:
-            pytest.fail(f"{name} now meets every target: remove it from KNOWN_GAPS")
-        pytest.xfail(f"{KNOWN_GAPS[name]}: {'; '.join(bad)}")
     assert not bad, bad
 
 

@@ -76,7 +76,7 @@ class SwarmBus:
         window_s: float = DEFAULT_WINDOW_S,
     ) -> SwarmBus:
         """A node on an in-memory medium (lockstep runtime); `boot_s` is the simulated time now."""
-        node = BusNode(node_id, key, boot_s=boot_s, window_s=window_s)
+        node = BusNode(node_id, key, boot_s=boot_s, window_s=window_s, decoder=medium.decode)
         return cls(node, medium.attach(node_id, node.stats))
 
     @classmethod

@@ -139,6 +139,9 @@ class Verdict:
         return self.deliver_at_s is None
 
 
+PERFECT = FaultConfig()
+
+
 class FaultModel:
     """Applies a FaultConfig with a seeded random source; replace `config` to change faults live."""
 
@@ -162,6 +165,11 @@ class FaultModel:
             return True
         (xa, ya), (xb, yb) = positions[sender], positions[receiver]
         return math.hypot(xa - xb, ya - yb) <= c.range_m
+
+    @property
+    def perfect(self) -> bool:
+        """True when no fault is configured: every frame is delivered at once (the fast path)."""
+        return self.config == PERFECT
 
     def decide(
         self, sender: int, receiver: int, round_: int | None, now_s: float, positions: Positions | None = None

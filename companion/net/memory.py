@@ -14,7 +14,9 @@ import itertools
 
 from companion.net.faults import FaultModel
 from companion.net.stats import BusStats
-from companion.net.wire import WireError, peek
+from companion.net.wire import Envelope, WireError, decode, peek
+
+_DECODED_MAX = 8192
 
 
 class MemoryPort:
@@ -64,6 +66,7 @@ class MemoryMedium:
 
     def __init__(self, faults: FaultModel | None = None) -> None:
         self.faults = faults or FaultModel()
+        self._decoded: dict[tuple[bytes, bytes], Envelope] = {}
         self.positions: dict[int, tuple[float, float]] = {}
         self._ports: dict[int, MemoryPort] = {}
         self._order = itertools.count()
@@ -85,6 +88,12 @@ class MemoryMedium:
             round_ = peek(frame).round
         except WireError:
             round_ = None  # the receiver rejects and counts it; faults still apply
+        if self.faults.perfect:  # no faults configured: the same outcome without a decision per link
+            order = next(self._order)
+            for receiver_id, port in self._ports.items():
+                if receiver_id != sender_id:
+                    port._enqueue(now_s, order, frame)
+            return
         for receiver_id in sorted(self._ports):
             if receiver_id == sender_id:
                 continue
@@ -94,6 +103,20 @@ class MemoryMedium:
                 port.stats.drop(verdict.reason)
             else:
                 port._enqueue(verdict.deliver_at_s, next(self._order), frame)
+
+    def decode(self, frame: bytes, key: bytes) -> Envelope:
+        """`wire.decode`, verified once per frame for all receivers (the same bytes reach them all).
+
+        Verification is a pure function of (frame, key); replay checks stay per receiver.
+        Entries are dropped once many frames have passed, so memory stays bounded.
+        """
+        hit = self._decoded.get((frame, key))
+        if hit is None:
+            hit = decode(frame, key)
+            if len(self._decoded) >= _DECODED_MAX:
+                self._decoded.clear()
+            self._decoded[(frame, key)] = hit
+        return hit
 
     def deliver_due(self, now_s: float) -> dict[int, list[bytes]]:
         """Every port's due frames at once: {node_id: [frame, ...]} (ports with none omitted)."""

@@ -7,6 +7,8 @@ never handles keys or counters and a bad frame is counted, never raised.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from companion.net.messages import Message
 from companion.net.replay import DEFAULT_WINDOW_S, ReplayGuard, epoch_at
 from companion.net.stats import BusStats
@@ -31,6 +33,7 @@ class BusNode:
         epoch: int | None = None,
         window_s: float = DEFAULT_WINDOW_S,
         stats: BusStats | None = None,
+        decoder: Callable[[bytes, bytes], Envelope] = decode,
     ) -> None:
         if not 0 <= node_id <= 255:
             raise ValueError(f"node_id {node_id} outside 0..255 (aircraft 1..254, ground station 255)")
@@ -42,6 +45,7 @@ class BusNode:
         self._key = key
         self._counter = 0
         self._guard = ReplayGuard(window_s)
+        self._decode = decoder  # a medium may share one verified decode of a frame among receivers
 
     def seal(self, message: Message, now_s: float) -> bytes:
         """The signed frame for `message`, counted as sent; ValueError if it cannot be sent."""
@@ -60,7 +64,7 @@ class BusNode:
     def open(self, frame: bytes, now_s: float) -> Envelope | None:
         """The verified message, or None (counted under its reason) for anything unacceptable."""
         try:
-            env = decode(frame, self._key)
+            env = self._decode(frame, self._key)
         except WireError as exc:
             self.stats.reject(exc.reason)
             return None
