@@ -1,0 +1,195 @@
+"""The ground station plays a started scenario's timeline on the real swarm bus, on the swarm clock.
+
+Three real `SwarmBus.udp` nodes stand in for companions (the live companions are covered by
+tests/test_swarm_up.py): they beacon, and answer each Command with Progress when the test
+says so. The ground station runs at speedup 10 with an epoch 100 s in the past, so its swarm
+clock is 900 s ahead of the wall clock: a bus node on the wall clock would have every frame
+rejected (outside the 10 s window).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import time
+from pathlib import Path
+from typing import Any
+
+import httpx
+import pytest
+from test_gcs_bus import free_udp_port
+from test_gcs_support import ServedApp
+
+from companion.live import SwarmClock
+from companion.net import Beacon, Command, Progress, SwarmBus, UdpBusConfig
+from gcs.app import create_app
+from gcs.settings import AircraftEndpoint, GcsSettings
+from gcs.timeline import timeline_steps
+from swarm.lockstep import _timeline_entry
+from swarm.scenario import load_scenario, parse_scenario
+
+TOKEN = "timeline-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+KEY = b"gcs-timeline-test-key-0123456789"
+SPEEDUP = 10.0
+PAPER = Path(__file__).parent.parent / "scenarios" / "paper"
+SCENARIO: dict[str, Any] = {
+    "name": "timeline-test",
+    "aircraft": {"count": 3, "launch": {"point": [0, 0], "interval_s": 5, "heading_deg": 90}},
+    "timeline": [
+        {"command": "assemble", "point": [0, 2000], "formation": {"shape": "inverted_v", "spacing_m": 100}},
+        {"command": "switch", "formation": {"shape": "v", "spacing_m": 100}},
+        {"command": "drop", "aircraft": [3], "at_s": 30},
+        {"command": "switch", "formation": {"shape": "line_abreast", "spacing_m": 80}},
+    ],
+}
+
+
+@pytest.mark.parametrize("path", sorted(PAPER.glob("*.yaml")), ids=lambda p: p.stem)
+def test_timeline_steps_are_the_lockstep_runtime_bus_commands(path: Path) -> None:
+    scenario = load_scenario(path)
+    steps = timeline_steps(scenario)
+    assert len(steps) == len(scenario.timeline)
+    for step, entry in zip(steps, scenario.timeline, strict=True):
+        kind, body = _timeline_entry(entry, scenario.aircraft.launch, scenario.aircraft.count)
+        assert (step.kind, step.body) == (kind, body)
+        assert step.at_s == getattr(entry, "at_s", 0.0)
+
+
+def test_assemble_carries_the_launch_and_drop_waits_for_its_time() -> None:
+    steps = timeline_steps(parse_scenario(SCENARIO))
+    assert steps[0].body["launch"] == {"point": [0.0, 0.0], "interval_s": 5.0, "heading_deg": 90.0,
+                                       "order": [1, 2, 3]}  # fmt: skip
+    assert (steps[2].kind, steps[2].body, steps[2].at_s) == ("drop", {"aircraft": [3]}, 30.0)
+
+
+class StandIns:
+    """Bus nodes 1..3 on the swarm clock: beacon every 0.1 s wall, record every Command."""
+
+    def __init__(self, buses: dict[int, SwarmBus], clock: SwarmClock) -> None:
+        self.buses = buses
+        self.clock = clock
+        self.commands: list[tuple[float, Command]] = []  # (swarm time heard, command)
+        self.beaconing = asyncio.Event()
+
+    async def run(self) -> None:
+        while True:
+            now = self.clock()
+            for i, bus in self.buses.items():
+                if self.beaconing.is_set():
+                    bus.send(Beacon(i, now, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 65535), now)
+                for env in bus.receive(now):
+                    m = env.message
+                    if i == 1 and isinstance(m, Command) and env.sender_id == 255:
+                        self.commands.append((now, m))
+            await asyncio.sleep(0.1)
+
+    def report(self, ids: list[int], command_id: int, status: str) -> None:
+        now = self.clock()
+        for i in ids:
+            self.buses[i].send(Progress(i, command_id, status, 1, {"slot_error_m": float(i)}), now)
+
+    async def command(self, count: int, timeout_s: float = 10.0) -> Command:
+        async with asyncio.timeout(timeout_s):
+            while len(self.commands) < count:
+                await asyncio.sleep(0.05)
+        return self.commands[count - 1][1]
+
+
+async def status_of(client: httpx.AsyncClient, command_id: int, want: str, timeout_s: float = 10.0) -> dict:
+    async with asyncio.timeout(timeout_s):
+        while (record := (await client.get(f"/api/commands/{command_id}")).json())["status"] != want:
+            await asyncio.sleep(0.05)
+    return record
+
+
+def served_timeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[ServedApp, int, SwarmClock]:
+    monkeypatch.setenv("SWARM_KEY", KEY.decode())
+    port = free_udp_port()
+    epoch = time.time() - 100.0
+    settings = GcsSettings(
+        data_dir=tmp_path,
+        swarm_bus_port=port,
+        speedup=SPEEDUP,
+        epoch=epoch,
+        aircraft=[AircraftEndpoint(id=i, port=1) for i in (1, 2, 3)],  # no MAVLink peers needed
+    )
+    return ServedApp(create_app(settings, token=TOKEN)), port, SwarmClock(epoch, SPEEDUP)
+
+
+async def with_stand_ins(port: int, clock: SwarmClock, body: Any) -> None:
+    config = UdpBusConfig(port=port)
+    buses = {
+        i: await SwarmBus.udp(node_id=i, key=KEY, config=config, clock=clock, speedup=SPEEDUP)
+        for i in (1, 2, 3)
+    }
+    stand_ins = StandIns(buses, clock)
+    task = asyncio.create_task(stand_ins.run())
+    try:
+        await body(stand_ins)
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        for bus in buses.values():
+            bus.close()
+
+
+def test_start_plays_the_timeline_one_command_after_the_other(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    served, port, clock = served_timeline(tmp_path, monkeypatch)
+    expected = timeline_steps(parse_scenario(SCENARIO))
+
+    async def play(swarm: StandIns) -> None:
+        async with httpx.AsyncClient(base_url=served.url, headers=AUTH) as client:
+            scenario_id = (await client.post("/api/scenarios", json=SCENARIO)).json()["id"]
+            started = (await client.post(f"/api/scenarios/{scenario_id}/start")).json()
+            start_id = started["command_id"]
+            await status_of(client, start_id, "executing")
+            await asyncio.sleep(1.0)  # no beacons yet: the timeline must wait for the swarm
+            assert [c["kind"] for c in (await client.get("/api/commands")).json()] == ["start"]
+            swarm.beaconing.set()
+            ids = []
+            for k, step in enumerate(expected):
+                command = await swarm.command(k + 1)
+                heard_s = swarm.commands[k][0]
+                assert (command.kind, command.body) == (step.kind, step.body)
+                ids.append(command.command_id)
+                record = (await client.get(f"/api/commands/{command.command_id}")).json()
+                assert record["scenario_id"] == scenario_id and record["kind"] == step.kind
+                if step.kind == "drop":
+                    assert heard_s - swarm.commands[0][0] >= step.at_s - 1.5  # heard within a 0.1 s poll
+                members = [1, 2] if k >= 2 else [1, 2, 3]
+                swarm.report(members[:-1], command.command_id, "done")
+                await asyncio.sleep(0.5)  # one member still flying: nothing else may be sent
+                assert len(swarm.commands) == k + 1
+                assert (await client.get(f"/api/commands/{command.command_id}")).json()["status"] != "done"
+                swarm.report(members[-1:], command.command_id, "done")
+                done = await status_of(client, command.command_id, "done")
+                assert done["metrics"]["slot_error_m"] == members[-1]
+            start = await status_of(client, start_id, "done")
+            assert start["kind"] == "start" and len(ids) == len(set(ids)) == 4
+
+    with served:
+        asyncio.run(with_stand_ins(port, clock, play))
+
+
+def test_a_failed_command_stops_the_timeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    served, port, clock = served_timeline(tmp_path, monkeypatch)
+
+    async def play(swarm: StandIns) -> None:
+        swarm.beaconing.set()
+        async with httpx.AsyncClient(base_url=served.url, headers=AUTH) as client:
+            scenario_id = (await client.post("/api/scenarios", json=SCENARIO)).json()["id"]
+            start_id = (await client.post(f"/api/scenarios/{scenario_id}/start")).json()["command_id"]
+            assemble = await swarm.command(1)
+            swarm.report([2], assemble.command_id, "failed")
+            await status_of(client, assemble.command_id, "failed")
+            start = await status_of(client, start_id, "failed")
+            assert "failed" in start["metrics"]["error"]
+            await asyncio.sleep(0.5)
+            assert len(swarm.commands) == 1
+
+    with served:
+        asyncio.run(with_stand_ins(port, clock, play))
