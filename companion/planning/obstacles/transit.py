@@ -120,7 +120,16 @@ def join_lane(start_xy: FloatArray, lane: FloatArray, kin: Kinematics) -> FloatA
     rest = lane[1:]  # lane[0] is the upstream end of the lane's first, straight (+x) leg
     if reach >= rest[0, 0] - 1e-6:
         return None
-    pts = drop_collinear(np.vstack([start, turns, rest]))
+    pts = np.vstack([start, turns, rest])
+    if len(turns) and abs(lane[0, 1] - start[1]) > 1e-3:
+        # the dogleg is flyable by construction (dogleg()) and the lane was checked when it was
+        # built; only the joint leg, dogleg end -> first lane vertex, can be too short
+        theta = math.atan2(abs(turns[1, 1] - turns[0, 1]), turns[1, 0] - turns[0, 0])
+        need = kin.turn_radius_m * math.tan(theta / 2.0)
+        if len(rest) > 1:
+            need = max(need, kin.min_leg_m)
+        return pts if rest[0, 0] - reach >= need - 1e-6 else None
+    pts = drop_collinear(pts)
     return None if flyable_problems(pts, kin) else pts
 
 
