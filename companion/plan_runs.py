@@ -30,7 +30,7 @@ from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import Estimate, PlanRun
 
 SETTLE_M = 300.0
-LAYER_STEP_M = 35.0  # altitude between layers that keep crossing routes apart
+LAYER_STEP_M = 45.0  # altitude between layers that keep crossing routes apart (>= 30 m even mid-climb)
 
 
 def launch_pose(run: PlanRun) -> Pose:

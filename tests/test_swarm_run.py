@@ -72,6 +72,14 @@ def test_paper_scenario_meets_the_targets(name: str, tmp_path: Path) -> None:
     assert not bad, bad
 
 
+@pytest.mark.slow
+def test_side_wind_is_absorbed_by_the_time_of_arrival_loop(tmp_path: Path) -> None:
+    """5 m/s across the track (JSBSim atmosphere): assembly and switch still meet the targets."""
+    report = _swarm_run(PAPER / "paper-6.1-scene1.yaml", tmp_path, "--wind-north", "5")
+    assert report["options"]["wind_ned_mps"] == [5.0, 0.0, 0.0]
+    assert not _check_targets(report), _check_targets(report)
+
+
 def _tlog_tracks(path: Path, frame: LocalFrame) -> tuple[np.ndarray, np.ndarray]:
     """(times, n x 4 [x, y, alt, ...] ) from GLOBAL_POSITION_INT in a tlog, read with pymavlink."""
     log = mavutil.mavlink_connection(str(path))
