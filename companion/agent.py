@@ -49,6 +49,7 @@ class AgentConfig:
     altitude_m: float = 300.0
     beacon_period_s: float = 1.0
     peer_timeout_s: float = 3.0
+    vehicle_timeout_s: float = 3.0  # own telemetry older than this: the vehicle is lost
     command_lead_s: float = 0.5
     round_period_s: float = 1.0
     collect_s: float = 0.8
@@ -126,7 +127,12 @@ class CompanionAgent:
     def _on_beacon(self, beacon: Beacon, now_s: float) -> None:
         i = beacon.aircraft_id
         self.peers[i] = Peer(beacon, now_s)
-        if i in self.dropped or i in self.members:
+        if i in self.dropped:
+            return
+        if i in self.members:
+            if beacon.plan_id == 0 and self.last_run is not None and self.run is None and not self.left:
+                # A member flying no plan while we fly one: its companion restarted. Re-plan with it.
+                self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
             return
         self.members.add(i)
         if self.last_run is not None and self.run is None and not self.left:
@@ -228,7 +234,7 @@ class CompanionAgent:
         if formation is None:
             self._report(command_id, "done", 0)
             return
-        plan_id = ((command_id % (1 << 24)) << 7) | len(self.members)
+        plan_id = ((command_id & 0xFFFF) << 16) | (round(t0) & 0xFFFF)  # same on every member
         self._start_run(command_id, plan_id, "switch", {"formation": formation}, t0)
 
     def _leave(self, command_id: int, now_s: float) -> None:
@@ -262,8 +268,8 @@ class CompanionAgent:
         if now_s < self._next_beacon_s:
             return
         pose = self.own_pose(now_s)
-        if pose is None:
-            return
+        if pose is None or now_s - self.link.state.time_s > self.config.vehicle_timeout_s:
+            return  # no vehicle, or it stopped answering: fall silent so the others re-form
         self._next_beacon_s = now_s + self.config.beacon_period_s
         s = self.link.state
         plan_id = self.last_run.plan_id if self.last_run else 0

@@ -45,6 +45,7 @@ def live_timing(speedup: float) -> dict[str, float]:
     return {
         "beacon_period_s": max(0.5, 0.1 * speedup),
         "peer_timeout_s": max(3.0, 1.5 * speedup),
+        "vehicle_timeout_s": max(3.0, 1.5 * speedup),
         "round_period_s": max(1.0, 0.2 * speedup),
         "collect_s": 0.8 * max(1.0, 0.2 * speedup),
         "plan_lead_s": max(4.0, 0.6 * speedup),

@@ -9,6 +9,7 @@ Deterministic for a given scenario and seed (no wall clock enters the simulation
 
 from __future__ import annotations
 
+import heapq
 import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -60,7 +61,8 @@ class Node:
     agent: CompanionAgent
     bus: SwarmBus
     tlog: TlogWriter | None
-    alive: bool = True
+    alive: bool = True  # False: the aircraft is lost (vehicle and companion gone)
+    vehicle_alive: bool = True  # False: the vehicle stopped answering, its companion runs on
 
 
 @dataclass(slots=True)
@@ -120,6 +122,7 @@ class LockstepRun:
         self.min_clearance_m = float("inf")
         self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
         self.stats_by_node: dict[int, BusStats] = {}
+        self._events: list[tuple[float, int, Callable[[LockstepRun], None]]] = []
 
     def _make_node(self, aircraft_id: int) -> Node:
         sc = self.scenario
@@ -175,6 +178,8 @@ class LockstepRun:
         while True:
             step += 1
             self.now_s = t = step * tick
+            while self._events and self._events[0][0] <= t:
+                heapq.heappop(self._events)[2](self)
             self._step_swarm(t)
             self._collect_gcs(t)
             active = self.records[-1] if self.records else None
@@ -207,6 +212,21 @@ class LockstepRun:
             if node.tlog is not None:
                 node.tlog.close()
 
+    def schedule(self, at_s: float, event: Callable[[LockstepRun], None]) -> None:
+        """Run `event(self)` once the simulated clock reaches at_s (fault injection in tests)."""
+        heapq.heappush(self._events, (at_s, len(self._events), event))
+
+    def fail_vehicle(self, aircraft_id: int) -> None:
+        """The vehicle stops answering (frozen, silent); its companion keeps running."""
+        self.nodes[aircraft_id - 1].vehicle_alive = False
+
+    def restart_companion(self, aircraft_id: int) -> None:
+        """Replace a companion by a fresh one (no memory) on a new bus port, as after a restart."""
+        node = self.nodes[aircraft_id - 1]
+        node.bus.close()
+        node.agent = CompanionAgent(node.agent.config)
+        node.bus = SwarmBus.memory(self.medium, node_id=node.id, key=LOCKSTEP_KEY, boot_s=self.now_s)
+
     def _step_swarm(self, t: float) -> None:
         epoch = self.options.epoch_unix_s
         for env_node in self.nodes:
@@ -218,21 +238,22 @@ class LockstepRun:
         for k, node in enumerate(self.nodes):
             if not node.alive:
                 continue
-            node.aircraft.step(t)
-            for link, data in node.endpoint.poll(t):
-                if link == COMPANION_LINK:
-                    node.agent.on_vehicle(data, t)
-                elif node.tlog is not None:
-                    node.tlog.write(data, epoch + t)
+            if node.vehicle_alive:
+                node.aircraft.step(t)
+                for link, data in node.endpoint.poll(t):
+                    if link == COMPANION_LINK:
+                        node.agent.on_vehicle(data, t)
+                    elif node.tlog is not None:
+                        node.tlog.write(data, epoch + t)
             to_vehicle, messages = node.agent.step(t)
-            if to_vehicle:
+            if to_vehicle and node.vehicle_alive:
                 node.endpoint.receive(COMPANION_LINK, to_vehicle, t)
             for m in messages:
                 node.bus.send(m, t)
             s = node.aircraft.state()
             x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
             node.bus.transport.set_position(node.id, x, y)
-            if s.in_air:  # aircraft waiting on the catapult are not flying yet
+            if s.in_air and node.vehicle_alive:  # waiting on the catapult, or failed: not flying
                 positions[k] = (x, y, s.alt_msl_m)
         self._check_safety(positions)
         if round(t / self.options.tick_s) % 20 == 0:
