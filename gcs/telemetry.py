@@ -13,10 +13,10 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-import pymap3d
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import Origin
+from vehicle.geo import LocalFrame
 from vehicle.model import Mode
 
 GCS_SYSTEM_ID = 255
@@ -33,9 +33,9 @@ def mode_name(custom_mode: int) -> str:
 
 
 def local_xy_m(lat_deg: float, lon_deg: float, alt_m: float, origin: Origin) -> tuple[float, float]:
-    """East/north metres of a point from the origin (ENU on the WGS84 ellipsoid)."""
-    east, north, _up = pymap3d.geodetic2enu(lat_deg, lon_deg, alt_m, origin.lat, origin.lon, origin.alt_m)
-    return float(east), float(north)
+    """East/north metres of a point from the origin, in the local plane every part of the swarm
+    uses (vehicle.geo), so the map, the planner and the companions agree to the centimetre."""
+    return LocalFrame(origin.lat, origin.lon).to_local(lat_deg, lon_deg)
 
 
 @dataclass(slots=True)

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pymap3d
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -27,6 +28,7 @@ from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from gcs.tlog import RotatingTlog
 from swarm.scenario import Avoid, Drop, Switch
+from vehicle.geo import LocalFrame
 
 
 def frames(sysid: int, compid: int = 1) -> tuple[mavlink2.MAVLink, list[bytes]]:
@@ -87,14 +89,15 @@ def test_garbage_costs_at_most_the_frame_it_hides() -> None:
 
 
 @given(east_m=st.floats(-20_000, 20_000), north_m=st.floats(-20_000, 20_000), lat0=st.floats(-60, 60))
-def test_local_xy_inverts_a_flat_offset(east_m: float, north_m: float, lat0: float) -> None:
+def test_local_xy_is_the_swarm_local_plane(east_m: float, north_m: float, lat0: float) -> None:
     origin = Origin(lat=lat0, lon=8.0)
-    lat = lat0 + north_m / 111_132.0
-    lon = 8.0 + east_m / (111_320.0 * math.cos(math.radians(lat0)))
+    lat, lon = LocalFrame(lat0, 8.0).to_geodetic(east_m, north_m)
     x_m, y_m = local_xy_m(lat, lon, 0.0, origin)
-    assert x_m == pytest.approx(east_m, abs=20 + 0.01 * abs(east_m) + 0.002 * abs(north_m))
-    assert y_m == pytest.approx(north_m, abs=20 + 0.01 * abs(north_m))
-    assert math.copysign(1, x_m) == math.copysign(1, east_m) or abs(east_m) < 20
+    assert x_m == pytest.approx(east_m, abs=0.01)
+    assert y_m == pytest.approx(north_m, abs=0.01)
+    # and it stays within half a metre per kilometre of a geodetic ENU tangent plane
+    east, north, _ = pymap3d.geodetic2enu(lat, lon, 0.0, lat0, 8.0, 0.0)
+    assert abs(east - x_m) + abs(north - y_m) <= 1.0 + 5e-4 * math.hypot(east_m, north_m)
 
 
 def test_origin_precedence() -> None:
