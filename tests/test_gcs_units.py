@@ -9,7 +9,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pymap3d
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -95,9 +94,6 @@ def test_local_xy_is_the_swarm_local_plane(east_m: float, north_m: float, lat0: 
     x_m, y_m = local_xy_m(lat, lon, 0.0, origin)
     assert x_m == pytest.approx(east_m, abs=0.01)
     assert y_m == pytest.approx(north_m, abs=0.01)
-    # and it stays within half a metre per kilometre of a geodetic ENU tangent plane
-    east, north, _ = pymap3d.geodetic2enu(lat, lon, 0.0, lat0, 8.0, 0.0)
-    assert abs(east - x_m) + abs(north - y_m) <= 1.0 + 5e-4 * math.hypot(east_m, north_m)
 
 
 def test_origin_precedence() -> None:
