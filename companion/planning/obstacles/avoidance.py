@@ -100,7 +100,7 @@ def plan_avoidance(
     starts: one pose per UAV, all on the same heading (the direction of travel), upstream of
     the area. spacing_m: d, the lateral interval of UAVs in a channel (eq. 15). safety_m:
     d_safe, the least distance from any obstacle edge and between UAVs. omega: eq. 15's
-    scale in (0, 1]. step_m: sampling step of the flown-path checks. Raises ValueError for
+    scale in (0, 1]. step_m: half the sampling step of the separation checks. Raises ValueError for
     bad input and AvoidanceInfeasible when not even flying around the area is safe. Every
     route arrives at its slot at the same moment (equal flown lengths, same speed).
     """
