@@ -80,24 +80,34 @@ def swarm(tmp_path: Path) -> Iterator[dict]:
 
 def _positions(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
     """Positions at one instant, read over each aircraft's own MAVLink TCP port by independent
-    pymavlink clients; each fix is carried to a common wall time with its own velocity."""
+    pymavlink clients polled together; each fix is carried to the latest fix's wall time with
+    its own velocity (at 10x a tenth of a wall second is 30 m of flight)."""
     conns = [
         mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * (i - 1)}", source_system=254) for i in ids
     ]
     try:
-        fixes = []
-        for i, conn in zip(ids, conns, strict=True):
-            conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=10)  # flush a stale one
-            msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=10)
-            assert msg is not None, f"no position from aircraft {i}"
-            x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
-            fixes.append((time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01))
+        for conn in conns:  # discard whatever was queued before now
+            while conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False) is not None:
+                pass
+        fixes: dict[int, tuple[float, float, float, float, float]] = {}
+        deadline = time.monotonic() + 10.0
+        while len(fixes) < len(ids) and time.monotonic() < deadline:
+            for i, conn in zip(ids, conns, strict=True):
+                msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
+                if msg is not None and i not in fixes:
+                    x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
+                    fixes[i] = (time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01)
+            time.sleep(0.002)
+        assert len(fixes) == len(ids), f"no position from {set(ids) - set(fixes)}"
     finally:
         for conn in conns:
             conn.close()
-    t_common = max(f[0] for f in fixes)
+    t_common = max(f[0] for f in fixes.values())
     return np.array(
-        [[x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP] for t, x, y, ve, vn in fixes]
+        [
+            [x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP]
+            for t, x, y, ve, vn in fixes.values()
+        ]
     )
 
 
