@@ -59,10 +59,12 @@ class RouteFlight:
     def mission(
         self, home: MissionItem, to_geodetic: ToGeodetic, altitude_m: float, transit_offset_m: float = 0.0
     ) -> list[MissionItem]:
-        """Home, the route's corners (at the transit altitude layer), the slot line straight on."""
+        """Home, the route's corners and settling leg (at the transit layer), the slot line straight on."""
         corners = list(self.route.waypoints[1:-1])
         points = [*corners, self.route.waypoints[-1], self.slot_xy + CONTINUE_M * self.direction]
-        altitudes = [altitude_m + transit_offset_m] * len(corners) + [altitude_m, altitude_m]
+        # The transit layer holds through the settling leg: back to the formation altitude only on the
+        # slot line, where every neighbour is a slot spacing away.
+        altitudes = [altitude_m + transit_offset_m] * (len(corners) + 1) + [altitude_m]
         items = [home]
         for seq, ((x, y), alt) in enumerate(zip(points, altitudes, strict=True), start=1):
             lat, lon = to_geodetic(float(x), float(y))
