@@ -100,21 +100,19 @@ def flyable_problems(line: FloatArray, kin: Kinematics) -> list[str]:
     return bad
 
 
-def dogleg(start_xy: FloatArray, lateral_m: float, kin: Kinematics) -> FloatArray:
-    """Turn vertices (0 or 2 points) moving a UAV heading +x sideways by lateral_m onto a lane."""
+def dogleg(start_xy: FloatArray, lateral_m: float, kin: Kinematics, max_deg: float = 180.0) -> FloatArray:
+    """Turn vertices (0 or 2 points) moving a UAV heading +x sideways by lateral_m onto a lane.
+
+    The turns are at most min(beta_max, max_deg).
+    """
     dy = float(lateral_m)
     if abs(dy) < _TOL:
         return np.zeros((0, 2))
     ds = kin.min_leg_m
-    theta = min(math.radians(kin.max_turn_deg), math.asin(min(1.0, abs(dy) / ds)) if ds > 0 else math.pi / 2)
+    cap = math.radians(min(kin.max_turn_deg, max_deg))
+    theta = min(cap, math.asin(min(1.0, abs(dy) / ds)) if ds > 0 else math.pi / 2)
     theta = max(theta, 1e-9)
     lead = kin.turn_radius_m * math.tan(theta / 2.0)
     w1 = np.asarray(start_xy, dtype=float) + np.array([lead, 0.0])
     w2 = w1 + np.array([abs(dy) / math.tan(theta) if theta < math.pi / 2 - 1e-12 else 0.0, dy])
     return np.array([w1, w2])
-
-
-def dogleg_length_x_m(lateral_m: float, kin: Kinematics) -> float:
-    """Along-travel distance a dogleg of lateral_m takes before its second turn vertex."""
-    pts = dogleg(np.zeros(2), lateral_m, kin)
-    return float(pts[-1, 0]) if len(pts) else 0.0

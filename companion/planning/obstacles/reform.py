@@ -18,7 +18,7 @@ from companion.planning.geometry import flown_length
 from companion.planning.obstacles.clearance import close_pairs, min_clearance_m, min_separation_m
 from companion.planning.obstacles.crossing import AvoidanceInfeasible
 from companion.planning.obstacles.model import TravelFrame
-from companion.planning.obstacles.paths import drop_collinear
+from companion.planning.obstacles.paths import dogleg, drop_collinear
 from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
@@ -33,7 +33,12 @@ _SETUPS = (
     (1.0, 1, False),
     (1.0, 2, False),
 )
-_CANDIDATES = [(same, out, *setup) for same in (True, False) for setup in _SETUPS for out in (False, True)]
+_CANDIDATES = [
+    (same, False, out, *setup) for same in (True, False) for setup in _SETUPS for out in (False, True)
+]
+_CANDIDATES += [(True, True, out, *setup) for setup in _SETUPS[:2] for out in (False, True)]
+_SPREAD = 2.0  # "spread" set-ups first widen the line abreast by this factor after the exit line
+_SPREAD_MAX_DEG = 30.0  # gently: neighbours moving apart at <= 30 deg stay >= cos 30 their gap apart
 
 
 def _reform(
@@ -87,13 +92,17 @@ def reform_after_crossing(
     heading = frame.heading_deg
     notes: list[str] = []
     best: tuple[tuple[bool, float], list[Route], float, float, FloatArray] | None = None
-    handoffs: dict[bool, tuple[list[FloatArray], FloatArray, FloatArray]] = {}
-    for same_time, outward, stretch, side, lateral in _CANDIDATES:
-        if same_time not in handoffs:
-            transit = [frame.to_local(p) for p in _handoff(paths, kin, same_time)]
+    handoffs: dict[tuple[bool, bool], tuple[list[FloatArray], FloatArray, FloatArray, list[FloatArray]]] = {}
+    for same_time, spread, outward, stretch, side, lateral in _CANDIDATES:
+        if (same_time, spread) not in handoffs:
+            travel = _handoff(paths, kin, same_time, spread)
+            transit = [frame.to_local(p) for p in travel]
             offsets = np.array([flown_length(p, kin.turn_radius_m) for p in transit])
-            handoffs[same_time] = (transit, offsets, frame.to_travel(np.array([p[-1] for p in transit])))
-        transit, offsets, exits = handoffs[same_time]
+            exits = np.array([p[-1] for p in travel])
+            # the crossing is verified up to its exit line; what follows is checked here
+            post = [frame.to_local(_after(t, p[-1])) for t, p in zip(travel, paths, strict=True)]
+            handoffs[same_time, spread] = (transit, offsets, exits, post)
+        transit, offsets, exits, post = handoffs[same_time, spread]
         span = float(exits[:, 1].max() - exits[:, 1].min())
         y = (ref_y, float(exits[:, 1].max()) + span, float(exits[:, 1].min()) - span)[side]
         try:
@@ -103,10 +112,9 @@ def reform_after_crossing(
             continue
         routes = [_join(t, tail, kin) for t, tail in zip(transit, tails, strict=True)]
         wps = [r.waypoints for r in routes]
-        # the crossing is verified up to its exit line; what follows is checked here
-        after = [frame.to_local(p[-1:]) for p in paths]
-        legs = [np.vstack([a, t[-1:]]) for a, t in zip(after, transit, strict=True) if _moved(a[0], t[-1])]
-        clear_ok = _clear(legs, [t.waypoints for t in tails], circles, kin, safety_m)
+        clear_ok = _clear(
+            [p for p in post if len(p) > 1], [t.waypoints for t in tails], circles, kin, safety_m
+        )
         _, closest = close_pairs(wps, kin.turn_radius_m, 2.0 * step_m, safety_m)
         if clear_ok and len(closest) == 0:
             return routes, common, min_separation_m(wps, kin.turn_radius_m, 2.0 * step_m), offsets, notes
@@ -121,34 +129,54 @@ def reform_after_crossing(
     return routes, common, sep, offsets, notes
 
 
-def _moved(a: FloatArray, b: FloatArray) -> bool:
-    return bool(np.hypot(*(b - a)) > 1e-6)
+def _after(path: FloatArray, exit_xy: FloatArray) -> FloatArray:
+    """The part of a travel-frame path from the crossing's exit point on."""
+    return np.vstack([exit_xy, path[path[:, 0] > exit_xy[0] + 1e-6]])
+
+
+def _spread(paths: list[FloatArray], kin: Kinematics) -> list[FloatArray]:
+    """Widen the line abreast at the exit line by _SPREAD around its middle, gently and in order.
+
+    Every UAV starts its dogleg at the exit line; the farther out it is, the farther and
+    (never less) steeply it moves out, so neighbours only draw apart.
+    """
+    ends = np.array([p[-1] for p in paths])
+    mid = float(np.mean(ends[:, 1]))
+    out = []
+    for p, (x, y) in zip(paths, ends, strict=True):
+        turns = dogleg(np.array([x, y]), (_SPREAD - 1.0) * (y - mid), kin, _SPREAD_MAX_DEG)
+        if len(turns) == 0:
+            out.append(p.copy())
+            continue
+        end = turns[-1] + np.array([kin.min_leg_m, 0.0])
+        out.append(drop_collinear(np.vstack([p, turns, end])))
+    return out
 
 
 def _clear(
-    legs: list[FloatArray],
+    post: list[FloatArray],
     tails: list[FloatArray],
     circles: FloatArray,
     kin: Kinematics,
     safety_m: float,
 ) -> bool:
     """True when the hand-over legs and the flown tails keep safety_m from every obstacle."""
-    pts = np.vstack([*legs, *tails])
+    pts = np.vstack([*post, *tails])
     lo, hi = pts.min(axis=0), pts.max(axis=0)  # flown arcs stay inside their corners
     gap = np.hypot(*np.maximum(np.maximum(lo - circles[:, :2], circles[:, :2] - hi), 0.0).T)
     near = circles[gap < circles[:, 2] + safety_m]
     if len(near) == 0:
         return True
-    return min_clearance_m([*legs, *tails], near, kin.turn_radius_m) >= safety_m - 1e-6
+    return min_clearance_m([*post, *tails], near, kin.turn_radius_m) >= safety_m - 1e-6
 
 
-def _handoff(paths: list[FloatArray], kin: Kinematics, same_time: bool) -> list[FloatArray]:
+def _handoff(paths: list[FloatArray], kin: Kinematics, same_time: bool, spread: bool) -> list[FloatArray]:
     """Transit paths (travel frame) ending where re-forming starts.
 
     same_time: every UAV flies on along +x until all have flown the longest transit, so all
     hand over at the same moment; the re-forming tails then differ little and move together.
     """
-    out = [p.copy() for p in paths]
+    out = _spread(paths, kin) if spread else [p.copy() for p in paths]
     if same_time:
         lengths = np.array([flown_length(p, kin.turn_radius_m) for p in out])
         for p, length in zip(out, lengths, strict=True):
