@@ -6,7 +6,8 @@ Prints JSON lines:
   every UAV's transit path, lanes built clear; plan_crossing(verify=False)), `verified_ms`
   (the same plus the flown-path checks of approaches and of separation, what plan_avoidance
   runs) and `full_ms` (plan_avoidance: crossing, synchronised re-forming into a V, all checks).
-  The baseline `grid_ms`: every UAV's own A* on a 50 m occupancy grid (plan_grid_astar).
+  The baseline `grid_ms`: every UAV's own A* on a 50 m occupancy grid (plan_grid_astar);
+  `grid_full_ms`: the same followed by the same synchronised re-forming.
   Ratios are baseline / ours, both measured here.
 - obstacle_scaling: 8 UAVs, 10 / 100 / 1000 random obstacles (seeded, r = 80 m) in the area;
   `gates_channels_ms` (triangulation, gates, A* channels) and `verified_ms` (plan_crossing),
@@ -68,6 +69,7 @@ def uav_scaling(counts: list[int], repeat: int) -> None:
         verified = best_ms(partial(plan_crossing, xy, scene, KIN, PARAMS), repeat)
         grid = best_ms(partial(plan_grid_astar, starts, AREA, obs, KIN, safety_m=PARAMS.safety_m), once)
         full = best_ms(partial(plan_avoidance, starts, AREA, obs, V, KIN), once)
+        grid_full = best_ms(partial(plan_grid_astar, starts, AREA, obs, KIN, reform=V), once)
         plan = plan_avoidance(starts, AREA, obs, V, KIN)
         row = {
             "bench": "uav_scaling",
@@ -77,8 +79,10 @@ def uav_scaling(counts: list[int], repeat: int) -> None:
             "verified_ms": round(verified, 2),
             "full_ms": round(full, 1),
             "grid_ms": round(grid, 1),
+            "grid_full_ms": round(grid_full, 1),
             "grid_over_construct": round(grid / construct, 1),
             "grid_over_verified": round(grid / verified, 1),
+            "grid_full_over_full": round(grid_full / full, 2),
             "subformations": len(plan.subformations),
             "min_separation_m": round(plan.min_separation_m, 1),
             "min_clearance_m": round(plan.min_clearance_m, 1),

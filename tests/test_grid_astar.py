@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from companion.planning.baselines.grid_astar import astar_to_edge, occupancy, plan_grid_astar
+from companion.planning.formations import FormationSpec
 from companion.planning.geometry import sample_flown_path
 from companion.planning.obstacles import Area, Circle
 from companion.planning.obstacles.paths import flyable_problems
@@ -60,3 +61,14 @@ def test_grid_paths_keep_the_clearance_when_flown() -> None:
 def test_no_grid_path_raises() -> None:
     with pytest.raises(ValueError, match="no grid path"):
         plan_grid_astar(STARTS, AREA, [Circle((7000.0, 5000.0), 5000.0)], KIN)
+
+
+def test_grid_plan_can_reform_with_the_same_synchronised_tails() -> None:
+    obs = [Circle((x, y), r) for x, y, r in TABLE5]
+    plan = plan_grid_astar(STARTS, AREA, obs, KIN, reform=FormationSpec("v", 100.0, 45.0))
+    assert plan.unflyable == 0 and plan.routes is not None
+    lengths = [r.length_m for r in plan.routes]
+    assert max(lengths) - min(lengths) < 1e-6  # synchronised arrival, as ours
+    for route, start in zip(plan.routes, STARTS, strict=True):
+        assert route.waypoints[0] == pytest.approx(start.xy)
+    assert plan.min_separation_m is not None and plan.min_separation_m > 0

@@ -19,11 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from companion.planning.formations import FormationSpec
 from companion.planning.geometry import flown_length
 from companion.planning.obstacles.model import Area, Circle, TravelFrame, make_scene, travel_heading_deg
 from companion.planning.obstacles.paths import drop_collinear, flyable_problems, shortcut
+from companion.planning.obstacles.reform import reform_after_crossing
 from companion.planning.obstacles.transit import corner_cut_m
-from companion.planning.types import FloatArray, Kinematics, Pose
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
 _SQRT2 = math.sqrt(2.0)
 _STEPS = [(1, 0, 1.0), (1, 1, _SQRT2), (1, -1, _SQRT2), (0, 1, 1.0), (0, -1, 1.0)]
@@ -38,6 +40,8 @@ class GridPlan:
     lengths_m: FloatArray
     unflyable: int  # paths whose string-pulled polyline breaks the turn / leg constraints
     expanded: int  # A* node expansions over all UAVs
+    routes: list[Route] | None = None  # with `reform`: full synchronised routes into it
+    min_separation_m: float | None = None  # with `reform`: between UAVs flying the routes
 
 
 def occupancy(
@@ -102,8 +106,13 @@ def plan_grid_astar(
     *,
     safety_m: float = 50.0,
     cell_m: float = 50.0,
+    reform: FormationSpec | None = None,
 ) -> GridPlan:
-    """Plan each UAV alone through the area by grid A*; raises ValueError if one has no path."""
+    """Plan each UAV alone through the area by grid A*; raises ValueError if one has no path.
+
+    With `reform`, the same synchronised re-forming as plan_avoidance follows (when every grid
+    path is flyable), so the two plans can be compared end to end.
+    """
     if not (cell_m > 0 and math.isfinite(cell_m)):
         raise ValueError(f"cell_m must be positive, got {cell_m!r}")
     frame = TravelFrame(travel_heading_deg(starts))
@@ -114,6 +123,7 @@ def plan_grid_astar(
     blocked = occupancy(scene.circles, scene.x_min_m, scene.y_min_m, nx, ny, cell_m, inflate)
     xy = frame.to_travel(np.array([p.xy for p in starts], dtype=float))
     x_exit = scene.x_max_m + kin.min_leg_m
+    travel: list[FloatArray] = []
     paths, lengths, unflyable, expanded = [], [], 0, 0
     for i, (x, y) in enumerate(xy):
         iy = int(np.clip((y - scene.y_min_m) // cell_m, 0, ny - 1))
@@ -130,6 +140,12 @@ def plan_grid_astar(
         unflyable += bad
         polyline_m = float(np.hypot(*np.diff(line, axis=0).T).sum())
         length = polyline_m if bad else flown_length(line, kin.turn_radius_m)
+        travel.append(line)
         paths.append(frame.to_local(line))
         lengths.append(length)
-    return GridPlan(paths, np.array(lengths), unflyable, expanded)
+    if reform is None or unflyable:
+        return GridPlan(paths, np.array(lengths), unflyable, expanded)
+    routes, _, sep, _, _ = reform_after_crossing(
+        travel, frame, reform, kin, scene.circles, float(np.mean(xy[:, 1])), safety_m, 10.0
+    )
+    return GridPlan(paths, np.array(lengths), unflyable, expanded, routes, sep)
