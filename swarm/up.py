@@ -168,7 +168,8 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
     state_file = options.data_dir / "swarm.json"
     code = 0
     try:
-        for spec in process_specs(scenario, options, epoch_s=time.time()):
+        epoch_s = time.time()
+        for spec in process_specs(scenario, options, epoch_s):
             children.spawn(spec)
         n = scenario.aircraft.count
         print(f"swarm up: starting {n} vehicles, {n} companions and the ground station", file=out, flush=True)
@@ -178,7 +179,8 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         started = api.call("POST", f"/api/scenarios/{created['id']}/start")
         info = _summary(scenario, options, url, token, out)
         pids = {name: p.pid for name, p in children.procs.items()}
-        _write_atomic(state_file, {**info, "scenario_id": created["id"], **started, "pids": pids})
+        clock = {"epoch_s": epoch_s, "speedup": options.speedup}
+        _write_atomic(state_file, {**info, **clock, "scenario_id": created["id"], **started, "pids": pids})
         shown: dict[int, str] = {}
         while not stop.is_set():
             children.check()

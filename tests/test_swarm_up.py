@@ -1,0 +1,166 @@
+"""`swarm up -n 4 --speedup 10` as a subprocess, driven only through REST and the WebSocket.
+
+The startup assembly (catapult launch, inverted V) runs from the ground station's timeline;
+then a formation switch and a drop are posted over REST. Formation offsets are read through
+independent pymavlink TCP connections to each vehicle, fixes carried to one instant
+(tests/test_companion_live.py `_positions`, same speedup). SIGINT
+stops swarm up; every child must be gone and nothing left listening.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import httpx
+import numpy as np
+import pytest
+from test_companion_live import SPEEDUP, _positions
+from test_gcs_bus import free_udp_port
+from test_gcs_support import free_socket
+from websockets.sync.client import connect
+
+from companion.planning.formations import FormationSpec
+from swarm.metrics import formation_errors
+from swarm.up_plan import vehicle_ports
+from vehicle.geo import LocalFrame
+
+TOKEN = "swarm-up-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
+FRAME = LocalFrame(47.0, 8.0)  # the default scenario's origin
+
+
+def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str, up: subprocess.Popen[bytes]) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while not (value := predicate()):
+        assert up.poll() is None, f"swarm up exited with {up.returncode} while waiting for {what}"
+        assert time.monotonic() < deadline, f"timed out after {timeout_s} s waiting for {what}"
+        time.sleep(0.2)
+    return value
+
+
+def alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.fixture
+def swarm_up(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    with free_socket() as sock:
+        gcs_port = sock.getsockname()[1]
+    bus_port = free_udp_port()
+    env = {**os.environ, "SWARM_KEY": "swarm-up-test-key-0123456789", "SWARM_GCS_TOKEN": TOKEN}
+    out = (tmp_path / "up.out").open("wb")
+    args = ["-n", "4", "--speedup", str(SPEEDUP), "--gcs-port", str(gcs_port), "--bus-port", str(bus_port)]
+    up = subprocess.Popen(
+        [sys.executable, "-m", "swarm", "up", *args, "--data-dir", str(tmp_path / "data")],
+        stdout=out, stderr=subprocess.STDOUT, env=env,
+    )  # fmt: skip
+    ctx = {
+        "up": up,
+        "url": f"http://127.0.0.1:{gcs_port}",
+        "data": tmp_path / "data",
+        "out": tmp_path / "up.out",
+    }
+    try:
+        yield ctx
+    finally:
+        if up.poll() is None:
+            up.send_signal(signal.SIGTERM)
+            try:
+                up.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                up.kill()
+                up.wait()
+        out.close()
+
+
+def command_done(client: httpx.Client, command_id: int) -> dict[str, Any] | None:
+    record: dict[str, Any] = client.get(f"/api/commands/{command_id}").json()
+    assert record["status"] != "failed", record
+    return record if record["status"] == "done" else None
+
+
+def check_formation(client: httpx.Client, ids: list[int], shape: str) -> None:
+    """Positions through independent pymavlink connections; the shape on the mean heading."""
+    rows = [r for r in client.get("/api/aircraft").json() if r["id"] in ids]
+    headings = np.radians([r["heading_deg"] for r in rows])
+    heading = float(np.degrees(np.arctan2(np.sin(headings).mean(), np.cos(headings).mean())) % 360.0)
+    xy = _positions(tuple(ids), FRAME)
+    errors = formation_errors(xy, FormationSpec(shape, 100.0, 45.0), heading)
+    assert float(errors.max()) <= 10.0, (ids, heading, xy, errors)
+
+
+@pytest.mark.slow
+def test_swarm_up_flies_formation_commands_and_stops_cleanly(swarm_up: dict[str, Any]) -> None:
+    up: subprocess.Popen[bytes] = swarm_up["up"]
+    try:
+        fly(swarm_up)
+    except AssertionError as exc:
+        logs = f"{exc}\n" + "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-1200:]}"
+            for p in [swarm_up["out"], *sorted((swarm_up["data"] / "logs").glob("*.log"))]
+        )
+        raise AssertionError(logs) from None
+    pids = json.loads((swarm_up["data"] / "swarm.json").read_text())["pids"]
+    assert len(pids) == 9
+    up.send_signal(signal.SIGINT)
+    assert up.wait(timeout=40) == 0
+    assert [name for name, pid in pids.items() if alive(pid)] == []
+    assert not (swarm_up["data"] / "swarm.json").exists()
+    for i in range(1, 5):
+        with socket.socket() as s:
+            assert s.connect_ex(("127.0.0.1", vehicle_ports(i)[0])) != 0, f"vehicle {i} still listening"
+    output = swarm_up["out"].read_text()
+    assert (
+        f"API token: {TOKEN}" in output
+        and "aircraft 4: MAVLink tcp:127.0.0.1:5790 udp:127.0.0.1:14544" in output
+    )
+    for log in (swarm_up["data"] / "logs").glob("*.log"):
+        assert "Traceback" not in log.read_text(errors="replace"), log.name
+
+
+def fly(ctx: dict[str, Any]) -> None:
+    up = ctx["up"]
+    with httpx.Client(base_url=ctx["url"], headers=AUTH, timeout=10) as client:
+
+        def aircraft_with_fix() -> bool:
+            try:
+                rows = client.get("/api/aircraft").json()
+            except httpx.TransportError:
+                return False
+            return len([r for r in rows if r["x_m"] is not None]) == 4
+
+        wait_for(aircraft_with_fix, 120, "four aircraft in GET /api/aircraft", up)
+        with connect(f"{ctx['url'].replace('http', 'ws')}/api/telemetry", open_timeout=5) as ws:
+            frame = json.loads(ws.recv(timeout=5))
+        assert frame["type"] == "telemetry" and sorted(a["id"] for a in frame["aircraft"]) == [1, 2, 3, 4]
+
+        def assembled() -> bool:
+            commands = client.get("/api/commands").json()
+            assert all(c["status"] != "failed" for c in commands), commands
+            return any(c["kind"] == "assemble" and c["status"] == "done" for c in commands)
+
+        wait_for(assembled, 120, "the startup assembly", up)
+
+        body = {"formation": {"shape": "v", "spacing_m": 100}}
+        switch = client.post("/api/commands/formation", json=body).json()
+        assert switch["status"] == "sent", switch
+        record = wait_for(lambda: command_done(client, switch["id"]), 90, "the switch", up)
+        assert record["metrics"]["reporting_aircraft"] == 4
+        check_formation(client, [1, 2, 3, 4], "v")
+
+        drop = client.post("/api/commands/drop", json={"aircraft": [4]}).json()
+        wait_for(lambda: command_done(client, drop["id"]), 90, "the reform after the drop", up)
+        check_formation(client, [1, 2, 3], "v")

@@ -1,0 +1,150 @@
+"""`swarm up` refuses bad input before starting anything: one line on stderr, exit 2, no processes.
+
+Each case runs the real command line (`python -m swarm up`) in a subprocess; "nothing started"
+is checked by the log directory not existing (it is made only once every check has passed).
+The command lines it would start are checked on the pure plan (`swarm.up_plan`).
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from test_gcs_bus import free_udp_port
+from test_gcs_support import free_socket
+
+from companion.net.udp import LOOPBACK_BROADCAST
+from swarm.scenario import load_scenario
+from swarm.up_plan import UpOptions, default_scenario, process_specs, vehicle_ports
+
+KEY_ENV = {"SWARM_KEY": "swarm-up-args-test-key-0123"}
+PAPER = Path(__file__).parent.parent / "scenarios" / "paper"
+
+
+def swarm_up(
+    tmp_path: Path, *args: str, env: dict[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    base = {k: v for k, v in os.environ.items() if k != "SWARM_KEY"}
+    with free_socket() as sock:
+        gcs_port = str(sock.getsockname()[1])
+    argv = [sys.executable, "-m", "swarm", "up", "--data-dir", str(tmp_path / "data")]
+    if "--gcs-port" not in args:
+        argv += ["--gcs-port", gcs_port]
+    if "--bus-port" not in args:
+        argv += ["--bus-port", str(free_udp_port())]
+    return subprocess.run(
+        [*argv, *args], capture_output=True, text=True, timeout=60, env={**base, **(env or {})}
+    )
+
+
+def assert_refused(result: subprocess.CompletedProcess[str], tmp_path: Path, *words: str) -> None:
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2, result
+    assert len(lines) == 1 and lines[0].startswith("swarm up: error: "), result.stderr
+    for word in words:
+        assert word in lines[0], lines[0]
+    assert not (tmp_path / "data" / "logs").exists()
+
+
+def test_missing_key_is_refused(tmp_path: Path) -> None:
+    assert_refused(swarm_up(tmp_path, "-n", "2"), tmp_path, "SWARM_KEY", "--key-file")
+
+
+def test_short_key_file_is_refused(tmp_path: Path) -> None:
+    key = tmp_path / "key"
+    key.write_text("short\n")
+    assert_refused(swarm_up(tmp_path, "--key-file", str(key)), tmp_path, "key file", "at least 16")
+
+
+@pytest.mark.parametrize(
+    ("content", "words"),
+    [
+        ("name: x\naircraft: {count: 2}\n", ["aircraft", "launch or initial"]),
+        ("[unclosed\n", ["not valid YAML"]),
+    ],
+)
+def test_bad_scenario_file_is_refused(tmp_path: Path, content: str, words: list[str]) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(content)
+    assert_refused(swarm_up(tmp_path, "--scenario", str(path), env=KEY_ENV), tmp_path, str(path), *words)
+
+
+def test_missing_scenario_file_and_count_mismatch_are_refused(tmp_path: Path) -> None:
+    assert_refused(swarm_up(tmp_path, "--scenario", "nope.yaml", env=KEY_ENV), tmp_path, "cannot read")
+    paper = str(PAPER / "paper-6.1-scene1.yaml")
+    assert_refused(swarm_up(tmp_path, "-n", "3", "--scenario", paper, env=KEY_ENV), tmp_path, "-n 3", "12")
+
+
+def test_bad_numbers_are_refused(tmp_path: Path) -> None:
+    assert_refused(swarm_up(tmp_path, "--speedup", "0", env=KEY_ENV), tmp_path, "--speedup")
+    assert_refused(swarm_up(tmp_path, "-n", "65", env=KEY_ENV), tmp_path, "-n 65")
+    assert_refused(swarm_up(tmp_path, "--gcs-port", "70000", env=KEY_ENV), tmp_path, "--gcs-port")
+
+
+def test_gcs_port_in_use_is_refused(tmp_path: Path) -> None:
+    with free_socket() as sock:
+        sock.listen()
+        port = str(sock.getsockname()[1])
+        assert_refused(
+            swarm_up(tmp_path, "-n", "1", "--gcs-port", port, env=KEY_ENV), tmp_path, f"tcp port {port}"
+        )
+
+
+def test_bus_port_in_use_is_refused(tmp_path: Path) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:  # as a running swarm's bus node
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((LOOPBACK_BROADCAST, 0))
+        port = str(sock.getsockname()[1])
+        result = swarm_up(tmp_path, "-n", "1", "--bus-port", port, env=KEY_ENV)
+        assert_refused(result, tmp_path, f"udp port {port}", "swarm bus")
+
+
+def test_vehicle_port_in_use_is_refused(tmp_path: Path) -> None:
+    tcp, _udp = vehicle_ports(2)
+    with socket.socket() as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            sock.bind(("127.0.0.1", tcp))
+        except OSError:
+            pytest.skip(f"tcp port {tcp} is taken by something else already")
+        sock.listen()
+        assert_refused(swarm_up(tmp_path, "-n", "2", env=KEY_ENV), tmp_path, f"tcp port {tcp}", "vehicle 2")
+
+
+def test_default_scenario_is_the_papers_catapult_assembly() -> None:
+    scenario = default_scenario()
+    assert scenario.aircraft.count == 12 and scenario.aircraft.launch is not None
+    launch = scenario.aircraft.launch
+    assert (launch.point, launch.interval_s, launch.heading_deg) == ((0.0, 0.0), 5.0, 90.0)
+    (assemble,) = scenario.timeline
+    assert assemble.command == "assemble" and assemble.point == (0.0, 2000.0)
+    assert (assemble.formation.shape, assemble.formation.spacing_m, assemble.formation.half_angle_deg) == (
+        "inverted_v", 100.0, 45.0,
+    )  # fmt: skip
+
+
+def test_processes_share_one_clock_and_start_where_the_scenario_says() -> None:
+    scenario = load_scenario(PAPER / "paper-6.2-scene1.yaml")
+    assert scenario.aircraft.initial is not None
+    options = UpOptions(speedup=5.0, gcs_port=8100, bus_port=47500, data_dir=Path("d"), insecure=True)
+    specs = process_specs(scenario, options, epoch_s=1234.5)
+    n = scenario.aircraft.count
+    assert [s.name for s in specs] == [
+        *(f"vehicle-{i}" for i in range(1, n + 1)), *(f"companion-{i}" for i in range(1, n + 1)), "gcs",
+    ]  # fmt: skip
+    for spec in specs:
+        args = list(spec.args)
+        assert args[args.index("--speedup") + 1] == "5.0"
+        if not spec.name.startswith("vehicle"):
+            assert args[args.index("--epoch") + 1] == "1234.5" and "--insecure" in args
+    vehicle = list(specs[0].args)
+    assert vehicle[vehicle.index("--airborne-alt") + 1] == repr(scenario.aircraft.altitude_m)
+    gcs = list(specs[-1].args)
+    assert gcs[gcs.index("--aircraft") + 1] == ",".join(map(str, range(1, n + 1)))
+    assert gcs[gcs.index("--swarm-bus-port") + 1] == "47500" and gcs[gcs.index("--port") + 1] == "8100"
+    on_catapult = process_specs(default_scenario(3), options, epoch_s=0.0)
+    assert all("--airborne-alt" not in s.args for s in on_catapult)
