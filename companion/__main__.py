@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 from companion.agent import AgentConfig, CompanionAgent
 from companion.flight import FlightTuning
-from companion.live import LiveCompanion, SwarmClock, install_signal_handlers, live_timing
+from companion.live import LiveCompanion, SwarmClock, install_signal_handlers, with_live_timing
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics
@@ -72,8 +72,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         kin=Kinematics(args.speed, args.turn_radius, args.max_turn),
         altitude_m=args.altitude,
         tuning=FlightTuning(toa_loop=not args.no_toa),
-        **live_timing(args.speedup),
     )
+    config = with_live_timing(config, args.speedup)
     clock = SwarmClock(time.time() if args.epoch is None else args.epoch, args.speedup)
     bus = UdpBusConfig(args.bus_port, args.broadcast, args.bind)
     live = LiveCompanion(

@@ -13,9 +13,9 @@ import contextlib
 import signal
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
-from companion.agent import CompanionAgent
+from companion.agent import AgentConfig, CompanionAgent
 from companion.net.bus import SwarmBus
 from companion.net.messages import Progress
 from companion.net.udp import UdpBusConfig
@@ -36,20 +36,22 @@ class SwarmClock:
         return self.epoch_s + (self.wall() - self.epoch_s) * self.speedup
 
 
-def live_timing(speedup: float) -> dict[str, float]:
+def with_live_timing(config: AgentConfig, speedup: float) -> AgentConfig:
     """Agent timings (swarm seconds) that keep a sane floor in wall seconds at any speedup.
 
     The lockstep defaults assume no scheduling jitter; live processes share two cores with
     their vehicles, so beacons, round windows and liveness get at least these wall times.
     """
-    return {
-        "beacon_period_s": max(0.5, 0.1 * speedup),
-        "peer_timeout_s": max(3.0, 1.5 * speedup),
-        "vehicle_timeout_s": max(3.0, 1.5 * speedup),
-        "round_period_s": max(1.0, 0.2 * speedup),
-        "collect_s": 0.8 * max(1.0, 0.2 * speedup),
-        "plan_lead_s": max(4.0, 0.6 * speedup),
-    }
+    period = max(1.0, 0.2 * speedup)
+    return replace(
+        config,
+        beacon_period_s=max(0.5, 0.1 * speedup),
+        peer_timeout_s=max(3.0, 1.5 * speedup),
+        vehicle_timeout_s=max(3.0, 1.5 * speedup),
+        round_period_s=period,
+        collect_s=0.8 * period,
+        plan_lead_s=max(4.0, 0.6 * speedup),
+    )
 
 
 class LiveCompanion:
