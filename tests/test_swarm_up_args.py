@@ -7,7 +7,9 @@ The command lines it would start are checked on the pure plan (`swarm.up_plan`).
 
 from __future__ import annotations
 
+import json
 import os
+import signal
 import socket
 import subprocess
 import sys
@@ -15,7 +17,7 @@ from pathlib import Path
 
 import pytest
 from test_gcs_bus import free_udp_port
-from test_gcs_support import free_socket
+from test_gcs_support import free_socket, wait_until
 
 from companion.net.udp import LOOPBACK_BROADCAST
 from swarm.scenario import load_scenario
@@ -148,3 +150,55 @@ def test_processes_share_one_clock_and_start_where_the_scenario_says() -> None:
     assert gcs[gcs.index("--swarm-bus-port") + 1] == "47500" and gcs[gcs.index("--port") + 1] == "8100"
     on_catapult = process_specs(default_scenario(3), options, epoch_s=0.0)
     assert all("--airborne-alt" not in s.args for s in on_catapult)
+
+
+def children_of(pid: int) -> list[int]:
+    found = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid and fields[0] != "Z":
+            found.append(int(stat.parent.name))
+    return found
+
+
+def gone(pids: list[int]) -> bool:
+    return all(
+        not Path(f"/proc/{p}").exists() or "zombie" in Path(f"/proc/{p}/status").read_text() for p in pids
+    )
+
+
+@pytest.mark.parametrize("how", ["sigterm-while-starting", "a-child-dies"])
+def test_swarm_up_leaves_nothing_running(tmp_path: Path, how: str) -> None:
+    """Stopped while starting: exit 0; a vehicle killed once running: one line naming it, exit 1.
+    Either way every child is gone."""
+    data = tmp_path / "data"
+    with free_socket() as sock:
+        gcs_port = str(sock.getsockname()[1])
+    argv = [sys.executable, "-m", "swarm", "up", "-n", "1", "--insecure", "--data-dir", str(data)]
+    argv += ["--gcs-port", gcs_port, "--bus-port", str(free_udp_port())]
+    err = tmp_path / "stderr"
+    with err.open("wb") as err_file:
+        up = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=err_file)
+    try:
+        wait_until(lambda: len(children_of(up.pid)) == 3 or up.poll() is not None, 30, "three children")
+        pids = children_of(up.pid)
+        if how == "sigterm-while-starting":
+            up.send_signal(signal.SIGTERM)
+            assert up.wait(timeout=30) == 0
+        else:
+            started = data / "swarm.json"
+            wait_until(lambda: started.exists() or up.poll() is not None, 60, "the swarm started")
+            vehicle = json.loads(started.read_text())["pids"]["vehicle-1"]
+            os.kill(vehicle, signal.SIGKILL)
+            assert up.wait(timeout=30) == 1
+            last = err.read_text().splitlines()[-1]
+            assert last.startswith("swarm up: error: vehicle-1 exited with code -9"), last
+        assert len(pids) == 3 and gone(pids), pids
+        assert not (data / "swarm.json").exists()
+    finally:
+        if up.poll() is None:
+            up.kill()
+            up.wait()
