@@ -69,6 +69,7 @@ class Fdm:
         self.exec.set_dt(self.dt_s)
         self.nodes = PropertyNodes(self.exec)
         self.run = self.exec.run  # bound once: the hot loop calls it directly
+        self._wind_ned_mps = (0.0, 0.0, 0.0)
 
     def _set_ic(self, ic: _LevelIC) -> None:
         n = self.nodes
@@ -115,12 +116,12 @@ class Fdm:
         failure = ""
         for throttle in _WARMUP_THROTTLES:
             self._set_ic(ic)
-            self.exec.run_ic()
+            self._run_ic()
             n.set(Prop.THROTTLE_CMD, throttle)
             for _ in range(_WARMUP_STEPS):
                 self.run()
             self._set_ic(ic)
-            self.exec.run_ic()
+            self._run_ic()
             try:
                 # 0 = longitudinal trim (alpha, throttle, pitch trim). Through FGFDMExec, not the
                 # property node: a trim failure is a C++ exception only this path turns into Python.
@@ -130,6 +131,7 @@ class Fdm:
                 failure = str(exc)
         else:
             raise FdmError(f"JSBSim trim failed at {airspeed_mps} m/s: {failure}")
+        self.set_wind_ned(*self._wind_ned_mps)  # the trim clears the wind too
         return TrimResult(
             airspeed_mps=n.get(Prop.VT_FPS) * M_PER_FT,
             alpha_deg=n.get(Prop.ALPHA_DEG),
@@ -139,8 +141,15 @@ class Fdm:
             throttle=n.get(Prop.THROTTLE_CMD),
         )
 
+    def _run_ic(self) -> None:
+        """Apply the initial conditions; JSBSim's run_ic clears the wind, so it is set again."""
+        self.exec.run_ic()
+        self.set_wind_ned(*self._wind_ned_mps)
+
     def set_wind_ned(self, north_mps: float, east_mps: float, down_mps: float) -> None:
-        """Steady wind through JSBSim's atmosphere (direction the air moves toward)."""
+        """Steady wind through JSBSim's atmosphere (direction the air moves toward); it survives
+        later starts (a catapult launch re-initialises the FDM)."""
+        self._wind_ned_mps = (north_mps, east_mps, down_mps)
         n = self.nodes
         n.set(Prop.WIND_NORTH_FPS, north_mps * FT_PER_M)
         n.set(Prop.WIND_EAST_FPS, east_mps * FT_PER_M)
