@@ -112,9 +112,11 @@ class TimelineRunner:
                     superseded = {"error": "superseded by a newer start"}
                     await self._finish(old.start_command_id, "failed", superseded)
                 self._current = (item, asyncio.create_task(self._play(item)))
-        finally:
-            if self._current is not None:
+        finally:  # the ground station stops: a timeline still playing ends failed
+            if self._current is not None and not self._current[1].done():
                 self._current[1].cancel()
+                stopped = {"error": "the ground station stopped"}
+                apply_progress(self.state.store, self._current[0].start_command_id, "failed", None, stopped)
 
     async def _finish(self, command_id: int, status: str, metrics: dict[str, Any] | None = None) -> None:
         await run_in_threadpool(apply_progress, self.state.store, command_id, status, None, metrics)

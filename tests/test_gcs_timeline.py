@@ -18,7 +18,7 @@ from typing import Any
 import httpx
 import pytest
 from test_gcs_bus import free_udp_port
-from test_gcs_support import ServedApp
+from test_gcs_support import ServedApp, wait_until
 
 from companion.live import SwarmClock
 from companion.net import Beacon, Command, Progress, SwarmBus, UdpBusConfig
@@ -193,3 +193,18 @@ def test_a_failed_command_stops_the_timeline(tmp_path: Path, monkeypatch: pytest
 
     with served:
         asyncio.run(with_stand_ins(port, clock, play))
+
+
+def test_a_timeline_still_playing_fails_when_the_ground_station_stops(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    served, _port, _clock = served_timeline(tmp_path, monkeypatch)
+    with served:  # no companion ever beacons: the timeline waits for the swarm
+        scenario_id = httpx.post(f"{served.url}/api/scenarios", json=SCENARIO, headers=AUTH).json()["id"]
+        started = httpx.post(f"{served.url}/api/scenarios/{scenario_id}/start", headers=AUTH).json()
+        url = f"{served.url}/api/commands/{started['command_id']}"
+        wait_until(lambda: httpx.get(url).json()["status"] == "executing", what="the start executing")
+    again, _port, _clock = served_timeline(tmp_path, monkeypatch)
+    with again:
+        start = httpx.get(f"{again.url}/api/commands/{started['command_id']}").json()
+    assert (start["status"], start["metrics"]["error"]) == ("failed", "the ground station stopped")
