@@ -188,6 +188,8 @@ class CompanionAgent:
             return None
         if self.run is not None and self.run.plan_id > msg.plan_id:
             return None
+        if self.run is None and self.last_run is not None and self.last_run.plan_id == msg.plan_id:
+            return None  # a late message of the run we have finished (e.g. a peer's courtesy round)
         try:
             t0 = float(b["t0"])
             kind = str(b["kind"])
@@ -272,7 +274,8 @@ class CompanionAgent:
             return  # no vehicle, or it stopped answering: fall silent so the others re-form
         self._next_beacon_s = now_s + self.config.beacon_period_s
         s = self.link.state
-        plan_id = self.last_run.plan_id if self.last_run else 0
+        flying = self.run or self.last_run  # a run being agreed counts: no restart to detect
+        plan_id = flying.plan_id if flying else 0
         self._outbox.append(
             Beacon(
                 self.id,
