@@ -394,12 +394,12 @@ class CompanionAgent:
             interval = float(run.body["launch"]["interval_s"])
             self._launch_at_s = run.plan_at_s + launch_order(run).index(self.id) * interval
         self.last_run = run
-        self.run = run if run.due_to_send(now_s + run.period_s) is not None else None
+        self.run = None if run.courtesy_done() else run  # stays to answer one more round
         metrics = {"planning_ms": run.planning_ms, "planned_arrival_s": outcome.arrival_s}
         self._report(run.command_id, "executing", run.rounds_used(), metrics)
 
     def _control(self, now_s: float) -> None:
-        if self.run is not None and self.run.final and self.run.due_to_send(now_s) is None:
+        if self.run is not None and self.run.courtesy_done():
             self.run = None  # the courtesy round after becoming final has gone out
         flight = self.flight
         if flight is None or now_s < self._next_control_s:

@@ -174,16 +174,25 @@ class PlanExecutor:
             if planned is not None and planned[0] == est.to_body():
                 swarm = planned[1]  # the estimate we planned is the one agreed: reuse its routes
             else:
-                swarm = self._swarm_routes(run, est, poses)
+                swarm = self._swarm_routes(run, est, poses, only=own_id)
             return swarm.outcome(own_id, run.plan_at_s, self.kin.speed_mps)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
             return str(exc)
         finally:
             run.planning_ms += (self.timer() - t) * 1e3
 
-    def _swarm_routes(self, run: PlanRun, est: Estimate, poses: dict[int, Pose]) -> SwarmRoutes:
-        """Every member's extended route for `est`, and altitude layers (the estimate's if it has them)."""
+    def _swarm_routes(
+        self, run: PlanRun, est: Estimate, poses: dict[int, Pose], only: int | None = None
+    ) -> SwarmRoutes:
+        """Every member's extended route for `est`, and altitude layers (the estimate's if it has them).
+
+        With `only` and an estimate that carries every member's layer (an agreed plan), just that
+        member's route is planned, to exactly the agreed common length: peers' poses as this
+        member knows them may be stale, and must not change its length or layers.
+        """
         ids = [i for i in sorted(est.slots) if i in poses]
+        if only is not None and est.layers and all(i in est.layers for i in est.slots):
+            ids = [only]
         rel = to_plane(slot_offsets(run.spec, len(est.slots)), est.heading_deg)
         slot_xy = np.array([est.reference_xy + rel[est.slots[i]] for i in ids])
         targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]

@@ -100,6 +100,13 @@ class PlanRun:
     def final(self) -> bool:
         return self.final_round is not None
 
+    def courtesy_done(self) -> bool:
+        """Final, and the one round answered after becoming final has gone out (or cannot)."""
+        if self.final_round is None:
+            return False
+        k = self.final_round + 1
+        return k in self.sent or k > self.max_rounds
+
     def rounds_used(self) -> int:
         return 0 if self.final_round is None else self.final_round + 1
 
