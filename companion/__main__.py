@@ -8,7 +8,8 @@ import sys
 import time
 from collections.abc import Sequence
 
-from companion.agent import AgentConfig, CompanionAgent
+from companion.agent import CompanionAgent
+from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.live import LiveCompanion, SwarmClock, install_signal_handlers, with_live_timing
 from companion.net.keys import MissingKeyError, resolve_key

@@ -15,7 +15,8 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from companion.agent import AgentConfig, CompanionAgent
+from companion.agent import CompanionAgent
+from companion.agent_config import AgentConfig
 from companion.net.bus import SwarmBus
 from companion.net.messages import Progress
 from companion.net.udp import UdpBusConfig

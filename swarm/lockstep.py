@@ -18,7 +18,8 @@ from typing import Any
 
 import numpy as np
 
-from companion.agent import AgentConfig, CompanionAgent
+from companion.agent import CompanionAgent
+from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.net.bus import SwarmBus
 from companion.net.faults import FaultConfig, FaultModel
