@@ -52,4 +52,3 @@ class Status:
     status: str = ""
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
-    sent: str = ""

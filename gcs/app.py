@@ -36,8 +36,8 @@ from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
 from gcs.timeline import TimelineRunner
-from gcs.tlog import RotatingTlog
 from swarm.scenario import Scenario
+from swarm.tlog import RotatingTlog
 
 DB_NAME = "gcs.sqlite3"
 

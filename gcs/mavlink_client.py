@@ -17,7 +17,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import AircraftEndpoint
 from gcs.telemetry import GCS_COMPONENT_ID, GCS_SYSTEM_ID, AircraftTelemetry
-from gcs.tlog import RotatingTlog
+from swarm.tlog import RotatingTlog
 
 log = logging.getLogger(__name__)
 

@@ -26,9 +26,11 @@ from companion.net.faults import FaultConfig, FaultModel
 from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID, Command, Progress
 from companion.net.stats import BusStats
+from companion.plan_runs import formation_spec
 from companion.planning.types import Kinematics
+from swarm.metrics import formation_errors, mean_track_deg
 from swarm.scenario import Assemble, Avoid, Drop, Launch, Scenario, Switch
-from swarm.tlog import TlogWriter
+from swarm.tlog import RotatingTlog
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
 from vehicle.mavlink.endpoint import MavlinkEndpoint
@@ -38,6 +40,7 @@ COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts
 COMPANION_LINK = "companion"
 TLOG_LINK = "tlog"
 LOCKSTEP_KEY = b"lockstep-run-key-not-secret"
+TLOG_MAX_BYTES = 1 << 30  # per aircraft and run; hours of telemetry, a cap should a run go on
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,7 +64,7 @@ class Node:
     endpoint: MavlinkEndpoint
     agent: CompanionAgent
     bus: SwarmBus
-    tlog: TlogWriter | None
+    tlog: RotatingTlog | None
     alive: bool = True  # False: the aircraft is lost (vehicle and companion gone)
     vehicle_alive: bool = True  # False: the vehicle stopped answering, its companion runs on
 
@@ -122,7 +125,6 @@ class LockstepRun:
         self.obstacles = np.zeros((0, 3))  # (x, y, radius) of the active avoid command
         self.min_clearance_m = float("inf")
         self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
-        self.stats_by_node: dict[int, BusStats] = {}
         self._events: list[tuple[float, int, Callable[[LockstepRun], None]]] = []
 
     def _make_node(self, aircraft_id: int) -> Node:
@@ -154,7 +156,7 @@ class LockstepRun:
         tlog = None
         if self.options.out_dir is not None:
             endpoint.open_link(TLOG_LINK)
-            tlog = TlogWriter(self.options.out_dir / "tlogs" / f"aircraft-{aircraft_id}.tlog")
+            tlog = RotatingTlog(self.options.out_dir / "tlogs", aircraft_id, TLOG_MAX_BYTES, keep_files=1)
         config = AgentConfig(
             aircraft_id=aircraft_id,
             origin_lat_deg=sc.origin.lat,
@@ -318,9 +320,6 @@ class LockstepRun:
             rec.at_completion_m = self._formation_errors(rec)
 
     def _formation_errors(self, rec: CommandRecord) -> list[float]:
-        from companion.plan_runs import formation_spec
-        from swarm.metrics import formation_errors, mean_track_deg
-
         if rec.formation is None:
             return []
         spec, heading, _ = formation_spec(rec.formation)

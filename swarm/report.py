@@ -25,6 +25,11 @@ def _max(values: list[float]) -> float | None:
     return float(max(values)) if values else None
 
 
+def _finite_or_none(value: float) -> float | None:
+    """JSON has no infinity: a figure never measured (no pair, no obstacle) is null."""
+    return None if math.isinf(value) else float(value)
+
+
 def command_report(rec: CommandRecord) -> dict[str, Any]:
     """One entry of report.json's "commands"."""
     progress = [p for i, p in sorted(rec.progress.items()) if i in rec.members]
@@ -48,7 +53,6 @@ def command_report(rec: CommandRecord) -> dict[str, Any]:
 
 def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> dict[str, Any]:
     """The whole report.json document."""
-    inf_to_none = lambda v: None if math.isinf(v) else float(v)  # noqa: E731
     return {
         "scenario": scenario_name,
         "seed": run.options.seed,
@@ -56,8 +60,8 @@ def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> di
         "epoch_unix_s": run.options.epoch_unix_s,
         "sim_time_s": run.now_s,
         "wall_time_s": wall_time_s,
-        "min_separation_m": inf_to_none(run.min_separation_m),
-        "min_obstacle_clearance_m": inf_to_none(run.min_clearance_m),
+        "min_separation_m": _finite_or_none(run.min_separation_m),
+        "min_obstacle_clearance_m": _finite_or_none(run.min_clearance_m),
         "collisions": len(run.close_pairs),
         "obstacle_violations": len(run.violations),
         "commands": [command_report(rec) for rec in run.records],

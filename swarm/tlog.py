@@ -1,71 +1,68 @@
-"""Telemetry logs in the .tlog format MAVProxy, MAVExplorer and pymavlink read.
+"""Per-aircraft telemetry logs (.tlog: 8-byte big-endian microsecond stamp + raw MAVLink frame).
 
-A .tlog is a flat sequence of records: an 8-byte big-endian timestamp in microseconds since
-the Unix epoch, then one raw MAVLink frame. Frames arrive in arbitrary chunks from a link, so
-the writer splits them with its own parser before stamping; bytes that do not parse are
-not logged. Timestamps are the caller's clock: simulated time in the lockstep runtime
-(`epoch_unix_s` + scenario seconds), so the logs of one run line up.
+The one tlog writer of the project: the ground station logs what it receives, the lockstep
+runtime what each vehicle sends (stamped with simulated time, so a run's logs line up). Both
+hand it whole frames.
+
+Files rotate at `max_bytes` and only `keep_files` rotated files are kept, so a long-running
+swarm's logs stay under (keep_files + 1) * max_bytes per aircraft. MAVProxy, pymavlink's
+mavlogdump and QGroundControl read this format.
 """
 
 from __future__ import annotations
 
 import struct
 from pathlib import Path
-from types import TracebackType
 from typing import BinaryIO
 
-from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-_STAMP = struct.Struct(">Q")
+class RotatingTlog:
+    """aircraft-<id>.tlog, rotated to .1, .2, ... (.1 newest); oldest beyond the cap deleted."""
 
+    def __init__(self, directory: Path, aircraft_id: int, max_bytes: int, keep_files: int) -> None:
+        directory.mkdir(parents=True, exist_ok=True)
+        self.path = directory / f"aircraft-{aircraft_id}.tlog"
+        self.max_bytes = max_bytes
+        self.keep_files = keep_files
+        self._file: BinaryIO | None = None
+        self._size = 0
 
-def _single_frame(data: bytes) -> bool:
-    """True if `data` is exactly one MAVLink 2 frame (magic, payload length, optional signature)."""
-    if len(data) < 12 or data[0] != 0xFD:
-        return False
-    size = 12 + data[1] + (13 if data[2] & 0x01 else 0)
-    return len(data) == size
+    def write(self, frame: bytes, unix_s: float) -> None:
+        record = struct.pack(">Q", int(unix_s * 1e6)) + frame
+        if self._file is None:
+            self._open()
+        if self._size + len(record) > self.max_bytes and self._size > 0:
+            self._rotate()
+        assert self._file is not None
+        self._file.write(record)
+        self._size += len(record)
 
-
-class TlogWriter:
-    """Appends every complete MAVLink frame of a byte stream to a .tlog file."""
-
-    def __init__(self, path: Path) -> None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.path = path
-        self._file: BinaryIO = path.open("wb")
-        self._parser = mavlink.MAVLink(None)
-        self._parser.robust_parsing = True
-        self.frames = 0
-
-    def write(self, data: bytes, unix_time_s: float) -> None:
-        if _single_frame(data):  # the endpoint hands out one frame per chunk: no parsing needed
-            self._file.write(_STAMP.pack(round(unix_time_s * 1e6)))
-            self._file.write(data)
-            self.frames += 1
-            return
-        try:
-            messages = self._parser.parse_buffer(data) or []
-        except mavlink.MAVError:
-            return
-        if not messages:
-            return
-        stamp = _STAMP.pack(round(unix_time_s * 1e6))
-        out = self._file
-        for msg in messages:
-            if msg.get_type() == "BAD_DATA":
-                continue
-            out.write(stamp)
-            out.write(msg.get_msgbuf())
-            self.frames += 1
+    def flush(self) -> None:
+        if self._file is not None:
+            self._file.flush()
 
     def close(self) -> None:
-        self._file.close()
+        if self._file is not None:
+            self._file.close()
+            self._file = None
 
-    def __enter__(self) -> TlogWriter:
-        return self
+    def files(self) -> list[Path]:
+        """The current file and the rotated ones that exist, newest first."""
+        candidates = [self.path] + [self._rotated(i) for i in range(1, self.keep_files + 1)]
+        return [p for p in candidates if p.exists()]
 
-    def __exit__(
-        self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
-    ) -> None:
+    def _rotated(self, index: int) -> Path:
+        return self.path.with_name(f"{self.path.name}.{index}")
+
+    def _open(self) -> None:
+        self._file = self.path.open("ab")
+        self._size = self.path.stat().st_size
+
+    def _rotate(self) -> None:
         self.close()
+        self._rotated(self.keep_files).unlink(missing_ok=True)
+        for index in range(self.keep_files - 1, 0, -1):
+            if self._rotated(index).exists():
+                self._rotated(index).rename(self._rotated(index + 1))
+        self.path.rename(self._rotated(1))
+        self._open()

@@ -25,8 +25,8 @@ from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from gcs.sink import STATUSES, apply_progress
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
-from gcs.tlog import RotatingTlog
 from swarm.scenario import Avoid, Drop, Switch
+from swarm.tlog import RotatingTlog
 from vehicle.geo import LocalFrame
 
 
