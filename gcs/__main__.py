@@ -17,6 +17,7 @@ from pydantic import ValidationError
 from companion.net import MissingKeyError, resolve_key
 from gcs.app import create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
+from swarm.scenario import ScenarioError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -45,6 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--speedup", type=float, help="swarm clock rate, simulated s per wall s (default 1)")
     parser.add_argument("--epoch", type=float, help="swarm clock anchor, Unix s (as the companions)")
     parser.add_argument("--key-file", type=Path, help="swarm key file (default: SWARM_KEY)")
+    parser.add_argument(
+        "--autostart",
+        metavar="FILE|default",
+        help="upload and start this scenario once every aircraft has a fix ('default': swarm up's)",
+    )
     parser.add_argument(
         "--insecure", dest="insecure_demo_key", action="store_true", default=None,
         help="demo only: use the public swarm key anyone can forge",
@@ -83,11 +89,15 @@ def main(argv: list[str] | None = None) -> int:
             print(f"python -m gcs: {exc}", file=sys.stderr)
             return 2
     token, generated = resolve_token(settings)
+    try:
+        app = create_app(settings, token=token)
+    except ScenarioError as exc:
+        print(f"python -m gcs: {exc}", file=sys.stderr)
+        return 2
     url = f"http://{settings.host}:{settings.port}/"
     if generated:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
-    app = create_app(settings, token=token)
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", ws="websockets-sansio")
     return 0
 

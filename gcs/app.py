@@ -26,6 +26,7 @@ from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR
+from gcs.autostart import autostart_scenario, run_autostart
 from gcs.bus_sink import BusSink
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
@@ -74,10 +75,12 @@ def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:
 def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: str | None = None) -> FastAPI:
     """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it).
 
+    `settings.autostart` is resolved here: a scenario that cannot be used raises ScenarioError.
     `sink` replaces the default (the swarm bus when `swarm_bus_port` is set, else UnwiredSink);
     a BusSink passed in has its receiver run by the lifespan but is closed by its owner.
     """
     bearer = token if token is not None else resolve_token(settings)[0]
+    autostart = autostart_scenario(settings.autostart, len(settings.aircraft)) if settings.autostart else None
     http_requests: Counter[tuple[str, int]] = Counter()
 
     @asynccontextmanager
@@ -118,6 +121,8 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
                 tasks.append(group.create_task(timeline.run()))
+                if autostart is not None:
+                    tasks.append(group.create_task(run_autostart(state, timeline, autostart)))
                 if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
                     tasks.append(group.create_task(state.sink.run()))
                 try:

@@ -88,6 +88,10 @@ class GcsSettings(BaseSettings):
     epoch: float | None = Field(
         default=None, ge=0, description="swarm clock anchor, Unix s, as the companions; default: start time"
     )
+    autostart: str | None = Field(
+        default=None,
+        description="scenario file to upload and start once every aircraft has a fix, or 'default'",
+    )
     command_timeout_s: float = Field(
         default=1800.0, gt=0, description="swarm seconds a timeline command may take before it is failed"
     )

@@ -29,8 +29,10 @@ from typing import Any
 from fastapi.concurrency import run_in_threadpool
 
 from gcs.api.routes.common import submit_command
+from gcs.scenario_input import validate_scenario
 from gcs.sink import FINAL_STATUSES, apply_progress
 from gcs.state import GcsState
+from gcs.store import CommandRecord, ScenarioRecord
 from swarm.scenario import Assemble, Drop, Scenario
 
 log = logging.getLogger(__name__)
@@ -98,6 +100,18 @@ class TimelineRunner:
 
     def start(self, scenario: Scenario, scenario_id: str, start_command_id: int) -> None:
         self._queue.put_nowait(TimelineStart(scenario_id, start_command_id, timeline_steps(scenario)))
+
+    async def start_record(self, record: ScenarioRecord) -> CommandRecord:
+        """Start a stored scenario: its origin and obstacles go to the map, the start is recorded,
+        and its timeline is queued under a `start` command (returned)."""
+        validated = validate_scenario(record.body)
+        self.state.fleet.set_origin(validated.origin)
+        self.state.overlay = validated.overlay
+        body = {"scenario_id": record.id, "scenario": record.body}
+        command = await submit_command(self.state, "start", body, record.id)
+        await run_in_threadpool(self.state.store.record_start, record.id, command.id)
+        self.start(Scenario.model_validate(record.body), record.id, command.id)
+        return command
 
     async def run(self) -> None:
         """Until cancelled: play each queued start; a newer start supersedes the one running."""

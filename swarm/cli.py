@@ -117,5 +117,26 @@ def up(
     raise typer.Exit(run_up(options))
 
 
+@app.command("compose")
+def compose(
+    count: Annotated[
+        int | None,
+        typer.Option("-n", "--count", help="aircraft (default 12; with --scenario: its count)"),
+    ] = None,
+    scenario: Annotated[
+        Path | None, typer.Option("--scenario", help="scenario file the ground station starts (YAML or JSON)")
+    ] = None,
+    out: Annotated[
+        str, typer.Option("--out", "-o", help="file to write, '-' for stdout")
+    ] = "docker-compose.yml",
+    gcs_port: Annotated[int, typer.Option("--gcs-port", help="ground station HTTP port")] = 8000,
+    bus_port: Annotated[int, typer.Option("--bus-port", help="swarm bus UDP port")] = 47474,
+) -> None:
+    """Write a docker-compose.yml for N aircraft (or a scenario): vehicles, companions, ground station."""
+    from swarm.compose_cmd import write_compose
+
+    raise typer.Exit(write_compose(count, scenario, out, gcs_port, bus_port))
+
+
 def main() -> None:
     app()

@@ -119,37 +119,52 @@ def key_args(options: UpOptions) -> list[str]:
     return ["--insecure"] if options.insecure else []
 
 
-def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
-    """Vehicles first, then companions, then the ground station."""
+def vehicle_args(scenario: Scenario, aircraft_id: int) -> list[str]:
+    """`python -m vehicle` arguments for one aircraft: its id and start (catapult or airborne)."""
     ac = scenario.aircraft
     origin = scenario.origin
-    frame = LocalFrame(origin.lat, origin.lon)
+    if ac.initial is not None:
+        x, y = ac.initial.positions[aircraft_id - 1]
+        h = ac.initial.heading_deg
+        heading = h[aircraft_id - 1] if isinstance(h, list) else h
+        airborne = ["--airborne-alt", repr(ac.altitude_m)]
+    else:
+        assert ac.launch is not None  # the schema demands launch or initial
+        (x, y), heading, airborne = ac.launch.point, ac.launch.heading_deg, []
+    lat, lon = LocalFrame(origin.lat, origin.lon).to_geodetic(x, y)
+    args = ["-m", "vehicle", "--id", str(aircraft_id), "--lat", repr(lat), "--lon", repr(lon)]
+    args += ["--alt", repr(origin.alt_m), "--heading", repr(heading), "--speed", repr(ac.speed_mps)]
+    return [*args, *airborne]
+
+
+def companion_args(scenario: Scenario, aircraft_id: int, bus_port: int) -> list[str]:
+    """`python -m companion` arguments: the scenario's frame and flight envelope, the bus port."""
+    ac, origin = scenario.aircraft, scenario.origin
+    args = ["-m", "companion", "--id", str(aircraft_id), "--origin", f"{origin.lat!r},{origin.lon!r}"]
+    args += ["--altitude", repr(ac.altitude_m), "--speed", repr(ac.speed_mps)]
+    args += ["--turn-radius", repr(ac.turn_radius_m), "--max-turn", repr(ac.max_turn_deg)]
+    return [*args, "--bus-port", str(bus_port)]
+
+
+def gcs_args(scenario: Scenario, aircraft: str, data_dir: str, port: int, bus_port: int) -> list[str]:
+    """`python -m gcs` arguments; `aircraft` is its --aircraft list (ids or id:host:port)."""
+    origin = scenario.origin
+    args = ["-m", "gcs", "--port", str(port), "--aircraft", aircraft, "--data-dir", data_dir]
+    args += ["--origin", f"{origin.lat!r},{origin.lon!r},{origin.alt_m!r}"]
+    return [*args, "--swarm-bus-port", str(bus_port)]
+
+
+def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
+    """Vehicles first, then companions, then the ground station, all on loopback."""
+    n = scenario.aircraft.count
     clock = ["--speedup", repr(options.speedup)]
-    specs: list[ProcessSpec] = []
-    for i in range(1, ac.count + 1):
-        if ac.initial is not None:
-            x, y = ac.initial.positions[i - 1]
-            h = ac.initial.heading_deg
-            heading = h[i - 1] if isinstance(h, list) else h
-            airborne = ["--airborne-alt", repr(ac.altitude_m)]
-        else:
-            assert ac.launch is not None  # the schema demands launch or initial
-            (x, y), heading, airborne = ac.launch.point, ac.launch.heading_deg, []
-        lat, lon = frame.to_geodetic(x, y)
-        args = ["-m", "vehicle", "--id", str(i), "--lat", repr(lat), "--lon", repr(lon)]
-        args += ["--alt", repr(origin.alt_m), "--heading", repr(heading), "--speed", repr(ac.speed_mps)]
-        specs.append(ProcessSpec(f"vehicle-{i}", (*args, *airborne, *clock)))
     shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
-    for i in range(1, ac.count + 1):
-        args = ["-m", "companion", "--id", str(i), "--origin", f"{origin.lat!r},{origin.lon!r}"]
-        args += ["--altitude", repr(ac.altitude_m), "--speed", repr(ac.speed_mps)]
-        args += ["--turn-radius", repr(ac.turn_radius_m), "--max-turn", repr(ac.max_turn_deg)]
-        args += ["--bus-port", str(options.bus_port), *shared]
-        specs.append(ProcessSpec(f"companion-{i}", tuple(args)))
-    ids = ",".join(str(i) for i in range(1, ac.count + 1))
-    gcs = ["-m", "gcs", "--host", HOST, "--port", str(options.gcs_port), "--aircraft", ids]
-    gcs += ["--data-dir", str(options.data_dir / "gcs")]
-    gcs += ["--origin", f"{origin.lat!r},{origin.lon!r},{origin.alt_m!r}"]
-    gcs += ["--swarm-bus-port", str(options.bus_port), *shared]
-    specs.append(ProcessSpec("gcs", tuple(gcs)))
+    specs = [ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock)) for i in range(1, n + 1)]
+    specs += [
+        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared))
+        for i in range(1, n + 1)
+    ]
+    ids = ",".join(str(i) for i in range(1, n + 1))
+    gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
+    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared)))
     return specs

@@ -7,12 +7,11 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 
 from gcs.api.models import ScenarioCreated, ScenarioOut, ScenarioStarted, ScenarioSummary
-from gcs.api.routes.common import INVALID, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, submit_command
+from gcs.api.routes.common import INVALID, NOT_FOUND, TOO_LARGE, UNAUTHORIZED
 from gcs.auth import Authorized
 from gcs.scenario_input import ScenarioInputError, parse_scenario_bytes, validate_scenario
 from gcs.state import GcsDep
 from gcs.store import ScenarioRecord
-from swarm.scenario import Scenario
 
 router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
 
@@ -84,12 +83,5 @@ async def start_scenario(scenario_id: str, request: Request, gcs: GcsDep) -> Sce
     record = await run_in_threadpool(gcs.store.get_scenario, scenario_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no scenario {scenario_id!r}")
-    scenario = validate_scenario(record.body)
-    gcs.fleet.set_origin(scenario.origin)
-    gcs.overlay = scenario.overlay
-    command = await submit_command(
-        gcs, "start", {"scenario_id": record.id, "scenario": record.body}, record.id
-    )
-    await run_in_threadpool(gcs.store.record_start, record.id, command.id)
-    request.app.state.timeline.start(Scenario.model_validate(record.body), record.id, command.id)
-    return ScenarioStarted(scenario_id=record.id, command_id=command.id, status=command.status)  # type: ignore[arg-type]
+    command = await request.app.state.timeline.start_record(record)
+    return ScenarioStarted(scenario_id=record.id, command_id=command.id, status=command.status)

@@ -1,0 +1,163 @@
+"""`swarm compose`: write the docker-compose.yml of a swarm (pure text out; the CLI writes it).
+
+Every aircraft needs its own system id, MAVLink host ports and companion, and compose has no
+per-replica index to derive them from, so the file is generated: one `vehicle-I` and one
+`companion-I` service per aircraft, one `gcs`, all from the same argument builders as
+`swarm up` (swarm.up_plan), so a container swarm and a process swarm of one scenario fly
+alike. The repository's docker-compose.yml is this output for the default 12 aircraft (a
+test keeps them equal).
+
+Inside the compose network: vehicles serve on 0.0.0.0 and companions reach theirs by service
+name; companions and the ground station share the swarm bus by UDP broadcast to
+255.255.255.255 on the network (no subnet needs to be known); the ground station starts the
+scenario by itself once every aircraft has a fix (`--autostart`). Run-time knobs are compose
+variables: SWARM_SPEEDUP, SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE,
+SWARM_GCS_TOKEN, SWARM_IMAGE.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarm.scenario import Scenario
+from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
+
+BUS_BROADCAST = "255.255.255.255"
+KEY_PATH = "/run/secrets/swarm_key"
+SCENARIO_PATH = "/etc/swarm/scenario.yaml"
+DATA_DIR = "/data"
+SPEEDUP = "${SWARM_SPEEDUP:-1}"
+EPOCH = "${SWARM_EPOCH:-0}"
+
+
+@dataclass(frozen=True, slots=True)
+class ComposeOptions:
+    gcs_port: int = 8000
+    bus_port: int = 47474
+    scenario_mount: str | None = None  # host path of the scenario file (relative to the compose file)
+
+
+def _flow(items: list[str]) -> str:
+    """A YAML flow sequence (JSON strings are YAML strings; compose interpolates `${...}` in them)."""
+    return "[" + ", ".join(json.dumps(item) for item in items) + "]"
+
+
+def _healthcheck(test: list[str], start_period_s: int) -> list[str]:
+    return [
+        "    healthcheck:",
+        f"      test: {_flow(['CMD', 'python', '-m', 'swarm.healthcheck', *test])}",
+        "      interval: 15s",
+        "      timeout: 10s",
+        "      retries: 3",
+        f"      start_period: {start_period_s}s",
+    ]
+
+
+def _vehicle(scenario: Scenario, i: int) -> list[str]:
+    tcp, udp = vehicle_ports(i)
+    command = ["python", *vehicle_args(scenario, i), "--bind", "0.0.0.0", "--speedup", SPEEDUP]
+    return [
+        f"  vehicle-{i}:",
+        "    <<: *swarm",
+        f"    command: {_flow(command)}",
+        f"    ports: {_flow([f'{tcp}:{tcp}', f'{udp}:{udp}/udp'])}",
+        *_healthcheck(["vehicle", str(i)], 120),
+    ]
+
+
+def _clock_and_key() -> list[str]:
+    return ["--speedup", SPEEDUP, "--epoch", EPOCH, "--key-file", KEY_PATH]
+
+
+def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
+    tcp, _ = vehicle_ports(i)
+    command = ["python", *companion_args(scenario, i, options.bus_port)]
+    command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *_clock_and_key()]
+    bus = ["--bus-port", str(options.bus_port), "--broadcast", BUS_BROADCAST, "--key-file", KEY_PATH]
+    return [
+        f"  companion-{i}:",
+        "    <<: *swarm",
+        f"    command: {_flow(command)}",
+        "    secrets: [swarm_key]",
+        "    depends_on:",
+        f"      vehicle-{i}: {{condition: service_healthy}}",
+        *_healthcheck(["companion", str(i), *bus], 60),
+    ]
+
+
+def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
+    n = scenario.aircraft.count
+    aircraft = ",".join(f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1))
+    command = ["python", *gcs_args(scenario, aircraft, DATA_DIR, options.gcs_port, options.bus_port)]
+    command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *_clock_and_key()]
+    volumes = [f"gcs-data:{DATA_DIR}"]
+    if options.scenario_mount is None:
+        command += ["--autostart", "default"]
+    else:
+        command += ["--autostart", SCENARIO_PATH]
+        volumes.append(f"{options.scenario_mount}:{SCENARIO_PATH}:ro")
+    lines = [
+        "  gcs:",
+        "    <<: *swarm",
+        f"    command: {_flow(command)}",
+        f"    ports: {_flow([f'{options.gcs_port}:{options.gcs_port}'])}",
+        '    environment: {SWARM_GCS_TOKEN: "${SWARM_GCS_TOKEN:-}"}',
+        f"    volumes: {_flow(volumes)}",
+        "    secrets: [swarm_key]",
+        "    depends_on:",
+    ]
+    lines += [f"      companion-{i}: {{condition: service_healthy}}" for i in range(1, n + 1)]
+    return lines + _healthcheck(["gcs", "--port", str(options.gcs_port)], 30)
+
+
+def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str) -> str:
+    """The whole docker-compose.yml for `scenario`; `generated_by` is the command to regenerate it."""
+    n = scenario.aircraft.count
+    lines = [
+        f"# fixedwing-swarm in containers: {n} aircraft ({scenario.name}), one vehicle and one",
+        "# companion container per aircraft, one ground station. Generated, do not edit:",
+        f"#   {generated_by}",
+        "# Start: docker compose up --build (needs the swarm key file, see the README's Docker section).",
+        "# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14540+I; ground station",
+        f"# http://127.0.0.1:{options.gcs_port}/ (token: SWARM_GCS_TOKEN, else printed in its log).",
+        "",
+        "x-swarm: &swarm",
+        "  image: ${SWARM_IMAGE:-fixedwing-swarm:latest}",
+        "  build: .",
+        "  restart: unless-stopped",
+        "  init: true",
+        "  networks: [swarm]",
+        "",
+        "services:",
+    ]
+    for i in range(1, n + 1):
+        lines += _vehicle(scenario, i)
+    for i in range(1, n + 1):
+        lines += _companion(scenario, i, options)
+    lines += _gcs(scenario, options)
+    lines += [
+        "",
+        "secrets:",
+        "  swarm_key:",
+        "    file: ${SWARM_KEY_FILE:-./.swarm/key}",
+        "",
+        "volumes:",
+        "  gcs-data:",
+        "",
+        "networks:",
+        "  swarm:",
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def scenario_mount(scenario_path: Path, compose_path: Path | None) -> str:
+    """The scenario file as the compose file's bind mount: relative to the file's folder."""
+    base = (compose_path.parent if compose_path is not None else Path.cwd()).resolve()
+    target = scenario_path.resolve()
+    try:
+        relative = target.relative_to(base)
+    except ValueError:
+        return str(target)
+    return f"./{relative.as_posix()}"
