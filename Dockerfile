@@ -19,17 +19,22 @@ ENV PYTHONUNBUFFERED=1 \
     PYTHONDONTWRITEBYTECODE=1 \
     PATH=/opt/swarm/bin:$PATH
 
-# Only what the package needs (.dockerignore keeps the rest out of the build context).
-COPY pyproject.toml README.md /tmp/src/
+# The dependencies first, from pyproject.toml alone, so a source change reuses this layer.
+COPY pyproject.toml /tmp/src/
+RUN python3 -m venv /opt/swarm \
+    && /opt/swarm/bin/python -c "import tomllib; print('\n'.join(tomllib.load(open('/tmp/src/pyproject.toml', 'rb'))['project']['dependencies']))" > /tmp/requirements.txt \
+    && /opt/swarm/bin/pip install --no-cache-dir --disable-pip-version-check -r /tmp/requirements.txt \
+    && rm /tmp/requirements.txt
+
+# Then the package itself, installed once into that environment and shared by every service
+# (.dockerignore keeps everything but these sources out of the build context).
+COPY README.md /tmp/src/
 COPY vehicle /tmp/src/vehicle
 COPY companion /tmp/src/companion
 COPY gcs /tmp/src/gcs
 COPY swarm /tmp/src/swarm
 COPY jsbsim_models /tmp/src/jsbsim_models
-
-# One virtual environment, installed once, shared by every service; no pip cache, no sources.
-RUN python3 -m venv /opt/swarm \
-    && /opt/swarm/bin/pip install --no-cache-dir --disable-pip-version-check /tmp/src \
+RUN /opt/swarm/bin/pip install --no-cache-dir --disable-pip-version-check --no-deps /tmp/src \
     && rm -rf /tmp/src \
     && groupadd --system --gid 10001 swarm \
     && useradd --system --uid 10001 --gid swarm --home-dir /data --shell /usr/sbin/nologin swarm \

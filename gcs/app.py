@@ -122,7 +122,8 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
                 tasks.append(group.create_task(timeline.run()))
                 if autostart is not None:
-                    tasks.append(group.create_task(run_autostart(state, timeline, autostart)))
+                    app.state.autostart = group.create_task(run_autostart(state, timeline, autostart))
+                    tasks.append(app.state.autostart)
                 if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
                     tasks.append(group.create_task(state.sink.run()))
                 try:

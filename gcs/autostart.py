@@ -44,15 +44,17 @@ def every_aircraft_has_fix(state: GcsState) -> bool:
     return all(t.state.lat is not None for t in state.fleet.aircraft.values())
 
 
-async def run_autostart(state: GcsState, timeline: TimelineRunner, scenario: Scenario) -> None:
-    """Wait for a fix from every aircraft, then upload and start `scenario` unless it ran before."""
+async def run_autostart(state: GcsState, timeline: TimelineRunner, scenario: Scenario) -> str:
+    """Wait for a fix from every aircraft, then upload and start `scenario` unless it ran before;
+    returns what it did ("started" or "started before")."""
     while not every_aircraft_has_fix(state):
         await asyncio.sleep(POLL_S)
     stored = await run_in_threadpool(state.store.list_scenarios)
     if any(r.name == scenario.name and r.started_unix_s for r in stored):
         log.info("autostart: scenario %r was started before; not starting it again", scenario.name)
-        return
+        return "started before"
     body = scenario.model_dump(mode="json")
     record = await run_in_threadpool(state.store.add_scenario, scenario.name, body)
     command = await timeline.start_record(record)
     log.info("autostart: scenario %r (%s) started, command %d", scenario.name, record.id, command.id)
+    return "started"

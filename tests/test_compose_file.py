@@ -1,0 +1,138 @@
+"""The generated compose file: the committed one is the generator's, and its wiring is right.
+
+Checked on the parsed YAML (merge keys resolved) and, where Debian's docker-compose is
+installed, by `docker-compose config` itself (no engine needed for that).
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from swarm.compose import ComposeOptions, compose_text, scenario_mount
+from swarm.compose_cmd import write_compose
+from swarm.up_plan import default_scenario, vehicle_ports
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "scenarios" / "paper"
+
+
+def swarm_compose(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "swarm", "compose", *args], capture_output=True, text=True, cwd=cwd, timeout=60
+    )
+
+
+def services(text: str) -> dict[str, Any]:
+    data: dict[str, Any] = yaml.safe_load(text)
+    return data["services"]
+
+
+def arg(command: list[str], flag: str) -> str:
+    return command[command.index(flag) + 1]
+
+
+def test_the_committed_compose_file_is_the_generators_output_for_12_aircraft(tmp_path: Path) -> None:
+    done = swarm_compose(cwd=tmp_path)  # writes ./docker-compose.yml, as a user regenerating it would
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "docker-compose.yml").read_text() == (REPO / "docker-compose.yml").read_text()
+
+
+def test_every_aircraft_gets_its_vehicle_companion_ports_and_the_gcs_knows_them() -> None:
+    n = 12
+    text = compose_text(default_scenario(n), ComposeOptions(), "swarm compose")
+    data = yaml.safe_load(text)
+    svc = data["services"]
+    assert sorted(svc) == sorted([f"vehicle-{i}" for i in range(1, n + 1)] +
+                                 [f"companion-{i}" for i in range(1, n + 1)] + ["gcs"])  # fmt: skip
+    assert {s["image"] for s in svc.values()} == {"${SWARM_IMAGE:-fixedwing-swarm:latest}"}
+    assert all(
+        s["restart"] == "unless-stopped" and s["healthcheck"]["test"][0] == "CMD" for s in svc.values()
+    )
+    for i in range(1, n + 1):
+        tcp, udp = vehicle_ports(i)
+        vehicle, companion = svc[f"vehicle-{i}"], svc[f"companion-{i}"]
+        assert vehicle["ports"] == [f"{tcp}:{tcp}", f"{udp}:{udp}/udp"]
+        assert arg(vehicle["command"], "--id") == str(i) and arg(vehicle["command"], "--bind") == "0.0.0.0"
+        assert arg(companion["command"], "--vehicle") == f"vehicle-{i}:{tcp}"
+        assert arg(companion["command"], "--key-file") == "/run/secrets/swarm_key"
+        assert companion["secrets"] == ["swarm_key"]
+        assert companion["depends_on"] == {f"vehicle-{i}": {"condition": "service_healthy"}}
+        assert companion["healthcheck"]["test"][4:6] == ["companion", str(i)]
+    gcs = svc["gcs"]["command"]
+    aircraft = arg(gcs, "--aircraft").split(",")
+    assert aircraft == [f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1)]
+    assert arg(gcs, "--autostart") == "default" and arg(gcs, "--host") == "0.0.0.0"
+    assert svc["gcs"]["ports"] == ["8000:8000"] and svc["gcs"]["volumes"] == ["gcs-data:/data"]
+    assert arg(gcs, "--swarm-bus-broadcast") == "255.255.255.255"
+    every_clock = [arg(svc[name]["command"], "--speedup") for name in svc]
+    assert set(every_clock) == {"${SWARM_SPEEDUP:-1}"}
+    assert data["secrets"] == {"swarm_key": {"file": "${SWARM_KEY_FILE:-./.swarm/key}"}}
+    assert "gcs-data" in data["volumes"]
+
+
+def test_a_scenario_file_is_mounted_for_the_ground_station_and_places_the_vehicles(tmp_path: Path) -> None:
+    out = tmp_path / "compose.yml"
+    done = swarm_compose("--scenario", str(PAPER / "paper-6.2-scene1.yaml"), "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "17 services" in done.stdout
+    svc = services(out.read_text())
+    mount = svc["gcs"]["volumes"][1]
+    assert mount.endswith(":/etc/swarm/scenario.yaml:ro")
+    assert Path(mount.split(":")[0]).resolve() == (PAPER / "paper-6.2-scene1.yaml").resolve()
+    assert arg(svc["gcs"]["command"], "--autostart") == "/etc/swarm/scenario.yaml"
+    assert "--airborne-alt" in svc["vehicle-1"]["command"]  # the scenario starts in flight
+    assert scenario_mount(PAPER / "x.yaml", REPO / "docker-compose.yml") == "./scenarios/paper/x.yaml"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["-n", "0"], "-n 0: the swarm has 1..64 aircraft"),
+        (["-n", "65"], "-n 65: the swarm has 1..64 aircraft"),
+        (["--scenario", "missing.yaml"], "missing.yaml: cannot read"),
+        (["--gcs-port", "0"], "--gcs-port 0: not a port number"),
+        (["-n", "3", "--scenario", str(PAPER / "paper-6.1-scene1.yaml")], "-n 3 does not match the 12"),
+        (["-o", "/nonexistent/dir/compose.yml"], "cannot write /nonexistent/dir/compose.yml"),
+    ],
+)
+def test_bad_options_are_one_line_and_exit_2(args: list[str], message: str) -> None:
+    done = swarm_compose(*args)
+    assert done.returncode == 2, done
+    assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert "Traceback" not in done.stderr
+
+
+def test_writing_replaces_the_file_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "docker-compose.yml"
+    out.write_text("old\n")
+    assert write_compose(2, None, str(out), 8000, 47474) == 0
+    assert "5 services" in capsys.readouterr().out
+    assert sorted(services(out.read_text())) == [
+        "companion-1",
+        "companion-2",
+        "gcs",
+        "vehicle-1",
+        "vehicle-2",
+    ]
+    assert [p.name for p in tmp_path.iterdir()] == ["docker-compose.yml"]
+
+
+@pytest.mark.skipif(shutil.which("docker-compose") is None, reason="Debian's docker-compose not installed")
+def test_docker_compose_itself_accepts_the_committed_file(tmp_path: Path) -> None:
+    key = tmp_path / "key"
+    key.write_text("a-key-of-at-least-16-bytes\n")
+    done = subprocess.run(
+        ["docker-compose", "-f", str(REPO / "docker-compose.yml"), "config"],
+        capture_output=True, text=True, timeout=60, env={"PATH": "/usr/bin:/bin", "SWARM_KEY_FILE": str(key)},
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    resolved = yaml.safe_load(done.stdout)
+    assert len(resolved["services"]) == 25
+    assert resolved["secrets"]["swarm_key"]["file"] == str(key)
