@@ -41,8 +41,17 @@ FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 class CompanionAgent:
     """The distributed formation algorithm for aircraft `config.aircraft_id`."""
 
-    def __init__(self, config: AgentConfig, timer: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        config: AgentConfig,
+        timer: Callable[[], float] = time.perf_counter,
+        apply_faults: Callable[[dict[str, Any], float], str | None] | None = None,
+    ) -> None:
+        """`apply_faults(body, sent_s)` is where a "faults" command goes (the live shell changes
+        its transport's fault model; None on success, else why not); without it (lockstep, whose
+        medium the runtime owns) the command is only acknowledged."""
         self.config = config
+        self.apply_faults = apply_faults
         self.id = config.aircraft_id
         self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
         self.link = VehicleLink(self.id)
@@ -114,7 +123,10 @@ class CompanionAgent:
             self._start_reform(cmd.command_id, t0, cmd.body.get("formation"))
         elif cmd.kind in FORMATION_KINDS:
             self._start_run(cmd.command_id, cmd.command_id, cmd.kind, dict(cmd.body), t0)
-        else:  # "faults" are applied by the transports; nothing to fly
+        elif cmd.kind == "faults" and self.apply_faults is not None:  # the shell owns the transport
+            error = self.apply_faults(dict(cmd.body), sent_s)
+            self._report(cmd.command_id, "failed" if error else "done", 0, detail=error or "")
+        else:  # faults in lockstep: the runtime owns the medium; nothing to fly
             self._report(cmd.command_id, "done", 0)
 
     def _on_plan(self, msg: Plan, now_s: float) -> None:

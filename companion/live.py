@@ -1,7 +1,9 @@
 """The live companion runtime: one agent on real sockets and the swarm clock.
 
 The agent's MAVLink link is a TCP connection to its own vehicle (reconnected with backoff);
-the swarm bus is UDP broadcast. Every companion of a swarm reads the same swarm clock,
+the swarm bus is UDP broadcast, with a fault model that a "faults" command changes (the
+ground station plays a scenario's network faults that way), and every Progress carries the
+node's bus drop and reject counts. Every companion of a swarm reads the same swarm clock,
 `epoch + (wall - epoch) * speedup`, so their round schedules and the bus's replay windows
 agree across processes; the ground station must use the same clock (see `swarm up`).
 """
@@ -10,14 +12,17 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import random
 import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Any
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.net.bus import SwarmBus
+from companion.net.faults import FaultModel
 from companion.net.messages import Progress
 from companion.net.udp import UdpBusConfig
 
@@ -78,6 +83,14 @@ class LiveCompanion:
         self.log = log
         self._writer: asyncio.StreamWriter | None = None
         self._stop = asyncio.Event()
+        # A perfect network until a "faults" command changes it (applied on receiving, per node).
+        self.faults = FaultModel(rng=random.Random(agent.id))
+        agent.apply_faults = self._apply_faults
+
+    def _apply_faults(self, body: dict[str, Any], sent_s: float) -> str | None:
+        error = self.faults.apply_command(body, sent_s)
+        self.log(f"companion {self.agent.id}: faults {'not changed: ' + error if error else body}")
+        return error
 
     def stop(self) -> None:
         self._stop.set()
@@ -90,6 +103,7 @@ class LiveCompanion:
             config=self.bus_config,
             clock=self.clock,
             speedup=self.clock.speedup,
+            faults=self.faults,
         )
         self.log(
             f"companion {self.agent.id}: vehicle tcp:{self.vehicle_host}:{self.vehicle_port}, "
@@ -136,6 +150,10 @@ class LiveCompanion:
             if to_vehicle and self._writer is not None:
                 self._writer.write(to_vehicle)
             for message in messages:
+                if isinstance(message, Progress):  # so the ground station sees link faults live
+                    stats = bus.stats
+                    counts = {"bus_dropped": float(stats.dropped), "bus_rejected": float(stats.rejected)}
+                    message = replace(message, metrics={**message.metrics, **counts})
                 bus.send(message, now)
                 if isinstance(message, Progress):
                     self.log(

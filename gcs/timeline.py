@@ -1,10 +1,11 @@
 """Playing a started scenario's timeline: each command on the bus once the one before is done.
 
-`timeline_steps(scenario)` is the pure part: every timeline entry as the bus `Command` kind
-and body the companions understand, built as the lockstep runtime builds them
-(`swarm.lockstep._timeline_entry`): assemble carries the launch (point, interval, heading and
-the launch order 1..n), a drop loses its `at_s` (it waits for it here instead) and its
-formation when none is given.
+`timeline_steps(scenario)` is the pure part: the scenario's network faults as a first
+"faults" command (live companions apply them to their bus, as the lockstep medium does), then
+every timeline entry as the bus `Command` kind and body the companions understand, built as
+the lockstep runtime builds them (`swarm.lockstep._timeline_entry`): assemble carries the
+launch (point, interval, heading and the launch order 1..n), a drop loses its `at_s` (it
+waits for it here instead) and its formation when none is given.
 
 `TimelineRunner` is the shell, one task in the app lifespan. `start(...)` queues a scenario
 (a newer start supersedes a running one). Playing it: wait until every member's beacon has
@@ -49,9 +50,10 @@ class TimelineStep:
 
 
 def timeline_steps(scenario: Scenario) -> list[TimelineStep]:
-    """The scenario's timeline as bus commands, in order."""
+    """The scenario's timeline as bus commands, in order; first its network faults, if any."""
     ac = scenario.aircraft
-    steps = []
+    faults = scenario.network.fault_spec()
+    steps = [] if faults is None else [TimelineStep("faults", faults)]
     for entry in scenario.timeline:
         body = entry.model_dump(mode="json", exclude={"command"})
         at_s = 0.0

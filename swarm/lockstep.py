@@ -107,13 +107,7 @@ class LockstepRun:
         ac = scenario.aircraft
         self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
-        net = scenario.network
-        faults = FaultConfig(
-            loss=net.loss,
-            loss_by_round=tuple(net.loss_by_round),
-            delay_s=net.delay_ms / 1000.0,
-            range_m=net.range_m if net.topology == "range" else None,
-        )
+        faults = FaultConfig.from_dict(scenario.network.fault_spec() or {})
         self.medium = MemoryMedium(FaultModel(faults, random.Random(options.seed)))
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
         self.nodes = [self._make_node(i + 1) for i in range(ac.count)]

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
@@ -88,6 +88,21 @@ class Network(_Model):
     loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(default_factory=list)
     range_m: float | None = Field(default=None, gt=0, description="link range for topology 'range'")
     dead_reckoning: bool = Field(default=False, description="fill lost messages with propagated last states")
+
+    def fault_spec(self) -> dict[str, Any] | None:
+        """The channel faults as a bus fault spec (`FaultConfig.from_dict`, a "faults" command
+        body); None for a perfect network. A range limit only for the "range" topology
+        ("random" flies as "full"); dead_reckoning is the agents' setting, not the channel's."""
+        ranged = self.topology == "range"
+        if not (self.loss or any(self.loss_by_round) or self.delay_ms or ranged):
+            return None
+        return {
+            "loss": self.loss,
+            "loss_by_round": list(self.loss_by_round),
+            "delay_ms": self.delay_ms,
+            "topology": "range" if ranged else "full",
+            "range_m": self.range_m if ranged else None,
+        }
 
     @model_validator(mode="after")
     def _range_given(self) -> Network:

@@ -111,8 +111,12 @@ def _positions(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
     )
 
 
+FAULTS_ID, SWITCH_ID = 1, 2
+
+
 async def _fly(ctx: dict) -> dict:
-    """Play the ground station on the bus: wait for every beacon, command a switch, kill one."""
+    """Play the ground station on the bus: wait for every beacon, set the paper's 6.3.2 link
+    losses (18 % then 9 % by round), command a switch, kill one companion mid-switch."""
     clock = SwarmClock(ctx["epoch"], SPEEDUP)
     gcs = await SwarmBus.udp(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
     attacker = subprocess.Popen(
@@ -127,22 +131,30 @@ async def _fly(ctx: dict) -> dict:
     survivors = IDS[:3]
     try:
         async with asyncio.timeout(120):
-            sent_command = False
+            sent_command = sent_faults = False
+            faults_done: set[int] = set()
             while done_after_kill < set(survivors):
                 now = clock()
                 for env in gcs.receive(now):
                     m = env.message
                     if isinstance(m, Beacon):
                         seen.add(m.aircraft_id)
-                    elif isinstance(m, Progress) and m.command_id == 1:
+                    elif isinstance(m, Progress) and m.command_id == FAULTS_ID and m.status == "done":
+                        faults_done.add(m.aircraft_id)
+                    elif isinstance(m, Progress) and m.command_id == SWITCH_ID:
                         status[m.aircraft_id] = m
                         if killed_at is not None and m.aircraft_id in survivors:
                             if m.status == "planning":
                                 replanned.add(m.aircraft_id)
                             elif m.status == "done" and m.aircraft_id in replanned:
                                 done_after_kill.add(m.aircraft_id)
-                if not sent_command and seen >= set(IDS):
-                    gcs.send(Command(1, "switch", {"formation": {"shape": "v", "spacing_m": 100.0}}), now)
+                if not sent_faults and seen >= set(IDS):  # the paper's 6.3.2 losses, live
+                    gcs.send(Command(FAULTS_ID, "faults", {"loss_by_round": [0.18, 0.09]}), now)
+                    sent_faults = True
+                if not sent_command and faults_done >= set(IDS):
+                    gcs.send(
+                        Command(SWITCH_ID, "switch", {"formation": {"shape": "v", "spacing_m": 100.0}}), now
+                    )
                     sent_command = True
                 if killed_at is None and all(i in status and status[i].status == "executing" for i in IDS):
                     ctx["procs"]["companion-44"].send_signal(signal.SIGKILL)  # mid-switch
@@ -169,6 +181,8 @@ def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict
     assert result["replanned"] >= set(survivors)
     for i in survivors:
         assert result["status"][i].status == "done"
+    # the faults command reached every companion's own bus: they dropped round frames
+    assert sum(result["status"][i].metrics["bus_dropped"] for i in survivors) > 0, result["status"]
     # None of the attacker's frames was accepted by the ground station's node either.
     stats = result["stats"]
     assert result["attack_frames"] > 50

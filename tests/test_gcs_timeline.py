@@ -21,11 +21,11 @@ from test_gcs_bus import free_udp_port
 from test_gcs_support import ServedApp, wait_until
 
 from companion.live import SwarmClock
-from companion.net import Beacon, Command, Progress, SwarmBus, UdpBusConfig
+from companion.net import Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
 from gcs.timeline import timeline_steps
-from swarm.lockstep import _timeline_entry
+from swarm.lockstep import LockstepRun, RunOptions, _timeline_entry
 from swarm.scenario import load_scenario, parse_scenario
 
 TOKEN = "timeline-test-token"
@@ -49,6 +49,10 @@ SCENARIO: dict[str, Any] = {
 def test_timeline_steps_are_the_lockstep_runtime_bus_commands(path: Path) -> None:
     scenario = load_scenario(path)
     steps = timeline_steps(scenario)
+    if (faults := scenario.network.fault_spec()) is not None:  # the lockstep medium's faults, first
+        first, *steps = steps
+        assert (first.kind, first.body) == ("faults", faults)
+        assert FaultConfig.from_dict(first.body) == LockstepRun(scenario, RunOptions()).medium.faults.config
     assert len(steps) == len(scenario.timeline)
     for step, entry in zip(steps, scenario.timeline, strict=True):
         kind, body = _timeline_entry(entry, scenario.aircraft.launch, scenario.aircraft.count)

@@ -138,3 +138,27 @@ def test_a_faults_command_overrides_only_the_keys_it_gives() -> None:
 def test_bad_fault_specs_are_clear_errors(spec: dict[str, object], match: str) -> None:
     with pytest.raises(ValueError, match=match):
         FaultConfig.from_dict(spec)
+
+
+def test_a_live_faults_command_counts_partition_windows_from_its_sending() -> None:
+    model = FaultModel(rng=random.Random(0))
+    body = {"loss": 0.25, "partitions": [{"ids": [3], "start_s": 10, "end_s": 20}]}
+    assert model.apply_command(body, sent_s=1000.0) is None
+    assert model.config.loss == 0.25
+    assert model.config.partitions == (Partition(frozenset({3}), 1010.0, 1020.0),)
+    assert model.decide(3, 1, None, 1015.0).reason == "partition"
+    assert not model.perfect
+    assert model.apply_command({"partitions": [{"ids": [2]}]}, sent_s=50.0) is None  # open-ended
+    assert model.config.partitions == (Partition(frozenset({2}), 50.0, math.inf),)
+    assert model.config.loss == 0.25  # keys not given stay
+
+
+def test_a_bad_live_faults_command_changes_nothing_and_says_why() -> None:
+    model = FaultModel(FaultConfig(loss=0.1))
+    error = model.apply_command({"loss": 3.0}, sent_s=0.0)
+    assert error is not None and "outside [0, 1]" in error
+    assert model.apply_command({"jitter": 1}, sent_s=0.0) is not None  # unknown key
+    assert model.apply_command({"partitions": [7]}, sent_s=0.0) is not None  # not a partition
+    assert model.apply_command({"partitions": [{"ids": [1], "end_s": None}]}, sent_s=0.0) is not None
+    assert model.config == FaultConfig(loss=0.1)
+    assert model.apply_command({"loss": 0.0}, sent_s=0.0) is None and model.perfect

@@ -166,6 +166,23 @@ class FaultModel:
         (xa, ya), (xb, yb) = positions[sender], positions[receiver]
         return math.hypot(xa - xb, ya - yb) <= c.range_m
 
+    def apply_command(self, body: Mapping[str, Any], sent_s: float) -> str | None:
+        """Change the faults as a live "faults" command says (the keys given override the current
+        ones); partition windows count from the command's sending, `sent_s`, on the bus clock.
+        None when applied, else why not (the faults stay as they were)."""
+        spec = dict(body)
+        try:
+            if spec.get("partitions"):
+                spec["partitions"] = [
+                    {**p, "start_s": sent_s + float(p.get("start_s", 0.0)),
+                     "end_s": sent_s + float(p.get("end_s", math.inf))}
+                    for p in spec["partitions"]
+                ]  # fmt: skip
+            self.config = FaultConfig.from_dict(spec, base=self.config)
+        except (ValueError, TypeError, AttributeError) as exc:
+            return f"bad faults: {exc}"
+        return None
+
     @property
     def perfect(self) -> bool:
         """True when no fault is configured: every frame is delivered at once (the fast path)."""

@@ -133,7 +133,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
             if self._own_epoch is not None and header.epoch != self._own_epoch:
                 self._duplicate_id(header.epoch)
             return  # our own broadcast, looped back
-        if self.faults is None:
+        if self.faults is None or self.faults.perfect:
             self._ready(data)
             return
         now_s = self._clock()
