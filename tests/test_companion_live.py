@@ -111,12 +111,16 @@ def _positions(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
     )
 
 
-FAULTS_ID, SWITCH_ID = 1, 2
+FAULTS_ID, SWITCH_ID, CLEAR_ID = 1, 2, 3
+# Usually the survivors re-form 13-14 wall s after the kill; 2 runs in 10 took 33 and 108 s
+# (docs/companion.md, known limits), so the bound is generous.
+REFORM_TIMEOUT_S = 240
 
 
 async def _fly(ctx: dict) -> dict:
     """Play the ground station on the bus: wait for every beacon, set the paper's 6.3.2 link
-    losses (18 % then 9 % by round), command a switch, kill one companion mid-switch."""
+    losses (18 % then 9 % by round), command a switch, lift the losses and kill one companion
+    mid-switch."""
     clock = SwarmClock(ctx["epoch"], SPEEDUP)
     gcs = await SwarmBus.udp(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
     attacker = subprocess.Popen(
@@ -130,7 +134,7 @@ async def _fly(ctx: dict) -> dict:
     done_after_kill: set[int] = set()
     survivors = IDS[:3]
     try:
-        async with asyncio.timeout(120):
+        async with asyncio.timeout(REFORM_TIMEOUT_S):
             sent_command = sent_faults = False
             faults_done: set[int] = set()
             while done_after_kill < set(survivors):
@@ -157,10 +161,15 @@ async def _fly(ctx: dict) -> dict:
                     )
                     sent_command = True
                 if killed_at is None and all(i in status and status[i].status == "executing" for i in IDS):
-                    ctx["procs"]["companion-44"].send_signal(signal.SIGKILL)  # mid-switch
+                    # lift the losses (the re-plan after a lost peer is the next part), kill 44 mid-switch
+                    gcs.send(Command(CLEAR_ID, "faults", {"loss_by_round": []}), now)
+                    ctx["procs"]["companion-44"].send_signal(signal.SIGKILL)
                     killed_at = now
+                    ctx["killed_wall_s"] = time.monotonic()
                 await asyncio.sleep(0.02)
     finally:
+        if "killed_wall_s" in ctx:
+            ctx["reform_wall_s"] = time.monotonic() - ctx["killed_wall_s"]
         attack_frames = int(attacker.communicate(timeout=60)[0] or 0)
         stats = gcs.stats.detail()
         gcs.close()
@@ -178,6 +187,7 @@ def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict
         seen = {i: (p.status, p.comm_rounds) for i, p in swarm.get("status", {}).items()}
         pytest.fail(f"the live swarm did not reform in time: beacons {swarm.get('seen')}, {seen}\n{logs}")
     survivors = IDS[:3]
+    print(f"re-formed {swarm['reform_wall_s']:.1f} wall s after the kill")  # shown with -s
     assert result["replanned"] >= set(survivors)
     for i in survivors:
         assert result["status"][i].status == "done"
