@@ -12,6 +12,7 @@ app = typer.Typer(
     help="Fixed-wing UAV swarm formation flight: plan, run and fly swarms.",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # plain click output: a usage error is "Error: ..." lines, not a box
 )
 
 

@@ -136,3 +136,10 @@ def test_docker_compose_itself_accepts_the_committed_file(tmp_path: Path) -> Non
     resolved = yaml.safe_load(done.stdout)
     assert len(resolved["services"]) == 25
     assert resolved["secrets"]["swarm_key"]["file"] == str(key)
+
+
+def test_a_value_the_command_line_cannot_parse_is_plain_text_not_a_box() -> None:
+    done = swarm_compose("-n", "abc")
+    assert done.returncode == 2, done
+    assert "Error: Invalid value for '-n' / '--count'" in done.stderr, done.stderr
+    assert "╭" not in done.stderr and "Traceback" not in done.stderr
