@@ -1,7 +1,7 @@
 # fixedwing-swarm in containers: 12 aircraft (swarm-up-default-12), one vehicle and one
 # companion container per aircraft, one ground station. Generated, do not edit:
 #   swarm compose
-# Start: docker compose up --build (needs the swarm key file, see the README's Docker section).
+# Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).
 # Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14540+I; ground station
 # http://127.0.0.1:8000/ (token: SWARM_GCS_TOKEN, else printed in its log).
 

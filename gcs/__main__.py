@@ -7,6 +7,7 @@ printed once, with the map URL carrying it in the fragment (never sent to the se
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from pathlib import Path
 from typing import Any
@@ -18,6 +19,14 @@ from companion.net import MissingKeyError, resolve_key
 from gcs.app import create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from swarm.scenario import ScenarioError
+
+
+class NotHealthProbes(logging.Filter):
+    """Keeps container health checks (`GET /healthz` every few seconds) out of the access log."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        args = record.args
+        return not (isinstance(args, tuple) and len(args) > 2 and args[2] == "/healthz")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -98,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     if generated:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
+    logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", ws="websockets-sansio")
     return 0
 

@@ -119,7 +119,7 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
         f"# fixedwing-swarm in containers: {n} aircraft ({scenario.name}), one vehicle and one",
         "# companion container per aircraft, one ground station. Generated, do not edit:",
         f"#   {generated_by}",
-        "# Start: docker compose up --build (needs the swarm key file, see the README's Docker section).",
+        "# Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).",
         "# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14540+I; ground station",
         f"# http://127.0.0.1:{options.gcs_port}/ (token: SWARM_GCS_TOKEN, else printed in its log).",
         "",

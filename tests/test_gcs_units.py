@@ -227,3 +227,17 @@ def test_cli_help_and_bad_arguments(tmp_path: Path) -> None:
         [sys.executable, "-m", "gcs", "--aircraft", "1:x:y"], capture_output=True, text=True, cwd=tmp_path
     )
     assert bad.returncode == 2 and "id and port must be integers" in bad.stderr
+
+
+def test_health_probes_stay_out_of_the_access_log() -> None:
+    import logging
+
+    from gcs.__main__ import NotHealthProbes
+
+    def record(path: str) -> logging.LogRecord:
+        args = ("127.0.0.1:5000", "GET", path, "1.1", 200)
+        return logging.LogRecord("uvicorn.access", logging.INFO, "", 0, '%s - "%s %s HTTP/%s" %d', args, None)
+
+    probe_filter = NotHealthProbes()
+    assert not probe_filter.filter(record("/healthz"))
+    assert probe_filter.filter(record("/api/aircraft")) and probe_filter.filter(record("/healthz?x=1"))
