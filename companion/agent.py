@@ -17,24 +17,19 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-import numpy as np
-
 from companion.agent_config import AgentConfig, Peer, Status
-from companion.flight import RouteFlight
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan, Progress
 from companion.net.wire import Envelope
+from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor, PlanOutcome, launch_order, launch_pose
 from companion.planning.types import Pose
 from companion.rounds import Estimate, PlanRun
-from companion.vehicle_link import TransferStatus, VehicleLink
+from companion.vehicle_link import VehicleLink
 from vehicle.geo import LocalFrame
-from vehicle.model import MissionItem, Mode
+from vehicle.model import Mode
 
 PERIODIC_ROUND = 65535  # beacons outside any communication event
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_NAV_TAKEOFF = 22
 LIVENESS_CHECK_S = 0.5  # how often silent peers are looked for
-TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
 FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 
 
@@ -61,16 +56,12 @@ class CompanionAgent:
         self.dropped: set[int] = set()
         self.seen_commands: set[int] = set()
         self.run: PlanRun | None = None
-        self.flight: RouteFlight | None = None
+        self.pilot = Pilot(config, self.link, self.frame)
         self.last_run: PlanRun | None = None
         self.left = False
         self.status = Status()
         self._outbox: list[Message] = []
         self._next_beacon_s = 0.0
-        self._next_control_s = 0.0
-        self._airspeed_cmd = config.kin.speed_mps
-        self._mission_started = False
-        self._launch_at_s: float | None = None  # catapult launch time of an assembly
         self._next_liveness_s = 0.0
 
     # ------------------------------------------------------------------ inputs
@@ -209,7 +200,7 @@ class CompanionAgent:
         """Dropped from the swarm: stop taking part and send the aircraft home."""
         self.left = True
         self.run = None
-        self.flight = None
+        self.pilot.stop()
         self.link.set_mode(Mode.RTL, now_s)
         self._report(command_id, "done", 0)
 
@@ -346,19 +337,11 @@ class CompanionAgent:
             self._report(run.command_id, "failed", run.rounds_used(), detail=outcome)
             self.run = None
             return
-        c = self.config
-        self.flight = RouteFlight(
-            outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, c.kin, c.tuning
-        )
-        lat, lon = self.frame.to_geodetic(0.0, 0.0)
-        home = MissionItem(seq=0, command=16, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
-        mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
-        self.link.upload_mission(mission, now_s)
-        self._mission_started = False
-        self._launch_at_s = None
+        launch_at_s = None
         if run.kind == "assemble":
             interval = float(run.body["launch"]["interval_s"])
-            self._launch_at_s = run.plan_at_s + launch_order(run).index(self.id) * interval
+            launch_at_s = run.plan_at_s + launch_order(run).index(self.id) * interval
+        self.pilot.fly(outcome, launch_at_s, now_s)
         self.last_run = run
         self.run = None if run.courtesy_done() else run  # stays to answer one more round
         metrics = {"planning_ms": run.planning_ms, "planned_arrival_s": outcome.arrival_s}
@@ -367,49 +350,17 @@ class CompanionAgent:
     def _control(self, now_s: float) -> None:
         if self.run is not None and self.run.courtesy_done():
             self.run = None  # the courtesy round after becoming final has gone out
-        flight = self.flight
-        if flight is None or now_s < self._next_control_s:
+        event = self.pilot.control(now_s, self.own_pose)
+        if event is None:
             return
-        self._next_control_s = now_s + self.config.control_period_s
-        link = self.link
-        if link.mission_status is TransferStatus.FAILED:
-            self._report(self.status.command_id, "failed", self.status.comm_rounds, detail=link.mission_error)
-            self.flight = None
+        if event.failed:
+            self._report(self.status.command_id, "failed", self.status.comm_rounds, detail=event.error)
             return
-        if link.mission_status is not TransferStatus.ACCEPTED:
-            return
-        if not self._mission_started and not self._start_mission(now_s):
-            return
-        pose = self.own_pose(now_s)
-        if pose is None:
-            return
-        was_arrived = flight.arrived_at_s is not None
-        speed = flight.update(pose.xy, now_s, link.state.airspeed_mps, link.state.groundspeed_mps)
-        if abs(speed - self._airspeed_cmd) > 0.05:
-            self._airspeed_cmd = speed
-            link.set_airspeed(speed, now_s)
-        if not was_arrived and flight.arrived_at_s is not None:
-            self.status.metrics["arrival_s"] = flight.arrived_at_s
-        if (
-            flight.arrived_at_s is not None
-            and self.status.status == "executing"
-            and now_s >= flight.arrived_at_s + self.config.settle_s
-        ):
-            self.status.metrics["slot_error_m"] = float(np.hypot(*(flight.slot_at(now_s) - pose.xy)))
+        if event.arrived_s is not None:
+            self.status.metrics["arrival_s"] = event.arrived_s
+        if event.settled_error_m is not None and self.status.status == "executing":
+            self.status.metrics["slot_error_m"] = event.settled_error_m
             self._report(self.status.command_id, "done", self.status.comm_rounds)
-
-    def _start_mission(self, now_s: float) -> bool:
-        """AUTO on the uploaded route; from the catapult: arm and launch at the launch time."""
-        link = self.link
-        if link.state.mode != Mode.AUTO:
-            link.set_mode(Mode.AUTO, now_s)
-        if self._launch_at_s is not None:
-            if now_s < self._launch_at_s:
-                return False
-            link.command(MAV_CMD_COMPONENT_ARM_DISARM, [1.0], now_s)
-            link.command(MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M], now_s)
-        self._mission_started = True
-        return True
 
     def _report(
         self,

@@ -28,6 +28,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parents[1]
 DEBIAN_MIRROR = "http://deb.debian.org/debian"
 NEEDED = ("dockerd", "docker", "docker-compose", "debootstrap")
+NOT_SOURCES = (".git", ".venv", "build", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis", ".swarm",
+               "artifacts", "out", "swarm-data", "gcs-data")  # fmt: skip
 
 
 def missing_tools() -> list[str]:
@@ -132,12 +134,16 @@ def debootstrap_base(engine: Engine, tag: str, work: Path) -> None:
 
 
 def build_wheels(python: str, target: Path) -> None:
-    """Wheels of the project and every dependency (and setuptools, its build backend)."""
+    """Wheels of the project and every dependency (and setuptools, its build backend), built
+    from a copy of the sources so the checkout gets no build/ or egg-info of ours."""
+    source = target.parent / "source"
+    shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(*NOT_SOURCES))
     subprocess.run(
-        [python, "-m", "pip", "wheel", "-q", "--disable-pip-version-check", "-w", str(target), str(REPO),
+        [python, "-m", "pip", "wheel", "-q", "--disable-pip-version-check", "-w", str(target), str(source),
          "setuptools>=68"],
         check=True, capture_output=True, timeout=900,
     )  # fmt: skip
+    shutil.rmtree(source)
 
 
 @contextlib.contextmanager

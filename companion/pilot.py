@@ -1,0 +1,117 @@
+"""The pilot: flies the agreed route on the companion's own vehicle (no consensus here).
+
+`fly(outcome, launch_at_s, now_s)` turns a planned route into a mission and uploads it;
+`control(now_s, pose)`, every `control_period_s`, starts the mission once the vehicle has
+accepted it (AUTO; from the catapult: arm and launch at the launch time), commands the
+time-of-arrival airspeed, and says what happened for the agent to report: the upload failed,
+the slot was reached (`arrival_s`), or the aircraft has settled there (`slot_error_m`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.agent_config import AgentConfig
+from companion.flight import RouteFlight
+from companion.plan_runs import PlanOutcome
+from companion.planning.types import Pose
+from companion.vehicle_link import TransferStatus, VehicleLink
+from vehicle.geo import LocalFrame
+from vehicle.model import MissionItem, Mode
+
+MAV_CMD_COMPONENT_ARM_DISARM = 400
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_CMD_NAV_WAYPOINT = 16
+TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
+
+
+@dataclass(frozen=True, slots=True)
+class FlightEvent:
+    """What one control step saw: the mission upload `failed` (with `error`), the slot was just
+    reached (`arrived_s`, once per flight), the aircraft has settled in it (`settled_error_m`,
+    every step from then on); the last two can come in one step."""
+
+    failed: bool = False
+    error: str = ""
+    arrived_s: float | None = None
+    settled_error_m: float | None = None
+
+
+class Pilot:
+    """The route flight of one aircraft through its VehicleLink."""
+
+    def __init__(self, config: AgentConfig, link: VehicleLink, frame: LocalFrame) -> None:
+        self.config = config
+        self.link = link
+        self.frame = frame
+        self.flight: RouteFlight | None = None
+        self._next_control_s = 0.0
+        self._airspeed_cmd = config.kin.speed_mps
+        self._mission_started = False
+        self._launch_at_s: float | None = None  # catapult launch time of an assembly
+
+    def fly(self, outcome: PlanOutcome, launch_at_s: float | None, now_s: float) -> None:
+        """Upload the route as the vehicle's mission; it starts once accepted (see `control`)."""
+        c = self.config
+        self.flight = RouteFlight(
+            outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, c.kin, c.tuning
+        )
+        lat, lon = self.frame.to_geodetic(0.0, 0.0)
+        home = MissionItem(seq=0, command=MAV_CMD_NAV_WAYPOINT, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
+        mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
+        self.link.upload_mission(mission, now_s)
+        self._mission_started = False
+        self._launch_at_s = launch_at_s
+
+    def stop(self) -> None:
+        self.flight = None
+
+    def control(self, now_s: float, pose_at: Callable[[float], Pose | None]) -> FlightEvent | None:
+        """One control step (at most every control_period_s); `pose_at(t)` is the aircraft's pose
+        from its telemetry. None when there is nothing to say."""
+        flight = self.flight
+        if flight is None or now_s < self._next_control_s:
+            return None
+        self._next_control_s = now_s + self.config.control_period_s
+        link = self.link
+        if link.mission_status is TransferStatus.FAILED:
+            self.flight = None
+            return FlightEvent(failed=True, error=link.mission_error)
+        if link.mission_status is not TransferStatus.ACCEPTED:
+            return None
+        if not self._mission_started and not self._start_mission(now_s):
+            return None
+        pose = pose_at(now_s)
+        if pose is None:
+            return None
+        was_arrived = flight.arrived_at_s is not None
+        speed = flight.update(pose.xy, now_s, link.state.airspeed_mps, link.state.groundspeed_mps)
+        if abs(speed - self._airspeed_cmd) > 0.05:
+            self._airspeed_cmd = speed
+            link.set_airspeed(speed, now_s)
+        arrived_s = flight.arrived_at_s
+        if arrived_s is None:
+            return None
+        settled = now_s >= arrived_s + self.config.settle_s
+        if was_arrived and not settled:
+            return None
+        return FlightEvent(
+            arrived_s=None if was_arrived else arrived_s,
+            settled_error_m=float(np.hypot(*(flight.slot_at(now_s) - pose.xy))) if settled else None,
+        )
+
+    def _start_mission(self, now_s: float) -> bool:
+        """AUTO on the uploaded route; from the catapult: arm and launch at the launch time."""
+        link = self.link
+        if link.state.mode != Mode.AUTO:
+            link.set_mode(Mode.AUTO, now_s)
+        if self._launch_at_s is not None:
+            if now_s < self._launch_at_s:
+                return False
+            link.command(MAV_CMD_COMPONENT_ARM_DISARM, [1.0], now_s)
+            link.command(MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M], now_s)
+        self._mission_started = True
+        return True
