@@ -92,8 +92,7 @@ def compose(engine: Engine, image: str, tmp_path: Path) -> Iterator[dict[str, An
     assert f"{2 * N + 1} services" in made
     env = {
         "SWARM_IMAGE": image,
-        "SWARM_SPEEDUP": str(SPEEDUP),
-        "SWARM_EPOCH": repr(time.time()),
+        "SWARM_SPEEDUP": str(SPEEDUP),  # SWARM_EPOCH left at the file's default, 0, as a user would
         "SWARM_KEY_FILE": str(key),
         "SWARM_GCS_TOKEN": TOKEN,
     }
