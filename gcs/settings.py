@@ -13,12 +13,7 @@ from typing import Annotated
 from pydantic import BaseModel, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-VEHICLE_TCP_BASE_PORT = 5760
-
-
-def vehicle_tcp_port(aircraft_id: int) -> int:
-    """The TCP port DESIGN.md gives aircraft `aircraft_id` (1-based)."""
-    return VEHICLE_TCP_BASE_PORT + 10 * (aircraft_id - 1)
+from vehicle.ports import tcp_port
 
 
 class AircraftEndpoint(BaseModel):
@@ -29,7 +24,7 @@ class AircraftEndpoint(BaseModel):
     port: int = Field(default=0, ge=0, le=65535, description="0 = the DESIGN.md port for this id")
 
     def tcp_port(self) -> int:
-        return self.port or vehicle_tcp_port(self.id)
+        return self.port or tcp_port(self.id)
 
 
 class Origin(BaseModel):

@@ -22,7 +22,7 @@ from pathlib import Path
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig, open_broadcast_socket
 from companion.net.wire import WireError, decode, peek
-from vehicle.live import tcp_port
+from vehicle.ports import tcp_port
 
 HEARTBEAT_ID = 0  # MAVLink message id of HEARTBEAT
 

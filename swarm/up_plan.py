@@ -23,6 +23,7 @@ from swarm.scenario import (
     load_scenario,
 )
 from vehicle.geo import LocalFrame
+from vehicle.ports import tcp_port, udp_port
 
 DEFAULT_COUNT = 12
 HOST = "127.0.0.1"
@@ -55,7 +56,7 @@ class ProcessSpec:
 
 def vehicle_ports(aircraft_id: int) -> tuple[int, int]:
     """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (DESIGN.md)."""
-    return 5760 + 10 * (aircraft_id - 1), 14540 + aircraft_id
+    return tcp_port(aircraft_id), udp_port(aircraft_id)
 
 
 def default_scenario(count: int = DEFAULT_COUNT) -> Scenario:

@@ -21,13 +21,14 @@ from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import next_backoff_s
 from gcs.progress import ORDER, ProgressTracker
-from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token, vehicle_tcp_port
+from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from gcs.sink import STATUSES, apply_progress
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from swarm.scenario import Avoid, Drop, Switch
 from swarm.tlog import RotatingTlog
 from vehicle.geo import LocalFrame
+from vehicle.ports import tcp_port as vehicle_tcp_port
 
 
 def frames(sysid: int, compid: int = 1) -> tuple[mavlink2.MAVLink, list[bytes]]:

@@ -20,7 +20,8 @@ from test_gcs_support import ServedApp, wait_until
 from websockets.sync.client import connect
 
 from gcs.app import create_app
-from gcs.settings import AircraftEndpoint, GcsSettings, Origin, vehicle_tcp_port
+from gcs.settings import AircraftEndpoint, GcsSettings, Origin
+from vehicle.ports import tcp_port as vehicle_tcp_port
 
 
 def port_free(kind: int, port: int) -> bool:

@@ -15,8 +15,9 @@ from collections.abc import AsyncIterator
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from tests.mavlink_support import KinematicAircraft
-from vehicle.live import LiveConfig, LiveVehicle, tcp_port, udp_port
+from vehicle.live import LiveConfig, LiveVehicle
 from vehicle.mavlink import MavlinkEndpoint
+from vehicle.ports import tcp_port, udp_port
 
 M = mavlink2
 VEHICLE_ID = 39  # 35..39 are this suite's; the companion live test uses 41..44

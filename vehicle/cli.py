@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import cast
 
-from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers, tcp_port, udp_port
+from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers
 from vehicle.model import InitialState
+from vehicle.ports import tcp_port, udp_port
 
 MAX_VEHICLE_ID = 250  # MAVLink system ids 251..255 are ground stations by convention
 

@@ -20,22 +20,13 @@ from typing import Protocol
 
 from vehicle.mavlink import MavlinkEndpoint
 from vehicle.model import AircraftControl
+from vehicle.ports import tcp_port, udp_port
 
-TCP_BASE_PORT = 5760
-UDP_BASE_PORT = 14540
 TICK_S = 0.02  # wall seconds between simulation ticks
 CHUNK_S = 0.1  # most simulated seconds stepped before yielding to the sockets
 MAX_LAG_S = 2.0  # simulated seconds of backlog before the clock is rebased instead of catching up
 UDP_PEER_IDLE_S = 60.0  # forget a UDP peer that has sent nothing for this long
 TCP_MAX_BUFFER_B = 1 << 20  # a TCP client this far behind is disconnected
-
-
-def tcp_port(vehicle_id: int) -> int:
-    return TCP_BASE_PORT + 10 * (vehicle_id - 1)
-
-
-def udp_port(vehicle_id: int) -> int:
-    return UDP_BASE_PORT + vehicle_id
 
 
 @dataclass(slots=True)
