@@ -36,17 +36,12 @@ FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 class CompanionAgent:
     """The distributed formation algorithm for aircraft `config.aircraft_id`."""
 
-    def __init__(
-        self,
-        config: AgentConfig,
-        timer: Callable[[], float] = time.perf_counter,
-        apply_faults: Callable[[dict[str, Any], float], str | None] | None = None,
-    ) -> None:
-        """`apply_faults(body, sent_s)` is where a "faults" command goes (the live shell changes
-        its transport's fault model; None on success, else why not); without it (lockstep, whose
-        medium the runtime owns) the command is only acknowledged."""
+    def __init__(self, config: AgentConfig, timer: Callable[[], float] = time.perf_counter) -> None:
         self.config = config
-        self.apply_faults = apply_faults
+        # Where a "faults" command goes, `apply_faults(body, sent_s)` -> None or why not: the live
+        # shell sets it to change its transport's fault model. Unset (lockstep, whose medium the
+        # runtime owns) the command is only acknowledged.
+        self.apply_faults: Callable[[dict[str, Any], float], str | None] | None = None
         self.id = config.aircraft_id
         self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
         self.link = VehicleLink(self.id)

@@ -150,17 +150,16 @@ class LiveCompanion:
             if to_vehicle and self._writer is not None:
                 self._writer.write(to_vehicle)
             for message in messages:
-                if isinstance(message, Progress):  # so the ground station sees link faults live
+                if isinstance(message, Progress):  # with the bus counts, so link faults show live
                     stats = bus.stats
                     counts = {"bus_dropped": float(stats.dropped), "bus_rejected": float(stats.rejected)}
                     message = replace(message, metrics={**message.metrics, **counts})
-                bus.send(message, now)
-                if isinstance(message, Progress):
                     self.log(
                         f"companion {self.agent.id}: t={now - self.clock.epoch_s:.1f} s command "
                         f"{message.command_id} {message.status} (rounds {message.comm_rounds}, "
                         f"members {sorted(self.agent.members)})"
                     )
+                bus.send(message, now)
             await asyncio.sleep(TICK_S)
 
 

@@ -1,7 +1,7 @@
 """The pilot: flies the agreed route on the companion's own vehicle (no consensus here).
 
 `fly(outcome, launch_at_s, now_s)` turns a planned route into a mission and uploads it;
-`control(now_s, pose)`, every `control_period_s`, starts the mission once the vehicle has
+`control(now_s, pose_at)`, every `control_period_s`, starts the mission once the vehicle has
 accepted it (AUTO; from the catapult: arm and launch at the launch time), commands the
 time-of-arrival airspeed, and says what happened for the agent to report: the upload failed,
 the slot was reached (`arrival_s`), or the aircraft has settled there (`slot_error_m`).

@@ -30,6 +30,7 @@ SCENARIO_PATH = "/etc/swarm/scenario.yaml"
 DATA_DIR = "/data"
 SPEEDUP = "${SWARM_SPEEDUP:-1}"
 EPOCH = "${SWARM_EPOCH:-0}"
+CLOCK_AND_KEY = ("--speedup", SPEEDUP, "--epoch", EPOCH, "--key-file", KEY_PATH)  # companions and gcs
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,14 +68,10 @@ def _vehicle(scenario: Scenario, i: int) -> list[str]:
     ]
 
 
-def _clock_and_key() -> list[str]:
-    return ["--speedup", SPEEDUP, "--epoch", EPOCH, "--key-file", KEY_PATH]
-
-
 def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
     tcp, _ = vehicle_ports(i)
     command = ["python", *companion_args(scenario, i, options.bus_port)]
-    command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *_clock_and_key()]
+    command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
     bus = ["--bus-port", str(options.bus_port), "--broadcast", BUS_BROADCAST, "--key-file", KEY_PATH]
     return [
         f"  companion-{i}:",
@@ -91,7 +88,7 @@ def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
     n = scenario.aircraft.count
     aircraft = ",".join(f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1))
     command = ["python", *gcs_args(scenario, aircraft, DATA_DIR, options.gcs_port, options.bus_port)]
-    command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *_clock_and_key()]
+    command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
     volumes = [f"gcs-data:{DATA_DIR}"]
     if options.scenario_mount is None:
         command += ["--autostart", "default"]
