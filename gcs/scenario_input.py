@@ -35,6 +35,7 @@ class ValidatedScenario:
     data: dict[str, Any]  # the schema's JSON dump, what the store keeps
     origin: Origin
     overlay: dict[str, Any]  # area and obstacles of its avoid commands, for the map
+    scenario: Scenario  # the model itself, for the timeline
 
 
 def _error(loc: tuple[str | int, ...], msg: str, kind: str) -> ScenarioInputError:
@@ -83,4 +84,5 @@ def validate_scenario(data: dict[str, Any]) -> ValidatedScenario:
         data=dumped,
         origin=Origin(lat=origin["lat"], lon=origin["lon"], alt_m=origin.get("alt_m", 0.0)),
         overlay={"area": area, "obstacles": obstacles},
+        scenario=scenario,
     )

@@ -112,7 +112,7 @@ class TimelineRunner:
         body = {"scenario_id": record.id, "scenario": record.body}
         command = await submit_command(self.state, "start", body, record.id)
         await run_in_threadpool(self.state.store.record_start, record.id, command.id)
-        self.start(Scenario.model_validate(record.body), record.id, command.id)
+        self.start(validated.scenario, record.id, command.id)
         return command
 
     async def run(self) -> None:
