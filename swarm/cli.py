@@ -16,6 +16,14 @@ app = typer.Typer(
 )
 
 
+# Options `swarm up` and `swarm compose` share.
+CountOption = Annotated[
+    int | None, typer.Option("-n", "--count", help="aircraft (default 12; with --scenario: its count)")
+]
+GcsPortOption = Annotated[int, typer.Option("--gcs-port", help="ground station HTTP port")]
+BusPortOption = Annotated[int, typer.Option("--bus-port", help="swarm bus UDP port")]
+
+
 @app.callback()
 def _root() -> None:
     """Fixed-wing UAV swarm formation flight."""
@@ -81,16 +89,13 @@ def run(
 
 @app.command("up")
 def up(
-    count: Annotated[
-        int | None,
-        typer.Option("-n", "--count", help="aircraft (default 12; with --scenario: its count)"),
-    ] = None,
+    count: CountOption = None,
     scenario: Annotated[
         Path | None, typer.Option("--scenario", help="scenario file to fly (YAML or JSON)")
     ] = None,
     speedup: Annotated[float, typer.Option("--speedup", help="simulated seconds per wall second")] = 1.0,
-    gcs_port: Annotated[int, typer.Option("--gcs-port", help="ground station HTTP port")] = 8000,
-    bus_port: Annotated[int, typer.Option("--bus-port", help="swarm bus UDP port")] = 47474,
+    gcs_port: GcsPortOption = 8000,
+    bus_port: BusPortOption = 47474,
     data_dir: Annotated[
         Path, typer.Option("--data-dir", help="logs/, the ground station's store, swarm.json")
     ] = Path("swarm-data"),
@@ -120,18 +125,15 @@ def up(
 
 @app.command("compose")
 def compose(
-    count: Annotated[
-        int | None,
-        typer.Option("-n", "--count", help="aircraft (default 12; with --scenario: its count)"),
-    ] = None,
+    count: CountOption = None,
     scenario: Annotated[
         Path | None, typer.Option("--scenario", help="scenario file the ground station starts (YAML or JSON)")
     ] = None,
     out: Annotated[
         str, typer.Option("--out", "-o", help="file to write, '-' for stdout")
     ] = "docker-compose.yml",
-    gcs_port: Annotated[int, typer.Option("--gcs-port", help="ground station HTTP port")] = 8000,
-    bus_port: Annotated[int, typer.Option("--bus-port", help="swarm bus UDP port")] = 47474,
+    gcs_port: GcsPortOption = 8000,
+    bus_port: BusPortOption = 47474,
 ) -> None:
     """Write a docker-compose.yml for N aircraft (or a scenario): vehicles, companions, ground station."""
     from swarm.compose_cmd import write_compose
