@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import Any
 
 from companion.agent_config import AgentConfig, Peer, Status
+from companion.net.commands import CommandError, Drop, Faults, Formation, Order, Switch, order_of
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan, Progress
 from companion.net.wire import Envelope
 from companion.pilot import Pilot
-from companion.plan_runs import PlanExecutor, PlanOutcome, launch_order, launch_pose
+from companion.plan_runs import PlanExecutor, PlanOutcome, launch_at_s, launch_pose
 from companion.planning.types import Pose
 from companion.rounds import Estimate, PlanRun
 from companion.vehicle_link import VehicleLink
@@ -30,7 +30,6 @@ from vehicle.model import Mode
 
 PERIODIC_ROUND = 65535  # beacons outside any communication event
 LIVENESS_CHECK_S = 0.5  # how often silent peers are looked for
-FORMATION_KINDS = {"switch", "formation", "assemble", "avoid"}
 
 
 class CompanionAgent:
@@ -38,10 +37,10 @@ class CompanionAgent:
 
     def __init__(self, config: AgentConfig, timer: Callable[[], float] = time.perf_counter) -> None:
         self.config = config
-        # Where a "faults" command goes, `apply_faults(body, sent_s)` -> None or why not: the live
+        # Where a "faults" command goes, `apply_faults(faults, sent_s)` -> None or why not: the live
         # shell sets it to change its transport's fault model. Unset (lockstep, whose medium the
         # runtime owns) the command is only acknowledged.
-        self.apply_faults: Callable[[dict[str, Any], float], str | None] | None = None
+        self.apply_faults: Callable[[Faults, float], str | None] | None = None
         self.id = config.aircraft_id
         self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
         self.link = VehicleLink(self.id)
@@ -81,12 +80,12 @@ class CompanionAgent:
         if i in self.members:
             if beacon.plan_id == 0 and self.last_run is not None and self.run is None and not self.left:
                 # A member flying no plan while we fly one: its companion restarted. Re-plan with it.
-                self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
+                self._start_reform(self.last_run.order, self._grid_start(now_s), None)
             return
         self.members.add(i)
         if self.last_run is not None and self.run is None and not self.left:
             # A peer (re)joined a flying formation, e.g. a restarted companion: give it a slot.
-            self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
+            self._start_reform(self.last_run.order, self._grid_start(now_s), None)
 
     def _grid_start(self, now_s: float) -> float:
         """A start time every member that notices the same event picks alike: the next grid point."""
@@ -94,26 +93,35 @@ class CompanionAgent:
         return math.ceil((now_s + self.config.round_period_s) / grid) * grid
 
     def _on_command(self, cmd: Command, sent_s: float, now_s: float) -> None:
-        self._outbox.append(Ack(self.id, cmd.command_id))
         if cmd.command_id in self.seen_commands or self.left:
+            self._outbox.append(Ack(self.id, cmd.command_id))
             return
         self.seen_commands.add(cmd.command_id)
-        t0 = sent_s + self.config.command_lead_s
-        if cmd.kind == "drop":
-            ids = {int(i) for i in cmd.body.get("aircraft", [])}
+        try:
+            order = order_of(cmd)
+        except CommandError as exc:
+            self._outbox.append(Ack(self.id, cmd.command_id))
+            self._report(cmd.command_id, "failed", 0, detail=str(exc))
+            return
+        self._outbox.append(Ack(self.id, cmd.command_id))
+        t0 = order.issued_s + self.config.command_lead_s
+        spec = order.spec
+        if isinstance(spec, Drop):
+            ids = set(spec.aircraft)
             if self.id in ids:
                 self._leave(cmd.command_id, now_s)
                 return
             self.dropped |= ids
             self.members -= ids
-            self._start_reform(cmd.command_id, t0, cmd.body.get("formation"))
-        elif cmd.kind in FORMATION_KINDS:
-            self._start_run(cmd.command_id, cmd.command_id, cmd.kind, dict(cmd.body), t0)
-        elif cmd.kind == "faults" and self.apply_faults is not None:  # the shell owns the transport
-            error = self.apply_faults(dict(cmd.body), sent_s)
-            self._report(cmd.command_id, "failed" if error else "done", 0, detail=error or "")
-        else:  # faults in lockstep: the runtime owns the medium; nothing to fly
-            self._report(cmd.command_id, "done", 0)
+            self._start_reform(order, t0, spec.formation)
+        elif isinstance(spec, Faults):
+            if self.apply_faults is not None:  # the shell owns the transport
+                error = self.apply_faults(spec, sent_s)
+                self._report(cmd.command_id, "failed" if error else "done", 0, detail=error or "")
+            else:  # in lockstep the runtime owns the medium; nothing to fly
+                self._report(cmd.command_id, "done", 0)
+        else:
+            self._start_run(order, order.command_id, spec.final_formation, t0)
 
     def _on_plan(self, msg: Plan, now_s: float) -> None:
         run = self.run
@@ -136,7 +144,7 @@ class CompanionAgent:
     def _adopt_run(self, msg: Plan) -> PlanRun | None:
         """Join a plan run another member started (we missed its trigger, or saw it later)."""
         b = msg.body
-        if self.left or (msg.command_id not in self.seen_commands and "cmd" not in b):
+        if self.left or (msg.command_id not in self.seen_commands and "order" not in b):
             return None
         if self.run is not None and self.run.plan_id > msg.plan_id:
             return None
@@ -144,25 +152,22 @@ class CompanionAgent:
             return None  # a late message of the run we have finished (e.g. a peer's courtesy round)
         try:
             t0 = float(b["t0"])
-            kind = str(b["kind"])
-            body = dict(b["cmd"])
+            order = Order.from_body(b["order"])
+            formation = Formation.model_validate(b["formation"])
             members = {int(i) for i in b["members"]}
         except (KeyError, TypeError, ValueError):
             return None
         self.seen_commands.add(msg.command_id)
         self.members &= members | {self.id}
-        return self._start_run(msg.command_id, msg.plan_id, kind, body, t0)
+        return self._start_run(order, msg.plan_id, formation, t0)
 
     # ------------------------------------------------------------------ runs
-    def _start_run(
-        self, command_id: int, plan_id: int, kind: str, body: dict[str, Any], t0: float
-    ) -> PlanRun:
+    def _start_run(self, order: Order, plan_id: int, formation: Formation, t0: float) -> PlanRun:
         c = self.config
         run = self.executor.new_run(
-            command_id=command_id,
+            order=order,
+            formation=formation,
             plan_id=plan_id,
-            kind=kind,
-            body=body,
             t0_s=t0,
             plan_at_s=t0 + c.plan_lead_s,
             members=tuple(sorted(self.members)),
@@ -171,25 +176,26 @@ class CompanionAgent:
             max_rounds=c.max_rounds,
         )
         self.run = run
-        self._report(command_id, "planning", 0)
+        self._report(order.command_id, "planning", 0)
         return run
 
-    def _start_reform(self, command_id: int, t0: float, formation: Any) -> None:
-        """Re-plan the last formation (or `formation`) with the members that remain."""
+    def _start_reform(self, cause: Order, t0: float, formation: Formation | None) -> None:
+        """Re-plan the last formation (or `formation`) with the members that remain, under the
+        command that caused it (a drop, or the one being flown when a peer was lost or came back)."""
         last = self.last_run
         if formation is None and last is not None:
-            formation = last.body.get("reform" if last.kind == "avoid" else "formation")
-            if formation is not None and last.estimate is not None and last.kind != "avoid":
+            formation = last.formation
+            if last.estimate is not None and last.kind != "avoid":
                 # Keep flying the way the formation was planned, even if caught mid-turn.
-                formation = {
-                    **formation,
-                    "heading_deg": formation.get("heading_deg") or last.estimate.heading_deg,
-                }
+                heading = formation.heading_deg or last.estimate.heading_deg
+                formation = formation.model_copy(update={"heading_deg": heading})
         if formation is None:
-            self._report(command_id, "done", 0)
+            self._report(cause.command_id, "done", 0)
             return
+        command_id = cause.command_id
         plan_id = ((command_id & 0xFFFF) << 16) | (round(t0) & 0xFFFF)  # same on every member
-        self._start_run(command_id, plan_id, "switch", {"formation": formation}, t0)
+        order = Order(command_id, Switch(formation=formation), cause.issued_s, cause.members, cause.setup)
+        self._start_run(order, plan_id, formation, t0)
 
     def _leave(self, command_id: int, now_s: float) -> None:
         """Dropped from the swarm: stop taking part and send the aircraft home."""
@@ -258,7 +264,7 @@ class CompanionAgent:
             return
         self.members -= lost
         if self.run is None and self.last_run is not None:
-            self._start_reform(self.last_run.command_id, self._grid_start(now_s), None)
+            self._start_reform(self.last_run.order, self._grid_start(now_s), None)
 
     def _advance_run(self, now_s: float) -> None:
         run = self.run
@@ -281,7 +287,12 @@ class CompanionAgent:
             return
         if k == 0 and run.kind == "assemble":
             # Everyone starts from the catapult; the plan needs no one's telemetry.
-            pose = launch_pose(run)
+            try:
+                pose = launch_pose(run)
+            except ValueError as exc:
+                self._report(run.command_id, "failed", 1, detail=str(exc))
+                self.run = None
+                return
             poses = {i: pose for i in run.members}
             error = self.executor.first_estimate(run, poses, self.id, True)
             if error:
@@ -316,7 +327,12 @@ class CompanionAgent:
             self._finish_run(run, own, now_s)
 
     def _round_message(self, run: PlanRun, k: int, now_s: float) -> Plan:
-        head = {"t0": run.t0_s, "kind": run.kind, "cmd": run.body, "members": list(run.members)}
+        head = {
+            "t0": run.t0_s,
+            "order": run.order.to_body(),
+            "formation": run.formation.model_dump(mode="json"),
+            "members": list(run.members),
+        }
         if k == 0:
             pose = self.own_pose(run.plan_at_s) or Pose(0.0, 0.0, 0.0)
             run.poses0[self.id] = pose  # plan from exactly what the others heard
@@ -332,11 +348,7 @@ class CompanionAgent:
             self._report(run.command_id, "failed", run.rounds_used(), detail=outcome)
             self.run = None
             return
-        launch_at_s = None
-        if run.kind == "assemble":
-            interval = float(run.body["launch"]["interval_s"])
-            launch_at_s = run.plan_at_s + launch_order(run).index(self.id) * interval
-        self.pilot.fly(outcome, launch_at_s, now_s)
+        self.pilot.fly(outcome, launch_at_s(run, self.id), now_s)
         self.last_run = run
         self.run = None if run.courtesy_done() else run  # stays to answer one more round
         metrics = {"planning_ms": run.planning_ms, "planned_arrival_s": outcome.arrival_s}

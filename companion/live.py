@@ -17,11 +17,11 @@ import signal
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.net.bus import SwarmBus
+from companion.net.commands import Faults
 from companion.net.faults import FaultModel
 from companion.net.messages import Progress
 from companion.net.udp import UdpBusConfig
@@ -87,9 +87,10 @@ class LiveCompanion:
         self.faults = FaultModel(rng=random.Random(agent.id))
         agent.apply_faults = self._apply_faults
 
-    def _apply_faults(self, body: dict[str, Any], sent_s: float) -> str | None:
-        error = self.faults.apply_command(body, sent_s)
-        self.log(f"companion {self.agent.id}: faults {'not changed: ' + error if error else body}")
+    def _apply_faults(self, faults: Faults, sent_s: float) -> str | None:
+        changes = faults.changes()
+        error = self.faults.apply_command(changes, sent_s)
+        self.log(f"companion {self.agent.id}: faults {'not changed: ' + error if error else changes}")
         return error
 
     def stop(self) -> None:

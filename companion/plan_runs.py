@@ -13,15 +13,16 @@ formation reference moves forward by the same distance for everyone.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
+from companion.net.commands import Assemble, Avoid, Formation, LaunchOrder, Order
 from companion.planning.formations import FormationSpec, slot_offsets, to_plane
 from companion.planning.geometry import unit
-from companion.planning.obstacles.avoidance import AvoidanceInfeasible, plan_avoidance
+from companion.planning.obstacles.avoidance import AvoidanceInfeasible, AvoidancePlan, plan_avoidance
 from companion.planning.obstacles.model import Area, Circle
 from companion.planning.plan import plan_formation
 from companion.planning.routes import RouteInfeasible, plan_synchronised_routes
@@ -33,26 +34,37 @@ SETTLE_M = 300.0
 LAYER_STEP_M = 45.0  # altitude between layers that keep crossing routes apart (>= 30 m even mid-climb)
 
 
+def _launch(run: PlanRun) -> LaunchOrder:
+    launch = run.order.setup.launch if run.order.setup is not None else None
+    if launch is None:
+        raise ValueError("assemble needs the launch (the scenario's aircraft.launch) in the command's setup")
+    return launch
+
+
 def launch_pose(run: PlanRun) -> Pose:
     """Where an assembly's routes start: the catapult, on the launch heading."""
-    launch = run.body["launch"]
-    x, y = launch["point"]
-    return Pose(float(x), float(y), float(launch["heading_deg"]))
+    launch = _launch(run)
+    return Pose(float(launch.point[0]), float(launch.point[1]), float(launch.heading_deg))
 
 
 def launch_order(run: PlanRun) -> list[int]:
-    """Members in launch order (the command's "order", else by id)."""
-    order = [int(i) for i in run.body.get("launch", {}).get("order", [])]
-    return order or sorted(run.members)
+    """Members in launch order."""
+    return list(_launch(run).order)
+
+
+def launch_at_s(run: PlanRun, aircraft_id: int) -> float | None:
+    """When `aircraft_id` leaves the catapult in an assembly (None for other commands)."""
+    if run.kind != "assemble":
+        return None
+    return run.plan_at_s + launch_order(run).index(aircraft_id) * _launch(run).interval_s
 
 
 def launch_offsets_m(run: PlanRun, ids: list[int], speed_mps: float) -> list[float]:
     """Length committed before each member's route starts: launch delay * V (0 unless assembling)."""
     if run.kind != "assemble":
         return [0.0] * len(ids)
-    interval = float(run.body["launch"]["interval_s"])
-    order = launch_order(run)
-    return [order.index(i) * interval * speed_mps for i in ids]
+    launch = _launch(run)
+    return [launch.order.index(i) * launch.interval_s * speed_mps for i in ids]
 
 
 def layer_offset_m(layer: int) -> float:
@@ -91,18 +103,10 @@ class PlanOutcome:
     altitude_offset_m: float = 0.0
 
 
-def formation_spec(body: Mapping[str, Any] | None) -> tuple[FormationSpec, float | None, str]:
-    """(spec, heading or None, assignment method) from a scenario `Formation` as a dict."""
-    f = dict(body or {})
-    offsets = tuple((float(a), float(b)) for a, b in (f.get("offsets") or ()))
-    spec = FormationSpec(
-        shape=str(f.get("shape", "v")),
-        spacing_m=float(f.get("spacing_m", 100.0)),
-        half_angle_deg=float(f.get("half_angle_deg", 45.0)),
-        offsets=offsets,
-    )
-    heading = f.get("heading_deg")
-    return spec, None if heading is None else float(heading), str(f.get("assignment", "optimal"))
+def formation_spec(formation: Formation) -> FormationSpec:
+    """The planning core's slot geometry of a command's formation."""
+    offsets = tuple((float(a), float(b)) for a, b in (formation.offsets or ()))
+    return FormationSpec(formation.shape, formation.spacing_m, formation.half_angle_deg, offsets)
 
 
 class PlanExecutor:
@@ -114,10 +118,9 @@ class PlanExecutor:
         self._poses: dict[int, dict[int, Pose]] = {}  # plan id -> poses the estimate used
         self._planned: dict[int, tuple[dict[str, Any], SwarmRoutes]] = {}  # plan id -> (estimate, routes)
 
-    def new_run(self, *, body: dict[str, Any], kind: str, **kw: Any) -> PlanRun:
-        key = "reform" if kind == "avoid" else "formation"
-        spec, heading, _ = formation_spec(body.get(key))
-        return PlanRun(kind=kind, spec=spec, heading_deg=heading, body=body, **kw)
+    def new_run(self, *, order: Order, formation: Formation, **kw: Any) -> PlanRun:
+        """A run of `order` into `formation` (the command's, or the last one flown for a drop)."""
+        return PlanRun(order=order, formation=formation, spec=formation_spec(formation), **kw)
 
     def first_estimate(self, run: PlanRun, poses: dict[int, Pose], own_id: int, complete: bool) -> str:
         """Plan from the round-0 poses; returns an error text, or "" on success."""
@@ -131,17 +134,16 @@ class PlanExecutor:
                     np.zeros(2), 0.0, 0.0, plan.common_length_m, {i: k for k, i in enumerate(ids)}, complete
                 )
             else:
-                _, _, method = formation_spec(run.body.get("formation"))
                 ids = sorted(poses)
-                assemble = run.kind == "assemble"
+                point = run.order.spec.point if isinstance(run.order.spec, Assemble) else None
                 fp = plan_formation(
                     ids,
                     [poses[i] for i in ids],
                     run.spec,
                     self.kin,
-                    heading_deg=run.heading_deg,
-                    assignment=method,
-                    reference_xy=np.asarray(run.body["point"], dtype=float) if assemble else None,
+                    heading_deg=run.formation.heading_deg,
+                    assignment=run.formation.assignment,
+                    reference_xy=None if point is None else np.asarray(point, dtype=float),
                     offsets_m=launch_offsets_m(run, ids, self.kin.speed_mps),
                 )
                 rel = to_plane(slot_offsets(run.spec, len(ids)), fp.heading_deg)
@@ -218,13 +220,13 @@ class PlanExecutor:
             layers = altitude_layers(len(ids), sep.conflicts) if sep.conflicts else [0] * len(ids)
         return SwarmRoutes(ids, routes, slot_xy + ahead, est.heading_deg, layers, offsets)
 
-    def _avoid(self, run: PlanRun, poses: dict[int, Pose]) -> Any:
-        b = run.body
-        area = b["area"]
-        area_obj = Area(tuple(area["center"]), float(area["length_m"]), float(area["width_m"]))
-        circles = [Circle(tuple(o["center"]), float(o["radius_m"])) for o in b.get("obstacles", [])]
+    def _avoid(self, run: PlanRun, poses: dict[int, Pose]) -> AvoidancePlan:
+        avoid = run.order.spec
+        assert isinstance(avoid, Avoid)
+        area = Area(avoid.area.center, avoid.area.length_m, avoid.area.width_m)
+        circles = [Circle(o.center, o.radius_m) for o in avoid.obstacles]
         ids = sorted(poses)
-        return plan_avoidance([poses[i] for i in ids], area_obj, circles, run.spec, self.kin)
+        return plan_avoidance([poses[i] for i in ids], area, circles, run.spec, self.kin)
 
     def _own_avoid_route(self, run: PlanRun, poses: dict[int, Pose], own_id: int) -> PlanOutcome:
         plan = self._avoid(run, poses)

@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.net.commands import Formation, Order
 from companion.planning.formations import FormationSpec
 from companion.planning.types import FloatArray, Pose
 
@@ -73,18 +74,16 @@ class Estimate:
 class PlanRun:
     """One plan being agreed: schedule, members, what was heard in each round, the outcome."""
 
-    command_id: int
+    order: Order  # the command (a re-plan after a lost or returning peer: a switch to the last formation)
+    formation: Formation  # the formation to end in
+    spec: FormationSpec  # its slot geometry
     plan_id: int
-    kind: str  # "switch", "assemble", "avoid", "reform"
-    spec: FormationSpec
-    heading_deg: float | None
     t0_s: float  # round 0 starts here
     plan_at_s: float  # the planning instant every route starts from
     members: tuple[int, ...]
     period_s: float
     collect_s: float
     max_rounds: int
-    body: dict[str, Any] = field(default_factory=dict)  # the command body (avoid: area, obstacles)
     poses0: dict[int, Pose] = field(default_factory=dict)  # fresh round-0 poses heard
     heard: dict[int, dict[int, Estimate]] = field(default_factory=dict)  # round -> member -> estimate
     sent: set[int] = field(default_factory=set)
@@ -92,6 +91,14 @@ class PlanRun:
     estimate: Estimate | None = None
     final_round: int | None = None
     planning_ms: float = 0.0
+
+    @property
+    def command_id(self) -> int:
+        return self.order.command_id
+
+    @property
+    def kind(self) -> str:
+        return self.order.kind
 
     def round_start_s(self, k: int) -> float:
         return self.t0_s + k * self.period_s

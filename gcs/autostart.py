@@ -18,8 +18,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from gcs.state import GcsState
 from gcs.timeline import TimelineRunner
-from swarm.scenario import Scenario, ScenarioError, load_scenario
-from swarm.up_plan import default_scenario
+from swarm.scenario import Scenario, ScenarioError, default_scenario, load_scenario
 
 log = logging.getLogger(__name__)
 DEFAULT = "default"

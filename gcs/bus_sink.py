@@ -20,8 +20,8 @@ from collections.abc import Callable
 
 from fastapi.concurrency import run_in_threadpool
 
-from companion.net import Ack, Beacon, Command, MessageError, Progress, SwarmBus
-from companion.net.messages import COMMAND_KINDS
+from companion.net import Ack, Beacon, MessageError, Progress, SwarmBus
+from companion.net.commands import Drop, Order
 from gcs.progress import ProgressTracker
 from gcs.sink import OutboundCommand, SinkError, apply_progress
 from gcs.store import Store
@@ -50,14 +50,16 @@ class BusSink:
         self.progress_received = 0
 
     async def submit(self, command: OutboundCommand) -> bool:
-        if command.kind not in COMMAND_KINDS:
+        spec = command.spec
+        if spec is None:
             return False
+        order = Order(command.id, spec, self.clock(), tuple(sorted(self.members)), command.setup)
         try:
-            self.bus.send(Command(command_id=command.id, kind=command.kind, body=command.body), self.clock())
+            self.bus.send(order.to_message(), order.issued_s)
         except (MessageError, ValueError) as exc:
             raise SinkError(f"cannot put command {command.id} on the swarm bus: {exc}") from exc
-        if command.kind == "drop":
-            self.members -= {int(i) for i in command.body.get("aircraft", [])}
+        if isinstance(spec, Drop):
+            self.members -= set(spec.aircraft)
         self.tracker.expect(command.id, frozenset(self.members))
         return True
 

@@ -14,8 +14,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from gcs.settings import Origin
-from swarm.scenario import Scenario, ScenarioError, parse_scenario
+from swarm.scenario import Origin, Scenario, ScenarioError, parse_scenario
 
 JSON_TYPES = ("application/json",)
 YAML_TYPES = ("application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml", "text/plain")
@@ -78,11 +77,10 @@ def validate_scenario(data: dict[str, Any]) -> ValidatedScenario:
         if entry.get("command") == "avoid":
             area = entry.get("area")
             obstacles.extend(entry.get("obstacles", []))
-    origin = dumped["origin"]
     return ValidatedScenario(
-        name=str(dumped["name"]),
+        name=scenario.name,
         data=dumped,
-        origin=Origin(lat=origin["lat"], lon=origin["lon"], alt_m=origin.get("alt_m", 0.0)),
+        origin=scenario.origin,
         overlay={"area": area, "obstacles": obstacles},
         scenario=scenario,
     )

@@ -13,7 +13,10 @@ from typing import Annotated
 from pydantic import BaseModel, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from swarm.scenario import Origin
 from vehicle.ports import tcp_port
+
+__all__ = ["AircraftEndpoint", "GcsSettings", "Origin", "parse_aircraft_list", "resolve_token"]
 
 
 class AircraftEndpoint(BaseModel):
@@ -25,14 +28,6 @@ class AircraftEndpoint(BaseModel):
 
     def tcp_port(self) -> int:
         return self.port or tcp_port(self.id)
-
-
-class Origin(BaseModel):
-    """Geodetic origin of the local plane (x east, y north)."""
-
-    lat: float = Field(ge=-90, le=90)
-    lon: float = Field(ge=-180, le=180)
-    alt_m: float = 0.0
 
 
 def parse_aircraft_list(text: str) -> list[AircraftEndpoint]:

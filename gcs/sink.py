@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from companion.net.commands import CommandSpec, Setup
 from gcs.store import CommandRecord, Store
 
 STATUSES = ("pending", "sent", "accepted", "planning", "executing", "done", "failed")
@@ -21,11 +22,12 @@ FINAL_STATUSES = ("done", "failed")
 
 @dataclass(slots=True, frozen=True)
 class OutboundCommand:
-    """A command as the bus carries it: id, kind and the body the REST client sent."""
+    """A stored command to hand on: its id, its typed command (None: a `start`, which has no
+    bus message) and what the companions plan it with."""
 
     id: int
-    kind: str
-    body: dict[str, Any]
+    spec: CommandSpec | None
+    setup: Setup | None = None
 
 
 class SinkError(RuntimeError):

@@ -29,12 +29,13 @@ from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
 
+from companion.net.commands import CommandSpec, Drop, Faults
 from gcs.api.routes.common import submit_command
 from gcs.scenario_input import validate_scenario
 from gcs.sink import FINAL_STATUSES, apply_progress
 from gcs.state import GcsState
 from gcs.store import CommandRecord, ScenarioRecord
-from swarm.scenario import Assemble, Drop, Scenario
+from swarm.scenario import Scenario
 
 log = logging.getLogger(__name__)
 POLL_S = 0.1  # wall seconds between looks at a command's stored status
@@ -42,28 +43,18 @@ POLL_S = 0.1  # wall seconds between looks at a command's stored status
 
 @dataclass(frozen=True, slots=True)
 class TimelineStep:
-    """One bus command of a timeline; `at_s` = scenario seconds before which it is not sent."""
+    """One command of a timeline; `at_s` = scenario seconds before which it is not sent."""
 
-    kind: str
-    body: dict[str, Any]
+    spec: CommandSpec
     at_s: float = 0.0
 
 
 def timeline_steps(scenario: Scenario) -> list[TimelineStep]:
-    """The scenario's timeline as bus commands, in order; first its network faults, if any."""
-    ac = scenario.aircraft
+    """The scenario's timeline as commands, in order; first its network faults, if any."""
     faults = scenario.network.fault_spec()
-    steps = [] if faults is None else [TimelineStep("faults", faults)]
+    steps = [] if faults is None else [TimelineStep(Faults.model_validate(faults))]
     for entry in scenario.timeline:
-        body = entry.model_dump(mode="json", exclude={"command"})
-        at_s = 0.0
-        if isinstance(entry, Assemble) and ac.launch is not None:
-            order = list(range(1, ac.count + 1))
-            body["launch"] = {**ac.launch.model_dump(mode="json"), "order": order}
-        elif isinstance(entry, Drop):
-            at_s = entry.at_s
-            body = {k: v for k, v in body.items() if k != "at_s" and v is not None}
-        steps.append(TimelineStep(entry.command, body, at_s))
+        steps.append(TimelineStep(entry, entry.at_s if isinstance(entry, Drop) else 0.0))
     return steps
 
 
@@ -109,8 +100,9 @@ class TimelineRunner:
         validated = validate_scenario(record.body)
         self.state.fleet.set_origin(validated.origin)
         self.state.overlay = validated.overlay
+        self.state.setup = validated.scenario.setup()
         body = {"scenario_id": record.id, "scenario": record.body}
-        command = await submit_command(self.state, "start", body, record.id)
+        command = await submit_command(self.state, "start", None, body, record.id)
         await run_in_threadpool(self.state.store.record_start, record.id, command.id)
         self.start(validated.scenario, record.id, command.id)
         return command
@@ -168,8 +160,10 @@ class TimelineRunner:
         await asyncio.sleep(self.settle_s)
 
     async def _run_step(self, scenario_id: str, k: int, step: TimelineStep) -> None:
-        record = await submit_command(self.state, step.kind, step.body, scenario_id)
-        what = f"timeline command {k + 1} ({step.kind}, id {record.id})"
+        spec = step.spec
+        body = spec.model_dump(mode="json", exclude={"command"}, exclude_unset=isinstance(spec, Faults))
+        record = await submit_command(self.state, spec.command, spec, body, scenario_id)
+        what = f"timeline command {k + 1} ({spec.command}, id {record.id})"
         if record.status == "pending":
             raise TimelineFailed(f"{what} not delivered: no swarm bus")
         deadline = self.clock() + self.command_timeout_s

@@ -14,7 +14,6 @@ import random
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -22,14 +21,15 @@ from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.net.bus import SwarmBus
+from companion.net.commands import Avoid, Drop, Formation, Order, TimelineEntry
 from companion.net.faults import FaultConfig, FaultModel
 from companion.net.memory import MemoryMedium
-from companion.net.messages import GCS_ID, Command, Progress
+from companion.net.messages import GCS_ID, Progress
 from companion.net.stats import BusStats
 from companion.plan_runs import formation_spec
 from companion.planning.types import Kinematics
 from swarm.metrics import formation_errors, mean_track_deg
-from swarm.scenario import Assemble, Avoid, Drop, Launch, Scenario, Switch
+from swarm.scenario import Scenario
 from swarm.tlog import RotatingTlog
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
@@ -78,24 +78,12 @@ class CommandRecord:
     command_id: int
     started_at_s: float
     members: tuple[int, ...]
-    formation: dict[str, Any] | None
+    formation: Formation | None
     status: str = "sent"
     progress: dict[int, Progress] = field(default_factory=dict)
     completed_at_s: float | None = None
     hold_errors_m: list[float] = field(default_factory=list)
     at_completion_m: list[float] = field(default_factory=list)
-
-
-def _timeline_entry(
-    cmd: Assemble | Switch | Avoid | Drop, launch: Launch | None, count: int
-) -> tuple[str, dict[str, Any]]:
-    body = cmd.model_dump(mode="json", exclude={"command"})
-    kind = cmd.command
-    if isinstance(cmd, Assemble) and launch is not None:
-        body["launch"] = {**launch.model_dump(mode="json"), "order": list(range(1, count + 1))}
-    if isinstance(cmd, Drop):
-        body = {k: v for k, v in body.items() if k != "at_s" and v is not None}
-    return kind, body
 
 
 class LockstepRun:
@@ -282,10 +270,9 @@ class LockstepRun:
                     if rec.command_id == msg.command_id:
                         rec.progress[msg.aircraft_id] = msg
 
-    def _issue(self, index: int, cmd: Assemble | Switch | Avoid | Drop, t: float) -> None:
-        kind, body = _timeline_entry(cmd, self.scenario.aircraft.launch, len(self.nodes))
+    def _issue(self, index: int, cmd: TimelineEntry, t: float) -> None:
         members = tuple(n.id for n in self.nodes if n.alive)
-        formation = body.get("formation") or body.get("reform")
+        formation = cmd.final_formation
         if isinstance(cmd, Drop):
             for node in self.nodes:
                 if node.id in cmd.aircraft and node.alive:
@@ -298,9 +285,10 @@ class LockstepRun:
             self.obstacles = np.array([[*o.center, o.radius_m] for o in cmd.obstacles]).reshape(-1, 3)
         else:
             self.obstacles = np.zeros((0, 3))
-        rec = CommandRecord(index, kind, index + 1, t, members, formation)
+        rec = CommandRecord(index, cmd.command, index + 1, t, members, formation)
         self.records.append(rec)
-        self.gcs.send(Command(rec.command_id, kind, body), t)
+        order = Order(rec.command_id, cmd, t, members, self.scenario.setup())
+        self.gcs.send(order.to_message(), t)
 
     def _check_done(self, rec: CommandRecord, t: float) -> None:
         alive = [i for i in rec.members if self.nodes[i - 1].alive]
@@ -316,7 +304,8 @@ class LockstepRun:
     def _formation_errors(self, rec: CommandRecord) -> list[float]:
         if rec.formation is None:
             return []
-        spec, heading, _ = formation_spec(rec.formation)
+        heading = rec.formation.heading_deg
+        spec = formation_spec(rec.formation)
         states = [n.aircraft.state() for n in self.nodes if n.alive and n.id in rec.members]
         xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])
         v = np.array([[s.ve_mps, s.vn_mps] for s in states])

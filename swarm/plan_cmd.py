@@ -20,13 +20,14 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from companion.net.commands import Assemble, Avoid, Drop, Formation, Switch
+from companion.plan_runs import formation_spec
 from companion.planning.consensus import Fill
-from companion.planning.formations import FormationSpec
 from companion.planning.geometry import unit
 from companion.planning.plan import FormationPlan, mean_heading_deg, plan_formation
 from companion.planning.routes import RouteInfeasible
 from companion.planning.types import Kinematics, Pose
-from swarm.scenario import Assemble, Avoid, Drop, Formation, Scenario, ScenarioError, Switch, load_scenario
+from swarm.scenario import Scenario, ScenarioError, load_scenario
 
 
 class PlanError(ValueError):
@@ -73,11 +74,6 @@ def initial_state(scn: Scenario) -> SwarmState:
     heads = h if isinstance(h, list) else [h] * a.count
     poses = [Pose(x, y, hd) for (x, y), hd in zip(a.initial.positions, heads, strict=True)]
     return SwarmState(ids, poses, 0.0, [0.0] * a.count)
-
-
-def _spec(f: Formation) -> FormationSpec:
-    offsets = tuple((float(a), float(b)) for a, b in f.offsets) if f.offsets else ()
-    return FormationSpec(f.shape, f.spacing_m, f.half_angle_deg, offsets)
 
 
 def _propagate(state: SwarmState, to_s: float, speed_mps: float) -> SwarmState:
@@ -140,7 +136,7 @@ def _plan_formation_command(
         plan = plan_formation(
             state.ids,
             state.poses,
-            _spec(formation),
+            formation_spec(formation),
             kin,
             heading_deg=heading,
             reference_xy=None if reference is None else np.array(reference, dtype=float),
@@ -173,7 +169,7 @@ def _plan_avoid(
             state.poses,
             area,
             circles,
-            _spec(cmd.reform),
+            formation_spec(cmd.reform),
             kin,
             spacing_m=cmd.reform.spacing_m,
             safety_m=scn.aircraft.safe_distance_m,

@@ -12,24 +12,32 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import Annotated, Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
-Point = tuple[float, float]
-Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
+from companion.net.commands import (
+    Assemble,
+    Drop,
+    Formation,
+    Launch,
+    LaunchOrder,
+    Model,
+    Network,
+    Point,
+    Setup,
+    TimelineEntry,
+    describe,
+)
+
+DEFAULT_COUNT = 12  # aircraft of the default scenario
 
 
 class ScenarioError(ValueError):
     """A scenario that cannot be used; the message is one line naming the file and field."""
 
 
-class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-
-class Origin(_Model):
+class Origin(Model):
     """Geodetic origin of the local plane."""
 
     lat: float = Field(ge=-90, le=90)
@@ -37,22 +45,14 @@ class Origin(_Model):
     alt_m: float = 0.0
 
 
-class Launch(_Model):
-    """Aircraft launched one by one from a point, interval_s apart, all on one heading."""
-
-    point: Point = (0.0, 0.0)
-    interval_s: float = Field(default=5.0, ge=0)
-    heading_deg: float = 90.0
-
-
-class Initial(_Model):
+class Initial(Model):
     """Aircraft already airborne at these positions, all on one heading (or one each)."""
 
     positions: list[Point] = Field(min_length=1)
     heading_deg: float | list[float] = 90.0
 
 
-class Aircraft(_Model):
+class Aircraft(Model):
     """The swarm's airframes and their constant-speed turn constraints."""
 
     count: int = Field(ge=1, le=254, description="aircraft ids 1..count; the bus carries ids up to 254")
@@ -79,114 +79,28 @@ class Aircraft(_Model):
         return self
 
 
-class Network(_Model):
-    """The swarm bus: topology, per-message loss, delay, and optional loss per consensus round."""
-
-    topology: Literal["full", "range", "random"] = "full"
-    loss: float = Field(default=0.0, ge=0, le=1)
-    delay_ms: float = Field(default=0.0, ge=0)
-    loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(default_factory=list)
-    range_m: float | None = Field(default=None, gt=0, description="link range for topology 'range'")
-    dead_reckoning: bool = Field(default=False, description="fill lost messages with propagated last states")
-
-    def fault_spec(self) -> dict[str, Any] | None:
-        """The channel faults as a bus fault spec (`FaultConfig.from_dict`, a "faults" command
-        body); None for a perfect network. A range limit only for the "range" topology
-        ("random" flies as "full"); dead_reckoning is the agents' setting, not the channel's."""
-        ranged = self.topology == "range"
-        if not (self.loss or any(self.loss_by_round) or self.delay_ms or ranged):
-            return None
-        return {
-            "loss": self.loss,
-            "loss_by_round": list(self.loss_by_round),
-            "delay_ms": self.delay_ms,
-            "topology": "range" if ranged else "full",
-            "range_m": self.range_m if ranged else None,
-        }
-
-    @model_validator(mode="after")
-    def _range_given(self) -> Network:
-        if self.topology == "range" and self.range_m is None:
-            raise ValueError("topology 'range' needs range_m")
-        return self
-
-
-class Formation(_Model):
-    """A target formation: shape, spacing (the paper's x interval), V half angle, heading."""
-
-    shape: Shape
-    spacing_m: float = Field(default=100.0, gt=0)
-    half_angle_deg: float = Field(default=45.0, ge=0, lt=90)
-    heading_deg: float | None = Field(default=None, description="direction of flight; default: keep current")
-    offsets: list[Point] | None = Field(default=None, description="custom shape: (along, lateral) per slot")
-    assignment: Literal["optimal", "index"] = "optimal"
-
-    @model_validator(mode="after")
-    def _custom_offsets(self) -> Formation:
-        if self.shape == "custom" and not self.offsets:
-            raise ValueError("shape 'custom' needs offsets")
-        return self
-
-
-class Area(_Model):
-    """The rectangular obstacle-avoidance area (centre, length along x, width along y)."""
-
-    center: Point
-    length_m: float = Field(gt=0)
-    width_m: float = Field(gt=0)
-
-
-class Obstacle(_Model):
-    """A circular obstacle."""
-
-    center: Point
-    radius_m: float = Field(gt=0)
-
-
-class Assemble(_Model):
-    """Gather the launched aircraft into a formation at a point."""
-
-    command: Literal["assemble"] = "assemble"
-    point: Point
-    formation: Formation
-
-
-class Switch(_Model):
-    """Change to another formation from the current one."""
-
-    command: Literal["switch"] = "switch"
-    formation: Formation
-
-
-class Avoid(_Model):
-    """Cross an area with obstacles in sub-formations, then reform."""
-
-    command: Literal["avoid"] = "avoid"
-    area: Area
-    obstacles: list[Obstacle] = Field(default_factory=list)
-    reform: Formation
-
-
-class Drop(_Model):
-    """Aircraft lost (ids, 1-based) at a scenario time; the rest re-plan the last formation."""
-
-    command: Literal["drop"] = "drop"
-    aircraft: list[int] = Field(min_length=1)
-    at_s: float = Field(default=0.0, ge=0)
-    formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
-
-
-Command = Annotated[Assemble | Switch | Avoid | Drop, Field(discriminator="command")]
-
-
-class Scenario(_Model):
+class Scenario(Model):
     """A whole scenario file."""
 
     name: str = Field(min_length=1)
     origin: Origin = Origin(lat=47.0, lon=8.0, alt_m=0.0)
     aircraft: Aircraft
     network: Network = Network()
-    timeline: list[Command] = Field(default_factory=list)
+    timeline: list[TimelineEntry] = Field(default_factory=list)
+
+    def setup(self) -> Setup:
+        """What the companions plan this scenario's commands with (the bus `Setup`)."""
+        ac = self.aircraft
+        launch = None
+        if ac.launch is not None:
+            launch = LaunchOrder(**ac.launch.model_dump(), order=list(range(1, ac.count + 1)))
+        return Setup(
+            speed_mps=ac.speed_mps,
+            turn_radius_m=ac.turn_radius_m,
+            max_turn_deg=ac.max_turn_deg,
+            safe_distance_m=ac.safe_distance_m,
+            launch=launch,
+        )
 
     @model_validator(mode="after")
     def _ids_exist(self) -> Scenario:
@@ -202,15 +116,6 @@ class Scenario(_Model):
         return self
 
 
-def _describe(err: ValidationError) -> str:
-    first = err.errors()[0]
-    loc = ".".join(str(p) for p in first["loc"] if not str(p).startswith(("function-", "tagged-union")))
-    msg = first["msg"].removeprefix("Value error, ")
-    more = err.error_count() - 1
-    tail = f" (and {more} more error{'s' if more > 1 else ''})" if more > 0 else ""
-    return f"{loc}: {msg}{tail}" if loc else f"{msg}{tail}"
-
-
 def parse_scenario(data: object, source: str = "scenario") -> Scenario:
     """Validate already-parsed data (a dict) as a Scenario; raise ScenarioError naming the field."""
     if not isinstance(data, dict):
@@ -218,9 +123,24 @@ def parse_scenario(data: object, source: str = "scenario") -> Scenario:
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(f"{source}: {_describe(exc)}") from None
+        raise ScenarioError(f"{source}: {describe(exc)}") from None
     _check_finite(data, source)
     return scenario
+
+
+def default_scenario(count: int = DEFAULT_COUNT) -> Scenario:
+    """The paper's start (`swarm up` and `gcs --autostart default`): aircraft launched from (0, 0)
+    heading 90 assemble an inverted V at (0, 2000)."""
+    return Scenario(
+        name=f"swarm-up-default-{count}",
+        aircraft=Aircraft(count=count, launch=Launch(point=(0.0, 0.0), interval_s=5.0, heading_deg=90.0)),
+        timeline=[
+            Assemble(
+                point=(0.0, 2000.0),
+                formation=Formation(shape="inverted_v", spacing_m=100.0, half_angle_deg=45.0),
+            )
+        ],
+    )
 
 
 def _check_finite(data: object, source: str, path: str = "") -> None:

@@ -13,19 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.scenario import (
-    Aircraft,
-    Assemble,
-    Formation,
-    Launch,
-    Scenario,
-    ScenarioError,
-    load_scenario,
-)
+from swarm.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from vehicle.geo import LocalFrame
 from vehicle.ports import tcp_port, udp_port
 
-DEFAULT_COUNT = 12
 HOST = "127.0.0.1"
 MAX_PORT = 65535
 
@@ -57,20 +48,6 @@ class ProcessSpec:
 def vehicle_ports(aircraft_id: int) -> tuple[int, int]:
     """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (DESIGN.md)."""
     return tcp_port(aircraft_id), udp_port(aircraft_id)
-
-
-def default_scenario(count: int = DEFAULT_COUNT) -> Scenario:
-    """The paper's start: aircraft launched from (0, 0) heading 90 assemble an inverted V at (0, 2000)."""
-    return Scenario(
-        name=f"swarm-up-default-{count}",
-        aircraft=Aircraft(count=count, launch=Launch(point=(0.0, 0.0), interval_s=5.0, heading_deg=90.0)),
-        timeline=[
-            Assemble(
-                point=(0.0, 2000.0),
-                formation=Formation(shape="inverted_v", spacing_m=100.0, half_angle_deg=45.0),
-            )
-        ],
-    )
 
 
 def check_options(options: UpOptions) -> None:

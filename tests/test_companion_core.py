@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
+from companion.net.commands import Formation, Order, Switch
 from companion.planning.formations import FormationSpec
 from companion.planning.types import Route
 from companion.rounds import Estimate, PlanRun
@@ -18,12 +19,12 @@ from vehicle.model import InitialState, MissionItem, Mode
 
 
 def _run(members: tuple[int, ...] = (1, 2, 3)) -> PlanRun:
+    formation = Formation(shape="v")
     return PlanRun(
-        command_id=1,
-        plan_id=1,
-        kind="switch",
+        order=Order(1, Switch(formation=formation), 9.5, members),
+        formation=formation,
         spec=FormationSpec("v"),
-        heading_deg=None,
+        plan_id=1,
         t0_s=10.0,
         plan_at_s=14.0,
         members=members,

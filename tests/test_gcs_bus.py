@@ -17,6 +17,7 @@ import pytest
 from test_gcs_support import ServedApp
 
 from companion.net import Ack, Command, Progress, SwarmBus, UdpBusConfig
+from companion.net.commands import Drop, order_of
 from companion.net.udp import LOOPBACK_BROADCAST
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
@@ -73,9 +74,9 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             accepted = (await client.post("/api/commands/formation", json=body)).json()
             assert accepted["status"] == "sent"
             got = await next_command(one, accepted["id"])
-            assert (got.command_id, got.kind) == (accepted["id"], "formation")
+            assert (got.command_id, got.kind) == (accepted["id"], "switch")  # REST formation = a switch
             assert got.body["formation"]["shape"] == "line_abreast"
-            assert (await next_command(two, accepted["id"])).kind == "formation"
+            assert (await next_command(two, accepted["id"])).kind == "switch"
 
             def progress(node: int, status: str, rounds: int, err_m: float) -> Progress:
                 return Progress(node, accepted["id"], status, rounds, {"formation_error_max_m": err_m})
@@ -91,7 +92,7 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             assert final["metrics"]["formation_error_max_m"] == 2.0  # worst of the latest reports
             # an aircraft refusing a command fails it
             refused = (await client.post("/api/commands/drop", json={"aircraft": [2]})).json()
-            assert (await next_command(two, refused["id"])).body == {"aircraft": [2], "at_s": 0.0}
+            assert order_of(await next_command(two, refused["id"])).spec == Drop(aircraft=[2])
             two.send(Ack(2, refused["id"], ok=False, detail="not in swarm"), time.time())
             await wait_status(client, refused["id"], "failed")
             # progress signed with the wrong key is rejected: the genuine report after it wins

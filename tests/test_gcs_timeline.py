@@ -22,10 +22,11 @@ from test_gcs_support import ServedApp, wait_until
 
 from companion.live import SwarmClock
 from companion.net import Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
+from companion.net.commands import Faults, order_of
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
 from gcs.timeline import timeline_steps
-from swarm.lockstep import LockstepRun, RunOptions, _timeline_entry
+from swarm.lockstep import LockstepRun, RunOptions
 from swarm.scenario import load_scenario, parse_scenario
 
 TOKEN = "timeline-test-token"
@@ -46,25 +47,17 @@ SCENARIO: dict[str, Any] = {
 
 
 @pytest.mark.parametrize("path", sorted(PAPER.glob("*.yaml")), ids=lambda p: p.stem)
-def test_timeline_steps_are_the_lockstep_runtime_bus_commands(path: Path) -> None:
+def test_timeline_steps_are_the_scenario_entries_after_its_faults(path: Path) -> None:
     scenario = load_scenario(path)
     steps = timeline_steps(scenario)
     if (faults := scenario.network.fault_spec()) is not None:  # the lockstep medium's faults, first
         first, *steps = steps
-        assert (first.kind, first.body) == ("faults", faults)
-        assert FaultConfig.from_dict(first.body) == LockstepRun(scenario, RunOptions()).medium.faults.config
-    assert len(steps) == len(scenario.timeline)
-    for step, entry in zip(steps, scenario.timeline, strict=True):
-        kind, body = _timeline_entry(entry, scenario.aircraft.launch, scenario.aircraft.count)
-        assert (step.kind, step.body) == (kind, body)
-        assert step.at_s == getattr(entry, "at_s", 0.0)
-
-
-def test_assemble_carries_the_launch_and_drop_waits_for_its_time() -> None:
-    steps = timeline_steps(parse_scenario(SCENARIO))
-    assert steps[0].body["launch"] == {"point": [0.0, 0.0], "interval_s": 5.0, "heading_deg": 90.0,
-                                       "order": [1, 2, 3]}  # fmt: skip
-    assert (steps[2].kind, steps[2].body, steps[2].at_s) == ("drop", {"aircraft": [3]}, 30.0)
+        assert isinstance(first.spec, Faults)
+        changes = first.spec.changes()
+        assert FaultConfig.from_dict(changes) == LockstepRun(scenario, RunOptions()).medium.faults.config
+        assert FaultConfig.from_dict(changes) == FaultConfig.from_dict(faults)
+    assert [s.spec for s in steps] == scenario.timeline
+    assert [s.at_s for s in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
 
 
 class StandIns:
@@ -158,11 +151,15 @@ def test_start_plays_the_timeline_one_command_after_the_other(
             for k, step in enumerate(expected):
                 command = await swarm.command(k + 1)
                 heard_s = swarm.commands[k][0]
-                assert (command.kind, command.body) == (step.kind, step.body)
+                order = order_of(command)
+                assert order.spec == step.spec
+                if k == 0:  # the assembly is planned with the scenario's launch, in id order
+                    assert order.setup is not None and order.setup.launch is not None
+                    assert order.setup.launch.order == [1, 2, 3]
                 ids.append(command.command_id)
                 record = (await client.get(f"/api/commands/{command.command_id}")).json()
-                assert record["scenario_id"] == scenario_id and record["kind"] == step.kind
-                if step.kind == "drop":
+                assert record["scenario_id"] == scenario_id and record["kind"] == step.spec.command
+                if step.spec.command == "drop":
                     assert heard_s - swarm.commands[0][0] >= step.at_s - 1.5  # heard within a 0.1 s poll
                 members = [1, 2] if k >= 2 else [1, 2, 3]
                 swarm.report(members[:-1], command.command_id, "done")

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from companion.net.commands import Avoid, Drop, Switch
 from companion.net.messages import PROGRESS_STATUSES
 from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_finite_path
 from gcs.fanout import FanOut
@@ -25,7 +26,6 @@ from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from gcs.sink import STATUSES, apply_progress
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
-from swarm.scenario import Avoid, Drop, Switch
 from swarm.tlog import RotatingTlog
 from vehicle.geo import LocalFrame
 from vehicle.ports import tcp_port as vehicle_tcp_port

@@ -21,6 +21,7 @@ from companion.net import (
     Progress,
     SwarmBus,
 )
+from companion.net.wire import VERSION
 
 KEY = b"memory-medium-test-key-0123"
 
@@ -181,7 +182,7 @@ def test_forged_and_tampered_frames_on_the_medium_are_rejected_and_counted() -> 
     tampered[30] ^= 0x01
     medium.broadcast(7, bytes(tampered), 1.1)
     medium.broadcast(7, frame, 1.2)  # replay of a genuine frame
-    medium.broadcast(7, b"\x01garbage", 1.3)
+    medium.broadcast(7, bytes([VERSION]) + b"garbage", 1.3)
     assert buses[3].receive(1.3) == []
     assert buses[3].stats.rejected_by == {"bad_signature": 2, "replayed": 1, "truncated": 1}
     assert buses[3].stats.report() == {"sent": 0, "delivered": 1, "dropped": 0, "rejected": 4}
@@ -211,7 +212,7 @@ def test_every_offered_frame_is_delivered_dropped_or_rejected_exactly_once(
     for step in range(steps):
         for i, bus in buses.items():
             bus.send(beacon(i, step), step * 0.5)
-            medium.broadcast(i, b"\x01not-a-frame", step * 0.5)
+            medium.broadcast(i, bytes([VERSION]) + b"not-a-frame", step * 0.5)
         for bus in buses.values():
             bus.receive(step * 0.5)
     for bus in buses.values():

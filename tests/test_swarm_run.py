@@ -110,7 +110,8 @@ def test_tlogs_reproduce_the_report(tmp_path: Path) -> None:
     cmd = report["commands"][0]
     t_done = report["epoch_unix_s"] + cmd["completed_at_s"]
     at = np.array([[np.interp(t_done, t, d[:, k]) for k in range(5)] for t, d in tracks])
-    spec, heading, _ = formation_spec(scn.timeline[0].formation.model_dump())
+    formation = scn.timeline[0].formation
+    spec, heading = formation_spec(formation), formation.heading_deg
     errors = formation_errors(at[:, :2], spec, heading if heading is not None else mean_track_deg(at[:, 3:5]))
     rms = float(np.sqrt(np.mean(errors**2)))
     assert rms == pytest.approx(cmd["formation_error_rms_m"], abs=0.5)

@@ -2,7 +2,7 @@
 
 Every message is a frozen dataclass. On the wire its fields travel as a msgpack array in
 declaration order (no field names), so the field order of each class IS the wire layout of
-protocol version 1: append new fields only with a version bump (see `wire.VERSION`).
+the protocol version (`wire.VERSION`): append new fields only with a version bump (see `wire.VERSION`).
 
 Sender ids: the ground station is 255 (the MAVLink GCS system id), aircraft companions are
 their aircraft id 1..254. Messages that speak for one aircraft carry `aircraft_id`, and the
@@ -25,7 +25,7 @@ GCS_ID = 255
 MIN_AIRCRAFT_ID = 1
 MAX_AIRCRAFT_ID = 254
 
-COMMAND_KINDS = frozenset({"assemble", "switch", "formation", "avoid", "drop", "faults"})
+COMMAND_KINDS = ("assemble", "switch", "avoid", "drop", "faults")
 PROGRESS_STATUSES = frozenset({"accepted", "planning", "executing", "done", "failed"})
 TERMINAL_STATUSES = frozenset({"done", "failed"})
 
@@ -60,13 +60,19 @@ class Beacon:
 class Command:
     """A ground-station command: a scenario timeline entry without its `command` key.
 
-    `kind` is one of COMMAND_KINDS; `body` is e.g. {"formation": {...}} or {"aircraft": [3, 7]}.
+    `kind` is one of COMMAND_KINDS; `body` is e.g. {"formation": {...}} or {"aircraft": [3, 7]}
+    (`companion.net.commands` decodes it). `issued_s` is when the ground station first sent
+    it (retransmitted copies carry the same value, so every member derives the same round
+    schedule); `members` the aircraft it is for; `setup` what they plan it with.
     """
 
     KIND: ClassVar[int] = 2
     command_id: int
     kind: str
     body: dict[str, Any] = field(default_factory=dict)
+    issued_s: float = 0.0
+    members: list[int] = field(default_factory=list)
+    setup: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -198,6 +204,12 @@ def _fit_body(name: str, value: Any) -> dict[str, Any]:
     return value  # type: ignore[return-value]
 
 
+def _fit_ids(name: str, value: Any) -> list[int]:
+    if not isinstance(value, list | tuple):
+        raise MessageError(f"{name} must be a list of aircraft ids")
+    return [_fit_aircraft_id(f"{name}[{k}]", v) for k, v in enumerate(value)]
+
+
 def _fit_metrics(name: str, value: Any) -> dict[str, float]:
     return {k: _fit_float(f"{name}[{k!r}]", v) for k, v in _fit_body(name, value).items()}
 
@@ -209,6 +221,7 @@ _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "str": _fit_str,
     "dict[str, Any]": _fit_body,
     "dict[str, float]": _fit_metrics,
+    "list[int]": _fit_ids,
 }
 
 

@@ -1,9 +1,10 @@
 """Command request bodies: a scenario timeline entry without its `command` key (DESIGN.md).
 
-Built from the one scenario schema (`swarm.scenario`): the same Formation, Area, Obstacle
-and Network models, the same fields as Switch, Avoid and Drop less `command` (a test keeps
-them in step). Unknown keys are refused and non-finite numbers too, so a typo or a NaN is a
-422 naming the field, never a silently stored value.
+Built from the one set of command models (`companion.net.commands`): the same Formation,
+Area, Obstacle and Network models, the same fields as Switch, Avoid and Drop less `command`
+(a test keeps them in step); `to_spec()` gives the typed command the ground station queues.
+Unknown keys are refused and non-finite numbers too, so a typo or a NaN is a 422 naming the
+field, never a silently stored value.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from typing import Annotated, Any
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from companion.net import FaultConfig
-from swarm.scenario import Area, Formation, Network, Obstacle
+from companion.net.commands import Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
 
 
 def non_finite_path(data: Any, path: str = "") -> str | None:
@@ -46,6 +47,9 @@ class FormationCommand(FiniteBody):
 
     formation: Formation
 
+    def to_spec(self) -> Switch:
+        return Switch(formation=self.formation)
+
 
 class AvoidCommand(FiniteBody):
     """Cross an area with obstacles in sub-formations, then reform (`avoid`)."""
@@ -54,6 +58,9 @@ class AvoidCommand(FiniteBody):
     obstacles: list[Obstacle] = Field(default_factory=list)
     reform: Formation
 
+    def to_spec(self) -> Avoid:
+        return Avoid(area=self.area, obstacles=self.obstacles, reform=self.reform)
+
 
 class DropCommand(FiniteBody):
     """Aircraft lost (ids 1..254) at a scenario time; the rest re-plan (`drop`)."""
@@ -61,6 +68,9 @@ class DropCommand(FiniteBody):
     aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)
     at_s: float = Field(default=0.0, ge=0)
     formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
+
+    def to_spec(self) -> Drop:
+        return Drop(aircraft=self.aircraft, at_s=self.at_s, formation=self.formation)
 
 
 class FaultsCommand(Network, FiniteBody):
@@ -74,3 +84,10 @@ class FaultsCommand(Network, FiniteBody):
     def _bus_accepts(self) -> FaultsCommand:
         FaultConfig.from_dict(self.model_dump(exclude_unset=True))  # ValueError -> 422
         return self
+
+    def to_spec(self) -> Faults:
+        """Only the fields given, so the bus changes just those."""
+        return Faults.model_validate(self.model_dump(exclude_unset=True))
+
+
+CommandBody = FormationCommand | AvoidCommand | DropCommand | FaultsCommand

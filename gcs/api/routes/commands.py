@@ -6,9 +6,8 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, HTTPException, Path, status
 from fastapi.concurrency import run_in_threadpool
-from pydantic import BaseModel
 
-from gcs.api.bodies import AvoidCommand, DropCommand, FaultsCommand, FormationCommand
+from gcs.api.bodies import AvoidCommand, CommandBody, DropCommand, FaultsCommand, FormationCommand
 from gcs.api.models import CommandAccepted, CommandOut
 from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, submit_command
 from gcs.auth import Authorized
@@ -23,10 +22,10 @@ _POST: dict[str, Any] = {
 }
 
 
-async def _accept(gcs: GcsState, kind: str, body: BaseModel, only_set: bool = False) -> CommandAccepted:
-    """Store and hand on; `only_set` forwards just the fields the client gave (a partial change)."""
+async def _accept(gcs: GcsState, kind: str, body: CommandBody, only_set: bool = False) -> CommandAccepted:
+    """Store and hand on; `only_set` stores just the fields the client gave (a partial change)."""
     dumped = body.model_dump(mode="json", exclude_unset=only_set, exclude_none=not only_set)
-    record = await submit_command(gcs, kind, dumped)
+    record = await submit_command(gcs, kind, body.to_spec(), dumped)
     return CommandAccepted(id=record.id, kind=record.kind, status=record.status)  # type: ignore[arg-type]
 
 

@@ -6,6 +6,7 @@ from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
 
+from companion.net.commands import CommandSpec
 from gcs.api.models import ErrorOut, ValidationErrorsOut
 from gcs.sink import OutboundCommand, SinkError
 from gcs.state import GcsState
@@ -25,13 +26,18 @@ NOT_FOUND: dict[int | str, dict[str, Any]] = {404: {"model": ErrorOut, "descript
 
 
 async def submit_command(
-    gcs: GcsState, kind: str, body: dict[str, Any], scenario_id: str | None = None
+    gcs: GcsState,
+    kind: str,
+    spec: CommandSpec | None,
+    body: dict[str, Any],
+    scenario_id: str | None = None,
 ) -> CommandRecord:
-    """Store the command (`pending`), hand it to the sink: `sent` if it took it, `failed` if it cannot."""
+    """Store the command (`pending`) with `kind` and `body` as the client sees them, hand the typed
+    `spec` to the sink: `sent` if it took it, `failed` if it cannot."""
     record = await run_in_threadpool(gcs.store.add_command, kind, body, scenario_id)
     gcs.commands_accepted[kind] += 1
     try:
-        delivered = await gcs.sink.submit(OutboundCommand(record.id, kind, body))
+        delivered = await gcs.sink.submit(OutboundCommand(record.id, spec, gcs.setup))
     except SinkError as exc:
         updated = await run_in_threadpool(
             gcs.store.update_command, record.id, "failed", None, {"error": str(exc)}
