@@ -1,15 +1,23 @@
-"""Fault decisions: loss rates for a seed, loss by round, delay and jitter, partitions, range."""
+"""Fault decisions: loss rates for a seed, loss by round, bursts, duplicates, delay and jitter,
+directed link loss, partitions, range; the spec parser; duplicates and reordering on UDP."""
 
 from __future__ import annotations
 
+import asyncio
+import itertools
 import math
 import random
+from collections.abc import Iterable
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from companion.net import FaultConfig, FaultModel, Partition
+from companion.net import Beacon, BusNode, FaultConfig, FaultModel, Partition, UdpBroadcastTransport
+from companion.net.faults import Bursts
 
 N = 20_000
+KEY = b"fault-model-test-key-0123456"
 
 
 def drop_rate(model: FaultModel, round_: int | None = None, sender: int = 1, receiver: int = 2) -> float:
@@ -97,15 +105,22 @@ def test_scenario_network_block_parses() -> None:
             "delay_ms": 20,
             "jitter_ms": 5,
             "loss_by_round": [0.18, 0.09],
-            "links": [{"between": [1, 2], "loss": 0.5}],
+            "links": [{"from": 2, "to": 1, "loss": 0.9}, {"between": [1, 2], "loss": 0.5}],
             "partitions": [{"ids": [3, 4], "start_s": 100, "end_s": 160}],
+            "bursts": {"mean_burst_frames": 4, "bad_share": 0.1},
+            "duplicate": 0.02,
         }
     )
     assert config.range_m == 2500.0 and config.loss == 0.01
     assert (config.delay_s, config.jitter_s) == (0.02, 0.005)
     assert config.loss_by_round == (0.18, 0.09)
-    assert config.link_loss == {(1, 2): 0.5, (2, 1): 0.5}
+    assert config.link_loss == {(1, 2): 0.5, (2, 1): 0.9}  # a directed entry wins for its direction
     assert config.partitions == (Partition(frozenset({3, 4}), 100.0, 160.0),)
+    assert config.bursts == Bursts(4.0, 0.1, bad_loss=1.0) and config.duplicate == 0.02
+    assert FaultConfig.from_dict({"bursts": {}}, base=config).bursts is None  # an empty block: off
+    assert FaultConfig.from_dict(
+        {"bursts": {"mean_burst_frames": 2, "bad_share": 0.5, "bad_loss": 0.4}}
+    ).bursts == (Bursts(2.0, 0.5, 0.4))
 
 
 def test_a_faults_command_overrides_only_the_keys_it_gives() -> None:
@@ -130,9 +145,36 @@ def test_a_faults_command_overrides_only_the_keys_it_gives() -> None:
         ({"delay_ms": -1}, ">= 0"),
         ({"topology": "mesh"}, "not 'full' or 'range'"),
         ({"topology": "range"}, "needs range_m"),
-        ({"links": [{"loss": 0.3}]}, "bad network fault spec"),
-        ({"partitions": [{"start_s": 1}]}, "bad network fault spec"),
-        ({"loss": "lots"}, "could not convert"),
+        ({"jitter_ms": math.inf}, "jitter_ms inf must be a finite number"),
+        ({"links": [{"loss": 0.3}]}, r"links\[0\]: needs between: \[a, b\] or from: a and to: b"),
+        ({"links": [{"from": 1, "loss": 0.3}]}, r"links\[0\]: needs between"),
+        ({"links": [{"between": [1, 2]}]}, r"links\[0\]: needs loss"),
+        ({"links": [{"between": [1, 2], "loss": 1.1}]}, r"links\[0\].loss 1.1 outside \[0, 1\]"),
+        ({"links": [{"between": [1, 2, 3], "loss": 0.1}]}, r"links\[0\].between: expected two ids"),
+        ({"links": [{"between": [1, 2], "from": 1, "to": 2, "loss": 0.1}]}, "not both"),
+        ({"links": [{"from": 1, "to": 1, "loss": 0.1}]}, "two different ids"),
+        ({"links": [{"from": 1, "to": 300, "loss": 0.1}]}, r"links\[0\].to: 300 is not a node id"),
+        ({"links": [{"from": 1, "to": 2, "loss": 0.1}, {"from": 1, "to": 2, "loss": 0.2}]}, "given twice"),
+        ({"links": [{"between": [1, 2], "lose": 0.1}]}, r"links\[0\]: unknown keys \['lose'\]"),
+        ({"links": [7]}, r"links\[0\]: expected a mapping"),
+        ({"links": {"between": [1, 2]}}, "links: expected a list"),
+        ({"loss_by_round": 0.2}, "loss_by_round: expected a list"),
+        ({"partitions": [{"ids": [math.inf]}]}, r"partitions\[0\].ids: inf is not a node id"),
+        ({"partitions": [{"start_s": 1}]}, r"partitions\[0\]: needs ids"),
+        ({"partitions": [{"ids": 3}]}, r"partitions\[0\].ids: expected a list"),
+        ({"loss": "lots"}, "loss: 'lots' is not a number"),
+        ({"duplicate": 1.5}, r"duplicate 1.5 outside \[0, 1\]"),
+        ({"duplicate": "often"}, "duplicate: 'often' is not a number"),
+        ({"bursts": 3}, "bursts: expected a mapping"),
+        ({"bursts": {"bad_share": 0.1}}, r"bursts: needs \['mean_burst_frames'\]"),
+        ({"bursts": {"mean_burst_frames": 2, "bad_share": 0.1, "x": 1}}, r"bursts: unknown keys \['x'\]"),
+        ({"bursts": {"mean_burst_frames": 0.5, "bad_share": 0.1}}, "bursts.mean_burst_frames 0.5 must be"),
+        ({"bursts": {"mean_burst_frames": 2, "bad_share": -0.1}}, r"bursts.bad_share -0.1 outside \[0, 1\]"),
+        ({"bursts": {"mean_burst_frames": 2, "bad_share": 0.7}}, "bursts.bad_share 0.7 too large"),
+        (
+            {"bursts": {"mean_burst_frames": 2, "bad_share": 0.5, "bad_loss": 2}},
+            r"bursts.bad_loss 2.0 outside",
+        ),
     ],
 )
 def test_bad_fault_specs_are_clear_errors(spec: dict[str, object], match: str) -> None:
@@ -162,3 +204,211 @@ def test_a_bad_live_faults_command_changes_nothing_and_says_why() -> None:
     assert model.apply_command({"partitions": [{"ids": [1], "end_s": None}]}, sent_s=0.0) is not None
     assert model.config == FaultConfig(loss=0.1)
     assert model.apply_command({"loss": 0.0}, sent_s=0.0) is None and model.perfect
+
+
+# --- bursts (Gilbert-Elliott) ------------------------------------------------------------
+
+
+def runs(flags: list[bool]) -> tuple[list[int], list[int]]:
+    """Lengths of the complete runs of True and of False (the run cut off by the end left out)."""
+    lengths = [(flag, len(list(run))) for flag, run in itertools.groupby(flags)]
+    lengths = lengths[:-1]  # the last run may continue past the sample
+    return [n for flag, n in lengths if flag], [n for flag, n in lengths if not flag]
+
+
+def within(measured: float, expected: float, sd: float, sigmas: float = 6.0) -> bool:
+    """Six standard deviations: a correct model misses this about once in 500 million checks."""
+    return abs(measured - expected) <= sigmas * sd
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize(("mean", "share"), [(1.0, 0.3), (4.0, 0.2), (12.0, 0.5)])
+def test_measured_bursts_match_the_mean_length_and_bad_share(seed: int, mean: float, share: float) -> None:
+    bursts = Bursts(mean, share)  # bad_loss 1 and no other loss: a frame is lost exactly when bad
+    model = FaultModel(FaultConfig(bursts=bursts), random.Random(seed))
+    frames = 30_000
+    lost: dict[tuple[int, int], list[bool]] = {(1, 2): [], (2, 1): []}
+    for _ in range(frames):  # two directed links, interleaved: each keeps its own chain
+        for link, seq in lost.items():
+            seq.append(model.decide(*link, None, 0.0).dropped)
+    leave, enter = bursts.leave_bad, bursts.enter_bad
+    lam = 1.0 - leave - enter  # the chain's second eigenvalue: how correlated frames are
+    for link, seq in lost.items():
+        # long-run share: a Markov chain's sample mean has variance inflated by (1 + lam) / (1 - lam)
+        share_sd = math.sqrt(share * (1 - share) / frames * (1 + lam) / (1 - lam))
+        assert within(sum(seq) / frames, share, share_sd), (link, sum(seq) / frames)
+        bad_runs, good_runs = runs(seq)
+        # runs are independent geometric lengths with mean 1 / leave (bad) and 1 / enter (good)
+        for lengths, p_end in ((bad_runs, leave), (good_runs, enter)):
+            expected = 1.0 / p_end
+            sd = math.sqrt((1.0 - p_end) / p_end**2 / len(lengths))
+            assert within(sum(lengths) / len(lengths), expected, sd), (link, p_end, len(lengths))
+            ones = sum(n == 1 for n in lengths) / len(lengths)  # geometric: P(length 1) = p_end
+            assert within(ones, p_end, math.sqrt(p_end * (1 - p_end) / len(lengths))), (link, ones)
+    assert model.decide(1, 2, None, 0.0).reason in ("", "burst")
+
+
+def test_a_partial_bad_state_combines_with_the_good_states_loss() -> None:
+    bursts = Bursts(5.0, 0.2, bad_loss=0.5)
+    model = FaultModel(FaultConfig(loss=0.1, bursts=bursts), random.Random(4))
+    reasons = [model.decide(1, 2, None, 0.0).reason for _ in range(N)]
+    expected = {"burst": 0.2 * 0.5, "loss": 0.8 * 0.1}
+    lam = 1.0 - bursts.leave_bad - bursts.enter_bad
+    for reason, p in expected.items():
+        inflated = 0.2 * 0.8 / N * (1 + lam) / (1 - lam)  # the share of bad frames is itself noisy
+        sd = math.sqrt(p * (1 - p) / N + inflated)
+        assert within(reasons.count(reason) / N, p, sd), (reason, reasons.count(reason) / N)
+    assert model.loss_probability(1, 2, None, bad=True) == 0.5
+    assert model.loss_probability(1, 2, None, bad=False) == pytest.approx(0.1)
+
+
+@settings(max_examples=200, deadline=None)
+@given(mean=st.floats(1.0, 1e6), fraction=st.floats(0.0, 1.0))
+def test_burst_parameters_give_a_chain_with_that_bad_share(mean: float, fraction: float) -> None:
+    share = fraction * mean / (mean + 1.0)  # every share a burst length allows
+    bursts = Bursts(mean, share)
+    assert 0.0 <= bursts.enter_bad <= 1.0 and 0.0 < bursts.leave_bad <= 1.0
+    assert bursts.enter_bad / (bursts.enter_bad + bursts.leave_bad) == pytest.approx(share, abs=1e-9)
+    with pytest.raises(ValueError, match="too large"):
+        Bursts(mean, min(1.0, mean / (mean + 1.0) * 1.001 + 1e-9))
+
+
+# --- duplication, directed loss, draw order ------------------------------------------------
+
+
+def test_duplicates_arrive_twice_at_the_configured_rate_each_with_its_own_delay() -> None:
+    model = FaultModel(FaultConfig(loss=0.5, duplicate=0.3, delay_s=0.1, jitter_s=0.05), random.Random(9))
+    verdicts = [model.decide(1, 2, None, 10.0) for _ in range(N)]
+    delivered = [v for v in verdicts if not v.dropped]
+    assert all(v.times == () and v.again_at_s is None for v in verdicts if v.dropped)  # lost: no copy
+    copies = [v for v in delivered if len(v.times) == 2]
+    rate = len(copies) / len(delivered)
+    assert within(rate, 0.3, math.sqrt(0.3 * 0.7 / len(delivered)), 5.0), rate
+    assert all(10.1 <= t <= 10.15 for v in delivered for t in v.times)
+    overtaking = sum(v.times[1] < v.times[0] for v in copies) / len(copies)
+    assert 0.4 < overtaking < 0.6  # the copy's own jitter puts it before the original about half the time
+
+
+def test_directed_link_loss_drops_only_one_direction() -> None:
+    config = FaultConfig.from_dict({"links": [{"from": 1, "to": 2, "loss": 1.0}]})
+    model = FaultModel(config, random.Random(2))
+    assert all(model.decide(1, 2, None, 0.0).reason == "loss" for _ in range(200))
+    assert not any(model.decide(2, 1, None, 0.0).dropped for _ in range(200))
+    assert not any(model.decide(1, 3, None, 0.0).dropped for _ in range(200))
+    both = FaultConfig.from_dict(
+        {"links": [{"between": [1, 2], "loss": 0.4}, {"from": 1, "to": 2, "loss": 0}]}
+    )
+    assert both.link_loss == {(1, 2): 0.0, (2, 1): 0.4}
+
+
+class ScriptedRandom(random.Random):
+    """Hands out the given numbers in order, so a test can say which draw decides what."""
+
+    def __init__(self, draws: Iterable[float]) -> None:
+        super().__init__(0)
+        self.draws = list(draws)
+
+    def random(self) -> float:
+        return self.draws.pop(0)
+
+
+def test_draws_come_in_the_documented_order() -> None:
+    config = FaultConfig(loss=0.5, jitter_s=1.0, duplicate=0.5, bursts=Bursts(2.0, 0.5))
+    # frame 1: burst 0.9 (good), loss 0.7 (kept), jitter 0.25, duplicate 0.1 (yes), copy's jitter 0.75
+    # frame 2: burst 0.2 (good -> bad: enter_bad is 0.5), bad loss 0.99 (< 1: lost)
+    # frame 3 on another link: burst 0.6 (good), loss 0.5 (kept), jitter 0.5, duplicate 0.5 (no)
+    rng = ScriptedRandom([0.9, 0.7, 0.25, 0.1, 0.75, 0.2, 0.99, 0.6, 0.5, 0.5, 0.5])
+    model = FaultModel(config, rng)
+    assert model.decide(1, 2, None, 0.0).times == (0.25, 0.75)
+    assert model.decide(1, 2, None, 0.0).reason == "burst"
+    assert model.decide(2, 1, None, 0.0).times == (0.5,)
+    assert rng.draws == []
+    rng = ScriptedRandom([0.9])
+    cut = FaultModel(FaultConfig.from_dict({"partitions": [{"ids": [1]}]}, base=config), rng)
+    assert cut.decide(1, 2, None, 0.0).reason == "partition"
+    assert rng.draws == []  # the chain still stepped for the frame the partition dropped
+
+
+RICH = FaultConfig(
+    loss=0.1,
+    loss_by_round=(0.3,),
+    link_loss={(1, 3): 0.5},
+    jitter_s=0.2,
+    duplicate=0.2,
+    bursts=Bursts(3.0, 0.2, 0.8),
+)
+
+
+def verdicts(config: FaultConfig, seed: int, frames: int = 300) -> list[tuple[str, tuple[float, ...]]]:
+    model = FaultModel(config, random.Random(seed))
+    out = []
+    for k in range(frames):
+        v = model.decide(1 + k % 3, 1 + (k + 1) % 3, k % 2, 0.1 * k)
+        out.append((v.reason, v.times))
+    return out
+
+
+def test_same_seed_same_verdicts_different_seed_different() -> None:
+    assert verdicts(RICH, 5) == verdicts(RICH, 5)
+    assert verdicts(RICH, 5) != verdicts(RICH, 6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    loss=st.floats(0.0, 1.0),
+    jitter_s=st.floats(0.0, 1.0),
+    duplicate=st.floats(0.0, 1.0),
+    burst=st.none() | st.tuples(st.floats(1.0, 20.0), st.floats(0.0, 1.0)),
+    seed=st.integers(0, 2**32),
+)
+def test_any_config_is_reproducible_and_verdicts_are_well_formed(
+    loss: float, jitter_s: float, duplicate: float, burst: tuple[float, float] | None, seed: int
+) -> None:
+    bursts = None if burst is None else Bursts(burst[0], burst[1] * burst[0] / (burst[0] + 1.0))
+    config = FaultConfig(loss=loss, jitter_s=jitter_s, duplicate=duplicate, bursts=bursts)
+    run = verdicts(config, seed, frames=50)
+    assert run == verdicts(config, seed, frames=50)
+    for reason, times in run:
+        assert (reason == "") == (len(times) > 0) and len(times) <= 2
+        assert reason in ("", "loss", "burst")
+    for k, (_, times) in enumerate(run):
+        assert all(0.1 * k <= t <= 0.1 * k + jitter_s for t in times)
+
+
+def test_a_perfect_network_draws_nothing() -> None:
+    rng = random.Random(1)
+    state = rng.getstate()
+    model = FaultModel(FaultConfig.from_dict({"loss": 0, "duplicate": 0, "bursts": {}}), rng)
+    assert model.perfect
+    assert all(model.decide(1, 2, k % 2, float(k)).times == (float(k),) for k in range(100))
+    assert FaultModel(FaultConfig(delay_s=0.1), rng).decide(1, 2, None, 0.0).times == (0.1,)  # fixed: no draw
+    assert rng.getstate() == state
+
+
+# --- the UDP transport (no socket: frames are handed to the protocol directly) -------------
+
+ADDR = ("127.0.0.1", 47474)
+
+
+def sealed(count: int) -> list[bytes]:
+    node = BusNode(1, KEY, boot_s=0.0)
+    return [node.seal(Beacon(1, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, k), 0.0) for k in range(count)]
+
+
+def test_the_udp_transport_delivers_duplicates_and_reorders_by_jitter() -> None:
+    async def scenario() -> None:
+        frames = sealed(2)
+        twice = UdpBroadcastTransport(2, faults=FaultModel(FaultConfig(duplicate=1.0)), clock=lambda: 0.0)
+        twice.datagram_received(frames[0], ADDR)
+        assert twice.receive_due() == [frames[0], frames[0]]
+        # a seed whose first jitter is long (> 0.8 s) and second short (< 0.2 s): the second overtakes
+        seed = next(s for s in range(1000) if (r := random.Random(s)).random() > 0.8 and r.random() < 0.2)
+        faults = FaultModel(FaultConfig(jitter_s=1.0), random.Random(seed))
+        late = UdpBroadcastTransport(3, faults=faults, clock=lambda: 0.0, speedup=5.0)
+        for frame in frames:
+            late.datagram_received(frame, ADDR)
+        assert late.receive_due() == []  # both wait on timers
+        assert [await late.recv(), await late.recv()] == [frames[1], frames[0]]
+        late.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 5.0))

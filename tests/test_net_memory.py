@@ -1,9 +1,13 @@
-"""The in-memory medium with SwarmBus: same bytes, simulated time, seeded faults, attacks."""
+"""The in-memory medium with SwarmBus: same bytes, simulated time, seeded faults (loss, bursts,
+duplicates, jitter that reorders, directed links, partitions, range), attacks."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import random
+from collections import Counter
+from typing import Any
 
 import pytest
 from hypothesis import given, settings
@@ -21,9 +25,11 @@ from companion.net import (
     Progress,
     SwarmBus,
 )
+from companion.net.faults import Bursts, Verdict
 from companion.net.wire import VERSION
 
 KEY = b"memory-medium-test-key-0123"
+JUNK = bytes([VERSION]) + b"not-a-frame"  # the current version, too short to be a frame
 
 
 def beacon(aircraft_id: int, round_: int = 0, x_m: float = 0.0) -> Beacon:
@@ -81,7 +87,8 @@ def test_jittered_frames_arrive_in_delivery_order_and_none_is_lost() -> None:
         buses[1].send(beacon(1, round_=k), 5.0)
     due = medium.deliver_due(6.0)
     assert len(due[2]) == 50
-    rounds = [env.message.round for env in (buses[2].node.open(f, 6.0) for f in due[2]) if env is not None]
+    opened = (buses[2].node.open(f, 6.0) for f in due[2])
+    rounds = [env.message.round for env in opened if env is not None and isinstance(env.message, Beacon)]
     assert sorted(rounds) == list(range(50)) and rounds != list(range(50))  # reordered, all accepted
 
 
@@ -136,9 +143,16 @@ def test_range_limit_follows_positions_from_beacons_and_the_runtime() -> None:
     assert buses[3].stats.dropped_by == {"range": 1}
 
 
-def test_same_seed_same_run() -> None:
+@pytest.mark.parametrize(
+    "config",
+    [
+        FaultConfig(loss=0.3, jitter_s=0.5),
+        FaultConfig(jitter_s=0.5, duplicate=0.3, bursts=Bursts(3.0, 0.3), link_loss={(1, 2): 0.5}),
+    ],
+)
+def test_same_seed_same_run(config: FaultConfig) -> None:
     def run(seed: int) -> list[tuple[int, int, int]]:
-        _, buses = swarm(5, FaultConfig(loss=0.3, jitter_s=0.5), seed=seed)
+        _, buses = swarm(5, config, seed=seed)
         log = []
         for step in range(20):
             now_s = step * 0.5
@@ -195,30 +209,140 @@ def test_a_node_must_share_its_stats_with_its_transport() -> None:
         SwarmBus(bus.node, medium.attach(2))
 
 
+class CountingFaults(FaultModel):
+    """A FaultModel that counts the extra copies it decides, per receiver."""
+
+    def __init__(self, config: FaultConfig, rng: random.Random) -> None:
+        super().__init__(config, rng)
+        self.copies: Counter[int] = Counter()
+
+    def decide(self, *args: Any, **kwargs: Any) -> Verdict:
+        verdict = super().decide(*args, **kwargs)
+        self.copies[args[1]] += max(0, len(verdict.times) - 1)  # args: sender, receiver, ...
+        return verdict
+
+
 @settings(max_examples=60, deadline=None)
 @given(
     n=st.integers(2, 6),
     loss=st.floats(0.0, 1.0),
     jitter_s=st.floats(0.0, 2.0),
+    duplicate=st.sampled_from([0.0, 0.3, 1.0]),
+    bursty=st.booleans(),
     cut=st.frozensets(st.integers(1, 6), max_size=3),
     seed=st.integers(0, 2**16),
     steps=st.integers(1, 8),
 )
 def test_every_offered_frame_is_delivered_dropped_or_rejected_exactly_once(
-    n: int, loss: float, jitter_s: float, cut: frozenset[int], seed: int, steps: int
+    n: int,
+    loss: float,
+    jitter_s: float,
+    duplicate: float,
+    bursty: bool,
+    cut: frozenset[int],
+    seed: int,
+    steps: int,
 ) -> None:
-    config = FaultConfig(loss=loss, jitter_s=jitter_s, partitions=(Partition(cut, 1.0, 3.0),))
-    medium, buses = swarm(n, config, seed)
+    config = FaultConfig(
+        loss=loss,
+        jitter_s=jitter_s,
+        partitions=(Partition(cut, 1.0, 3.0),),
+        duplicate=duplicate,
+        bursts=Bursts(2.0, 0.3) if bursty else None,
+    )
+    faults = CountingFaults(config, random.Random(seed))
+    medium = MemoryMedium(faults)
+    buses = {i: SwarmBus.memory(medium, node_id=i, key=KEY, boot_s=0.0) for i in range(1, n + 1)}
     for step in range(steps):
         for i, bus in buses.items():
             bus.send(beacon(i, step), step * 0.5)
-            medium.broadcast(i, bytes([VERSION]) + b"not-a-frame", step * 0.5)
+            medium.broadcast(i, JUNK, step * 0.5)
         for bus in buses.values():
             bus.receive(step * 0.5)
     for bus in buses.values():
         bus.receive(steps * 0.5 + 3.0)
-    for bus in buses.values():
+    for i, bus in buses.items():
         s = bus.stats
         assert s.sent == steps
-        assert s.delivered + s.dropped + s.rejected == 2 * steps * (n - 1)
-        assert s.rejected_by["truncated"] == s.rejected  # only the junk, never a genuine frame
+        # each (frame, receiver) pair once, plus once more for each duplicate copy
+        assert s.delivered + s.dropped + s.rejected == 2 * steps * (n - 1) + faults.copies[i]
+        # only the junk is refused, and a genuine frame's copy as a replay
+        assert set(s.rejected_by) <= {"truncated", "replayed"}
+        assert s.rejected_by["replayed"] <= faults.copies[i]
+        assert set(s.dropped_by) <= {"loss", "burst", "partition"}
+
+
+def rounds_heard(bus: SwarmBus, now_s: float) -> list[int]:
+    return [env.message.round for env in bus.receive(now_s) if isinstance(env.message, Beacon)]
+
+
+def test_jitter_wider_than_the_frame_spacing_reorders_frames_and_narrower_does_not() -> None:
+    def arrival_order(jitter_s: float) -> list[int]:
+        _, buses = swarm(2, FaultConfig(jitter_s=jitter_s), seed=5)
+        heard: list[int] = []
+        for k in range(100):  # one frame every 0.1 s, received every 0.1 s
+            buses[1].send(beacon(1, round_=k), 0.1 * k)
+            heard += rounds_heard(buses[2], 0.1 * k)
+        heard += rounds_heard(buses[2], 10.5)
+        assert buses[2].stats.rejected == 0  # out-of-order counters are within the replay window
+        return heard
+
+    wide = arrival_order(0.35)
+    assert sorted(wide) == list(range(100))
+    overtaken = sum(a > b for a, b in itertools.pairwise(wide))
+    assert overtaken >= 10, overtaken
+    assert arrival_order(0.05) == list(range(100))  # narrower than the spacing: order holds
+
+
+def test_duplicates_reach_the_receiver_twice_and_the_copy_is_refused_as_a_replay() -> None:
+    medium, buses = swarm(2, FaultConfig(duplicate=1.0, delay_s=0.1, jitter_s=0.05), seed=1)
+    buses[1].send(beacon(1), 1.0)
+    due = medium.deliver_due(2.0)[2]
+    assert len(due) == 2 and due[0] == due[1]  # the same bytes, twice
+    assert [buses[2].node.open(f, 2.0) is not None for f in due] == [True, False]
+    assert buses[2].stats.rejected_by == {"replayed": 1}
+
+    _, buses = swarm(3, FaultConfig(duplicate=0.25), seed=8)
+    for k in range(400):
+        buses[1].send(beacon(1, k), 1.0 + 0.01 * k)
+    for i in (2, 3):
+        assert sorted(rounds_heard(buses[i], 6.0)) == list(range(400))
+        rate = buses[i].stats.rejected_by["replayed"] / 400
+        assert abs(rate - 0.25) < 5.0 * math.sqrt(0.25 * 0.75 / 400), (i, rate)
+
+
+def test_directed_link_loss_on_the_medium_cuts_one_direction_only() -> None:
+    config = FaultConfig.from_dict({"links": [{"from": 1, "to": 2, "loss": 1.0}]})
+    _, buses = swarm(3, config)
+    for step in range(5):
+        for i, bus in buses.items():
+            bus.send(beacon(i, step), float(step))
+        heard = {i: sorted(env.sender_id for env in bus.receive(float(step))) for i, bus in buses.items()}
+        assert heard == {1: [2, 3], 2: [3], 3: [1, 2]}
+    assert buses[2].stats.dropped_by == {"loss": 5}
+    assert buses[1].stats.dropped == buses[3].stats.dropped == 0
+
+
+def test_bursty_loss_on_the_medium_comes_in_runs_and_is_counted_as_burst() -> None:
+    _, buses = swarm(2, FaultConfig(bursts=Bursts(8.0, 0.25)), seed=2)
+    heard = []
+    for k in range(4000):
+        now_s = 1.0 + 0.002 * k
+        buses[1].send(beacon(1, k), now_s)
+        heard.append(bool(buses[2].receive(now_s)))
+    gaps = [len(list(run)) for got, run in itertools.groupby(heard) if not got]
+    assert buses[2].stats.dropped_by.keys() == {"burst"}
+    assert 5.0 < sum(gaps) / len(gaps) < 11.0, gaps  # mean 8 over about 125 bursts: sd about 0.7
+    assert 0.15 < buses[2].stats.dropped / 4000 < 0.35  # share 0.25, sd about 0.025 (correlated)
+
+
+def test_a_perfect_medium_draws_nothing_from_the_rng() -> None:
+    rng = random.Random(3)
+    state = rng.getstate()
+    medium = MemoryMedium(FaultModel(FaultConfig(), rng))
+    buses = {i: SwarmBus.memory(medium, node_id=i, key=KEY, boot_s=0.0) for i in (1, 2, 3)}
+    for k in range(20):
+        for i, bus in buses.items():
+            bus.send(beacon(i, k), 0.1 * k)
+        assert all(len(bus.receive(0.1 * k)) == 2 for bus in buses.values())
+    assert rng.getstate() == state

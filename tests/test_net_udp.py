@@ -17,6 +17,7 @@ import pytest
 
 from companion.net import Ack, Beacon, Command, FaultConfig, FaultModel, Partition, SwarmBus, UdpBusConfig
 from companion.net.udp import LOOPBACK_BROADCAST, open_broadcast_socket
+from companion.net.wire import VERSION
 
 KEY = b"udp-loopback-test-key-0123456789"
 REPO = Path(__file__).resolve().parents[1]
@@ -124,7 +125,8 @@ def test_garbage_datagrams_are_counted_not_fatal_and_a_restart_rejoins() -> None
     async def scenario(config: UdpBusConfig, stack: ExitStack) -> None:
         buses = {i: await open_bus(stack, config, i) for i in (1, 2)}
         with open_broadcast_socket(config) as raw:
-            for junk in (b"", b"\x01", b"\x02" + bytes(100), b"\xff" * 600, b"\x01" + bytes(9000)):
+            other_version = bytes([VERSION + 1]) + bytes(100)
+            for junk in (b"", bytes([VERSION]), other_version, b"\xff" * 600, b"\x01" + bytes(9000)):
                 raw.sendto(junk, (config.broadcast_addr, config.port))
         buses[1].send(beacon(1), time.time())
         assert (await buses[2].recv()).counter == 1

@@ -1,18 +1,28 @@
 """Fault injection as a pure decision, shared by the in-memory and the UDP transport.
 
 `FaultModel.decide(sender, receiver, round, now_s, positions)` answers for one frame on one
-directed link: drop it (and why) or deliver it at time t. Faults, in the order applied:
+directed link: drop it (and why) or deliver it once or twice, at given times. Faults, in the
+order applied (the configuration itself, and its parsing, is in `fault_config`):
 
+0. bursts: with `bursts`, the link's good/bad chain steps once per frame offered on it, even
+   for a frame a partition or the range then drops (bursts are a property of the link's
+   frame sequence); the link's first frame starts bad with the long-run bad share;
 1. partitions: a set of ids cut off from everyone else during [start_s, end_s); links inside
    the set and outside it still work, and the cut heals at end_s;
 2. range: with `range_m`, a link exists only while both ends are within range_m metres
    (ids without a known position, such as the ground station, are not range-limited);
-3. loss: probability `loss_by_round[round]` for a frame of that communication round (the
-   paper's 18 % in event k = 0 then 9 % in k = 1), else `loss`; combined with a per-link
-   `link_loss` as independent losses: p = 1 - (1 - p_round) (1 - p_link);
-4. delay: delivered at now_s + delay_s + U(0, jitter_s).
+3. loss: in the bad state of a burst `bursts.bad_loss` ("burst"), else probability
+   `loss_by_round[round]` for a frame of that communication round (the paper's 18 % in
+   event k = 0 then 9 % in k = 1), else `loss` ("loss"); combined with a directed per-link
+   `link_loss` as independent losses: p = 1 - (1 - p_base) (1 - p_link);
+4. delay: delivered at now_s + delay_s + U(0, jitter_s); jitter larger than the spacing of
+   frames reorders them;
+5. duplication: with probability `duplicate` the frame is delivered a second time, the copy
+   with its own delay and jitter (so it may overtake the original).
 
-Randomness comes only from the injected random.Random, so a seed fixes every decision.
+Randomness comes only from the injected random.Random, one draw per step that has
+something to decide, in the order above, so a seed fixes every decision; a perfect
+configuration draws nothing.
 """
 
 from __future__ import annotations
@@ -20,143 +30,74 @@ from __future__ import annotations
 import math
 import random
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Any
 
+from companion.net.fault_config import AGENT_SIDE_KEYS, Bursts, FaultConfig, Partition
+
 Positions = Mapping[int, tuple[float, float]]
-AGENT_SIDE_KEYS = frozenset({"dead_reckoning"})  # scenario network keys for the agent, not the channel
 
-
-@dataclass(frozen=True, slots=True)
-class Partition:
-    """Ids cut off from all others during [start_s, end_s)."""
-
-    ids: frozenset[int]
-    start_s: float = 0.0
-    end_s: float = math.inf
-
-    def cuts(self, a: int, b: int, now_s: float) -> bool:
-        return self.start_s <= now_s < self.end_s and ((a in self.ids) != (b in self.ids))
-
-
-@dataclass(frozen=True, slots=True)
-class FaultConfig:
-    """What can go wrong on the bus; the default is a perfect network."""
-
-    loss: float = 0.0
-    loss_by_round: tuple[float, ...] = ()
-    link_loss: Mapping[tuple[int, int], float] = field(default_factory=dict)  # directed (sender, receiver)
-    delay_s: float = 0.0
-    jitter_s: float = 0.0
-    partitions: tuple[Partition, ...] = ()
-    range_m: float | None = None
-
-    def __post_init__(self) -> None:
-        for p in (self.loss, *self.loss_by_round, *self.link_loss.values()):
-            if not 0.0 <= p <= 1.0:
-                raise ValueError(f"loss probability {p} outside [0, 1]")
-        if not (self.delay_s >= 0.0 and self.jitter_s >= 0.0):
-            raise ValueError("delay and jitter must be >= 0")
-        if self.range_m is not None and not self.range_m > 0:
-            raise ValueError("range_m must be positive")
-
-    @classmethod
-    def from_dict(cls, spec: Mapping[str, Any], base: FaultConfig | None = None) -> FaultConfig:
-        """Parse a scenario `network:` block or a "faults" command body; given keys override `base`.
-
-        Keys: loss, loss_by_round [p0, p1, ...], delay_ms, jitter_ms, topology ("full" or
-        "range"), range_m, links [{"between": [a, b], "loss": p}] (both directions),
-        partitions [{"ids": [...], "start_s": t0, "end_s": t1}]; a None value counts as not
-        given (except range_m: None is no range limit); AGENT_SIDE_KEYS are skipped.
-        ValueError on anything else.
-        """
-        known = {
-            "loss",
-            "loss_by_round",
-            "delay_ms",
-            "jitter_ms",
-            "topology",
-            "range_m",
-            "links",
-            "partitions",
-        }
-        spec = {
-            k: v for k, v in spec.items() if (v is not None or k == "range_m") and k not in AGENT_SIDE_KEYS
-        }
-        unknown = set(spec) - known
-        if unknown:
-            raise ValueError(f"unknown network fault keys {sorted(unknown)}; known: {sorted(known)}")
-        changes: dict[str, Any] = {}
-        try:
-            if "loss" in spec:
-                changes["loss"] = float(spec["loss"])
-            if "loss_by_round" in spec:
-                changes["loss_by_round"] = tuple(float(p) for p in spec["loss_by_round"] or ())
-            if "delay_ms" in spec:
-                changes["delay_s"] = float(spec["delay_ms"]) / 1000.0
-            if "jitter_ms" in spec:
-                changes["jitter_s"] = float(spec["jitter_ms"]) / 1000.0
-            if spec.get("topology", "full") not in ("full", "range"):
-                raise ValueError(f"topology {spec['topology']!r} is not 'full' or 'range'")
-            if "range_m" in spec:
-                changes["range_m"] = None if spec["range_m"] is None else float(spec["range_m"])
-            if spec.get("topology") == "full":
-                changes["range_m"] = None  # full connectivity whatever range_m says
-            if (
-                spec.get("topology") == "range"
-                and changes.get("range_m", base.range_m if base else None) is None
-            ):
-                raise ValueError("topology 'range' needs range_m")
-            if "links" in spec:
-                links: dict[tuple[int, int], float] = {}
-                for link in spec["links"] or ():
-                    a, b = (int(i) for i in link["between"])
-                    links[(a, b)] = links[(b, a)] = float(link["loss"])
-                changes["link_loss"] = links
-            if "partitions" in spec:
-                changes["partitions"] = tuple(
-                    Partition(
-                        frozenset(int(i) for i in p["ids"]),
-                        float(p.get("start_s", 0.0)),
-                        float(p.get("end_s", math.inf)),
-                    )
-                    for p in spec["partitions"] or ()
-                )
-        except (KeyError, TypeError) as exc:
-            raise ValueError(f"bad network fault spec: {exc!r}") from exc
-        return replace(base or cls(), **changes)
+__all__ = [
+    "AGENT_SIDE_KEYS",
+    "PERFECT",
+    "Bursts",
+    "FaultConfig",
+    "FaultModel",
+    "Partition",
+    "Positions",
+    "Verdict",
+]
 
 
 @dataclass(frozen=True, slots=True)
 class Verdict:
-    """Deliver at `deliver_at_s`, or drop (deliver_at_s None) for `reason`."""
+    """Deliver at `deliver_at_s` (and again at `again_at_s` for a duplicate), or drop
+    (deliver_at_s None) for `reason`."""
 
     deliver_at_s: float | None
     reason: str = ""
+    again_at_s: float | None = None
 
     @property
     def dropped(self) -> bool:
         return self.deliver_at_s is None
+
+    @property
+    def times(self) -> tuple[float, ...]:
+        """Every delivery of the frame: none (dropped), the original, or original and copy."""
+        if self.deliver_at_s is None:
+            return ()
+        if self.again_at_s is None:
+            return (self.deliver_at_s,)
+        return (self.deliver_at_s, self.again_at_s)
 
 
 PERFECT = FaultConfig()
 
 
 class FaultModel:
-    """Applies a FaultConfig with a seeded random source; replace `config` to change faults live."""
+    """Applies a FaultConfig with a seeded random source; replace `config` to change faults live.
+
+    Burst state is kept per directed link and survives a config change (the chain carries on
+    with the new parameters), so a live "faults" command does not restart every burst.
+    """
 
     def __init__(self, config: FaultConfig | None = None, rng: random.Random | None = None) -> None:
         self.config = config or FaultConfig()
         self.rng = rng if rng is not None else random.Random(0)
+        self._bad: dict[tuple[int, int], bool] = {}  # link -> in the bad state after its last frame
 
-    def loss_probability(self, sender: int, receiver: int, round_: int | None) -> float:
-        """The chance a frame of `round_` is lost on link sender -> receiver."""
+    def loss_probability(self, sender: int, receiver: int, round_: int | None, bad: bool = False) -> float:
+        """The chance a frame of `round_` is lost on link sender -> receiver (`bad`: in a burst)."""
         c = self.config
-        p_round = (
-            c.loss_by_round[round_] if round_ is not None and 0 <= round_ < len(c.loss_by_round) else c.loss
-        )
+        if bad and c.bursts is not None:
+            p_base = c.bursts.bad_loss
+        elif round_ is not None and 0 <= round_ < len(c.loss_by_round):
+            p_base = c.loss_by_round[round_]
+        else:
+            p_base = c.loss
         p_link = c.link_loss.get((sender, receiver), 0.0)
-        return 1.0 - (1.0 - p_round) * (1.0 - p_link)
+        return 1.0 - (1.0 - p_base) * (1.0 - p_link)
 
     def in_range(self, sender: int, receiver: int, positions: Positions) -> bool:
         """Whether a range-limited link exists between the two ids now."""
@@ -165,6 +106,19 @@ class FaultModel:
             return True
         (xa, ya), (xb, yb) = positions[sender], positions[receiver]
         return math.hypot(xa - xb, ya - yb) <= c.range_m
+
+    def burst_step(self, sender: int, receiver: int, bursts: Bursts) -> bool:
+        """Step the link's chain for one frame (one draw); True when the frame is sent bad."""
+        u = self.rng.random()
+        was_bad = self._bad.get((sender, receiver))
+        if was_bad is None:  # the link's first frame: bad with the long-run share
+            bad = u < bursts.bad_share
+        elif was_bad:
+            bad = u >= bursts.leave_bad
+        else:
+            bad = u < bursts.enter_bad
+        self._bad[(sender, receiver)] = bad
+        return bad
 
     def apply_command(self, body: Mapping[str, Any], sent_s: float) -> str | None:
         """Change the faults as a live "faults" command says (the keys given override the current
@@ -191,14 +145,22 @@ class FaultModel:
     def decide(
         self, sender: int, receiver: int, round_: int | None, now_s: float, positions: Positions | None = None
     ) -> Verdict:
-        """Drop or deliver one frame on the directed link sender -> receiver."""
+        """Drop or deliver (once or twice) one frame on the directed link sender -> receiver."""
         c = self.config
+        bad = c.bursts is not None and self.burst_step(sender, receiver, c.bursts)
         if any(p.cuts(sender, receiver, now_s) for p in c.partitions):
             return Verdict(None, "partition")
         if not self.in_range(sender, receiver, positions or {}):
             return Verdict(None, "range")
-        p = self.loss_probability(sender, receiver, round_)
+        p = self.loss_probability(sender, receiver, round_, bad)
         if p > 0.0 and self.rng.random() < p:
-            return Verdict(None, "loss")
+            return Verdict(None, "burst" if bad else "loss")
+        first = self._arrival(now_s)
+        if c.duplicate > 0.0 and self.rng.random() < c.duplicate:
+            return Verdict(first, again_at_s=self._arrival(now_s))
+        return Verdict(first)
+
+    def _arrival(self, now_s: float) -> float:
+        c = self.config
         jitter = self.rng.uniform(0.0, c.jitter_s) if c.jitter_s > 0.0 else 0.0
-        return Verdict(now_s + c.delay_s + jitter)
+        return now_s + c.delay_s + jitter

@@ -2,9 +2,10 @@
 
 One `MemoryMedium` stands for the radio channel; each node attaches a `MemoryPort`. A frame
 sent at now_s is offered to every other attached port; the shared FaultModel decides per
-receiver to drop it (counted in that receiver's stats) or to deliver it at some time t, and
-`receive_due(now_s)` hands out, in order of delivery time, the frames due by now_s. Nothing
-here reads a clock: the runtime passes simulated time in.
+receiver to drop it (counted in that receiver's stats) or to deliver it at some time t (or
+twice, for a duplicate), and `receive_due(now_s)` hands out, in order of delivery time, the
+frames due by now_s: jitter wider than the spacing of frames reorders them, as on a radio.
+Nothing here reads a clock: the runtime passes simulated time in.
 """
 
 from __future__ import annotations
@@ -99,10 +100,10 @@ class MemoryMedium:
                 continue
             port = self._ports[receiver_id]
             verdict = self.faults.decide(sender_id, receiver_id, round_, now_s, self.positions)
-            if verdict.deliver_at_s is None:
+            if verdict.dropped:
                 port.stats.drop(verdict.reason)
-            else:
-                port._enqueue(verdict.deliver_at_s, next(self._order), frame)
+            for deliver_at_s in verdict.times:  # a duplicate is queued on its own, at its own time
+                port._enqueue(deliver_at_s, next(self._order), frame)
 
     def decode(self, frame: bytes, key: bytes) -> Envelope:
         """`wire.decode`, verified once per frame for all receivers (the same bytes reach them all).

@@ -10,11 +10,12 @@ interface. In containers use the subnet broadcast (e.g. 172.18.255.255) as broad
 and bind "" (all interfaces) or that same address.
 
 Fault injection happens on the receiving side, per receiver, with the same FaultModel as the
-in-memory medium: each copy of a broadcast is dropped or delayed independently, as on a
-radio. A range-limited link is judged from the sender's position in the beacon itself, or
-for other messages from its last verified beacon (SwarmBus keeps `positions` current). A
-node ignores its own broadcasts (the kernel loops them back); a frame with its id but
-another epoch means a second process runs with the same id: rejected as "duplicate_id".
+in-memory medium: each copy of a broadcast is dropped, delayed or duplicated independently,
+as on a radio; delayed frames wait on their own timers, so jitter reorders them. A
+range-limited link is judged from the sender's position in the beacon itself, or for other
+messages from its last verified beacon (SwarmBus keeps `positions` current). A node ignores
+its own broadcasts (the kernel loops them back); a frame with its id but another epoch
+means a second process runs with the same id: rejected as "duplicate_id".
 """
 
 from __future__ import annotations
@@ -143,16 +144,10 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
                 {header.sender_id: sent_from}, self.positions
             )  # a beacon says where it was sent
         verdict = self.faults.decide(header.sender_id, self.node_id, header.round, now_s, positions)
-        if verdict.deliver_at_s is None:
+        if verdict.dropped:
             self.stats.drop(verdict.reason)
-        elif verdict.deliver_at_s <= now_s:
-            self._ready(data)
-        else:
-            wait_s = (verdict.deliver_at_s - now_s) / self._speedup
-            token = next(self._tokens)
-            self._timers[token] = asyncio.get_running_loop().call_later(
-                wait_s, self._ready_later, token, data
-            )
+        for deliver_at_s in verdict.times:  # a duplicate gets its own timer: it may overtake
+            self._deliver_at(data, deliver_at_s, now_s)
 
     def error_received(self, exc: Exception) -> None:
         log.warning("swarm bus socket error: %s", exc)
@@ -197,6 +192,16 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
                 "another node sends as id %d (epoch %d, ours %s)", self.node_id, epoch, self._own_epoch
             )
         self.stats.reject("duplicate_id")
+
+    def _deliver_at(self, data: bytes, deliver_at_s: float, now_s: float) -> None:
+        """Queue `data` now or when its delivery time comes; each copy has its own timer, so
+        frames leave in order of delivery time, not of arrival (jitter reorders them)."""
+        if deliver_at_s <= now_s:
+            self._ready(data)
+            return
+        wait_s = (deliver_at_s - now_s) / self._speedup
+        token = next(self._tokens)
+        self._timers[token] = asyncio.get_running_loop().call_later(wait_s, self._ready_later, token, data)
 
     def _ready_later(self, token: int, data: bytes) -> None:
         self._timers.pop(token, None)
