@@ -10,47 +10,32 @@ Start: on the catapult at home (not integrating, `in_air` False) unless
 `InitialState.airborne_alt_rel_m` is set, in which case it starts armed and flying, level and
 trimmed at `speed_mps`, in GUIDED holding its heading and altitude. Launch: arm, then
 `takeoff()` or `set_mode(TAKEOFF)` (or AUTO with a NAV_TAKEOFF item) re-initialises JSBSim at
-the catapult exit (3 m up, TKOFF_SPD, the initial heading) and climbs out.
+the catapult exit (3 m up, TKOFF_SPD, the initial heading) and climbs out. Those command rules
+live in `vehicle.autopilot.shell.AutopilotShell`, shared with the JSBSim-free stand-in
+`vehicle.kinematic.KinematicAircraft`; this class owns the JSBSim physics.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from pathlib import Path
 
-from vehicle.autopilot import mission as ms
 from vehicle.autopilot.core import SEV_INFO, SEV_WARNING, Autopilot
+from vehicle.autopilot.shell import CATAPULT_EXIT_HEIGHT_M, GROUND_CONTACT_M, MOTOR_POWER_W, AutopilotShell
 from vehicle.autopilot.types import NavInput
 from vehicle.fdm import M_PER_FT, Fdm
 from vehicle.geo import LocalFrame
-from vehicle.model import (
-    CommandResult,
-    Event,
-    Home,
-    InitialState,
-    MissionItem,
-    Mode,
-    NavStatus,
-    ParamStore,
-    VehicleState,
-)
+from vehicle.model import Home, InitialState, Mode, ParamStore, VehicleState
 from vehicle.params import Params
 from vehicle.properties import Prop
 
 OUTER_DIVIDER = 10  # outer loops at FDM_RATE_HZ / 10 = 10 Hz
-CATAPULT_EXIT_HEIGHT_M = 3.0
-# Centre of gravity this close to the ground (the skids are 0.2 m below it): the flight is over.
-GROUND_CONTACT_M = 0.5
-BATTERY_CAPACITY_WH = 1500.0
-BATTERY_FULL_V = 50.4  # 12S Li-ion
-BATTERY_EMPTY_V = 42.0
-MOTOR_POWER_W = 3000.0
 _EPS_S = 1e-9
 
 
-class Aircraft:
-    """A JSBSim uav25 flown by the project's autopilot (see module docstring)."""
+class Aircraft(AutopilotShell):
+    """A JSBSim uav25 flown by the project's autopilot (see module docstring); the command
+    rules are `AutopilotShell`'s."""
 
     def __init__(self, initial: InitialState, *, params_path: Path | None = None) -> None:
         if not (-85.0 <= initial.lat_deg <= 85.0 and -180.0 <= initial.lon_deg <= 180.0):
@@ -122,10 +107,7 @@ class Aircraft:
             initial.speed_mps,
         )
         self._begin_flight(trim.throttle)
-        self._armed = True
-        lo, hi = self.params.get("AIRSPEED_MIN"), self.params.get("AIRSPEED_MAX")
-        self.ap.speed_dem_mps = min(max(initial.speed_mps, lo), hi)
-        self.ap.hold_heading(self._read_nav(), Mode.GUIDED)
+        self._settle_airborne(initial.speed_mps)
 
     def _begin_flight(self, throttle: float) -> None:
         self._flying = True
@@ -149,11 +131,6 @@ class Aircraft:
         self._begin_flight(self.params.get("THR_MAX"))
         self.ap.begin_takeoff(self._read_nav(), alt_rel_m, auto_after)
         self.ap.say("Catapult launch")
-
-    @property
-    def sim_time_s(self) -> float:
-        """Simulated time reached by the last step (s)."""
-        return self._time_s
 
     def set_wind_ned(self, north_mps: float, east_mps: float, down_mps: float) -> None:
         """Steady wind (where the air goes, m/s NED), through JSBSim's atmosphere."""
@@ -224,15 +201,9 @@ class Aircraft:
 
     def _make_state(self) -> VehicleState:
         s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
-        used = self._energy_j / 3600.0 / BATTERY_CAPACITY_WH
-        s.battery_remaining = max(0.0, 1.0 - used)
-        s.battery_voltage_v = BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * s.battery_remaining
+        self._fill_battery(s, self._energy_j)
         if not self._flying:
-            s.lat_deg, s.lon_deg = self._ground_latlon
-            s.alt_msl_m = self.home.alt_msl_m
-            s.x_east_m, s.y_north_m = self.frame.to_local(s.lat_deg, s.lon_deg)
-            s.heading_deg = self.initial.heading_deg % 360.0
-            s.yaw_rad = math.radians(s.heading_deg)
+            self._fill_ground(s)
             return s
         nav = self._read_nav()
         s.lat_deg = self._n_lat.get_double_value()
@@ -252,100 +223,6 @@ class Aircraft:
         s.throttle = throttle
         s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
         return s
-
-    def nav_status(self) -> NavStatus:
-        return self.ap.nav_status()
-
-    def drain_events(self) -> list[Event]:
-        events = self.ap.events
-        self.ap.events = []
-        return events
-
-    # ------------------------------------------------------------------ commands
-    def arm(self, armed: bool, force: bool = False) -> CommandResult:
-        if armed:
-            if self._armed:
-                return CommandResult.ok()
-            if not self._flying and self.ap.mission.items == [] and self.ap.mode == Mode.AUTO:
-                return CommandResult.denied("AUTO with no mission")
-            self._armed = True
-            self.ap.say("Armed")
-            if not self._flying and self.ap.mode == Mode.TAKEOFF:
-                self._launch(self.params.get("TKOFF_ALT"), auto_after=False)
-            return CommandResult.ok()
-        if self._flying and not force:
-            return CommandResult.denied("in the air: disarming needs force")
-        self._armed = False
-        self.ap.say("Disarmed")
-        return CommandResult.ok()
-
-    def set_mode(self, mode: Mode) -> CommandResult:
-        try:
-            mode = Mode(mode)
-        except ValueError:
-            return CommandResult.denied(f"unknown mode {mode}")
-        if self._flying:
-            return self.ap.set_mode(mode, self._read_nav())
-        if mode == Mode.AUTO and not self.ap.mission.flyable:
-            return CommandResult.denied("AUTO needs a mission with at least one NAV item")
-        if mode == Mode.AUTO and self._armed:
-            first = self.ap.mission.current if self.ap.mission.current >= 1 else self.ap.mission.peek_nav(0)
-            if first is not None and self.ap.mission.items[first].command == ms.NAV_TAKEOFF:
-                self.ap.mission.current = first
-                self._launch(ms.alt_rel_m(self.ap.mission.items[first], self.home.alt_msl_m), auto_after=True)
-                self.ap.mode = Mode.AUTO
-                self.ap.apply_leading_do()
-                self.ap.say("Mode AUTO")
-                return CommandResult.ok()
-        self.ap.mode = mode
-        self.ap.say(f"Mode {mode.name}")
-        if mode == Mode.TAKEOFF and self._armed:
-            self._launch(self.params.get("TKOFF_ALT"), auto_after=False)
-        return CommandResult.ok()
-
-    def takeoff(self, alt_rel_m: float | None = None) -> CommandResult:
-        alt = self.params.get("TKOFF_ALT") if alt_rel_m is None or alt_rel_m <= 0.0 else float(alt_rel_m)
-        if not math.isfinite(alt) or alt > 5000.0:
-            return CommandResult.denied(f"takeoff altitude {alt_rel_m} m is not plausible")
-        if not self._armed:
-            return CommandResult.denied("arm first")
-        auto_after = self.ap.mode == Mode.AUTO and self.ap.mission.flyable
-        if self._flying:
-            self.ap.begin_takeoff(self._read_nav(), alt, auto_after)
-            return CommandResult.ok()
-        self._launch(alt, auto_after)
-        return CommandResult.ok()
-
-    def set_mission(self, items: Sequence[MissionItem]) -> CommandResult:
-        result = self.ap.set_mission(items, self._read_nav() if self._flying else NavInput())
-        if result.accepted:
-            self.ap.say(f"Mission of {len(items)} items received")
-        return result
-
-    def mission(self) -> list[MissionItem]:
-        return list(self.ap.mission.items)
-
-    @property
-    def mission_current(self) -> int:
-        return self.ap.mission.current
-
-    def set_mission_current(self, seq: int) -> CommandResult:
-        return self.ap.set_mission_current(int(seq), self._read_nav() if self._flying else NavInput())
-
-    def goto(self, lat_deg: float, lon_deg: float, alt_rel_m: float) -> CommandResult:
-        if not self._flying:
-            return CommandResult.denied("not flying: take off first")
-        if not (-90.0 <= lat_deg <= 90.0 and -180.0 <= lon_deg <= 180.0) or not math.isfinite(alt_rel_m):
-            return CommandResult.denied(f"goto target ({lat_deg}, {lon_deg}, {alt_rel_m}) is out of range")
-        if not 5.0 <= alt_rel_m <= 5000.0:
-            return CommandResult.denied(f"goto altitude {alt_rel_m:g} m outside [5, 5000]")
-        x, y = self.frame.to_local(lat_deg, lon_deg)
-        return self.ap.goto(x, y, alt_rel_m, self._read_nav())
-
-    def set_airspeed(self, airspeed_mps: float) -> CommandResult:
-        if not math.isfinite(airspeed_mps):
-            return CommandResult.denied("airspeed must be a number")
-        return self.ap.set_airspeed(float(airspeed_mps))
 
 
 __all__ = ["SEV_INFO", "Aircraft"]
