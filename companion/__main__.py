@@ -11,7 +11,8 @@ from collections.abc import Sequence
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
-from companion.live import LiveCompanion, SwarmClock, install_signal_handlers, with_live_timing
+from companion.live import LiveCompanion, install_signal_handlers, with_live_timing
+from companion.net.clock import SwarmClock
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics

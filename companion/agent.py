@@ -99,9 +99,8 @@ class CompanionAgent:
         self.seen_commands.add(cmd.command_id)
         try:
             order = order_of(cmd)
-        except CommandError as exc:
-            self._outbox.append(Ack(self.id, cmd.command_id))
-            self._report(cmd.command_id, "failed", 0, detail=str(exc))
+        except CommandError as exc:  # refused: the ground station fails the command with why
+            self._outbox.append(Ack(self.id, cmd.command_id, ok=False, detail=str(exc)[:200]))
             return
         self._outbox.append(Ack(self.id, cmd.command_id))
         t0 = order.issued_s + self.config.command_lead_s
@@ -384,6 +383,5 @@ class CompanionAgent:
         if metrics:
             self.status.metrics.update(metrics)
         progress_status = "accepted" if status == "" else status
-        self._outbox.append(Progress(self.id, command_id, progress_status, rounds, dict(self.status.metrics)))
-        if detail:
-            self._outbox.append(Ack(self.id, command_id, ok=False, detail=detail[:200]))
+        metrics = dict(self.status.metrics)
+        self._outbox.append(Progress(self.id, command_id, progress_status, rounds, metrics, detail[:200]))

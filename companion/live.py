@@ -14,13 +14,13 @@ import asyncio
 import contextlib
 import random
 import signal
-import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.net.bus import SwarmBus
+from companion.net.clock import SwarmClock
 from companion.net.commands import Faults
 from companion.net.faults import FaultModel
 from companion.net.messages import Progress
@@ -28,18 +28,6 @@ from companion.net.udp import UdpBusConfig
 
 TICK_S = 0.02  # wall seconds between agent steps
 RECONNECT_MAX_S = 2.0
-
-
-@dataclass(frozen=True, slots=True)
-class SwarmClock:
-    """Simulated swarm time: `speedup` times the wall clock, anchored at a shared epoch."""
-
-    epoch_s: float
-    speedup: float = 1.0
-    wall: Callable[[], float] = time.time
-
-    def __call__(self) -> float:
-        return self.epoch_s + (self.wall() - self.epoch_s) * self.speedup
 
 
 def with_live_timing(config: AgentConfig, speedup: float) -> AgentConfig:

@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--swarm-bus-port",
         type=int,
-        help="join the UDP swarm bus on this port (default: no bus, commands stay pending)",
+        help="join the UDP swarm bus on this port (default: no bus, commands fail as undelivered)",
     )
     parser.add_argument("--swarm-bus-broadcast", help="swarm bus broadcast address (default 127.255.255.255)")
     parser.add_argument("--speedup", type=float, help="swarm clock rate, simulated s per wall s (default 1)")

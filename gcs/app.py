@@ -1,7 +1,7 @@
 """The app factory: `create_app(settings)` wires store, fleet, MAVLink links, fan-out and routes.
 
 The lifespan owns every background task (one MAVLink link per aircraft, the telemetry
-broadcaster, the bus receiver, the timeline runner) in an asyncio.TaskGroup and cancels
+broadcaster, the bus receiver, the command runner) in an asyncio.TaskGroup and cancels
 them on shutdown, then closes the tlogs and the store. Nothing is global: two apps in one
 process share nothing.
 """
@@ -21,26 +21,28 @@ from fastapi.openapi.utils import get_openapi
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from companion.live import SwarmClock
 from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
+from companion.net.clock import SwarmClock
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR
 from gcs.autostart import autostart_scenario, run_autostart
 from gcs.bus_sink import BusSink
+from gcs.director import Timing
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink
 from gcs.middleware import BodyLimit, CountRequests
+from gcs.runner import CommandRunner
 from gcs.settings import GcsSettings, resolve_token
 from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
-from gcs.timeline import TimelineRunner
 from swarm.scenario import Scenario
 from swarm.tlog import RotatingTlog
 
 DB_NAME = "gcs.sqlite3"
+SWARM_WAIT_WALL_S = 120.0  # a started scenario fails when its swarm is not all heard by then
 
 
 def swarm_clock(settings: GcsSettings) -> SwarmClock:
@@ -48,13 +50,19 @@ def swarm_clock(settings: GcsSettings) -> SwarmClock:
     return SwarmClock(time.time() if settings.epoch is None else settings.epoch, settings.speedup)
 
 
-async def open_bus_sink(settings: GcsSettings, store: Store, clock: SwarmClock) -> BusSink:
+async def open_bus_sink(settings: GcsSettings, clock: SwarmClock) -> BusSink:
     """Join the swarm bus as node 255 on the swarm clock; MissingKeyError without a key."""
     key = resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
     assert settings.swarm_bus_port is not None
     config = UdpBusConfig(port=settings.swarm_bus_port, broadcast_addr=settings.swarm_bus_broadcast)
     bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config, clock=clock, speedup=clock.speedup)
-    return BusSink(bus, store, frozenset(a.id for a in settings.aircraft), clock=clock)
+    return BusSink(bus, clock=clock)
+
+
+def director_timing(speedup: float) -> Timing:
+    """The companions' schedule in swarm seconds; the wait for the swarm to be heard is in wall
+    seconds (processes start at wall speed), so it scales with the speedup."""
+    return Timing(swarm_timeout_s=SWARM_WAIT_WALL_S * speedup)
 
 
 def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:
@@ -90,7 +98,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         clock = swarm_clock(settings)
         try:
             wants_bus = sink is None and settings.swarm_bus_port
-            bus_sink = await open_bus_sink(settings, store, clock) if wants_bus else None
+            bus_sink = await open_bus_sink(settings, clock) if wants_bus else None
         except BaseException:
             store.close()
             raise
@@ -104,10 +112,9 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             http_requests=http_requests,
         )
         app.state.gcs = state
-        timeline = TimelineRunner(
-            state, clock, speedup=clock.speedup, command_timeout_s=settings.command_timeout_s
-        )
-        app.state.timeline = timeline
+        runner = CommandRunner(state, clock, director_timing(clock.speedup))
+        runner.recover()
+        app.state.runner = runner
         tlogs = [
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
             for a in settings.aircraft
@@ -120,12 +127,12 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             async with asyncio.TaskGroup() as group:
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
-                tasks.append(group.create_task(timeline.run()))
+                tasks.append(group.create_task(runner.run()))
                 if autostart is not None:
-                    app.state.autostart = group.create_task(run_autostart(state, timeline, autostart))
+                    app.state.autostart = group.create_task(run_autostart(state, runner, autostart))
                     tasks.append(app.state.autostart)
                 if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
-                    tasks.append(group.create_task(state.sink.run()))
+                    tasks.append(group.create_task(state.sink.run(runner.on_envelope)))
                 try:
                     yield
                 finally:

@@ -16,8 +16,8 @@ from pathlib import Path
 
 from fastapi.concurrency import run_in_threadpool
 
+from gcs.runner import CommandRunner
 from gcs.state import GcsState
-from gcs.timeline import TimelineRunner
 from swarm.scenario import Scenario, ScenarioError, default_scenario, load_scenario
 
 log = logging.getLogger(__name__)
@@ -43,7 +43,7 @@ def every_aircraft_has_fix(state: GcsState) -> bool:
     return all(t.state.lat is not None for t in state.fleet.aircraft.values())
 
 
-async def run_autostart(state: GcsState, timeline: TimelineRunner, scenario: Scenario) -> str:
+async def run_autostart(state: GcsState, runner: CommandRunner, scenario: Scenario) -> str:
     """Wait for a fix from every aircraft, then upload and start `scenario` unless it ran before;
     returns what it did ("started" or "started before")."""
     while not every_aircraft_has_fix(state):
@@ -54,6 +54,6 @@ async def run_autostart(state: GcsState, timeline: TimelineRunner, scenario: Sce
         return "started before"
     body = scenario.model_dump(mode="json")
     record = await run_in_threadpool(state.store.add_scenario, scenario.name, body)
-    command = await timeline.start_record(record)
+    command = await runner.start_record(record)
     log.info("autostart: scenario %r (%s) started, command %d", scenario.name, record.id, command.id)
     return "started"

@@ -66,7 +66,10 @@ class GcsSettings(BaseSettings):
     reconnect_max_s: float = Field(default=5.0, gt=0)
     tlog_max_bytes: int = Field(default=16 * 1024 * 1024, ge=4096, description="per tlog file")
     swarm_bus_port: int | None = Field(
-        default=None, ge=1, le=65535, description="UDP swarm bus port; None = no bus, commands stay pending"
+        default=None,
+        ge=1,
+        le=65535,
+        description="UDP swarm bus port; None = no bus, commands fail as undelivered",
     )
     swarm_bus_broadcast: str = "127.255.255.255"
     key_file: Path | None = Field(default=None, description="swarm key file; else SWARM_KEY")
@@ -81,9 +84,6 @@ class GcsSettings(BaseSettings):
     autostart: str | None = Field(
         default=None,
         description="scenario file to upload and start once every aircraft has a fix, or 'default'",
-    )
-    command_timeout_s: float = Field(
-        default=1800.0, gt=0, description="swarm seconds a timeline command may take before it is failed"
     )
 
     @field_validator("aircraft", mode="before")

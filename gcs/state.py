@@ -14,7 +14,6 @@ from typing import Annotated, Any
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
-from companion.net.commands import Setup
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.settings import GcsSettings
@@ -34,7 +33,6 @@ class GcsState:
     http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
-    setup: Setup | None = None  # what the companions plan with: the started scenario's, else their own
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.net.commands import TERMINAL_STATES
+
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS scenarios (
     id TEXT PRIMARY KEY,
@@ -37,9 +39,14 @@ CREATE TABLE IF NOT EXISTS commands (
     metrics TEXT NOT NULL DEFAULT '{}',
     scenario_id TEXT,
     created_unix_s REAL NOT NULL,
-    updated_unix_s REAL NOT NULL
+    updated_unix_s REAL NOT NULL,
+    reason TEXT NOT NULL DEFAULT '',
+    queued_behind INTEGER
 );
 """
+# Columns added since the first store format: a store written before them gains them at open.
+ADDED_COLUMNS = {"reason": "TEXT NOT NULL DEFAULT ''", "queued_behind": "INTEGER"}
+FINAL = tuple(sorted(TERMINAL_STATES))
 
 
 @dataclass(slots=True, frozen=True)
@@ -62,6 +69,8 @@ class CommandRecord:
     scenario_id: str | None
     created_unix_s: float
     updated_unix_s: float
+    reason: str = ""  # why it failed, was superseded or cancelled
+    queued_behind: int | None = None  # while queued: the command it waits for
 
 
 def new_id() -> str:
@@ -81,6 +90,10 @@ class Store:
         self._db.execute("PRAGMA journal_mode=WAL")
         self._db.execute("PRAGMA synchronous=NORMAL")
         self._db.executescript(SCHEMA)
+        present = {row[1] for row in self._db.execute("PRAGMA table_info(commands)")}
+        for name, declaration in ADDED_COLUMNS.items():
+            if name not in present:
+                self._db.execute(f"ALTER TABLE commands ADD COLUMN {name} {declaration}")
 
     def close(self) -> None:
         with self._lock:
@@ -132,17 +145,19 @@ class Store:
         return started
 
     # commands
-    def add_command(self, kind: str, body: dict[str, Any], scenario_id: str | None = None) -> CommandRecord:
-        """Store a new command as `pending`; its id is the integer the swarm bus carries."""
+    def add_command(
+        self, kind: str, body: dict[str, Any], scenario_id: str | None = None, status: str = "queued"
+    ) -> CommandRecord:
+        """Store a new command (`queued`); its id is the integer the swarm bus carries."""
         now = time.time()
         with self._lock:
             cursor = self._db.execute(
                 "INSERT INTO commands (kind, body, status, comm_rounds, metrics, scenario_id,"
-                " created_unix_s, updated_unix_s) VALUES (?, ?, 'pending', NULL, '{}', ?, ?, ?)",
-                (kind, json.dumps(body), scenario_id, now, now),
+                " created_unix_s, updated_unix_s) VALUES (?, ?, ?, NULL, '{}', ?, ?, ?)",
+                (kind, json.dumps(body), status, scenario_id, now, now),
             )
         assert cursor.lastrowid is not None
-        return CommandRecord(cursor.lastrowid, kind, body, "pending", None, {}, scenario_id, now, now)
+        return CommandRecord(cursor.lastrowid, kind, body, status, None, {}, scenario_id, now, now)
 
     def update_command(
         self,
@@ -150,21 +165,37 @@ class Store:
         status: str,
         comm_rounds: int | None = None,
         metrics: dict[str, Any] | None = None,
+        reason: str = "",
+        queued_behind: int | None = None,
     ) -> CommandRecord | None:
-        """Set a command's status (and, when given, its rounds and metrics)."""
+        """Set a command's status, reason and place in the queue (and, when given, rounds and metrics)."""
         with self._lock:
             self._db.execute(
                 "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds),"
-                " metrics = COALESCE(?, metrics), updated_unix_s = ? WHERE id = ?",
+                " metrics = COALESCE(?, metrics), reason = ?, queued_behind = ?, updated_unix_s = ?"
+                " WHERE id = ?",
                 (
                     status,
                     comm_rounds,
                     None if metrics is None else json.dumps(metrics),
+                    reason,
+                    queued_behind,
                     time.time(),
                     command_id,
                 ),
             )
         return self.get_command(command_id)
+
+    def fail_unfinished(self, reason: str) -> int:
+        """End every command not in a final state as `failed` with `reason`; how many there were."""
+        marks = ",".join("?" * len(FINAL))
+        with self._lock:
+            cursor = self._db.execute(
+                f"UPDATE commands SET status = 'failed', reason = ?, queued_behind = NULL, updated_unix_s = ?"
+                f" WHERE status NOT IN ({marks})",
+                (reason, time.time(), *FINAL),
+            )
+        return cursor.rowcount
 
     def get_command(self, command_id: int) -> CommandRecord | None:
         with self._lock:
@@ -194,4 +225,6 @@ def _command(row: sqlite3.Row) -> CommandRecord:
         scenario_id=row["scenario_id"],
         created_unix_s=row["created_unix_s"],
         updated_unix_s=row["updated_unix_s"],
+        reason=row["reason"],
+        queued_behind=row["queued_behind"],
     )

@@ -2,9 +2,11 @@
 
 Real vehicles (JSBSim + autopilot + MAVLink endpoint) and real companions exchange real
 encoded bytes: MAVLink frames over in-memory links, signed swarm-bus frames over the in-memory
-medium with the scenario's seeded faults. The runtime also plays the ground station: it sends
-the scenario's timeline commands on the bus, one after the other, and collects progress.
-Deterministic for a given scenario and seed (no wall clock enters the simulation).
+medium with the scenario's seeded faults. The runtime also plays the ground station with the
+ground station's own director (`gcs.director`): the scenario's timeline is its queue, every
+tick it folds the bus's progress and sends what is due, holding each formation `hold_s`
+before the next command while the formation error is measured. Deterministic for a given
+scenario and seed (no wall clock enters the simulation).
 """
 
 from __future__ import annotations
@@ -21,13 +23,14 @@ from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.net.bus import SwarmBus
-from companion.net.commands import Avoid, Drop, Formation, Order, TimelineEntry
+from companion.net.commands import Avoid, Drop, Formation, Order
 from companion.net.faults import FaultConfig, FaultModel
 from companion.net.memory import MemoryMedium
-from companion.net.messages import GCS_ID, Progress
+from companion.net.messages import GCS_ID, Ack, Beacon, Progress
 from companion.net.stats import BusStats
 from companion.plan_runs import formation_spec
 from companion.planning.types import Kinematics
+from gcs.director import Director, Timing, Tracked
 from swarm.metrics import formation_errors, mean_track_deg
 from swarm.scenario import Scenario
 from swarm.tlog import RotatingTlog
@@ -71,19 +74,29 @@ class Node:
 
 @dataclass(slots=True)
 class CommandRecord:
-    """One timeline command as the runtime (in the ground station's role) saw it."""
+    """One command as flown: the director's view of it and what the runtime measured."""
 
-    index: int
-    command: str
-    command_id: int
-    started_at_s: float
-    members: tuple[int, ...]
-    formation: Formation | None
-    status: str = "sent"
-    progress: dict[int, Progress] = field(default_factory=dict)
-    completed_at_s: float | None = None
+    tracked: Tracked
+    formation: Formation | None  # the formation flown once it is done (a drop: the last one)
     hold_errors_m: list[float] = field(default_factory=list)
     at_completion_m: list[float] = field(default_factory=list)
+
+    @property
+    def command(self) -> str:
+        return self.tracked.spec.command
+
+    @property
+    def members(self) -> tuple[int, ...]:
+        return tuple(sorted(self.tracked.members))
+
+    @property
+    def status(self) -> str:
+        return self.tracked.state
+
+    @property
+    def completed_at_s(self) -> float | None:
+        t = self.tracked
+        return t.ended_s if t.state in ("done", "failed") else None
 
 
 class LockstepRun:
@@ -100,6 +113,23 @@ class LockstepRun:
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
         self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
         self.now_s = 0.0
+        agent = self.nodes[0].agent.config
+        self.director = Director(
+            (n.id for n in self.nodes),
+            Timing(
+                command_lead_s=agent.command_lead_s,
+                plan_lead_s=agent.plan_lead_s,
+                round_period_s=agent.round_period_s,
+                max_rounds=agent.max_rounds,
+                settle_s=agent.settle_s,
+                dwell_s=options.hold_s,
+            ),
+        )
+        self.director.setup = scenario.setup()
+        timeline = [
+            (k + 1, c, c.at_s if isinstance(c, Drop) else 0.0) for k, c in enumerate(scenario.timeline)
+        ]
+        self.director.submit_timeline(timeline, 0.0, start_s=0.0)
         self.records: list[CommandRecord] = []
         self.samples: list[tuple[float, np.ndarray]] = []  # (time, n x 3 positions, NaN when gone)
         self.min_separation_m = float("inf")
@@ -155,9 +185,7 @@ class LockstepRun:
     # ------------------------------------------------------------------ loop
     def run(self, progress: Callable[[float, str], None] | None = None) -> None:
         opts = self.options
-        timeline = list(self.scenario.timeline)
-        next_index = 0
-        hold_until = 0.0
+        director = self.director
         tick = opts.tick_s
         step = 0
         while True:
@@ -167,32 +195,22 @@ class LockstepRun:
                 heapq.heappop(self._events)[2](self)
             self._step_swarm(t)
             self._collect_gcs(t)
-            active = self.records[-1] if self.records else None
-            if active is not None and active.status == "sent":
-                self._check_done(active, t)
-                if active.status != "sent":
-                    hold_until = t + opts.hold_s
+            last = self.records[-1] if self.records else None
+            done_s = last.completed_at_s if last is not None else None
             if (
-                active is not None
-                and active.completed_at_s is not None
-                and t <= hold_until
-                and step % round(1.0 / tick) == 0
+                last is not None
+                and done_s is not None
+                and t <= done_s + opts.hold_s
+                and step % round(1 / tick) == 0
             ):
-                active.hold_errors_m.extend(self._formation_errors(active))
-            idle = active is None or (active.status != "sent" and t >= hold_until)
-            if idle and next_index < len(timeline):
-                cmd = timeline[next_index]
-                if not isinstance(cmd, Drop) or t >= cmd.at_s:
-                    self._issue(next_index, cmd, t)
-                    next_index += 1
-            elif idle:
-                break
-            if t >= opts.max_time_s:
-                if active is not None and active.status == "sent":
-                    active.status = "timeout"
+                last.hold_errors_m.extend(self._formation_errors(last))
+            for order in director.step(t):
+                self._issue(order, t)
+            if (director.idle and t >= director.last_end_s + opts.hold_s) or t >= opts.max_time_s:
                 break
             if progress is not None and step % round(1.0 / tick) == 0:
-                progress(t, active.command if active else "")
+                active = director.commands[director.active] if director.active is not None else None
+                progress(t, active.spec.command if active is not None else "")
         for node in self.nodes:
             if node.tlog is not None:
                 node.tlog.close()
@@ -263,43 +281,44 @@ class LockstepRun:
                 self.violations.add((int(live[a]) + 1, int(o)))
 
     def _collect_gcs(self, t: float) -> None:
+        """The ground station's bus node: what arrived goes to the director, which folds it."""
+        director = self.director
         for env in self.gcs.receive(t):
             msg = env.message
             if isinstance(msg, Progress):
-                for rec in self.records:
-                    if rec.command_id == msg.command_id:
-                        rec.progress[msg.aircraft_id] = msg
+                director.on_progress(
+                    msg.aircraft_id, msg.command_id, msg.status, msg.comm_rounds, msg.metrics, t, msg.detail
+                )
+            elif isinstance(msg, Ack):
+                director.on_ack(msg.aircraft_id, msg.command_id, msg.ok, msg.detail, t)
+            elif isinstance(msg, Beacon):
+                director.on_beacon(msg.aircraft_id, env.sent_s)
+        for tracked in director.drain_changes():
+            rec = self._record(tracked.command_id)
+            if rec is not None and tracked.state == "done" and not rec.at_completion_m:
+                rec.at_completion_m = self._formation_errors(rec)
 
-    def _issue(self, index: int, cmd: TimelineEntry, t: float) -> None:
-        members = tuple(n.id for n in self.nodes if n.alive)
+    def _record(self, command_id: int) -> CommandRecord | None:
+        return next((r for r in self.records if r.tracked.command_id == command_id), None)
+
+    def _issue(self, order: Order, t: float) -> None:
+        """A command the director sends: the simulated world changes with it (a drop loses its
+        aircraft, an avoid's obstacles become the ones checked), then it goes on the bus."""
+        cmd = order.spec
         formation = cmd.final_formation
         if isinstance(cmd, Drop):
             for node in self.nodes:
                 if node.id in cmd.aircraft and node.alive:
                     node.alive = False
                     node.bus.close()
-            members = tuple(i for i in members if i not in cmd.aircraft)
             if formation is None and self.records:
                 formation = self.records[-1].formation
         if isinstance(cmd, Avoid):
             self.obstacles = np.array([[*o.center, o.radius_m] for o in cmd.obstacles]).reshape(-1, 3)
         else:
             self.obstacles = np.zeros((0, 3))
-        rec = CommandRecord(index, cmd.command, index + 1, t, members, formation)
-        self.records.append(rec)
-        order = Order(rec.command_id, cmd, t, members, self.scenario.setup())
+        self.records.append(CommandRecord(self.director.commands[order.command_id], formation))
         self.gcs.send(order.to_message(), t)
-
-    def _check_done(self, rec: CommandRecord, t: float) -> None:
-        alive = [i for i in rec.members if self.nodes[i - 1].alive]
-        statuses = [rec.progress[i].status if i in rec.progress else "" for i in alive]
-        if "failed" in statuses:
-            rec.status = "failed"
-            rec.completed_at_s = t
-        elif statuses and all(s == "done" for s in statuses):
-            rec.status = "done"
-            rec.completed_at_s = t
-            rec.at_completion_m = self._formation_errors(rec)
 
     def _formation_errors(self, rec: CommandRecord) -> list[float]:
         if rec.formation is None:

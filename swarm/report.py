@@ -32,12 +32,14 @@ def _finite_or_none(value: float) -> float | None:
 
 def command_report(rec: CommandRecord) -> dict[str, Any]:
     """One entry of report.json's "commands"."""
-    progress = [p for i, p in sorted(rec.progress.items()) if i in rec.members]
+    tracked = rec.tracked
+    progress = [p for i, p in sorted(tracked.reports.items()) if i in tracked.members]
     arrivals = [p.metrics["arrival_s"] for p in progress if "arrival_s" in p.metrics]
     planning = [p.metrics["planning_ms"] for p in progress if "planning_ms" in p.metrics]
     return {
         "command": rec.command,
         "status": rec.status,
+        "reason": tracked.reason or None,
         "comm_rounds": max((p.comm_rounds for p in progress), default=0),
         "planning_ms": _max(planning),
         "arrival_spread_s": float(max(arrivals) - min(arrivals)) if len(arrivals) >= 2 else None,
@@ -45,7 +47,7 @@ def command_report(rec: CommandRecord) -> dict[str, Any]:
         "formation_error_max_m": _max(rec.at_completion_m),
         "hold_formation_error_rms_m": _rms(rec.hold_errors_m),
         "hold_formation_error_max_m": _max(rec.hold_errors_m),
-        "started_at_s": rec.started_at_s,
+        "started_at_s": tracked.issued_s,
         "completed_at_s": rec.completed_at_s,
         "members": list(rec.members),
     }

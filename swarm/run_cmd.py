@@ -58,7 +58,7 @@ def run_scenario(
         task = bar.add_task(scenario.name, total=len(scenario.timeline), info="")
 
         def show(t_s: float, command: str) -> None:
-            done = sum(1 for r in run.records if r.status != "sent")
+            done = sum(1 for r in run.records if r.tracked.terminal)
             bar.update(task, completed=done, info=f"t = {t_s:7.1f} s  {command}")
 
         try:

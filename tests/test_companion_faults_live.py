@@ -16,7 +16,8 @@ from test_gcs_bus import free_udp_port
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
-from companion.live import LiveCompanion, SwarmClock
+from companion.live import LiveCompanion
+from companion.net.clock import SwarmClock
 from companion.net import Ack, Beacon, Command, Progress, SwarmBus, UdpBusConfig
 
 KEY = b"live-faults-test-key-0123456789"

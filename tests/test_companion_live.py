@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from companion.live import SwarmClock
+from companion.net.clock import SwarmClock
 from companion.net.bus import SwarmBus
 from companion.net.messages import Beacon, Command, Progress
 from companion.net.udp import UdpBusConfig

@@ -114,8 +114,10 @@ def test_mutating_routes_need_the_token(served: ServedApp) -> None:
     accepted = httpx.post(url, json=body, headers=AUTH)
     assert accepted.status_code == 202, accepted.text
     command = httpx.get(f"{served.url}/api/commands/{accepted.json()['id']}").json()
-    # no swarm bus is wired: the command is stored and stays pending, never faked as sent
-    assert command["status"] == "pending" and command["body"] == {
+    # no swarm bus is wired: the command is stored and fails as undelivered, never faked as sent
+    assert command["status"] == "failed"
+    assert command["reason"].startswith("not delivered: the ground station has no swarm bus")
+    assert command["body"] == {
         "formation": {"shape": "v", "spacing_m": 100.0, "half_angle_deg": 45.0, "assignment": "optimal"}
     }
 

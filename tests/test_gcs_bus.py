@@ -114,7 +114,7 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             too_big = await client.post("/api/commands/avoid", json=body)
             assert too_big.status_code == 202 and too_big.json()["status"] == "failed"
             stored = (await client.get(f"/api/commands/{too_big.json()['id']}")).json()
-            assert "cannot put command" in stored["metrics"]["error"]
+            assert "cannot put command" in stored["reason"]
 
     with ServedApp(create_app(settings, token=TOKEN)) as served:
         asyncio.run(scenario(served.url))

@@ -4,7 +4,8 @@ Three real `SwarmBus.udp` nodes stand in for companions (the live companions are
 tests/test_swarm_up.py): they beacon, and answer each Command with Progress when the test
 says so. The ground station runs at speedup 10 with an epoch 100 s in the past, so its swarm
 clock is 900 s ahead of the wall clock: a bus node on the wall clock would have every frame
-rejected (outside the 10 s window).
+rejected (outside the 10 s window). The director's rules themselves are tested on a fake
+clock in tests/test_director.py; tests/test_gcs_runner.py drives the runner on one.
 """
 
 from __future__ import annotations
@@ -20,12 +21,12 @@ import pytest
 from test_gcs_bus import free_udp_port
 from test_gcs_support import ServedApp, wait_until
 
-from companion.live import SwarmClock
 from companion.net import Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
+from companion.net.clock import SwarmClock
 from companion.net.commands import Faults, order_of
 from gcs.app import create_app
+from gcs.runner import timeline_entries
 from gcs.settings import AircraftEndpoint, GcsSettings
-from gcs.timeline import timeline_steps
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.scenario import load_scenario, parse_scenario
 
@@ -47,17 +48,17 @@ SCENARIO: dict[str, Any] = {
 
 
 @pytest.mark.parametrize("path", sorted(PAPER.glob("*.yaml")), ids=lambda p: p.stem)
-def test_timeline_steps_are_the_scenario_entries_after_its_faults(path: Path) -> None:
+def test_timeline_entries_are_the_scenario_entries_after_its_faults(path: Path) -> None:
     scenario = load_scenario(path)
-    steps = timeline_steps(scenario)
+    steps = timeline_entries(scenario)
     if (faults := scenario.network.fault_spec()) is not None:  # the lockstep medium's faults, first
-        first, *steps = steps
-        assert isinstance(first.spec, Faults)
-        changes = first.spec.changes()
+        (first, _), *steps = steps
+        assert isinstance(first, Faults)
+        changes = first.changes()
         assert FaultConfig.from_dict(changes) == LockstepRun(scenario, RunOptions()).medium.faults.config
         assert FaultConfig.from_dict(changes) == FaultConfig.from_dict(faults)
-    assert [s.spec for s in steps] == scenario.timeline
-    assert [s.at_s for s in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
+    assert [spec for spec, _ in steps] == scenario.timeline
+    assert [at for _, at in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
 
 
 class StandIns:
@@ -83,8 +84,9 @@ class StandIns:
 
     def report(self, ids: list[int], command_id: int, status: str) -> None:
         now = self.clock()
+        detail = "no route" if status == "failed" else ""
         for i in ids:
-            self.buses[i].send(Progress(i, command_id, status, 1, {"slot_error_m": float(i)}), now)
+            self.buses[i].send(Progress(i, command_id, status, 1, {"slot_error_m": float(i)}, detail), now)
 
     async def command(self, count: int, timeout_s: float = 10.0) -> Command:
         async with asyncio.timeout(timeout_s):
@@ -136,7 +138,7 @@ def test_start_plays_the_timeline_one_command_after_the_other(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     served, port, clock = served_timeline(tmp_path, monkeypatch)
-    expected = timeline_steps(parse_scenario(SCENARIO))
+    expected = timeline_entries(parse_scenario(SCENARIO))
 
     async def play(swarm: StandIns) -> None:
         async with httpx.AsyncClient(base_url=served.url, headers=AUTH) as client:
@@ -145,22 +147,25 @@ def test_start_plays_the_timeline_one_command_after_the_other(
             start_id = started["command_id"]
             await status_of(client, start_id, "executing")
             await asyncio.sleep(1.0)  # no beacons yet: the timeline must wait for the swarm
-            assert [c["kind"] for c in (await client.get("/api/commands")).json()] == ["start"]
+            listed = (await client.get("/api/commands")).json()
+            assert [(c["kind"], c["status"]) for c in listed][-1] == ("start", "executing")
+            assert {c["status"] for c in listed[:-1]} == {"queued"} and len(listed) == 1 + len(expected)
+            assert swarm.commands == []
             swarm.beaconing.set()
             ids = []
-            for k, step in enumerate(expected):
+            for k, (spec, at_s) in enumerate(expected):
                 command = await swarm.command(k + 1)
                 heard_s = swarm.commands[k][0]
                 order = order_of(command)
-                assert order.spec == step.spec
+                assert order.spec == spec
                 if k == 0:  # the assembly is planned with the scenario's launch, in id order
                     assert order.setup is not None and order.setup.launch is not None
                     assert order.setup.launch.order == [1, 2, 3]
                 ids.append(command.command_id)
                 record = (await client.get(f"/api/commands/{command.command_id}")).json()
-                assert record["scenario_id"] == scenario_id and record["kind"] == step.spec.command
-                if step.spec.command == "drop":
-                    assert heard_s - swarm.commands[0][0] >= step.at_s - 1.5  # heard within a 0.1 s poll
+                assert record["scenario_id"] == scenario_id and record["kind"] == spec.command
+                if spec.command == "drop":
+                    assert heard_s - swarm.commands[0][0] >= at_s - 1.5  # heard within a 0.1 s poll
                 members = [1, 2] if k >= 2 else [1, 2, 3]
                 swarm.report(members[:-1], command.command_id, "done")
                 await asyncio.sleep(0.5)  # one member still flying: nothing else may be sent
@@ -176,7 +181,9 @@ def test_start_plays_the_timeline_one_command_after_the_other(
         asyncio.run(with_stand_ins(port, clock, play))
 
 
-def test_a_failed_command_stops_the_timeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+def test_a_failed_command_fails_the_start_with_its_reason(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     served, port, clock = served_timeline(tmp_path, monkeypatch)
 
     async def play(swarm: StandIns) -> None:
@@ -186,11 +193,15 @@ def test_a_failed_command_stops_the_timeline(tmp_path: Path, monkeypatch: pytest
             start_id = (await client.post(f"/api/scenarios/{scenario_id}/start")).json()["command_id"]
             assemble = await swarm.command(1)
             swarm.report([2], assemble.command_id, "failed")
-            await status_of(client, assemble.command_id, "failed")
+            failed = await status_of(client, assemble.command_id, "failed")
+            assert failed["reason"] == "aircraft 2: no route"
+            switch = await swarm.command(2)  # the queue goes on: each command ends on its own
+            assert switch.kind == "switch"
+            for k in (2, 3, 4):
+                command = swarm.commands[k - 1][1] if k == 2 else await swarm.command(k, timeout_s=10.0)
+                swarm.report([1, 2] if k > 2 else [1, 2, 3], command.command_id, "done")
             start = await status_of(client, start_id, "failed")
-            assert "failed" in start["metrics"]["error"]
-            await asyncio.sleep(0.5)
-            assert len(swarm.commands) == 1
+            assert start["reason"] == f"command {assemble.command_id} (assemble): aircraft 2: no route"
 
     with served:
         asyncio.run(with_stand_ins(port, clock, play))
@@ -208,4 +219,6 @@ def test_a_timeline_still_playing_fails_when_the_ground_station_stops(
     again, _port, _clock = served_timeline(tmp_path, monkeypatch)
     with again:
         start = httpx.get(f"{again.url}/api/commands/{started['command_id']}").json()
-    assert (start["status"], start["metrics"]["error"]) == ("failed", "the ground station stopped")
+        first = httpx.get(f"{again.url}/api/commands/{started['command_id'] + 1}").json()  # its first entry
+    assert (start["status"], start["reason"]) == ("failed", "the ground station stopped")
+    assert (first["status"], first["reason"]) == ("failed", "the ground station stopped")

@@ -21,9 +21,8 @@ from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_fini
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import next_backoff_s
-from gcs.progress import ORDER, ProgressTracker
+from gcs.progress import ORDER, Report, summarise
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
-from gcs.sink import STATUSES, apply_progress
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from swarm.tlog import RotatingTlog
@@ -149,34 +148,64 @@ def test_store_persists_and_uses_wal(tmp_path: Path) -> None:
     assert store.journal_mode() == "wal"
     scenario = store.add_scenario("s", {"name": "s"})
     command = store.add_command("formation", {"formation": {"shape": "v"}}, scenario.id)
+    assert command.status == "queued"
     store.record_start(scenario.id, command.id)
-    assert apply_progress(store, command.id, "executing", 3, {"x": 1.0}) is not None
-    assert apply_progress(store, command.id, "done", 4, None) is not None
-    late = apply_progress(store, command.id, "executing", 9, None)  # final status sticks
-    assert late is not None and (late.status, late.comm_rounds) == ("done", 4)
-    with pytest.raises(ValueError, match="status must be one of"):
-        apply_progress(store, command.id, "bogus")
-    assert apply_progress(store, 999, "done") is None
+    assert store.update_command(command.id, "executing", 3, {"x": 1.0}) is not None
+    done = store.update_command(command.id, "done", 4, None)
+    assert done is not None and (done.status, done.comm_rounds, done.metrics) == ("done", 4, {"x": 1.0})
+    waiting = store.add_command("formation", {"formation": {"shape": "v"}})
+    store.update_command(waiting.id, "queued", queued_behind=command.id)
     store.close()
     again = Store(tmp_path / "db.sqlite3")
     record = again.get_command(command.id)
     assert record is not None and (record.status, record.metrics) == ("done", {"x": 1.0})
     stored = again.get_scenario(scenario.id)
     assert stored is not None and len(stored.started_unix_s) == 1
-    assert [c.id for c in again.list_commands()] == [command.id]
+    assert [c.id for c in again.list_commands()] == [waiting.id, command.id]
+    behind = again.get_command(waiting.id)
+    assert behind is not None and behind.queued_behind == command.id
+    assert again.fail_unfinished("ground station restarted") == 1  # the done one stays done
+    failed = again.get_command(waiting.id)
+    assert failed is not None and (failed.status, failed.reason, failed.queued_behind) == (
+        "failed", "ground station restarted", None,
+    )  # fmt: skip
     again.close()
 
 
+def test_a_store_of_the_first_format_gains_the_new_columns(tmp_path: Path) -> None:
+    import sqlite3
+
+    path = tmp_path / "old.sqlite3"
+    old = sqlite3.connect(path)
+    old.executescript(
+        "CREATE TABLE commands (id INTEGER PRIMARY KEY AUTOINCREMENT, kind TEXT NOT NULL, body TEXT NOT NULL,"
+        " status TEXT NOT NULL, comm_rounds INTEGER, metrics TEXT NOT NULL DEFAULT '{}', scenario_id TEXT,"
+        " created_unix_s REAL NOT NULL, updated_unix_s REAL NOT NULL);"
+        "INSERT INTO commands (kind, body, status, created_unix_s, updated_unix_s)"
+        " VALUES ('formation', '{}', 'executing', 1.0, 1.0);"
+    )
+    old.commit()
+    old.close()
+    store = Store(path)
+    assert store.fail_unfinished("ground station restarted") == 1
+    record = store.get_command(1)
+    assert record is not None and (record.status, record.reason) == ("failed", "ground station restarted")
+    store.close()
+
+
 def test_progress_folds_per_aircraft_reports() -> None:
-    tracker = ProgressTracker(frozenset({1, 2, 3}))
-    assert tracker.update(5, 1, "done", 4, {"err_m": 2.0}).status == "executing"  # 2 and 3 not heard
-    assert tracker.update(5, 2, "planning", 2, {"err_m": 5.0}).status == "planning"
-    tracker.update(5, 2, "done", 6, {"err_m": 1.0})
-    summary = tracker.update(5, 3, "done", 5, {})
+    expected = frozenset({1, 2, 3})
+    reports = {1: Report("done", 4, {"err_m": 2.0})}
+    assert summarise(reports, expected).status == "executing"  # 2 and 3 not heard
+    reports[2] = Report("planning", 2, {"err_m": 5.0})
+    assert summarise(reports, expected).status == "planning"
+    reports[2] = Report("done", 6, {"err_m": 1.0})
+    reports[3] = Report("done", 5, {})
+    summary = summarise(reports, expected)
     assert (summary.status, summary.comm_rounds, summary.metrics["err_m"]) == ("done", 6, 2.0)
     assert summary.metrics["reporting_aircraft"] == 3.0
-    assert tracker.update(6, 1, "failed", 1, {}).status == "failed"
-    assert tracker.update(6, 2, "done", 1, {}).status == "failed"
+    failed = summarise({1: Report("failed", 1, {}, "no route"), 2: Report("done")}, expected)
+    assert (failed.status, failed.reason) == ("failed", "aircraft 1: no route")
 
 
 def test_settings_and_aircraft_lists(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -206,12 +235,11 @@ def test_backoff_doubles_within_bounds() -> None:
     ("body", "entry"), [(FormationCommand, Switch), (AvoidCommand, Avoid), (DropCommand, Drop)]
 )
 def test_bodies_are_timeline_entries_without_command(body: type, entry: type) -> None:
-    assert set(body.model_fields) == set(entry.model_fields) - {"command"}
+    assert set(body.model_fields) - {"preempt"} == set(entry.model_fields) - {"command"}
 
 
 def test_progress_order_covers_the_bus_statuses() -> None:
     assert {*ORDER, "failed"} == PROGRESS_STATUSES
-    assert set(STATUSES) == PROGRESS_STATUSES | {"pending", "sent"}
 
 
 def test_non_finite_paths_are_named() -> None:

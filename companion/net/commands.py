@@ -22,10 +22,7 @@ from companion.net.messages import Command
 
 Point = tuple[float, float]
 Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
-ProgressStatus = Literal["accepted", "planning", "executing", "done", "failed"]
-CommandState = Literal[
-    "pending", "queued", "sent", "planning", "executing", "done", "failed", "superseded", "cancelled"
-]
+CommandState = Literal["queued", "sent", "planning", "executing", "done", "failed", "superseded", "cancelled"]
 TERMINAL_STATES: frozenset[str] = frozenset({"done", "failed", "superseded", "cancelled"})
 
 

@@ -112,7 +112,8 @@ class Ack:
 
 @dataclass(frozen=True, slots=True)
 class Progress:
-    """Progress of a command as one aircraft sees it; `status` ends in "done" or "failed".
+    """Progress of a command as one aircraft sees it; `status` ends in "done" or "failed"
+    (`detail` then says why).
 
     `metrics` holds named figures with units in the name: formation_error_rms_m,
     formation_error_max_m, arrival_spread_s, planning_ms, ...
@@ -124,6 +125,7 @@ class Progress:
     status: str
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
+    detail: str = ""  # why, when failed
 
     def __post_init__(self) -> None:
         _validate(self)

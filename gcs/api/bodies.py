@@ -42,7 +42,13 @@ class FiniteBody(BaseModel):
         return data
 
 
-class FormationCommand(FiniteBody):
+class Preemptable(FiniteBody):
+    preempt: bool = Field(
+        default=False, description="supersede the running command instead of queueing behind it"
+    )
+
+
+class FormationCommand(Preemptable):
     """Switch to a formation (the timeline's `switch` entry)."""
 
     formation: Formation
@@ -51,7 +57,7 @@ class FormationCommand(FiniteBody):
         return Switch(formation=self.formation)
 
 
-class AvoidCommand(FiniteBody):
+class AvoidCommand(Preemptable):
     """Cross an area with obstacles in sub-formations, then reform (`avoid`)."""
 
     area: Area
@@ -62,7 +68,7 @@ class AvoidCommand(FiniteBody):
         return Avoid(area=self.area, obstacles=self.obstacles, reform=self.reform)
 
 
-class DropCommand(FiniteBody):
+class DropCommand(Preemptable):
     """Aircraft lost (ids 1..254) at a scenario time; the rest re-plan (`drop`)."""
 
     aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)

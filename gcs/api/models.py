@@ -6,7 +6,9 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-CommandStatus = Literal["pending", "sent", "accepted", "planning", "executing", "done", "failed"]
+from companion.net.commands import CommandState
+
+CommandStatus = CommandState
 
 
 class ErrorOut(BaseModel):
@@ -49,12 +51,15 @@ class CommandAccepted(BaseModel):
     id: int = Field(description="command id; poll GET /api/commands/{id}")
     kind: str
     status: CommandStatus
+    queued_behind: int | None = Field(description="while queued: the command it waits for")
 
 
 class CommandOut(BaseModel):
     id: int
     kind: str
     status: CommandStatus
+    reason: str = Field(description="why it failed, was superseded or cancelled; empty otherwise")
+    queued_behind: int | None = Field(description="while queued: the command it waits for")
     comm_rounds: int | None = Field(description="planner communication rounds, once the swarm reports")
     metrics: dict[str, Any]
     body: dict[str, Any]

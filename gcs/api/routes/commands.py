@@ -1,4 +1,4 @@
-"""Command resource: formation, avoid, drop and fault-injection commands, and their status."""
+"""Command resource: formation, avoid, drop and fault-injection commands, their state, cancelling."""
 
 from __future__ import annotations
 
@@ -9,12 +9,13 @@ from fastapi.concurrency import run_in_threadpool
 
 from gcs.api.bodies import AvoidCommand, CommandBody, DropCommand, FaultsCommand, FormationCommand
 from gcs.api.models import CommandAccepted, CommandOut
-from gcs.api.routes.common import NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, submit_command
+from gcs.api.routes.common import CONFLICT, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, RunnerDep
 from gcs.auth import Authorized
-from gcs.state import GcsDep, GcsState
+from gcs.state import GcsDep
 
 router = APIRouter(prefix="/api/commands", tags=["commands"])
 MAX_COMMAND_ID = 2**32 - 1  # the swarm bus carries command ids as u32
+CommandId = Annotated[int, Path(ge=1, le=MAX_COMMAND_ID)]
 _POST: dict[str, Any] = {
     "status_code": status.HTTP_202_ACCEPTED,
     "dependencies": [Authorized],
@@ -22,23 +23,28 @@ _POST: dict[str, Any] = {
 }
 
 
-async def _accept(gcs: GcsState, kind: str, body: CommandBody, only_set: bool = False) -> CommandAccepted:
-    """Store and hand on; `only_set` stores just the fields the client gave (a partial change)."""
-    dumped = body.model_dump(mode="json", exclude_unset=only_set, exclude_none=not only_set)
-    record = await submit_command(gcs, kind, body.to_spec(), dumped)
-    return CommandAccepted(id=record.id, kind=record.kind, status=record.status)  # type: ignore[arg-type]
+async def _accept(runner: RunnerDep, kind: str, body: CommandBody) -> CommandAccepted:
+    """Store and queue; the stored body is what the client gave (a faults command: only those keys)."""
+    partial = isinstance(body, FaultsCommand)
+    dumped = body.model_dump(
+        mode="json", exclude_unset=partial, exclude_none=not partial, exclude={"preempt"}
+    )
+    preempt = bool(getattr(body, "preempt", False))
+    record = await runner.submit(kind, body.to_spec(), dumped, preempt=preempt)
+    return CommandAccepted.model_validate(record, from_attributes=True)
 
 
 @router.post("/formation", **_POST)
-async def formation(body: FormationCommand, gcs: GcsDep) -> CommandAccepted:
-    """Switch the swarm to a formation (the timeline's `switch` entry)."""
-    return await _accept(gcs, "formation", body)
+async def formation(body: FormationCommand, runner: RunnerDep) -> CommandAccepted:
+    """Switch the swarm to a formation (the timeline's `switch` entry); queued behind the running command
+    unless `preempt`."""
+    return await _accept(runner, "formation", body)
 
 
 @router.post("/avoid", **_POST)
-async def avoid(body: AvoidCommand, gcs: GcsDep) -> CommandAccepted:
+async def avoid(body: AvoidCommand, gcs: GcsDep, runner: RunnerDep) -> CommandAccepted:
     """Cross an obstacle field in sub-formations, then reform; the map shows the obstacles."""
-    accepted = await _accept(gcs, "avoid", body)
+    accepted = await _accept(runner, "avoid", body)
     gcs.overlay = {
         "area": body.area.model_dump(mode="json"),
         "obstacles": [o.model_dump(mode="json") for o in body.obstacles],
@@ -47,15 +53,16 @@ async def avoid(body: AvoidCommand, gcs: GcsDep) -> CommandAccepted:
 
 
 @router.post("/drop", **_POST)
-async def drop(body: DropCommand, gcs: GcsDep) -> CommandAccepted:
-    """Take aircraft out of the swarm (drop-out handling)."""
-    return await _accept(gcs, "drop", body)
+async def drop(body: DropCommand, runner: RunnerDep) -> CommandAccepted:
+    """Take aircraft out of the swarm (drop-out handling); `at_s` counts from the posting."""
+    return await _accept(runner, "drop", body)
 
 
 @router.post("/faults", **_POST)
-async def faults(body: FaultsCommand, gcs: GcsDep) -> CommandAccepted:
-    """Change the bus's fault injection (loss, delay, loss per round); keys not given stay as they are."""
-    return await _accept(gcs, "faults", body, only_set=True)
+async def faults(body: FaultsCommand, runner: RunnerDep) -> CommandAccepted:
+    """Change the bus's fault injection; keys not given stay as they are. Sent at once, it waits for
+    no other command."""
+    return await _accept(runner, "faults", body)
 
 
 @router.get("", summary="Recent commands, newest first")
@@ -65,8 +72,23 @@ async def list_commands(gcs: GcsDep) -> list[CommandOut]:
 
 
 @router.get("/{command_id:int}", responses=NOT_FOUND)
-async def get_command(command_id: Annotated[int, Path(ge=1, le=MAX_COMMAND_ID)], gcs: GcsDep) -> CommandOut:
+async def get_command(command_id: CommandId, gcs: GcsDep) -> CommandOut:
     record = await run_in_threadpool(gcs.store.get_command, command_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")
     return CommandOut.model_validate(record, from_attributes=True)
+
+
+@router.delete(
+    "/{command_id:int}", dependencies=[Authorized], responses={**UNAUTHORIZED, **NOT_FOUND, **CONFLICT}
+)
+async def cancel_command(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> CommandOut:
+    """Cancel a queued command (`cancelled`); one already sent cannot be (409)."""
+    record = await run_in_threadpool(gcs.store.get_command, command_id)
+    if record is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")
+    error = await runner.cancel(command_id)
+    if error is not None:
+        raise HTTPException(status.HTTP_409_CONFLICT, error)
+    cancelled = await run_in_threadpool(gcs.store.get_command, command_id)
+    return CommandOut.model_validate(cancelled, from_attributes=True)

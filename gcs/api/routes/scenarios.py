@@ -7,7 +7,7 @@ from fastapi.concurrency import run_in_threadpool
 from fastapi.exceptions import RequestValidationError
 
 from gcs.api.models import ScenarioCreated, ScenarioOut, ScenarioStarted, ScenarioSummary
-from gcs.api.routes.common import INVALID, NOT_FOUND, TOO_LARGE, UNAUTHORIZED
+from gcs.api.routes.common import INVALID, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, RunnerDep
 from gcs.auth import Authorized
 from gcs.scenario_input import ScenarioInputError, parse_scenario_bytes, validate_scenario
 from gcs.state import GcsDep
@@ -78,10 +78,12 @@ async def get_scenario(scenario_id: str, gcs: GcsDep) -> ScenarioOut:
     dependencies=[Authorized],
     responses={**UNAUTHORIZED, **NOT_FOUND, **TOO_LARGE},
 )
-async def start_scenario(scenario_id: str, request: Request, gcs: GcsDep) -> ScenarioStarted:
-    """Record the start, take the origin and obstacles for the map, run the timeline (`start` command)."""
+async def start_scenario(scenario_id: str, gcs: GcsDep, runner: RunnerDep) -> ScenarioStarted:
+    """Record the start, take the origin and obstacles for the map, queue the timeline (`start` command)."""
     record = await run_in_threadpool(gcs.store.get_scenario, scenario_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no scenario {scenario_id!r}")
-    command = await request.app.state.timeline.start_record(record)
-    return ScenarioStarted(scenario_id=record.id, command_id=command.id, status=command.status)
+    command = await runner.start_record(record)
+    return ScenarioStarted.model_validate(
+        {"scenario_id": record.id, "command_id": command.id, "status": command.status}
+    )

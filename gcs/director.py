@@ -1,0 +1,342 @@
+"""The director: the ground station's command queue and lifecycle, as a pure state machine.
+
+One ordered queue holds every command, a scenario's timeline entries and REST commands alike;
+one runs at a time. `submit` queues a command (`queued`, behind the one before it); `step(now_s)`
+sends the head of the queue once the running one has ended (and its `not_before_s` has come),
+folds what the members reported into the command's state and ends commands whose deadline has
+passed; `on_progress`/`on_ack`/`on_beacon` take what the bus brought. A command with
+`preempt` supersedes the running one (`superseded`); `cancel` takes a queued one out
+(`cancelled`). Every command reaches exactly one terminal state: done, failed (with a
+reason), superseded or cancelled, at the latest at its deadline, which the plan gives: the
+planned arrival the members report, plus settling and a margin.
+
+No I/O and no clock: the ground station (`gcs.runner`) and the lockstep runtime
+(`swarm.lockstep`) drive the same object, the first on the swarm clock and the bus, the second
+every simulated tick.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from companion.net.commands import TERMINAL_STATES, CommandSpec, CommandState, Drop, Faults, Order, Setup
+from gcs.progress import Report, summarise
+
+
+@dataclass(frozen=True, slots=True)
+class Timing:
+    """The companions' schedule (swarm seconds), from which deadlines follow."""
+
+    command_lead_s: float = 0.5  # round 0 starts this long after a command is issued
+    plan_lead_s: float = 4.0  # the planning instant, after round 0
+    round_period_s: float = 1.0
+    max_rounds: int = 6
+    settle_s: float = 10.0  # after arrival, before a member reports done
+    margin_s: float = 60.0  # added to every deadline
+    margin_share: float = 0.2  # and this share of the planned flight time
+    dwell_s: float = 0.0  # after a command ends, before the next is sent
+    swarm_settle_s: float = 1.0  # a timeline that waits for the swarm: this long after all are heard
+    swarm_timeout_s: float = 120.0  # and fails when they are not all heard this long after its start
+
+    def planning_deadline_s(self, issued_s: float) -> float:
+        """By when every member must have planned (reported executing) a command issued then."""
+        rounds = self.command_lead_s + self.plan_lead_s + (self.max_rounds + 2) * self.round_period_s
+        return issued_s + rounds + self.margin_s
+
+    def flight_deadline_s(self, issued_s: float, planned_arrival_s: float) -> float:
+        """By when a command whose latest planned arrival is `planned_arrival_s` must be done."""
+        flight_s = max(0.0, planned_arrival_s - issued_s)
+        return planned_arrival_s + self.settle_s + self.margin_s + self.margin_share * flight_s
+
+
+@dataclass(slots=True)
+class Tracked:
+    """One command as the director follows it."""
+
+    command_id: int
+    spec: CommandSpec
+    submitted_s: float
+    preempt: bool = False
+    not_before_s: float | None = None  # not sent before this swarm time
+    timeline: Timeline | None = None  # the scenario timeline it belongs to, if any
+    state: CommandState = "queued"
+    reason: str = ""
+    queued_behind: int | None = None  # the command it waits for, while queued
+    issued_s: float | None = None
+    members: frozenset[int] = frozenset()  # the aircraft it was sent to
+    expected: frozenset[int] = frozenset()  # the aircraft that must report done
+    reports: dict[int, Report] = field(default_factory=dict)
+    refusals: dict[int, str] = field(default_factory=dict)  # aircraft -> why it refused
+    comm_rounds: int = 0
+    metrics: dict[str, float] = field(default_factory=dict)
+    deadline_s: float | None = None
+    ended_s: float | None = None
+
+    @property
+    def terminal(self) -> bool:
+        return self.state in TERMINAL_STATES
+
+
+@dataclass(slots=True)
+class Timeline:
+    """A scenario's timeline: its entries' `at_s` count from `start_s`, given or set when it starts.
+
+    With `wait_for_swarm` it starts once every member has been heard on the bus since
+    `created_s` (and `Timing.swarm_settle_s` more, so the companions know each other too).
+    """
+
+    created_s: float
+    start_s: float | None = None
+    wait_for_swarm: bool = False
+    heard_all_s: float | None = None
+
+
+class Director:
+    """The command queue of one swarm (see the module docstring)."""
+
+    def __init__(self, members: Iterable[int], timing: Timing | None = None) -> None:
+        self.timing = timing or Timing()
+        self.members: set[int] = set(members)
+        self.setup: Setup | None = None  # what the companions plan with (the started scenario's)
+        self.commands: dict[int, Tracked] = {}
+        self.queue: list[int] = []  # waiting, in order
+        self.active: int | None = None  # sent and not ended (a formation command)
+        self.in_flight: set[int] = set()  # faults commands sent and not ended (they wait for nothing)
+        self.heard_s: dict[int, float] = {}  # aircraft -> latest beacon time
+        self.last_end_s = -math.inf
+        self._changed: list[int] = []
+
+    # ------------------------------------------------------------------ inputs
+    def submit(
+        self,
+        command_id: int,
+        spec: CommandSpec,
+        now_s: float,
+        *,
+        preempt: bool = False,
+        not_before_s: float | None = None,
+        timeline: Timeline | None = None,
+    ) -> Tracked:
+        """Queue a command (preempt: at the front, superseding the running one when it is sent)."""
+        if command_id in self.commands:
+            raise ValueError(f"command {command_id} was submitted before")
+        tracked = Tracked(command_id, spec, now_s, preempt, not_before_s, timeline)
+        self.commands[command_id] = tracked
+        if preempt:
+            self.queue.insert(0, command_id)
+        else:
+            self.queue.append(command_id)
+        self._requeue()
+        self._changed.append(command_id)
+        return tracked
+
+    def submit_timeline(
+        self,
+        entries: Iterable[tuple[int, CommandSpec, float]],
+        now_s: float,
+        *,
+        start_s: float | None = None,
+        wait_for_swarm: bool = False,
+    ) -> Timeline:
+        """Queue a timeline's (command id, command, at_s) entries in order; `at_s` counts from
+        `start_s`, or from when the timeline starts (see `Timeline`)."""
+        timeline = Timeline(now_s, start_s, wait_for_swarm)
+        for command_id, spec, at_s in entries:
+            self.submit(command_id, spec, now_s, not_before_s=at_s, timeline=timeline)
+        return timeline
+
+    def cancel(self, command_id: int, now_s: float, reason: str = "cancelled") -> str | None:
+        """Take a queued command out (`cancelled`); None when done, else why not."""
+        tracked = self.commands.get(command_id)
+        if tracked is None:
+            return f"no command {command_id}"
+        if tracked.state != "queued":
+            return f"command {command_id} is {tracked.state}: only a queued command can be cancelled"
+        self.queue.remove(command_id)
+        self._end(tracked, "cancelled", now_s, reason)
+        self._requeue()
+        return None
+
+    def on_beacon(self, aircraft_id: int, heard_s: float) -> None:
+        self.heard_s[aircraft_id] = max(heard_s, self.heard_s.get(aircraft_id, -math.inf))
+
+    def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
+        """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""
+        tracked = self.commands.get(command_id)
+        if tracked is None or tracked.terminal or ok:
+            return
+        tracked.refusals[aircraft_id] = detail or "refused"
+        self._fold(tracked, now_s)
+
+    def on_progress(
+        self,
+        aircraft_id: int,
+        command_id: int,
+        status: str,
+        comm_rounds: int,
+        metrics: dict[str, float],
+        now_s: float,
+        detail: str = "",
+    ) -> None:
+        """A member's progress on a command; folded into the command's state at once."""
+        tracked = self.commands.get(command_id)
+        if tracked is None or tracked.issued_s is None:
+            return
+        tracked.reports[aircraft_id] = Report(status, comm_rounds, dict(metrics), detail)
+        self._fold(tracked, now_s)
+
+    # ------------------------------------------------------------------ step
+    def step(self, now_s: float) -> list[Order]:
+        """Advance to now_s: end overdue commands, send what is due; returns the orders to send.
+
+        Formation commands go one at a time in queue order; a faults command goes as soon as it
+        is queued (it changes the network, not the formation, so it waits for nothing but the
+        start of its timeline)."""
+        for command_id in [*self.in_flight, *([self.active] if self.active is not None else [])]:
+            tracked = self.commands[command_id]
+            if tracked.deadline_s is not None and now_s > tracked.deadline_s:
+                self._end(tracked, "failed", now_s, self._overdue_reason(tracked))
+        if self.active is not None and self.queue and (head := self.commands[self.queue[0]]).preempt:
+            self._end(
+                self.commands[self.active], "superseded", now_s, f"superseded by command {head.command_id}"
+            )
+        out: list[Order] = []
+        blocked = self.active is not None or now_s < self.last_end_s + self.timing.dwell_s
+        for command_id in list(self.queue):
+            tracked = self.commands[command_id]
+            if tracked.timeline is not None and not self._started(tracked.timeline, now_s):
+                break  # nothing goes out before an earlier timeline has started
+            if now_s < self._not_before_s(tracked):
+                blocked = True
+                continue
+            if isinstance(tracked.spec, Faults):
+                out.append(self._send(tracked, now_s))
+            elif not blocked or (tracked.preempt and self.active is None):
+                out.append(self._send(tracked, now_s))
+                blocked = True
+            else:
+                blocked = True
+        return out
+
+    def fail(self, command_id: int, now_s: float, reason: str) -> None:
+        """End a command that cannot go on (e.g. it could not be delivered) as failed."""
+        tracked = self.commands[command_id]
+        if not tracked.terminal:
+            if command_id in self.queue:
+                self.queue.remove(command_id)
+            self._end(tracked, "failed", now_s, reason)
+
+    def supersede(self, command_ids: Iterable[int], now_s: float, reason: str) -> None:
+        """End these commands: a queued one is cancelled, a running one superseded (a newer start)."""
+        for command_id in command_ids:
+            tracked = self.commands[command_id]
+            if tracked.state == "queued":
+                self.queue.remove(command_id)
+                self._end(tracked, "cancelled", now_s, reason)
+            elif not tracked.terminal:
+                self._end(tracked, "superseded", now_s, reason)
+        self._requeue()
+
+    def drain_changes(self) -> list[Tracked]:
+        """The commands whose state, reports or figures changed since the last call, once each."""
+        ids, self._changed = dict.fromkeys(self._changed), []
+        return [self.commands[i] for i in ids]
+
+    @property
+    def idle(self) -> bool:
+        """Nothing running, in flight or queued."""
+        return self.active is None and not self.in_flight and not self.queue
+
+    # ------------------------------------------------------------------ internals
+    def _not_before_s(self, tracked: Tracked) -> float:
+        at = tracked.not_before_s
+        if at is None:
+            return -math.inf
+        start = tracked.timeline.start_s if tracked.timeline is not None else tracked.submitted_s
+        return -math.inf if start is None else start + at
+
+    def _started(self, timeline: Timeline, now_s: float) -> bool:
+        """Whether the timeline has started (starting it now if it may); fails it on a silent swarm."""
+        if timeline.start_s is not None:
+            return True
+        if timeline.wait_for_swarm:
+            silent = sorted(i for i in self.members if self.heard_s.get(i, -math.inf) < timeline.created_s)
+            if silent:
+                if now_s > timeline.created_s + self.timing.swarm_timeout_s:
+                    why = f"not started: aircraft {silent} not heard on the swarm bus"
+                    for command_id in [c for c in self.queue if self.commands[c].timeline is timeline]:
+                        self.fail(command_id, now_s, why)
+                return False
+            if timeline.heard_all_s is None:
+                timeline.heard_all_s = now_s
+            if now_s < timeline.heard_all_s + self.timing.swarm_settle_s:
+                return False
+        timeline.start_s = now_s
+        return True
+
+    def _send(self, tracked: Tracked, now_s: float) -> Order:
+        self.queue.remove(tracked.command_id)
+        if isinstance(tracked.spec, Drop):
+            self.members -= set(tracked.spec.aircraft)
+        tracked.state = "sent"
+        tracked.issued_s = now_s
+        tracked.members = frozenset(self.members)
+        tracked.expected = tracked.members
+        tracked.deadline_s = self.timing.planning_deadline_s(now_s)
+        if isinstance(tracked.spec, Faults):
+            self.in_flight.add(tracked.command_id)
+        else:
+            self.active = tracked.command_id
+        self._requeue()
+        self._changed.append(tracked.command_id)
+        return Order(tracked.command_id, tracked.spec, now_s, tuple(sorted(tracked.members)), self.setup)
+
+    def _fold(self, tracked: Tracked, now_s: float) -> None:
+        """Fold the reports into figures and (unless ended: a final state stays) the state."""
+        summary = summarise(tracked.reports, tracked.expected)
+        tracked.comm_rounds = summary.comm_rounds
+        tracked.metrics = summary.metrics
+        self._changed.append(tracked.command_id)
+        if tracked.terminal:
+            return
+        if tracked.refusals:
+            who, why = min(tracked.refusals.items())
+            self._end(tracked, "failed", now_s, f"aircraft {who} refused the command: {why}")
+        elif summary.status == "failed":
+            self._end(tracked, "failed", now_s, summary.reason)
+        elif summary.status == "done":
+            self._end(tracked, "done", now_s)
+        else:
+            tracked.state = "sent" if summary.status == "accepted" else summary.status  # type: ignore[assignment]
+            if "planned_arrival_s" in tracked.metrics and tracked.issued_s is not None:
+                arrival = tracked.metrics["planned_arrival_s"]
+                tracked.deadline_s = self.timing.flight_deadline_s(tracked.issued_s, arrival)
+
+    def _overdue_reason(self, tracked: Tracked) -> str:
+        missing = sorted(i for i in tracked.expected if tracked.reports.get(i, Report("")).status != "done")
+        phase = "planned" if tracked.state == "sent" else "done"
+        return f"deadline passed: aircraft {missing} not {phase} by t = {tracked.deadline_s:.1f} s"
+
+    def _end(self, tracked: Tracked, state: CommandState, now_s: float, reason: str = "") -> None:
+        tracked.state = state
+        tracked.reason = reason
+        tracked.ended_s = now_s
+        tracked.queued_behind = None
+        self._changed.append(tracked.command_id)
+        self.in_flight.discard(tracked.command_id)
+        if self.active == tracked.command_id:
+            self.active = None
+            self.last_end_s = now_s
+            self._requeue()
+
+    def _requeue(self) -> None:
+        """Each queued command waits for the one before it (the head for the running one)."""
+        before = self.active
+        for command_id in self.queue:
+            tracked = self.commands[command_id]
+            if tracked.queued_behind != before:
+                tracked.queued_behind = before
+                self._changed.append(command_id)
+            before = command_id
