@@ -45,13 +45,3 @@ def min_pair_distance(positions: FloatArray) -> float:
     dist = np.sqrt((d * d).sum(axis=2))
     iu = np.triu_indices(len(p), 1)
     return float(dist[iu].min())
-
-
-def obstacle_clearance(positions_xy: FloatArray, centers_xy: FloatArray, radii_m: FloatArray) -> float:
-    """Smallest distance from any point to any obstacle edge (negative: inside); inf if none."""
-    if len(centers_xy) == 0 or len(positions_xy) == 0:
-        return float("inf")
-    p = np.asarray(positions_xy, dtype=float)
-    c = np.asarray(centers_xy, dtype=float)
-    d = np.hypot(p[:, None, 0] - c[None, :, 0], p[:, None, 1] - c[None, :, 1]) - np.asarray(radii_m)[None, :]
-    return float(d.min())

@@ -19,7 +19,13 @@ from companion.planning.obstacles.channels import hull_channels, strip_channels
 from companion.planning.obstacles.clearance import flown_clearance_m, min_separation_m
 from companion.planning.obstacles.gates import build_gates
 from companion.planning.obstacles.model import Area, Circle, TravelFrame, make_scene
-from companion.planning.obstacles.paths import dogleg, drop_collinear, flyable_problems, offset_polyline
+from companion.planning.obstacles.paths import (
+    aligning_dogleg,
+    dogleg,
+    drop_collinear,
+    flyable_problems,
+    offset_polyline,
+)
 from companion.planning.obstacles.split import Option, split_by_capacity
 from companion.planning.types import Kinematics
 
@@ -123,6 +129,16 @@ def test_collinear_obstacles_make_through_gates() -> None:
 # --- channels ------------------------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("heading", [87.0, 89.99, 90.0, 90.01, 93.0])
+def test_an_edge_along_the_flight_stays_a_side_edge_when_the_heading_wobbles(heading: float) -> None:
+    """Table 3's hull edge y = 3000 runs along the flight: neither entry nor exit, also when
+    start-heading noise turns the travel frame by a few degrees (SIDE_EDGE_DEG)."""
+    gates = build_gates(scene_of(TABLE3, heading))
+    along = gate_between(gates, 1, 3)  # centres (4000, 3000) and (11000, 3000)
+    assert not gates.entry[along] and not gates.exit[along]
+    assert int(gates.entry.sum()) == 1 and int(gates.exit.sum()) == 2
+
+
 def test_table3_hull_channel_runs_entry_to_exit_through_gate_midpoints() -> None:
     sc = scene_of(TABLE3)
     gates = build_gates(sc)
@@ -195,6 +211,25 @@ def test_dogleg_is_flyable(dy: float) -> None:
     pts = np.vstack([start, turns, turns[-1] + [KIN.min_leg_m + 300, 0.0]])
     assert flyable_problems(pts, KIN) == []
     assert pts[-1, 1] == pytest.approx(dy)
+
+
+@pytest.mark.parametrize("off", [-15.0, -3.0, -0.01, 0.01, 3.0, 15.0])
+@pytest.mark.parametrize("dy", [-2500.0, -300.0, 0.0, 1e-4, 40.0, 599.0, 3000.0])
+def test_aligning_dogleg_leaves_along_the_start_heading_and_ends_on_the_lane(off: float, dy: float) -> None:
+    """A start heading off deg off the travel direction turns from its own heading, turns at
+    most beta_max, keeps d_s between turns, and ends heading +x exactly dy to the side."""
+    start = np.array([0.0, 0.0])
+    turns = aligning_dogleg(start, dy, off, KIN)
+    pts = np.vstack([start, turns, turns[-1] + [KIN.min_leg_m + 300, 0.0]])
+    assert flyable_problems(pts, KIN) == []
+    first = pts[1] - pts[0]
+    assert math.degrees(math.atan2(-first[1], first[0])) == pytest.approx(off, abs=1e-9)
+    assert pts[-1, 1] == pytest.approx(dy, abs=1e-9) and pts[-2, 1] == pytest.approx(dy, abs=1e-9)
+
+
+def test_aligning_dogleg_without_offset_is_the_dogleg() -> None:
+    for dy in (-300.0, 40.0, 3000.0):
+        assert aligning_dogleg(np.zeros(2), dy, 0.0, KIN) == pytest.approx(dogleg(np.zeros(2), dy, KIN))
 
 
 def test_drop_collinear_removes_flat_vertices() -> None:

@@ -126,3 +126,20 @@ def test_random_swarms_switch_into_any_shape_on_any_heading(n, seed, heading, sh
         assert route_violations(u.route, u.start, u.target, KIN) == []
         assert u.route.length_m == pytest.approx(plan.common_length_m, abs=1e-4)
         assert u.target.heading_deg == pytest.approx(heading % 360.0)
+
+
+def test_centidegree_heading_noise_keeps_the_noiseless_excursions() -> None:
+    """Headings 89.99 / 90.00 / 90.01 (MAVLink's centidegrees) are the noiseless switch: the
+    same slots, excursion sides and transit, and no conflicts; before, a 0.01-degree tilt made
+    one side cost a turn and near-equal needs picked sides by centimetres (layers, 1 m apart)."""
+    base = plan_formation(range(1, 13), _swarm("inverted_v"), FormationSpec("v"), KIN)
+    tilt = [90.0 + 0.01 * ((k % 3) - 1) for k in range(12)]
+    starts = [Pose(p.x_m, p.y_m, h) for p, h in zip(_swarm("inverted_v"), tilt, strict=True)]
+    plan = plan_formation(range(1, 13), starts, FormationSpec("v"), KIN)
+    assert plan.separation.conflicts == [] and plan.separation.min_m >= 50.0
+    assert [u.slot for u in plan.uavs] == [u.slot for u in base.uavs]
+    for u, b in zip(plan.uavs, base.uavs, strict=True):
+        assert route_violations(u.route, u.start, u.target, KIN) == []
+        assert u.route.meta["template"].split(" ")[1] == b.route.meta["template"].split(" ")[1]  # side
+        assert u.route.meta["turns"] == 4
+    assert plan.common_length_m == pytest.approx(base.common_length_m, abs=5.0)

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.planning.geometry import flown_length, turn_angles_deg
+from companion.planning.geometry import flown_length, signed_turns_deg, turn_angles_deg
 from companion.planning.routes import RouteInfeasible, plan_synchronised_routes, route_violations
 from companion.planning.types import Kinematics, Pose
 
@@ -101,3 +101,32 @@ def test_nearly_aligned_bearing_does_not_make_a_vanishing_turn() -> None:
     targets = [Pose(-1140.0, 0.0, 90.0), Pose(0.0, 0.0, 0.0)]
     plan = plan_synchronised_routes(starts, targets, KIN)
     _check(plan, starts, targets)
+
+
+@pytest.mark.parametrize("h", [89.99, 90.01, 87.0, 93.0])
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_a_start_heading_a_hair_off_keeps_the_preferred_side_in_four_turns(h: float, side: float) -> None:
+    """With h == g both excursion sides take four 90-degree turns; h = g +- 0.01 deg would make
+    one side turn 90.01 deg (two turns). The bent template turns exactly 90 deg onto a slightly
+    leaning excursion instead, so heading noise does not choose the side."""
+    starts = [Pose(0.0, 0.0, h)]
+    targets = [Pose(4000.0, 150.0, 90.0)]
+    plan = plan_synchronised_routes(starts, targets, KIN, sides=[side])
+    _check(plan, starts, targets)
+    route = plan.routes[0]
+    turns = signed_turns_deg(route.waypoints)
+    assert len(turns) == 4 and np.all(np.abs(turns) <= KIN.max_turn_deg + 1e-9)
+    assert np.sign(turns[0]) == side  # + = right: the first turn goes to the preferred side
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    starts=st.lists(st.builds(Pose, coord, coord, st.floats(84.0, 96.0)), min_size=1, max_size=5),
+    data=st.data(),
+)
+def test_starts_a_few_degrees_off_the_formation_heading(starts, data) -> None:
+    targets = data.draw(
+        st.lists(st.builds(Pose, coord, coord, st.just(90.0)), min_size=len(starts), max_size=len(starts))
+    )
+    sides = data.draw(st.lists(st.sampled_from([1.0, -1.0]), min_size=len(starts), max_size=len(starts)))
+    _check(plan_synchronised_routes(starts, targets, KIN, sides=sides), starts, targets)

@@ -26,12 +26,6 @@ def unit(heading_deg: float | FloatArray) -> FloatArray:
     return np.stack([np.sin(h), np.cos(h)], axis=-1)
 
 
-def heading_of(vec: FloatArray) -> FloatArray:
-    """Compass heading in degrees [0, 360) of vector(s) (x east, y north)."""
-    v = np.asarray(vec, dtype=float)
-    return np.round(np.degrees(np.arctan2(v[..., 0], v[..., 1])), 9) % 360.0
-
-
 def wrap_deg(angle_deg: float | FloatArray) -> FloatArray:
     """Wrap angle(s) to (-180, 180]."""
     a = np.asarray(angle_deg, dtype=float)

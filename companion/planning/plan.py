@@ -2,9 +2,11 @@
 
 plan_formation is the swarm-level composition of the pure parts, used by `swarm plan`, the
 ground station's preview and the tests: assign slots (optimal or index order), pick the forward
-distance D (the smallest that lets every UAV fly the forward route family), run the consensus
-rounds over the given link losses, plan equal-length routes to the agreed waypoints, and check
-separation along them, resolving conflicts with altitude layers. It reads no clock and no
+distance D (the smallest that lets every UAV fly the forward route family, moved ahead once if
+noisy start headings need room for their preferred routes), run the consensus rounds over the
+given link losses, plan equal-length routes to the agreed waypoints, and check separation
+along them, resolving conflicts with altitude layers. Starts may carry the noise a flying
+swarm reports (docs/planning.md, "Noisy starts"). It reads no clock and no
 network; the companion runs the same steps one UAV at a time.
 """
 
@@ -21,9 +23,13 @@ from companion.planning.assignment import assign_slots
 from companion.planning.consensus import Fill, simulate_consensus
 from companion.planning.formations import FormationSpec, formation_error, slot_positions
 from companion.planning.geometry import unit
-from companion.planning.routes import min_forward_m, plan_synchronised_routes
+from companion.planning.routes import STRAIGHT_AHEAD_M, min_forward_m, plan_synchronised_routes
 from companion.planning.separation import Separation, altitude_layers, route_separation
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
+
+# Starts this close together are one launch point (the reported positions of aircraft waiting
+# at one catapult scatter by the position noise, up to 20 m each).
+LAUNCH_POINT_M = 50.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,12 +89,17 @@ def adaptive_forward_m(
     """
     x = np.array([p.xy for p in starts])
     base = (x - slots_xy).mean(axis=0) + slots_xy
-    need = max(
+    needs = [
         min_forward_m(s, Pose(float(base[i, 0]), float(base[i, 1]), heading_deg), kin)
         for i, s in enumerate(starts)
-    )
+    ]
+    need = max(needs)
     if not math.isfinite(need):
-        raise ValueError("no forward distance lets every UAV reach its slot")
+        i = needs.index(need)
+        raise ValueError(
+            f"no forward distance lets UAV index {i} (heading {starts[i].heading_deg:.2f} deg) reach its "
+            f"slot on the formation heading {heading_deg:.2f} deg"
+        )
     return math.ceil(need / resolution_m - 1e-9) * resolution_m
 
 
@@ -126,17 +137,25 @@ def plan_formation(
     n = len(starts)
     if n == 0 or len(ids) != n:
         raise ValueError("need one id per start pose and at least one UAV")
+    for i, p in enumerate(starts):
+        if not (math.isfinite(p.x_m) and math.isfinite(p.y_m) and math.isfinite(p.heading_deg)):
+            raise ValueError(f"start {i} (id {ids[i]}) is not a finite pose: {p}")
+    if heading_deg is not None and not math.isfinite(heading_deg):
+        raise ValueError(f"heading_deg must be a finite compass heading, got {heading_deg!r}")
     heading = (
-        mean_heading_deg([p.heading_deg for p in starts]) if heading_deg is None else heading_deg % 360.0
+        mean_heading_deg([p.heading_deg for p in starts])
+        if heading_deg is None
+        else float(np.round(heading_deg, 9) % 360.0)  # -1e-15 is 0, not 360
     )
     rel = slot_positions(spec, n, np.zeros(2), heading)
     x = np.array([p.xy for p in starts])
     notes: list[str] = []
     off = np.zeros(n) if offsets_m is None else np.asarray(offsets_m, dtype=float)
+    variants: list[tuple[NDArray[np.int_], FloatArray, FloatArray | None]]  # slots, waypoints, sides
     if reference_xy is not None:
         slot_xy = rel + np.asarray(reference_xy, dtype=float).reshape(1, 2)
         orders = [assign_slots(x, slot_xy, assignment)]
-        if assignment == "optimal" and np.ptp(x, axis=0).max() < 1e-6:
+        if assignment == "optimal" and np.ptp(x, axis=0).max() < LAUNCH_POINT_M:
             orders += _launch_orders(rel, heading)  # one launch point: every order is as short
         variants = [(order, slot_xy[order], None) for order in orders]
         forward, rounds, err, fix = 0.0, 0, 0.0, "assignment"
@@ -162,16 +181,29 @@ def plan_formation(
         if run.rounds_to_tol is None:
             notes.append(f"consensus stopped after {max_rounds} rounds at {err:.2f} m formation error")
         wp = run.waypoints_xy[-1]
-        outward = np.sign((wp - wp.mean(axis=0)) @ unit(heading + 90.0))  # excursions outward
+        # excursions outward; a UAV about on the centre line (position noise) takes the right
+        lateral = (wp - wp.mean(axis=0)) @ unit(heading + 90.0)
+        outward: FloatArray = np.where(np.abs(lateral) < STRAIGHT_AHEAD_M, 0.0, np.sign(lateral))
         variants = [(slot_of, wp, outward), (slot_of, wp, None), (slot_of, wp, -outward)]
         fix = "excursion_sides"
     best = None
     first_conflicts = 0
-    for k, (order, wp, sides) in enumerate(variants):
+    k, moved = 0, reference_xy is not None  # an assembly point stays where it is
+    while k < len(variants):
+        order, wp, sides = variants[k]
         targets = [Pose(float(w[0]), float(w[1]), heading) for w in wp]
         sync = plan_synchronised_routes(
             starts, targets, kin, offsets_m, margin_m, sides=None if sides is None else sides.tolist()
         )
+        if not moved and sync.ahead_m > 0.0:
+            # start headings a little off the formation's: some UAV's preferred (bent) route needs
+            # more room ahead; move the formation forward once (and start over) rather than flip
+            # its excursion side
+            moved, shift = True, math.ceil(sync.ahead_m)
+            forward += shift
+            variants = [(o, w + shift * unit(heading), sd) for o, w, sd in variants]
+            best, first_conflicts, k = None, 0, 0
+            continue
         sep = route_separation(
             sync.routes, kin.turn_radius_m, kin.speed_mps, safe_distance_m, off / kin.speed_mps
         )
@@ -181,6 +213,7 @@ def plan_formation(
             best = (score, order, wp, targets, sync, sep, sides)
         if not sep.conflicts and reference_xy is None:
             break  # switch variants share targets, hence C: the first without conflicts is best
+        k += 1
     assert best is not None
     _, slot_of, waypoints, targets, sync, sep, chosen_sides = best
     layers = [0] * n

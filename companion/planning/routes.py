@@ -12,9 +12,16 @@ sequence the requirements are linear in the leg lengths l_j:
 
 The shortest feasible L is a two-equation linear programme solved exactly by enumerating its
 vertices (pairs of free legs); longer L adds equal length to the last legs on the two opposite
-excursion headings, which changes nothing else. The common length C is the longest need (with
-the committed offsets) plus a margin; each UAV then takes the template with the common number
-of turns where it can.
+excursion headings, which changes nothing else (templates.py). The common length C is the
+longest need (with the committed offsets) plus a margin; each UAV then takes the template with
+the common number of turns where it can.
+
+A swarm that has just flown a formation reports headings a few degrees (or centidegrees) off
+the formation heading and positions some metres off its slots. Where the noiseless case is a
+tie (both excursion sides as short, h == g), noise must not break it: a start heading just
+past a 90-degree excursion gets a bent template (same turn count, templates.py), options
+within d_s / 2 of the shortest go in preference order (transit on the formation heading,
+preferred side), and a target within STRAIGHT_AHEAD_M of straight ahead counts as ahead.
 The printed eq. 12-13 of the paper do not close and are not used (see docs/method.md).
 """
 
@@ -23,14 +30,32 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
-from itertools import combinations, pairwise
 
 import numpy as np
-from numpy.typing import NDArray
 
 from companion.planning.geometry import flown_length, signed_turns_deg, unit, wrap_deg
+from companion.planning.templates import (
+    BEND_MAX_DEG,
+    Template,
+    clear_template_cache,
+    shortest_legs,
+    snap,
+    spread_for,
+    template,
+    turn_count,
+    wrap1,
+)
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
+
+__all__ = [
+    "RouteInfeasible",
+    "SyncPlan",
+    "clear_template_cache",
+    "forward_route_exists",
+    "min_forward_m",
+    "plan_synchronised_routes",
+    "route_violations",
+]
 
 
 class RouteInfeasible(ValueError):
@@ -49,125 +74,14 @@ class SyncPlan:
     routes: list[Route]
     common_length_m: float
     needs_m: FloatArray = field(default_factory=lambda: np.zeros(0))
+    # how much farther ahead along their heading the targets (all on one heading) would have to be
+    # for every UAV to fly its preferred route (plan.py moves the formation that much forward)
+    ahead_m: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class _Template:
-    headings: FloatArray  # (m + 1,) compass heading of each leg
-    turns_deg: FloatArray  # (m,) unsigned turn at each corner
-    lower_m: FloatArray  # (m + 1,) shortest allowed leg
-    cut_m: float  # polyline length minus flown length
-    stretch: tuple[int, int]  # the two opposite excursion legs that absorb extra length
-    name: str
-    ux: tuple[float, ...] = ()  # unit vectors of the legs, as plain floats for the scalar LP
-    uy: tuple[float, ...] = ()
+STRAIGHT_AHEAD_M = 25.0  # lateral offset of a target still counted as straight ahead (position noise)
 
-    @property
-    def turn_count(self) -> int:
-        return len(self.turns_deg)
-
-
-def _wrap(a: float) -> float:
-    """wrap_deg for one float, without numpy (this runs many times per plan)."""
-    return 180.0 - (180.0 - a) % 360.0
-
-
-def _steps(a: float, b: float, max_turn_deg: float) -> int:
-    diff = _wrap(b - a)
-    return 0 if abs(diff) < 1e-9 else math.ceil(abs(diff) / max_turn_deg - 1e-9)
-
-
-def _chain(a: float, b: float, max_turn_deg: float) -> list[float]:
-    """Headings after a, ending at b, in equal steps of at most max_turn_deg (shorter way round)."""
-    diff = _wrap(b - a)
-    steps = _steps(a, b, max_turn_deg)
-    return [a + diff * (k + 1) / steps for k in range(steps)]
-
-
-def _keys(h: float, g: float, phi: float, side: float) -> list[float]:
-    return [h, phi + 90.0 * side, phi, phi - 90.0 * side, g]
-
-
-def _turn_count(h: float, g: float, phi: float, side: float, max_turn_deg: float) -> int:
-    return sum(_steps(a, b, max_turn_deg) for a, b in pairwise(_keys(h, g, phi, side)))
-
-
-@lru_cache(maxsize=64)
-def _pairs(legs: int) -> NDArray[np.int_]:
-    return np.array(list(combinations(range(legs), 2)))
-
-
-def _snap(angle: float, to: float) -> float:
-    """`to` if the two headings differ by less than the smallest turn we fly, else `angle`."""
-    return to if abs(_wrap(angle - to)) < 1e-3 else angle
-
-
-@lru_cache(maxsize=4096)
-def _template(h: float, g: float, phi: float, side: float, kin: Kinematics) -> _Template:
-    """The heading sequence of a (phi, side) route and its leg bounds; cached, since a swarm
-    shares headings and most transit candidates (templates are never mutated)."""
-    seq = [h]
-    marks: list[int] = []
-    for a, b in pairwise(_keys(h, g, phi, side)):
-        seq += _chain(a, b, kin.max_turn_deg)
-        marks.append(len(seq) - 1)
-    headings = [a % 360.0 for a in seq]
-    turns = [abs(_wrap(b - a)) for a, b in pairwise(headings)]
-    radius = kin.turn_radius_m
-    tangent = [radius * math.tan(math.radians(b) / 2.0) for b in turns]
-    lower = [max(kin.min_leg_m, a + b) for a, b in zip([0.0, *tangent], [*tangent, 0.0], strict=True)]
-    lower[0] = tangent[0] if tangent else 0.0
-    lower[-1] = tangent[-1] if tangent else 0.0
-    cut = sum(2.0 * t - radius * math.radians(b) for t, b in zip(tangent, turns, strict=True))
-    name = f"phi={phi % 360:.1f} side={side:+.0f}"
-    # extra length goes to the last legs on the two excursion headings: late in the route, so UAVs
-    # starting together (a launch) stay in trail on a common prefix and part in nested paths
-    out_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[0]])) < 1e-6)
-    back_leg = max(i for i, a in enumerate(headings) if abs(_wrap(a - headings[marks[2]])) < 1e-6)
-    ux = tuple(math.sin(math.radians(a)) for a in headings)
-    uy = tuple(math.cos(math.radians(a)) for a in headings)
-    arrays = np.array(headings), np.array(turns), np.array(lower)
-    return _Template(*arrays, cut, (out_leg, back_leg), name, ux, uy)
-
-
-def _shortest_legs(tpl: _Template, disp: FloatArray) -> FloatArray | None:
-    """Leg lengths of the shortest polyline with the template's headings and net displacement.
-
-    A two-equation LP in the excess x = legs - lower >= 0; its optimum is at a vertex with two
-    free legs, so every pair is solved (Cramer) and the feasible one with the least excess wins.
-    """
-    ux, uy = tpl.ux, tpl.uy
-    low = tpl.lower_m.tolist()
-    rx = float(disp[0]) - sum(a * b for a, b in zip(ux, low, strict=True))
-    ry = float(disp[1]) - sum(a * b for a, b in zip(uy, low, strict=True))
-    tol = 1e-9 * (1.0 + math.hypot(float(disp[0]), float(disp[1])))
-    best: tuple[float, int, int, float, float] | None = None
-    m = len(ux)
-    for j in range(m):
-        for k in range(j + 1, m):
-            det = ux[j] * uy[k] - uy[j] * ux[k]
-            if abs(det) <= 1e-9:
-                continue
-            xj = (rx * uy[k] - ry * ux[k]) / det
-            xk = (ux[j] * ry - uy[j] * rx) / det
-            if xj < -tol or xk < -tol:
-                continue
-            total = max(xj, 0.0) + max(xk, 0.0)
-            # the optimum is often a whole face (parallel legs); take its vertex with the latest free
-            # legs, so slack goes to the end of the route and UAVs keep their places while turning
-            if best is None or total < best[0] - 1e-6 * (1.0 + best[0]):
-                best = (total, j, k, xj, xk)
-            elif total <= best[0] + 1e-6 * (1.0 + best[0]) and (k, j) > (best[2], best[1]):
-                best = (min(total, best[0]), j, k, xj, xk)
-    if best is None:
-        return None
-    legs = tpl.lower_m.copy()
-    legs[best[1]] += max(best[3], 0.0)
-    legs[best[2]] += max(best[4], 0.0)
-    return legs
-
-
-_Spec = tuple[int, float, float, float, float]  # (turn count, h, g, phi, side)
+_Spec = tuple[int, float, float, float, float, bool]  # (turn count, h, g, phi, side, bent)
 
 
 def _candidates(
@@ -177,32 +91,44 @@ def _candidates(
 
     The first tier tries the formation heading, the start heading and the bearing to the target;
     `wide` adds 11 more transit headings 30 degrees apart for geometries the first tier misses.
+    Where a start heading just past a 90-degree excursion would cost a turn, the bent variant
+    (templates.py) comes first, so such noise does not choose the excursion side.
     """
     h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
     dx, dy = target.x_m - start.x_m, target.y_m - start.y_m
     bearing = math.degrees(math.atan2(dx, dy)) if math.hypot(dx, dy) > 1e-6 else g
     gr = math.radians(g)
     lateral = dx * math.cos(gr) - dy * math.sin(gr)  # to the right of the target heading
-    first = (1.0 if lateral >= 0 else -1.0) if side is None else (1.0 if side >= 0 else -1.0)
+    # a target about straight ahead (both sides are as short) excurses right, so that position
+    # noise does not pick the side
+    right = lateral >= -STRAIGHT_AHEAD_M
+    first = (1.0 if right else -1.0) if side is None else (1.0 if side >= 0 else -1.0)
     phis = [g + 30.0 * k for k in range(1, 12)] if wide else [g, h, bearing]
+    # bent variants only for a start nearly on the formation heading, transit on either heading
+    bendable = 0 if wide or abs(wrap1(h - g)) > BEND_MAX_DEG else 2
     out: list[_Spec] = []
     seen: set[tuple[float, float]] = set()
-    for phi_raw in phis:
+    for j, phi_raw in enumerate(phis):
         for sd in (first, -first):
-            phi = _snap(_snap(phi_raw, h - 90.0 * sd), g + 90.0 * sd)
+            phi = snap(snap(phi_raw, h - 90.0 * sd), g + 90.0 * sd)
             key = (round(phi % 360.0, 6), sd)
             if key not in seen:
                 seen.add(key)
-                out.append((_turn_count(h, g, phi, sd, kin.max_turn_deg), h, g, phi, sd))
+                turns = turn_count(h, g, phi, sd, kin.max_turn_deg)
+                bent = turn_count(h, g, phi, sd, kin.max_turn_deg, bent=True) if j < bendable else turns
+                if bent < turns:
+                    out.append((bent, h, g, phi, sd, True))
+                out.append((turns, h, g, phi, sd, False))
     order = sorted(range(len(out)), key=lambda i: (out[i][0], i))
     return [out[i] for i in order]
 
 
 @dataclass(slots=True)
 class _Option:
-    tpl: _Template
+    tpl: Template
     legs: FloatArray  # shortest polyline legs
     need_m: float  # shortest flown length
+    order: int = 0  # place in the candidate list (preference order)
 
 
 class _UavOptions:
@@ -223,16 +149,16 @@ class _UavOptions:
         self._solved.clear()
 
     def level(self, turns: int) -> list[_Option]:
-        """Feasible options with exactly `turns` turns, shortest need first."""
+        """Feasible options with exactly `turns` turns, the preferred one first (see _prefer)."""
         if turns not in self._solved:
             opts = []
-            for _, h, g, phi, sd in self._by_turns.get(turns, []):
-                tpl = _template(h, g, phi, sd, self._kin)
-                legs = _shortest_legs(tpl, self._disp)
+            for c, (_, h, g, phi, sd, bent) in enumerate(self._by_turns.get(turns, [])):
+                tpl = template(h, g, phi, sd, self._kin, bent)
+                legs = shortest_legs(tpl, self._disp)
                 if legs is not None:
-                    opts.append(_Option(tpl, legs, float(legs.sum()) - tpl.cut_m))
+                    opts.append(_Option(tpl, legs, float(legs.sum()) - tpl.cut_m, c))
             opts.sort(key=lambda o: round(o.need_m, 6))  # stable: ties keep the preferred side
-            self._solved[turns] = opts
+            self._solved[turns] = _prefer(opts, self._kin.min_leg_m / 2.0)
         return self._solved[turns]
 
     def fewest_turns(self) -> int | None:
@@ -242,25 +168,67 @@ class _UavOptions:
     def all_levels(self) -> list[int]:
         return sorted(self._by_turns)
 
+    def pick(self, first_level: int, budget_m: float) -> tuple[_Option, FloatArray] | None:
+        """The first option (first_level, then the others) that stretches to budget_m exactly."""
+        for k in [first_level] + [k for k in self.all_levels() if k != first_level]:
+            for o in self.level(k):
+                if o.need_m <= budget_m + 1e-9:
+                    add = spread_for(o.tpl, o.legs, budget_m - o.need_m)
+                    if add is not None:
+                        return o, add
+        return None
 
-def shortest_need_m(start: Pose, target: Pose, kin: Kinematics) -> float:
-    """Shortest flown length of a constraint-satisfying route (fewest turns); inf if none."""
-    opts = _UavOptions(start, target, kin)
-    k = opts.fewest_turns()
-    return math.inf if k is None else opts.level(k)[0].need_m
+    def ahead_m(self, turns: int, budget_m: float, chosen: _Option, target: Pose) -> float:
+        """Least distance the target (and the budget) must move ahead along the target heading for
+        the most preferred template of `turns` turns to fit and stretch; 0 if it is flown already
+        or moving ahead does not help (within d_s). A bent template needs the room: its excursion
+        legs lean forward, so lengthening them must shorten a leg along the formation heading."""
+        specs = self._by_turns.get(turns, [])
+        if not specs:
+            return 0.0
+        _, h, g, phi, sd, bent = specs[0]
+        tpl = template(h, g, phi, sd, self._kin, bent)
+        if chosen.tpl is tpl:
+            return 0.0
+        step = target.direction
+
+        def fits(x: float) -> bool:
+            legs = shortest_legs(tpl, self._disp + x * step)
+            if legs is None:
+                return False
+            spare = budget_m + x - (float(legs.sum()) - tpl.cut_m)
+            return spare >= -1e-9 and spread_for(tpl, legs, spare) is not None
+
+        lo, hi = 0.0, self._kin.min_leg_m
+        if fits(lo) or not fits(hi):
+            return 0.0
+        while hi - lo > 0.05:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+        return hi
 
 
-def _build(option: _Option, start: Pose, target: Pose, length_m: float, kin: Kinematics) -> Route:
+def _prefer(opts: list[_Option], tol_m: float) -> list[_Option]:
+    """Shortest first, except that the most preferred option (candidate order: transit on the
+    formation heading, preferred side) within tol_m of the shortest goes ahead: noise in the
+    start makes equally good options differ by centimetres to tens of metres, and that must
+    not choose the excursion side or the transit heading (neighbours would cross)."""
+    if len(opts) < 2:
+        return opts
+    head = opts[0]
+    near = [o for o in opts if o.need_m <= head.need_m + tol_m]
+    best = min(near, key=lambda o: o.order)
+    return [best, *(o for o in opts if o is not best)]
+
+
+def _build(option: _Option, add: FloatArray, start: Pose, target: Pose, extra_m: float) -> Route:
     tpl = option.tpl
-    extra = length_m - option.need_m
-    legs = option.legs.copy()
-    legs[tpl.stretch[0]] += extra / 2.0
-    legs[tpl.stretch[1]] += extra / 2.0
+    legs = option.legs + add
     steps = legs[:, None] * unit(tpl.headings)
     wps = np.vstack([start.xy, start.xy + np.cumsum(steps, axis=0)])
     wps[-1] = target.xy
     flown = float(legs.sum()) - tpl.cut_m  # legs respect their bounds by construction (the LP)
-    meta: dict[str, object] = {"turns": tpl.turn_count, "template": tpl.name, "extra_m": float(extra)}
+    meta: dict[str, object] = {"turns": tpl.turn_count, "template": tpl.name, "extra_m": float(extra_m)}
     return Route(waypoints=wps, length_m=flown, meta=meta)
 
 
@@ -293,28 +261,39 @@ def plan_synchronised_routes(
     pref = [None] * n if sides is None else list(sides)
     if len(pref) != n:
         raise ValueError(f"sides must have {n} entries")
+    for i, p in enumerate([*starts, *targets]):
+        if not np.all(np.isfinite([p.x_m, p.y_m, p.heading_deg])):
+            raise ValueError(f"{'start' if i < n else 'target'} {i % n} is not a finite pose: {p}")
     options = [_UavOptions(s, t, kin, pref[i]) for i, (s, t) in enumerate(zip(starts, targets, strict=True))]
     fewest = [o.fewest_turns() for o in options]
     for i, k in enumerate(fewest):
         if k is None:
-            raise RouteInfeasible(i, "no route with turns <= max_turn_deg and legs >= d_s reaches the target")
+            dist = float(np.hypot(*(targets[i].xy - starts[i].xy)))
+            raise RouteInfeasible(
+                i,
+                f"no route with turns <= {kin.max_turn_deg:g} deg and legs >= d_s {kin.min_leg_m:.0f} m "
+                f"reaches the target {dist:.0f} m away (heading {starts[i].heading_deg:.2f} -> "
+                f"{targets[i].heading_deg:.2f} deg)",
+            )
     levels = [int(k) for k in fewest if k is not None]
     needs = np.array([o.level(k)[0].need_m for o, k in zip(options, levels, strict=True)])
     common = float(np.max(needs + off)) + margin
     common_turns = max(levels)
     routes = []
+    ahead = 0.0
     for i, opts in enumerate(options):
         budget = common - off[i]
-        order = [common_turns] + [k for k in opts.all_levels() if k != common_turns]
-        fits = next(([o] for k in order for o in opts.level(k) if o.need_m <= budget + 1e-9), [])
-        if not fits:
+        picked = opts.pick(common_turns, budget)
+        if picked is None:
             raise RouteInfeasible(
                 i, f"needs {needs[i]:.1f} m but only {budget:.1f} m is left after its offset"
             )
-        route = _build(fits[0], starts[i], targets[i], budget, kin)
+        option, add = picked
+        ahead = max(ahead, opts.ahead_m(common_turns, budget, option, targets[i]))
+        route = _build(option, add, starts[i], targets[i], budget - option.need_m)
         route.meta["offset_m"] = float(off[i])
         routes.append(route)
-    return SyncPlan(routes, common, needs)
+    return SyncPlan(routes, common, needs, ahead)
 
 
 def route_violations(
@@ -351,8 +330,8 @@ def forward_route_exists(start: Pose, target: Pose, kin: Kinematics) -> bool:
     h, g = start.heading_deg % 360.0, target.heading_deg % 360.0
     disp = target.xy - start.xy
     for side in (1.0, -1.0):
-        phi = _snap(_snap(g, h - 90.0 * side), g + 90.0 * side)
-        if _shortest_legs(_template(h, g, phi, side, kin), disp) is not None:
+        phi = snap(snap(g, h - 90.0 * side), g + 90.0 * side)
+        if shortest_legs(template(h, g, phi, side, kin), disp) is not None:
             return True
     return False
 
@@ -368,9 +347,9 @@ def min_forward_m(start: Pose, target: Pose, kin: Kinematics) -> float:
     gx, gy = math.sin(math.radians(g)), math.cos(math.radians(g))
     best = math.inf
     for side in (1.0, -1.0):
-        phi = _snap(_snap(g, h - 90.0 * side), g + 90.0 * side)
-        tpl = _template(h, g, phi, side, kin)
-        if _shortest_legs(tpl, disp) is not None:
+        phi = snap(snap(g, h - 90.0 * side), g + 90.0 * side)
+        tpl = template(h, g, phi, side, kin)
+        if shortest_legs(tpl, disp) is not None:
             return 0.0
         u = unit(tpl.headings)
         r = disp - u.T @ tpl.lower_m
@@ -383,8 +362,3 @@ def min_forward_m(start: Pose, target: Pose, kin: Kinematics) -> float:
             if x >= -1e-9 and d >= -1e-9:
                 best = min(best, max(d, 0.0))
     return best
-
-
-def clear_template_cache() -> None:
-    """Forget cached route templates (benchmarks time planning without the cache's help)."""
-    _template.cache_clear()

@@ -20,11 +20,6 @@ _HALF_PI = 0.5 * math.pi
 _MIN_GROUNDSPEED_MPS = 5.0
 
 
-def l1_distance_m(groundspeed_mps: float, period_s: float, damping: float) -> float:
-    """ArduPlane's L1 distance: how far ahead on the path the guidance aims."""
-    return max(groundspeed_mps, _MIN_GROUNDSPEED_MPS) * period_s * damping / math.pi
-
-
 def line(
     x_m: float,
     y_m: float,

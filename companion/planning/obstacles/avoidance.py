@@ -1,6 +1,7 @@
 """Formation obstacle avoidance (paper section 4, Algorithms 1-3): the `avoid` command's plan.
 
-plan_avoidance takes the swarm's start poses (on a common heading, upstream of the area), the
+plan_avoidance takes the swarm's start poses (headings within HEADING_TOL_DEG of their circular
+mean, the travel direction; upstream of the area), the
 rectangular area, its circular obstacles and the formation to re-form after it. It finds the
 channels through the obstacles (Delaunay gates, hull entries and exits, A*), the bands along
 the side walls, splits the swarm by channel capacity (eq. 15-16), sends the excess around the
@@ -34,7 +35,11 @@ from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
 __all__ = ["AvoidanceInfeasible", "AvoidancePlan", "SubFormation", "plan_avoidance"]
 
-_HEADING_TOL_DEG = 1e-3
+# A start may head this far off the swarm's mean heading (see docs/obstacles.md): 5x the few
+# degrees a swarm flying straight reports, while a UAV still turning (say in an excursion) is
+# refused; the initial turn back onto the travel direction then leaves >= 75 of the 90 deg
+# maximum turn for the dogleg onto the lane.
+HEADING_TOL_DEG = 15.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,15 +77,54 @@ def _check_inputs(starts: Sequence[Pose], kin: Kinematics, spacing_m: float, saf
         raise ValueError(f"spacing_m must be positive, got {spacing_m!r}")
     if not (math.isfinite(safety_m) and safety_m > 0):
         raise ValueError(f"safety_m must be positive, got {safety_m!r}")
-    heading = travel_heading_deg(starts)
     for i, p in enumerate(starts):
-        off = abs((p.heading_deg - heading + 180.0) % 360.0 - 180.0)
-        if off > _HEADING_TOL_DEG:
-            raise ValueError(
-                f"start {i} heads {p.heading_deg} deg, the swarm {heading:.3f} deg: avoidance plans "
-                "from a swarm on a common heading (fly a formation command first)"
-            )
+        if not (math.isfinite(p.x_m) and math.isfinite(p.y_m) and math.isfinite(p.heading_deg)):
+            raise ValueError(f"start {i} is not a finite pose: {p}")
+    heading = travel_heading_deg(starts)
+    tol = min(HEADING_TOL_DEG, kin.max_turn_deg / 2.0)
+    offsets = heading_offsets_deg(starts, heading)
+    worst = int(np.argmax(np.abs(offsets)))
+    if abs(offsets[worst]) > tol:
+        raise ValueError(
+            f"start {worst} heads {starts[worst].heading_deg:.2f} deg, {abs(offsets[worst]):.2f} deg off "
+            f"the swarm's mean heading {heading:.2f} deg (at most {tol:g} deg): avoidance plans from a "
+            "swarm on a common heading; fly a formation command first"
+        )
     return heading
+
+
+def _check_room(starts: Sequence[Pose], obstacles: Sequence[Circle], safety_m: float) -> None:
+    """Starts already closer than the safety distance to each other or to an obstacle have no safe plan."""
+    xy = np.array([p.xy for p in starts], dtype=float)
+    if len(xy) > 1:
+        d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+        d[np.diag_indices(len(xy))] = np.inf
+        i, j = np.unravel_index(int(np.argmin(d)), d.shape)
+        if d[i, j] < safety_m:
+            raise ValueError(
+                f"starts {min(i, j)} and {max(i, j)} are {d[i, j]:.1f} m apart, closer than the safety "
+                f"distance {safety_m:g} m"
+            )
+    circ = circles_array(obstacles)
+    if len(circ):
+        gap = (
+            np.hypot(xy[:, None, 0] - circ[None, :, 0], xy[:, None, 1] - circ[None, :, 1]) - circ[None, :, 2]
+        )
+        i, k = np.unravel_index(int(np.argmin(gap)), gap.shape)
+        if gap[i, k] < safety_m:
+            where = (
+                f"inside obstacle {k}"
+                if gap[i, k] < 0
+                else f"{gap[i, k]:.1f} m from the edge of obstacle {k}, closer than the safety "
+                f"distance {safety_m:g} m"
+            )
+            raise AvoidanceInfeasible(f"start {i} is {where}")
+
+
+def heading_offsets_deg(starts: Sequence[Pose], heading_deg: float) -> FloatArray:
+    """Each start's heading minus the travel heading, wrapped to (-180, 180] (+ = right of travel)."""
+    h = np.array([p.heading_deg for p in starts], dtype=float)
+    return np.asarray(180.0 - (180.0 - (h - heading_deg)) % 360.0, dtype=float)
 
 
 def plan_avoidance(
@@ -97,8 +141,9 @@ def plan_avoidance(
 ) -> AvoidancePlan:
     """Plan the swarm through (and around) the obstacle area and back into `reform`.
 
-    starts: one pose per UAV, all on the same heading (the direction of travel), upstream of
-    the area. spacing_m: d, the lateral interval of UAVs in a channel (eq. 15). safety_m:
+    starts: one pose per UAV, upstream of the area, headings within HEADING_TOL_DEG (or half the
+    max turn) of their circular mean, the direction of travel; each route's first leg leaves along
+    its own start heading. spacing_m: d, the lateral interval of UAVs in a channel (eq. 15). safety_m:
     d_safe, the least distance from any obstacle edge and between UAVs. omega: eq. 15's
     scale in (0, 1]. step_m: half the sampling step of the separation checks. Raises ValueError for
     bad input and AvoidanceInfeasible when not even flying around the area is safe. Every
@@ -108,10 +153,15 @@ def plan_avoidance(
     frame = TravelFrame(heading)
     scene = make_scene(area, obstacles, frame, safety_m)
     xy = frame.to_travel(np.array([p.xy for p in starts], dtype=float))
-    if np.any(xy[:, 0] >= scene.x_min_m):
-        raise ValueError("every start must be upstream of the area (before its entry edge)")
+    past = int(np.argmax(xy[:, 0]))
+    if xy[past, 0] >= scene.x_min_m:
+        raise ValueError(
+            f"start {past} is {xy[past, 0] - scene.x_min_m:.0f} m past the area's upstream edge "
+            f"(along the swarm's heading {heading:.2f} deg): every start must be upstream of the area"
+        )
+    _check_room(starts, obstacles, safety_m)
     params = Params(spacing_m, safety_m, omega, step_m)
-    crossing = plan_crossing(xy, scene, kin, params)
+    crossing = plan_crossing(xy, scene, kin, params, headings_deg=heading_offsets_deg(starts, heading))
     circles = circles_array(obstacles)
     ref_y = float(np.mean(xy[:, 1]))
     routes, common, sep, offsets, notes = reform_after_crossing(

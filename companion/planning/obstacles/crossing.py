@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from companion.planning.obstacles.channels import Channel, hull_channels, strip_channels
-from companion.planning.obstacles.clearance import close_pairs
+from companion.planning.obstacles.clearance import close_pairs, flown_clearance_m
 from companion.planning.obstacles.gates import build_gates
 from companion.planning.obstacles.model import Scene
 from companion.planning.obstacles.split import Option, split_by_capacity
@@ -84,9 +84,12 @@ def _slot(ch: Channel | None, side: int, scene: Scene, p: Params, cap: int) -> O
 class _Builder:
     """Builds lanes and transit paths for one split; remembers what could not be built."""
 
-    def __init__(self, xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, verify: bool) -> None:
-        self.xy, self.scene, self.kin, self.p, self.verify = xy, scene, kin, p, verify
+    def __init__(
+        self, xy: FloatArray, off: FloatArray, scene: Scene, kin: Kinematics, p: Params, verify: bool
+    ) -> None:
+        self.xy, self.off, self.scene, self.kin, self.p, self.verify = xy, off, scene, kin, p, verify
         self._hull_cache: dict[tuple[int, int], list[FloatArray] | None] = {}
+        self.why = ""  # what the last failed build could not do, for the user
 
     def hull(self, index: int, ch: Channel, k: int) -> list[FloatArray] | None:
         key = (index, k)
@@ -115,10 +118,15 @@ class _Builder:
     def paths(self, lanes: list[FloatArray], members: list[int]) -> list[FloatArray] | None:
         out = []
         for m, lane in zip(members, lanes, strict=True):
-            path = join_lane(self.xy[m], lane, self.kin)
+            path = join_lane(self.xy[m], lane, self.kin, float(self.off[m]))
             if path is None:
+                ahead = self.scene.x_min_m - float(self.xy[m, 0])
+                self.why = f"start {m} ({ahead:.0f} m before the area) has no room to turn onto its lane"
                 return None
-            if self.verify and self.unsafe(approach_part(path, lane, self.kin)):  # lanes are clear
+            approach = approach_part(path, lane, self.kin)
+            if self.verify and self.unsafe(approach):  # lanes are clear
+                clear = flown_clearance_m(approach, self.scene.circles, self.kin.turn_radius_m)
+                self.why = f"the approach of start {m} passes {clear:.0f} m from an obstacle edge"
                 return None
             out.append(path)
         return out
@@ -132,20 +140,31 @@ def _feasible_lanes(b: _Builder, index: int, ch: Channel, p: Params) -> int:
     return k
 
 
-def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, verify: bool = True) -> Crossing:
+def plan_crossing(
+    xy: FloatArray,
+    scene: Scene,
+    kin: Kinematics,
+    p: Params,
+    verify: bool = True,
+    headings_deg: FloatArray | None = None,
+) -> Crossing:
     """Split the swarm (start positions xy, travel frame, heading +x) over channels and fly-arounds.
 
-    verify=False skips the flown-path checks of approaches and of separation (lanes are still
-    built clear): the construction alone, as the paper times it; plan_avoidance always verifies.
+    headings_deg: each start's heading off +x (compass sense, + = right; default 0), which its
+    first leg keeps. verify=False skips the flown-path checks of approaches and of separation
+    (lanes are still built clear): the construction alone, as the paper times it; plan_avoidance
+    always verifies.
     """
     n = len(xy)
+    off = np.zeros(n) if headings_deg is None else np.asarray(headings_deg, dtype=float)
     channels = hull_channels(build_gates(scene), scene, p.spacing_m, p.safety_m, p.omega)
     channels += strip_channels(scene, p.spacing_m, p.safety_m, p.omega)
     channels.sort(key=lambda c: c.entry_y_m if c.band_m is None else 0.5 * sum(c.band_m))
-    b = _Builder(xy, scene, kin, p, verify)
+    b = _Builder(xy, off, scene, kin, p, verify)
     slots: list[Channel | None] = [None, *channels, None]
     caps = [-1] + [_feasible_lanes(b, i, ch, p) for i, ch in enumerate(channels)] + [-1]
     ref = float(np.mean(xy[:, 1]))
+    why = ""
     for _ in range(sum(max(c, 0) for c in caps) + 2):
         options = [_slot(ch, 1 if j else -1, scene, p, caps[j]) for j, ch in enumerate(slots)]
         split = split_by_capacity(xy[:, 1], options, ref)
@@ -159,6 +178,7 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, veri
             built = None if lanes is None else b.paths(lanes, members)
             if lanes is None or built is None:
                 failed = j
+                why = b.why if built is None else "no safe lanes"
                 break
             paths.update(zip(members, built, strict=True))
             lines[j] = _centreline(slots[j], lanes, built)
@@ -168,9 +188,14 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, veri
             if not b.verify:
                 pairs = np.zeros((0, 2), dtype=int)
             else:
-                pairs, _ = close_pairs(ordered, kin.turn_radius_m, 2.0 * p.step_m, p.separation_m)
+                pairs, least = close_pairs(ordered, kin.turn_radius_m, 2.0 * p.step_m, p.separation_m)
                 ext = [np.vstack([paths[i][-1], ordered[i][-1]]) for i in range(n)]
                 tails = [i for i, e in enumerate(ext) if e[1, 0] > e[0, 0] + 1e-6 and b.unsafe(e)]
+                if tails:
+                    c = flown_clearance_m(ext[tails[0]], scene.circles, kin.turn_radius_m)
+                    why = f"the path of start {tails[0]} past the area passes {c:.0f} m from an obstacle edge"
+                elif len(pairs):
+                    why = f"starts {pairs[0, 0]} and {pairs[0, 1]} come within {least[0]:.0f} m of each other"
                 pairs = np.vstack([np.array([[i, i] for i in tails], dtype=int).reshape(-1, 2), pairs])
             if len(pairs) == 0:
                 groups = [Group(_kind(slots[j], j), split[j], lines[j]) for j in sorted(lines)]
@@ -178,8 +203,7 @@ def plan_crossing(xy: FloatArray, scene: Scene, kin: Kinematics, p: Params, veri
             failed = _blame(pairs, split, caps)
         if failed is None or caps[failed] < 0:
             raise AvoidanceInfeasible(
-                "the swarm cannot fly around the area safely (obstacles beyond its side walls "
-                "or starts too close to it)"
+                f"no safe crossing, not even around the area: {why} (safety distance {p.safety_m:g} m)"
             )
         caps[failed] = len(split[failed]) - 1
     raise AvoidanceInfeasible("no safe split found")  # unreachable: capacities only shrink

@@ -24,6 +24,12 @@ from companion.planning.types import FloatArray
 IntArray = NDArray[np.int_]
 BoolArray = NDArray[np.bool_]
 
+# A hull edge within this angle of the travel direction is a side edge, neither entry nor exit.
+# Noise in the start headings turns the travel frame (their mean) by up to the noise, 3 deg in
+# the tests, and must not make an edge along the flight (Table 3's y = 3000 edge) an entry;
+# the paper's scenes have no other hull edge closer to the flight than 7.1 deg.
+SIDE_EDGE_DEG = 3.5
+
 
 @dataclass(frozen=True, slots=True)
 class GateSet:
@@ -122,7 +128,8 @@ def _line_gates(scene: Scene) -> GateSet:
     order = np.argsort(c @ axis)
     ends = np.stack([order[:-1], order[1:]], axis=1)
     free, length = _free_parts(ends, scene)
-    crosses = np.abs(axis[1]) > 1e-9  # a line along the travel axis has no passage across it
+    # a line along the travel axis (within SIDE_EDGE_DEG) has no passage across it
+    crosses = np.abs(axis[1]) > np.sin(np.radians(SIDE_EDGE_DEG))
     flag = np.full(len(ends), crosses)
     return GateSet(ends, free, length, flag, flag.copy())
 
@@ -152,4 +159,5 @@ def build_gates(scene: Scene) -> GateSet:
     nx = normal[:, 0] / np.maximum(np.hypot(*normal.T), 1e-12)
     hull = count == 1
     free, length = _free_parts(ends, scene)
-    return GateSet(ends, free, length, hull & (nx < -1e-9), hull & (nx > 1e-9), triangles)
+    side = np.sin(np.radians(SIDE_EDGE_DEG))
+    return GateSet(ends, free, length, hull & (nx < -side), hull & (nx > side), triangles)

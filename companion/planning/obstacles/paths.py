@@ -3,7 +3,9 @@
 Flyability follows the project's route contract: every turn <= beta_max, every interior leg
 >= d_s = 2 R tan(beta_max / 2), first and last legs long enough for their one tangent. The
 lateral dogleg that moves a UAV from its start onto a lane turns by theta and back, with the
-diagonal leg |dy| / sin(theta) >= d_s, so theta = min(beta_max, asin(|dy| / d_s)).
+diagonal leg |dy| / sin(theta) >= d_s, so theta = min(beta_max, asin(|dy| / d_s)). A UAV
+that does not head exactly along the travel direction turns onto the diagonal from its own
+heading instead (`aligning_dogleg`), so its first leg still leaves along its heading.
 """
 
 from __future__ import annotations
@@ -115,4 +117,42 @@ def dogleg(start_xy: FloatArray, lateral_m: float, kin: Kinematics, max_deg: flo
     lead = kin.turn_radius_m * math.tan(theta / 2.0)
     w1 = np.asarray(start_xy, dtype=float) + np.array([lead, 0.0])
     w2 = w1 + np.array([abs(dy) / math.tan(theta) if theta < math.pi / 2 - 1e-12 else 0.0, dy])
+    return np.array([w1, w2])
+
+
+def aligning_dogleg(start_xy: FloatArray, lateral_m: float, off_deg: float, kin: Kinematics) -> FloatArray:
+    """Turn vertices (2 points) taking a UAV heading off_deg off +x (compass sense: + = right of
+    travel) onto +x, lateral_m to its left (- = right).
+
+    Its first leg runs along its own heading just long enough for the arc of the first turn,
+    which takes it onto a diagonal theta (|theta - heading| <= beta_max, |theta| <= beta_max);
+    the diagonal is d_s long (longer only when theta = beta_max cannot cover lateral_m) and the
+    second turn puts it on +x. With off_deg = 0 this is `dogleg`.
+    """
+    a = -math.radians(off_deg)  # counter-clockwise angle of the start heading from +x
+    beta = math.radians(kin.max_turn_deg)
+    radius, ds, dy = kin.turn_radius_m, kin.min_leg_m, float(lateral_m)
+    lo, hi = max(-beta, a - beta), min(beta, a + beta)
+
+    def lead(t: float) -> float:
+        return radius * math.tan(abs(t - a) / 2.0)
+
+    def miss(t: float) -> float:  # lateral reached with a d_s diagonal, minus the wanted one
+        return lead(t) * math.sin(a) + ds * math.sin(t) - dy
+
+    if miss(hi) < 0.0:
+        theta = hi  # too far for a d_s diagonal: steepest diagonal, made longer
+    elif miss(lo) > 0.0:
+        theta = lo
+    else:
+        left, right = lo, hi
+        for _ in range(100):
+            mid = 0.5 * (left + right)
+            left, right = (mid, right) if miss(mid) < 0.0 else (left, mid)
+        theta = 0.5 * (left + right)
+    first = lead(theta)
+    diag = (dy - first * math.sin(a)) / math.sin(theta) if abs(math.sin(theta)) > 1e-9 else ds
+    w1 = np.asarray(start_xy, dtype=float) + first * np.array([math.cos(a), math.sin(a)])
+    w2 = w1 + max(diag, 0.0) * np.array([math.cos(theta), math.sin(theta)])
+    w2[1] = float(start_xy[1]) + dy  # exact, whatever the rounding of the diagonal
     return np.array([w1, w2])

@@ -123,7 +123,8 @@ def reform_after_crossing(
         if best is None or score > best[0]:
             best = (score, routes, common, sep, offsets)
     if best is None:
-        raise AvoidanceInfeasible("; ".join(notes) or "no re-forming route")
+        more = f" (and {len(notes) - 1} more set-ups)" if len(notes) > 1 else ""
+        raise AvoidanceInfeasible(f"no route re-forms the {reform.shape} after the area: {notes[0]}{more}")
     _, routes, common, sep, offsets = best
     notes.append("no re-forming set-up kept every safety distance; the closest is reported")
     return routes, common, sep, offsets, notes

@@ -20,6 +20,7 @@ from companion.planning.obstacles.channels import Channel
 from companion.planning.obstacles.clearance import flown_clearance_m
 from companion.planning.obstacles.model import Scene
 from companion.planning.obstacles.paths import (
+    aligning_dogleg,
     dogleg,
     drop_collinear,
     flyable_problems,
@@ -112,12 +113,24 @@ def around_lane_y(
     return np.asarray(y, dtype=float)
 
 
-def join_lane(start_xy: FloatArray, lane: FloatArray, kin: Kinematics) -> FloatArray | None:
-    """Start (heading +x) -> dogleg -> lane; None when the dogleg does not fit before the lane turns."""
+ALIGNED_DEG = 1e-7  # a start heading this close to +x flies the plain dogleg
+
+
+def join_lane(
+    start_xy: FloatArray, lane: FloatArray, kin: Kinematics, off_deg: float = 0.0
+) -> FloatArray | None:
+    """Start (heading off_deg off +x, + = right) -> dogleg -> lane; None when the dogleg does not
+    fit before the lane turns."""
     start = np.asarray(start_xy, dtype=float)
+    rest = lane[1:]  # lane[0] is the upstream end of the lane's first, straight (+x) leg
+    if abs(off_deg) > ALIGNED_DEG:
+        bent = aligning_dogleg(start, float(lane[0, 1] - start[1]), off_deg, kin)
+        if bent[-1, 0] >= rest[0, 0] - 1e-6:
+            return None
+        joined = drop_collinear(np.vstack([start, bent, rest]))
+        return None if flyable_problems(joined, kin) else joined
     turns = dogleg(start, float(lane[0, 1] - start[1]), kin)
     reach = float(turns[-1, 0]) if len(turns) else float(start[0])
-    rest = lane[1:]  # lane[0] is the upstream end of the lane's first, straight (+x) leg
     if reach >= rest[0, 0] - 1e-6:
         return None
     pts = np.vstack([start, turns, rest])
