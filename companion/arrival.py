@@ -20,6 +20,7 @@ from companion.planning.types import FloatArray, Route
 SAMPLE_STEP_M = 5.0
 SEARCH_AHEAD_M = 400.0
 REACQUIRE_M = 60.0
+LEAD_IN_M = 400.0  # the first leg extended back, where the aircraft is before the planning instant
 
 
 class RouteProgress:
@@ -28,8 +29,18 @@ class RouteProgress:
     def __init__(self, route: Route, turn_radius_m: float) -> None:
         path = FlownPath(route.waypoints, turn_radius_m)
         count = max(2, math.ceil(path.length_m / SAMPLE_STEP_M) + 1)
-        self.s_m = np.linspace(0.0, path.length_m, count)
-        self.points = path.at(self.s_m)
+        s_m = np.linspace(0.0, path.length_m, count)
+        points = path.at(s_m)
+        # The mission starts a few seconds before the planning instant the route starts from, so the
+        # first fixes lie on the first leg extended back. Counted there as not started (flown length
+        # 0), they are not taken for "lost" and matched to a later part of the route that passes near
+        # the start (a route that turns back), which froze the time-of-arrival loop on a wrong fix.
+        w = np.asarray(route.waypoints, dtype=float)
+        legs = np.diff(w, axis=0)
+        first = next((v for v in legs if np.hypot(*v) > 1e-6), np.array([0.0, 1.0]))
+        back = np.arange(LEAD_IN_M, 0.0, -SAMPLE_STEP_M)[:, None] * (first / np.hypot(*first))
+        self.s_m = np.concatenate([np.zeros(len(back)), s_m])
+        self.points = np.vstack([w[0] - back, points])
         self.length_m = path.length_m
         self._index = 0
         self._window = max(2, int(SEARCH_AHEAD_M / SAMPLE_STEP_M))

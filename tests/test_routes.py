@@ -130,3 +130,16 @@ def test_starts_a_few_degrees_off_the_formation_heading(starts, data) -> None:
     )
     sides = data.draw(st.lists(st.sampled_from([1.0, -1.0]), min_size=len(starts), max_size=len(starts)))
     _check(plan_synchronised_routes(starts, targets, KIN, sides=sides), starts, targets)
+
+
+@pytest.mark.parametrize("heading_deg", [180.01, 180.3, 181.0, 185.0, 200.0, 359.7])
+def test_a_sliver_turn_does_not_buy_a_route_hundreds_of_km_long(heading_deg: float) -> None:
+    # A live re-plan on a switch's excursion leg (tests/test_lockstep_reform.py): headed
+    # just past south, the slot 75 m east on an eastbound formation. The template whose excursion
+    # leaves due south turns 0.3 deg there and can only cover the 825 m its eastbound legs overshoot
+    # by pairing the start leg with the nearly opposite northbound one: 158 km each at 0.3 deg, 9,456
+    # km at 0.01 deg, 6 km at 20 deg. Its turn count (4) won over 5-turn routes of 2.9 km.
+    starts, targets = [Pose(0.0, 0.0, heading_deg)], [Pose(75.0, 0.0, 90.0)]
+    plan = plan_synchronised_routes(starts, targets, KIN)
+    _check(plan, starts, targets)
+    assert plan.common_length_m < 3500.0, plan.routes[0].meta

@@ -58,6 +58,9 @@ __all__ = [
 ]
 
 
+TURN_WORTH_CIRCLES = 1.0  # a turn saved is worth at most this many turn circles (2 pi R) of route
+
+
 class RouteInfeasible(ValueError):
     """No route satisfies the constraints for one UAV; names the UAV (0-based index) and why."""
 
@@ -162,8 +165,19 @@ class _UavOptions:
         return self._solved[turns]
 
     def fewest_turns(self) -> int | None:
-        """The smallest turn count with a feasible route, or None."""
-        return next((k for k in sorted(self._by_turns) if self.level(k)), None)
+        """The smallest turn count with a feasible route that is not longer than a route with more
+        turns by more than one turn circle (2 pi R) per turn saved; None if no route is feasible.
+
+        Fewer turns is a preference, not worth any length: a start heading a fraction of a degree
+        off a key heading gives a template a sliver turn whose only solution pairs two nearly
+        opposite legs, each about (lateral residual) / sin(sliver) long, 158 km for 0.3 deg.
+        """
+        best = [(k, opts[0].need_m) for k in sorted(self._by_turns) if (opts := self.level(k))]
+        worth_m = TURN_WORTH_CIRCLES * 2.0 * math.pi * self._kin.turn_radius_m
+        for k, need in best:
+            if all(need <= other + (more - k) * worth_m for more, other in best if more > k):
+                return k
+        return None
 
     def all_levels(self) -> list[int]:
         return sorted(self._by_turns)
