@@ -1,7 +1,7 @@
 """The paper's experiments flown in the lockstep runtime: one JSON line of figures per run.
 
 Every scenario of scenarios/paper/ (section 6), then scene 6.1-1 again in a 5 m/s side wind
-with and without the time-of-arrival loop. Targets (issue 4): collisions 0, obstacle
+with and without the time-of-arrival loop. Targets: collisions 0, obstacle
 violations 0, min separation >= 30 m, formation error RMS <= 5 m and max <= 10 m at completion
 and over the 60 s hold after it, arrival spread <= 0.3 s.
 

@@ -11,9 +11,10 @@ from collections.abc import Sequence
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
-from companion.live import LiveCompanion, install_signal_handlers, with_live_timing
+from companion.live import LiveCompanion, install_signal_handlers
 from companion.net.clock import SwarmClock
 from companion.net.keys import MissingKeyError, resolve_key
+from companion.net.schedule import Schedule
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics
 
@@ -74,8 +75,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         kin=Kinematics(args.speed, args.turn_radius, args.max_turn),
         altitude_m=args.altitude,
         tuning=FlightTuning(toa_loop=not args.no_toa),
+        schedule=Schedule().live(args.speedup),
     )
-    config = with_live_timing(config, args.speedup)
     clock = SwarmClock(time.time() if args.epoch is None else args.epoch, args.speedup)
     bus = UdpBusConfig(args.bus_port, args.broadcast, args.bind)
     live = LiveCompanion(

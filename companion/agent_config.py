@@ -1,47 +1,30 @@
-"""The companion agent's settings and the small records it keeps (peers, reported status)."""
+"""The companion agent's settings and the status record it reports."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from companion.flight import FlightTuning
-from companion.net.messages import Beacon
-from companion.planning.types import Kinematics, Pose
+from companion.net.schedule import Schedule
+from companion.planning.types import Kinematics
 
 
 @dataclass(frozen=True, slots=True)
 class AgentConfig:
-    """One companion's settings; times in seconds on the swarm clock."""
+    """One companion's settings; times in seconds on the swarm clock.
+
+    `kin` is what it plans with when a command carries no setup (a command from a ground
+    station that started no scenario); a command's setup wins, so the preview and the flight
+    plan alike."""
 
     aircraft_id: int
     origin_lat_deg: float
     origin_lon_deg: float
     kin: Kinematics = field(default_factory=Kinematics)
     altitude_m: float = 300.0
-    beacon_period_s: float = 1.0
-    peer_timeout_s: float = 3.0
-    vehicle_timeout_s: float = 3.0  # own telemetry older than this: the vehicle is lost
-    command_lead_s: float = 0.5
-    round_period_s: float = 1.0
-    collect_s: float = 0.8
-    plan_lead_s: float = 4.0
-    max_rounds: int = 6
-    agree_tol_m: float = 0.5
-    dead_reckoning: bool = True
+    schedule: Schedule = field(default_factory=Schedule)
     control_period_s: float = 0.5
-    settle_s: float = 10.0
     tuning: FlightTuning = field(default_factory=FlightTuning)
-
-
-@dataclass(slots=True)
-class Peer:
-    beacon: Beacon
-    heard_s: float
-
-    def pose_at(self, t_s: float, dead_reckoning: bool) -> Pose:
-        b = self.beacon
-        dt = (t_s - b.time_s) if dead_reckoning else 0.0
-        return Pose(b.x_m + b.vx_mps * dt, b.y_m + b.vy_mps * dt, b.heading_deg)
 
 
 @dataclass(slots=True)
@@ -52,3 +35,4 @@ class Status:
     status: str = ""
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
+    detail: str = ""

@@ -33,6 +33,19 @@ class FlightTuning:
     hold_gain_per_s: float = 0.08
 
 
+def mission_points(
+    route: Route, slot_xy: FloatArray, heading_deg: float, altitude_m: float, transit_offset_m: float = 0.0
+) -> list[tuple[float, float, float]]:
+    """The mission after home, as (x, y, altitude): the route's corners and its end (the slot,
+    settling leg included) at the transit layer, then the slot line `CONTINUE_M` straight on."""
+    corners = [(float(x), float(y)) for x, y in route.waypoints[1:]]
+    end = np.asarray(slot_xy, dtype=float) + CONTINUE_M * unit(heading_deg)
+    # The transit layer holds through the settling leg: back to the formation altitude only on the
+    # slot line, where every neighbour is a slot spacing away.
+    transit = altitude_m + transit_offset_m
+    return [(x, y, transit) for x, y in corners] + [(float(end[0]), float(end[1]), altitude_m)]
+
+
 class RouteFlight:
     """One aircraft's route to its slot, its arrival time and its slot afterwards."""
 
@@ -59,14 +72,10 @@ class RouteFlight:
     def mission(
         self, home: MissionItem, to_geodetic: ToGeodetic, altitude_m: float, transit_offset_m: float = 0.0
     ) -> list[MissionItem]:
-        """Home, the route's corners and settling leg (at the transit layer), the slot line straight on."""
-        corners = list(self.route.waypoints[1:-1])
-        points = [*corners, self.route.waypoints[-1], self.slot_xy + CONTINUE_M * self.direction]
-        # The transit layer holds through the settling leg: back to the formation altitude only on the
-        # slot line, where every neighbour is a slot spacing away.
-        altitudes = [altitude_m + transit_offset_m] * (len(corners) + 1) + [altitude_m]
+        """Home, then `mission_points` as waypoints."""
         items = [home]
-        for seq, ((x, y), alt) in enumerate(zip(points, altitudes, strict=True), start=1):
+        points = mission_points(self.route, self.slot_xy, self.heading_deg, altitude_m, transit_offset_m)
+        for seq, (x, y, alt) in enumerate(points, start=1):
             lat, lon = to_geodetic(float(x), float(y))
             items.append(
                 MissionItem(

@@ -18,7 +18,6 @@ from collections.abc import Callable
 from dataclasses import replace
 
 from companion.agent import CompanionAgent
-from companion.agent_config import AgentConfig
 from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
 from companion.net.commands import Faults
@@ -28,24 +27,6 @@ from companion.net.udp import UdpBusConfig
 
 TICK_S = 0.02  # wall seconds between agent steps
 RECONNECT_MAX_S = 2.0
-
-
-def with_live_timing(config: AgentConfig, speedup: float) -> AgentConfig:
-    """Agent timings (swarm seconds) that keep a sane floor in wall seconds at any speedup.
-
-    The lockstep defaults assume no scheduling jitter; live processes share two cores with
-    their vehicles, so beacons, round windows and liveness get at least these wall times.
-    """
-    period = max(1.0, 0.2 * speedup)
-    return replace(
-        config,
-        beacon_period_s=max(0.5, 0.1 * speedup),
-        peer_timeout_s=max(3.0, 1.5 * speedup),
-        vehicle_timeout_s=max(3.0, 1.5 * speedup),
-        round_period_s=period,
-        collect_s=0.8 * period,
-        plan_lead_s=max(4.0, 0.6 * speedup),
-    )
 
 
 class LiveCompanion:
@@ -76,9 +57,10 @@ class LiveCompanion:
         agent.apply_faults = self._apply_faults
 
     def _apply_faults(self, faults: Faults, sent_s: float) -> str | None:
-        changes = faults.changes()
-        error = self.faults.apply_command(changes, sent_s)
-        self.log(f"companion {self.agent.id}: faults {'not changed: ' + error if error else changes}")
+        error = self.faults.apply_command(faults, sent_s)
+        self.log(
+            f"companion {self.agent.id}: faults {'not changed: ' + error if error else faults.changes()}"
+        )
         return error
 
     def stop(self) -> None:
@@ -146,7 +128,8 @@ class LiveCompanion:
                     self.log(
                         f"companion {self.agent.id}: t={now - self.clock.epoch_s:.1f} s command "
                         f"{message.command_id} {message.status} (rounds {message.comm_rounds}, "
-                        f"members {sorted(self.agent.members)})"
+                        f"alive {sorted(self.agent.live_members(now))})"
+                        + (f": {message.detail}" if message.detail else "")
                     )
                 bus.send(message, now)
             await asyncio.sleep(TICK_S)

@@ -26,6 +26,8 @@ MAV_CMD_COMPONENT_ARM_DISARM = 400
 MAV_CMD_NAV_TAKEOFF = 22
 MAV_CMD_NAV_WAYPOINT = 16
 TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
+HOLD_SNAP_M = 20.0  # an aircraft this close to its slot plans the next command from the slot
+HOLD_SNAP_DEG = 10.0  # and this close to the formation heading
 
 
 @dataclass(frozen=True, slots=True)
@@ -57,7 +59,7 @@ class Pilot:
         """Upload the route as the vehicle's mission; it starts once accepted (see `control`)."""
         c = self.config
         self.flight = RouteFlight(
-            outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, c.kin, c.tuning
+            outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, outcome.kin, c.tuning
         )
         lat, lon = self.frame.to_geodetic(0.0, 0.0)
         home = MissionItem(seq=0, command=MAV_CMD_NAV_WAYPOINT, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
@@ -68,6 +70,26 @@ class Pilot:
 
     def stop(self) -> None:
         self.flight = None
+
+    def planning_pose(
+        self, now_s: float, at_s: float, pose_at: Callable[[float], Pose | None]
+    ) -> Pose | None:
+        """Where the next plan starts this aircraft at `at_s`: its slot, moving with the formation,
+        while it holds it (settled, within `HOLD_SNAP_M`); else its own pose predicted to `at_s`.
+        Planning from the formation as agreed, not as measured a metre off, makes every member's
+        plan (and the preview's) the same, and keeps noise from flipping the planner's ties."""
+        pose = pose_at(at_s)
+        flight = self.flight
+        now = pose_at(now_s)
+        if flight is None or pose is None or now is None or flight.arrived_at_s is None:
+            return pose
+        settled = now_s >= flight.arrived_at_s + self.config.schedule.settle_s
+        off_m = float(np.hypot(*(flight.slot_at(now_s) - now.xy)))
+        heading_off = abs((now.heading_deg - flight.heading_deg + 180.0) % 360.0 - 180.0)
+        if not (settled and off_m <= HOLD_SNAP_M and heading_off <= HOLD_SNAP_DEG):
+            return pose
+        x, y = flight.slot_at(at_s)
+        return Pose(float(x), float(y), flight.heading_deg)
 
     def control(self, now_s: float, pose_at: Callable[[float], Pose | None]) -> FlightEvent | None:
         """One control step (at most every control_period_s); `pose_at(t)` is the aircraft's pose
@@ -95,7 +117,7 @@ class Pilot:
         arrived_s = flight.arrived_at_s
         if arrived_s is None:
             return None
-        settled = now_s >= arrived_s + self.config.settle_s
+        settled = now_s >= arrived_s + self.config.schedule.settle_s
         if was_arrived and not settled:
             return None
         return FlightEvent(

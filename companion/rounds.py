@@ -1,20 +1,27 @@
 """Communication events (rounds) of one plan, as one companion sees them (pure bookkeeping).
 
-A plan run agrees on a formation plan in rounds k = 0, 1, ... at `t0_s + k * period_s`:
-- round 0: every member broadcasts its pose predicted to the planning instant; each member
-  plans from what it holds (fresh round-0 poses, else peers' last beacons, dead-reckoned to
-  the planning instant when enabled, or used stale when not). A member that heard every
-  other member fresh is `complete`: its plan is exact and final at once.
-- round k >= 1: every member still deciding broadcasts its estimate (reference point, common
-  length, slots, and whether it is complete). A member adopts any complete estimate it
-  hears; otherwise it averages the references it holds (the self-inclusive consensus of
-  eq. 5-6), takes the longest common length, and becomes final when every member's estimate
-  arrived and agrees within tolerance, or at the last round. A member that has become final
-  answers one more round so the others can adopt its estimate.
+A plan run agrees on a formation plan in rounds k = 0, 1, ... at `t0_s + k * period_s`. Every
+member broadcasts, each round, every round-0 pose it holds (its own pose predicted to the
+planning instant, and the others' it has heard, directly or relayed) and, once it has one,
+its estimate of the plan. So a pose lost on one link still arrives by another a round later.
+
+- A member that holds the round-0 pose of every candidate is *complete*: it plans the swarm
+  from exactly those poses (the full-connectivity consensus of eq. 5-6, which every complete
+  member computes alike) and is final at once. Under full connectivity that is round 0, the
+  single communication event the paper claims.
+- A member that hears a complete estimate adopts it (the best one: most members, then the
+  lowest sender) and is final.
+- At round `max_rounds` a member still without either decides with the poses it holds, if it
+  holds a majority of the candidates (a candidate whose pose nobody relayed is left out, and
+  re-joins later when it is heard); else the run fails and the formation flown stays.
+- A final member still sends `courtesy_rounds` rounds so the others can adopt its plan, and a
+  decided member that then hears a better complete estimate adopts it (a repair).
 """
 
 from __future__ import annotations
 
+import math
+import random
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,7 +30,7 @@ import numpy as np
 
 from companion.net.commands import Formation, Order
 from companion.planning.formations import FormationSpec
-from companion.planning.types import FloatArray, Pose
+from companion.planning.types import FloatArray, Kinematics, Pose
 
 
 @dataclass(slots=True)
@@ -69,10 +76,31 @@ class Estimate:
         except (KeyError, TypeError, ValueError, IndexError):
             return None
 
+    def same_plan(self, other: Estimate) -> bool:
+        return self.to_body() == other.to_body()
+
+
+def poses_body(poses: Mapping[int, Pose]) -> list[list[float]]:
+    return [[i, p.x_m, p.y_m, p.heading_deg] for i, p in sorted(poses.items())]
+
+
+def poses_from_body(body: Any) -> dict[int, Pose] | None:
+    """The round-0 poses in a Plan body ([[id, x, y, heading], ...]), or None if malformed."""
+    try:
+        out = {}
+        for i, x, y, h in body:
+            pose = Pose(float(x), float(y), float(h))
+            if not all(np.isfinite(pose.xy)) or not np.isfinite(pose.heading_deg):
+                return None
+            out[int(i)] = pose
+        return out
+    except (TypeError, ValueError):
+        return None
+
 
 @dataclass(slots=True)
 class PlanRun:
-    """One plan being agreed: schedule, members, what was heard in each round, the outcome."""
+    """One plan being agreed: schedule, candidates, what was heard, the outcome."""
 
     order: Order  # the command (a re-plan after a lost or returning peer: a switch to the last formation)
     formation: Formation  # the formation to end in
@@ -80,17 +108,20 @@ class PlanRun:
     plan_id: int
     t0_s: float  # round 0 starts here
     plan_at_s: float  # the planning instant every route starts from
-    members: tuple[int, ...]
+    members: tuple[int, ...]  # the candidates: who should take part
+    kin: Kinematics  # what the routes are planned with
     period_s: float
     collect_s: float
     max_rounds: int
-    poses0: dict[int, Pose] = field(default_factory=dict)  # fresh round-0 poses heard
-    heard: dict[int, dict[int, Estimate]] = field(default_factory=dict)  # round -> member -> estimate
+    courtesy_rounds: int = 1
+    poses0: dict[int, Pose] = field(default_factory=dict)  # round-0 poses held (own, heard, relayed)
+    best: tuple[int, Estimate] | None = None  # the best complete estimate heard: (sender, estimate)
     sent: set[int] = field(default_factory=set)
-    evaluated: set[int] = field(default_factory=set)
     estimate: Estimate | None = None
+    decide_not_before_s: float = -math.inf  # a member that started late first asks for the plan
     final_round: int | None = None
     planning_ms: float = 0.0
+    repairs: int = 0  # decided plans replaced by a better complete one heard later
 
     @property
     def command_id(self) -> int:
@@ -107,60 +138,75 @@ class PlanRun:
     def final(self) -> bool:
         return self.final_round is not None
 
+    @property
+    def last_round(self) -> int:
+        """The last round this member sends in (its courtesy rounds after deciding)."""
+        decided = self.max_rounds if self.final_round is None else self.final_round
+        return decided + self.courtesy_rounds
+
     def courtesy_done(self) -> bool:
-        """Final, and the one round answered after becoming final has gone out (or cannot)."""
-        if self.final_round is None:
-            return False
-        k = self.final_round + 1
-        return k in self.sent or k > self.max_rounds
+        """Final, and the rounds it still owed the others have gone out."""
+        return self.final and (max(self.sent, default=-1) >= self.last_round)
 
     def rounds_used(self) -> int:
         return 0 if self.final_round is None else self.final_round + 1
 
+    @property
+    def complete(self) -> bool:
+        """Holding the round-0 pose of every candidate."""
+        return all(i in self.poses0 for i in self.members)
+
     def due_to_send(self, now_s: float) -> int | None:
-        """The round whose message should go out now, if any."""
+        """The round whose message should go out now, if any (late: the latest one due)."""
         k = 0 if not self.sent else max(self.sent) + 1
-        if self.final_round is not None and k > self.final_round + 1:
+        if k > self.last_round:
             return None
-        if k > self.max_rounds:
-            return None
-        if k >= 1 and self.estimate is None:
-            return None  # round k - 1 not evaluated yet: nothing to say
+        while k < self.last_round and now_s >= self.round_start_s(k + 1):
+            k += 1  # a member that started late catches up instead of sending stale rounds
         return k if now_s >= self.round_start_s(k) else None
 
-    def due_to_evaluate(self, now_s: float) -> int | None:
-        """The round whose collection window has closed and that has not been evaluated."""
-        if self.final:
+    def round_at(self, now_s: float) -> int | None:
+        """The round running at now_s (None before round 0)."""
+        if now_s < self.t0_s:
             return None
-        k = 0 if not self.evaluated else max(self.evaluated) + 1
-        if k not in self.sent:
-            return None
-        return k if now_s >= self.round_start_s(k) + self.collect_s else None
+        return int((now_s - self.t0_s) // self.period_s)
 
-    def hear(self, k: int, sender: int, estimate: Estimate) -> None:
-        self.heard.setdefault(k, {})[sender] = estimate
+    def decision_due(self, now_s: float) -> bool:
+        """The last round's window has closed (and a late member has waited for answers)."""
+        return now_s >= max(self.round_start_s(self.max_rounds) + self.collect_s, self.decide_not_before_s)
 
-    def combine(self, k: int, own_id: int, agree_tol_m: float) -> bool:
-        """Fold round k's estimates into ours (k >= 1); True when ours is now final."""
-        assert self.estimate is not None
-        heard = {i: e for i, e in self.heard.get(k, {}).items() if i in self.members and i != own_id}
-        complete = [heard[i] for i in sorted(heard) if heard[i].complete]
-        if complete:
-            self.estimate = complete[0]
-            return True
-        own = self.estimate
-        refs = np.array([own.reference_xy, *(e.reference_xy for e in heard.values())])
-        mean = refs.mean(axis=0)
-        spread = float(np.max(np.hypot(*(refs - mean).T)))
-        own.reference_xy = mean
-        own.common_length_m = max([own.common_length_m, *(e.common_length_m for e in heard.values())])
-        # Slots must not clash: on any disagreement everyone converges on the lowest id's.
-        same_slots = all(e.slots == own.slots and e.layers == own.layers for e in heard.values())
-        if not same_slots:
-            lowest = min(heard)
-            if lowest < own_id:
-                own.slots = dict(heard[lowest].slots)
-                own.layers = dict(heard[lowest].layers)
-                own.sides = dict(heard[lowest].sides)
-        everyone = len(heard) == len(self.members) - 1
-        return (everyone and same_slots and spread <= agree_tol_m) or k >= self.max_rounds
+    def hear_poses(self, poses: Mapping[int, Pose]) -> None:
+        for i, pose in poses.items():
+            self.poses0.setdefault(i, pose)  # a member's round-0 pose never changes: the first copy holds
+
+    def hear_complete(self, sender: int, estimate: Estimate) -> bool:
+        """A complete estimate heard; True when it is now the best one (most members, lowest sender)."""
+        if not estimate.complete:
+            return False
+        if self.best is not None:
+            best_sender, best = self.best
+            if (-len(best.slots), best_sender) <= (-len(estimate.slots), sender):
+                return False
+        self.best = (sender, estimate)
+        return True
+
+
+def flood_rounds(n: int, losses: list[float], rng: random.Random, max_rounds: int) -> int:
+    """How many rounds n members need until every one is final, when each round every member sends
+    every round-0 pose it holds and a frame of round k is lost with `losses[k]` (the last value
+    for later rounds): a member is final once it holds every pose or hears from one that does.
+    A model of the protocol for the preview (`swarm plan`); the flight counts its own rounds."""
+    held = [{i} for i in range(n)]
+    final = [n == 1] * n
+    for k in range(max_rounds + 1):
+        p = losses[min(k, len(losses) - 1)] if losses else 0.0
+        sent = [(set(h), len(h) == n) for h in held]
+        for i in range(n):
+            for j in range(n):
+                if i != j and rng.random() >= p:
+                    held[i] |= sent[j][0]
+                    final[i] = final[i] or sent[j][1]
+            final[i] = final[i] or len(held[i]) == n
+        if all(final):
+            return k + 1
+    return max_rounds + 1

@@ -23,6 +23,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
 from companion.net.clock import SwarmClock
+from companion.net.schedule import Schedule
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR
@@ -60,9 +61,10 @@ async def open_bus_sink(settings: GcsSettings, clock: SwarmClock) -> BusSink:
 
 
 def director_timing(speedup: float) -> Timing:
-    """The companions' schedule in swarm seconds; the wait for the swarm to be heard is in wall
-    seconds (processes start at wall speed), so it scales with the speedup."""
-    return Timing(swarm_timeout_s=SWARM_WAIT_WALL_S * speedup)
+    """The live companions' schedule at this speedup (`Schedule.live`, as `python -m companion`
+    uses), so deadlines follow theirs; the wait for the swarm to be heard is in wall seconds
+    (processes start at wall speed), so it scales with the speedup."""
+    return Timing(Schedule().live(speedup), swarm_timeout_s=SWARM_WAIT_WALL_S * speedup)
 
 
 def openapi_with_scenario(app: FastAPI) -> dict[str, Any]:

@@ -4,7 +4,8 @@ One ordered queue holds every command, a scenario's timeline entries and REST co
 one runs at a time. `submit` queues a command (`queued`, behind the one before it); `step(now_s)`
 sends the head of the queue once the running one has ended (and its `not_before_s` has come),
 folds what the members reported into the command's state and ends commands whose deadline has
-passed; `on_progress`/`on_ack`/`on_beacon` take what the bus brought. A command with
+passed; `on_progress`/`on_ack`/`on_beacon` take what the bus brought (beacons tell it who is
+alive, as the companions judge it: a member lost on the way is not waited for). A command with
 `preempt` supersedes the running one (`superseded`); `cancel` takes a queued one out
 (`cancelled`). Every command reaches exactly one terminal state: done, failed (with a
 reason), superseded or cancelled, at the latest at its deadline, which the plan gives: the
@@ -22,18 +23,18 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from companion.net.commands import TERMINAL_STATES, CommandSpec, CommandState, Drop, Faults, Order, Setup
+from companion.net.liveness import Liveness
+from companion.net.messages import GCS_ID, Beacon
+from companion.net.schedule import Schedule
 from gcs.progress import Report, summarise
 
 
 @dataclass(frozen=True, slots=True)
 class Timing:
-    """The companions' schedule (swarm seconds), from which deadlines follow."""
+    """The swarm's schedule (the companions'), from which deadlines follow, and the director's own
+    margins (swarm seconds)."""
 
-    command_lead_s: float = 0.5  # round 0 starts this long after a command is issued
-    plan_lead_s: float = 4.0  # the planning instant, after round 0
-    round_period_s: float = 1.0
-    max_rounds: int = 6
-    settle_s: float = 10.0  # after arrival, before a member reports done
+    schedule: Schedule = field(default_factory=Schedule)
     margin_s: float = 60.0  # added to every deadline
     margin_share: float = 0.2  # and this share of the planned flight time
     dwell_s: float = 0.0  # after a command ends, before the next is sent
@@ -42,13 +43,14 @@ class Timing:
 
     def planning_deadline_s(self, issued_s: float) -> float:
         """By when every member must have planned (reported executing) a command issued then."""
-        rounds = self.command_lead_s + self.plan_lead_s + (self.max_rounds + 2) * self.round_period_s
+        s = self.schedule
+        rounds = s.command_lead_s + s.plan_lead_s + (s.max_rounds + s.courtesy_rounds + 2) * s.round_period_s
         return issued_s + rounds + self.margin_s
 
     def flight_deadline_s(self, issued_s: float, planned_arrival_s: float) -> float:
         """By when a command whose latest planned arrival is `planned_arrival_s` must be done."""
         flight_s = max(0.0, planned_arrival_s - issued_s)
-        return planned_arrival_s + self.settle_s + self.margin_s + self.margin_share * flight_s
+        return planned_arrival_s + self.schedule.settle_s + self.margin_s + self.margin_share * flight_s
 
 
 @dataclass(slots=True)
@@ -68,7 +70,10 @@ class Tracked:
     members: frozenset[int] = frozenset()  # the aircraft it was sent to
     expected: frozenset[int] = frozenset()  # the aircraft that must report done
     reports: dict[int, Report] = field(default_factory=dict)
+    acked: set[int] = field(default_factory=set)  # members that acknowledged it
     refusals: dict[int, str] = field(default_factory=dict)  # aircraft -> why it refused
+    order: Order | None = None  # as sent (repeated unchanged until every member has acked it)
+    sent_s: float | None = None  # when it last went out
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
     deadline_s: float | None = None
@@ -104,7 +109,7 @@ class Director:
         self.queue: list[int] = []  # waiting, in order
         self.active: int | None = None  # sent and not ended (a formation command)
         self.in_flight: set[int] = set()  # faults commands sent and not ended (they wait for nothing)
-        self.heard_s: dict[int, float] = {}  # aircraft -> latest beacon time
+        self.liveness = Liveness(GCS_ID, self.timing.schedule.peer_timeout_s)  # as the companions see it
         self.last_end_s = -math.inf
         self._changed: list[int] = []
 
@@ -159,16 +164,24 @@ class Director:
         self._requeue()
         return None
 
-    def on_beacon(self, aircraft_id: int, heard_s: float) -> None:
-        self.heard_s[aircraft_id] = max(heard_s, self.heard_s.get(aircraft_id, -math.inf))
+    def on_beacon(self, beacon: Beacon, now_s: float) -> None:
+        """A beacon heard (with the peers its sender heard): who is alive, as the companions judge it."""
+        self.liveness.on_beacon(beacon, now_s)
+
+    def lost(self, now_s: float) -> set[int]:
+        """Members heard once and silent since, for everyone (they are not waited for)."""
+        alive = self.liveness.alive_s
+        return {i for i in self.members if i in alive and now_s - alive[i] > self.liveness.timeout_s}
 
     def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
         """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""
         tracked = self.commands.get(command_id)
-        if tracked is None or tracked.terminal or ok:
+        if tracked is None or tracked.terminal:
             return
-        tracked.refusals[aircraft_id] = detail or "refused"
-        self._fold(tracked, now_s)
+        tracked.acked.add(aircraft_id)
+        if not ok:
+            tracked.refusals[aircraft_id] = detail or "refused"
+            self._fold(tracked, now_s)
 
     def on_progress(
         self,
@@ -194,15 +207,19 @@ class Director:
         Formation commands go one at a time in queue order; a faults command goes as soon as it
         is queued (it changes the network, not the formation, so it waits for nothing but the
         start of its timeline)."""
+        lost = self.lost(now_s)
         for command_id in [*self.in_flight, *([self.active] if self.active is not None else [])]:
             tracked = self.commands[command_id]
-            if tracked.deadline_s is not None and now_s > tracked.deadline_s:
+            if tracked.expected & lost:  # a member lost on the way: the others finish without it
+                tracked.expected -= lost
+                self._fold(tracked, now_s)
+            if not tracked.terminal and tracked.deadline_s is not None and now_s > tracked.deadline_s:
                 self._end(tracked, "failed", now_s, self._overdue_reason(tracked))
         if self.active is not None and self.queue and (head := self.commands[self.queue[0]]).preempt:
             self._end(
                 self.commands[self.active], "superseded", now_s, f"superseded by command {head.command_id}"
             )
-        out: list[Order] = []
+        out = self._repeats(now_s)
         blocked = self.active is not None or now_s < self.last_end_s + self.timing.dwell_s
         for command_id in list(self.queue):
             tracked = self.commands[command_id]
@@ -218,6 +235,17 @@ class Director:
                 blocked = True
             else:
                 blocked = True
+        return out
+
+    def _repeats(self, now_s: float) -> list[Order]:
+        """Sent commands that some member has not acknowledged yet go out again, unchanged."""
+        out = []
+        for command_id in sorted([*self.in_flight, *([self.active] if self.active is not None else [])]):
+            t = self.commands[command_id]
+            due = t.sent_s is not None and now_s >= t.sent_s + self.timing.schedule.retransmit_s
+            if t.order is not None and due and not t.members <= t.acked | t.reports.keys():
+                t.sent_s = now_s
+                out.append(t.order)
         return out
 
     def fail(self, command_id: int, now_s: float, reason: str) -> None:
@@ -262,7 +290,8 @@ class Director:
         if timeline.start_s is not None:
             return True
         if timeline.wait_for_swarm:
-            silent = sorted(i for i in self.members if self.heard_s.get(i, -math.inf) < timeline.created_s)
+            heard = self.liveness.alive_s
+            silent = sorted(i for i in self.members if heard.get(i, -math.inf) < timeline.created_s)
             if silent:
                 if now_s > timeline.created_s + self.timing.swarm_timeout_s:
                     why = f"not started: aircraft {silent} not heard on the swarm bus"
@@ -282,7 +311,7 @@ class Director:
             self.members -= set(tracked.spec.aircraft)
         tracked.state = "sent"
         tracked.issued_s = now_s
-        tracked.members = frozenset(self.members)
+        tracked.members = frozenset(self.members - self.lost(now_s))
         tracked.expected = tracked.members
         tracked.deadline_s = self.timing.planning_deadline_s(now_s)
         if isinstance(tracked.spec, Faults):
@@ -291,7 +320,11 @@ class Director:
             self.active = tracked.command_id
         self._requeue()
         self._changed.append(tracked.command_id)
-        return Order(tracked.command_id, tracked.spec, now_s, tuple(sorted(tracked.members)), self.setup)
+        tracked.order = Order(
+            tracked.command_id, tracked.spec, now_s, tuple(sorted(tracked.members)), self.setup
+        )
+        tracked.sent_s = now_s
+        return tracked.order
 
     def _fold(self, tracked: Tracked, now_s: float) -> None:
         """Fold the reports into figures and (unless ended: a final state stays) the state."""

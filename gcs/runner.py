@@ -43,8 +43,8 @@ RESTARTED = "ground station restarted"
 
 def timeline_entries(scenario: Scenario) -> list[tuple[CommandSpec, float]]:
     """A scenario's timeline as (command, at_s): its network faults first, if any."""
-    faults = scenario.network.fault_spec()
-    head = [] if faults is None else [(Faults.model_validate(faults), 0.0)]
+    network = scenario.network
+    head: list[tuple[CommandSpec, float]] = [(network.channel(), 0.0)] if network.faulty() else []
     return head + [(e, e.at_s if isinstance(e, Drop) else 0.0) for e in scenario.timeline]
 
 
@@ -123,7 +123,7 @@ class CommandRunner:
         elif isinstance(m, Ack):
             director.on_ack(m.aircraft_id, m.command_id, m.ok, m.detail, now)
         elif isinstance(m, Beacon):
-            director.on_beacon(m.aircraft_id, envelope.sent_s)
+            director.on_beacon(m, now)
         else:
             return
         self._wake.set()

@@ -13,9 +13,11 @@ from __future__ import annotations
 
 import heapq
 import random
+from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
@@ -24,19 +26,21 @@ from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.net.bus import SwarmBus
 from companion.net.commands import Avoid, Drop, Formation, Order
-from companion.net.faults import FaultConfig, FaultModel
+from companion.net.faults import FaultModel
 from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID, Ack, Beacon, Progress
 from companion.net.stats import BusStats
-from companion.plan_runs import formation_spec
 from companion.planning.types import Kinematics
+from companion.swarm_plan import formation_spec
 from gcs.director import Director, Timing, Tracked
 from swarm.metrics import formation_errors, mean_track_deg
-from swarm.scenario import Scenario
+from swarm.scenario import ProcessFault, Scenario
 from swarm.tlog import RotatingTlog
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
+from vehicle.kinematic import KinematicAircraft
 from vehicle.mavlink.endpoint import MavlinkEndpoint
+from vehicle.mavlink.framing import split_frames
 from vehicle.model import InitialState
 
 COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts as a collision
@@ -56,6 +60,7 @@ class RunOptions:
     tick_s: float = 0.1
     max_time_s: float = 3600.0
     epoch_unix_s: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z: tlog times line up across runs
+    airframe: Literal["jsbsim", "kinematic"] = "jsbsim"  # kinematic: the fast point-mass stand-in
 
 
 @dataclass(slots=True)
@@ -63,13 +68,14 @@ class Node:
     """One aircraft: vehicle, its MAVLink endpoint, its companion and its bus port."""
 
     id: int
-    aircraft: Aircraft
+    aircraft: Aircraft | KinematicAircraft
     endpoint: MavlinkEndpoint
     agent: CompanionAgent
     bus: SwarmBus
     tlog: RotatingTlog | None
     alive: bool = True  # False: the aircraft is lost (vehicle and companion gone)
     vehicle_alive: bool = True  # False: the vehicle stopped answering, its companion runs on
+    companion_alive: bool = True  # False: the companion process is down, its vehicle flies on
 
 
 @dataclass(slots=True)
@@ -108,23 +114,13 @@ class LockstepRun:
         ac = scenario.aircraft
         self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
-        faults = FaultConfig.from_dict(scenario.network.fault_spec() or {})
+        faults = scenario.network.fault_config()
         self.medium = MemoryMedium(FaultModel(faults, random.Random(options.seed)))
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
         self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
         self.now_s = 0.0
-        agent = self.nodes[0].agent.config
-        self.director = Director(
-            (n.id for n in self.nodes),
-            Timing(
-                command_lead_s=agent.command_lead_s,
-                plan_lead_s=agent.plan_lead_s,
-                round_period_s=agent.round_period_s,
-                max_rounds=agent.max_rounds,
-                settle_s=agent.settle_s,
-                dwell_s=options.hold_s,
-            ),
-        )
+        schedule = self.nodes[0].agent.schedule
+        self.director = Director((n.id for n in self.nodes), Timing(schedule, dwell_s=options.hold_s))
         self.director.setup = scenario.setup()
         timeline = [
             (k + 1, c, c.at_s if isinstance(c, Drop) else 0.0) for k, c in enumerate(scenario.timeline)
@@ -138,6 +134,8 @@ class LockstepRun:
         self.min_clearance_m = float("inf")
         self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
         self._events: list[tuple[float, int, Callable[[LockstepRun], None]]] = []
+        for fault in scenario.process_faults:
+            self._schedule_process_fault(fault)
 
     def _make_node(self, aircraft_id: int) -> Node:
         sc = self.scenario
@@ -151,7 +149,8 @@ class LockstepRun:
             assert ac.launch is not None  # the scenario schema demands one of the two
             (x, y), heading, airborne = ac.launch.point, ac.launch.heading_deg, None  # on the catapult
         lat, lon = self.frame.to_geodetic(x, y)
-        aircraft = Aircraft(
+        airframe = KinematicAircraft if self.options.airframe == "kinematic" else Aircraft
+        aircraft = airframe(
             InitialState(
                 lat_deg=lat,
                 lon_deg=lon,
@@ -175,7 +174,6 @@ class LockstepRun:
             origin_lon_deg=sc.origin.lon,
             kin=self.kin,
             altitude_m=ac.altitude_m,
-            dead_reckoning=sc.network.dead_reckoning,
             tuning=FlightTuning(toa_loop=self.options.toa_loop),
         )
         agent = CompanionAgent(config)
@@ -188,6 +186,8 @@ class LockstepRun:
         director = self.director
         tick = opts.tick_s
         step = 0
+        for order in director.step(0.0):  # the timeline's first command goes out at scenario time 0
+            self._issue(order, 0.0)
         while True:
             step += 1
             self.now_s = t = step * tick
@@ -219,6 +219,28 @@ class LockstepRun:
         """Run `event(self)` once the simulated clock reaches at_s (fault injection in tests)."""
         heapq.heappush(self._events, (at_s, len(self._events), event))
 
+    def _schedule_process_fault(self, fault: ProcessFault) -> None:
+        i = fault.aircraft
+        if fault.fault == "aircraft_lost":
+            self.schedule(fault.at_s, lambda run: run.lose_aircraft(i))
+        elif fault.fault == "vehicle_silent":
+            self.schedule(fault.at_s, lambda run: run.fail_vehicle(i))
+        else:
+            self.schedule(fault.at_s, lambda run: run.stop_companion(i))
+            self.schedule(fault.at_s + fault.restart_after_s, lambda run: run.restart_companion(i))
+
+    def lose_aircraft(self, aircraft_id: int) -> None:
+        """The whole aircraft is gone (vehicle and companion), without any command."""
+        node = self.nodes[aircraft_id - 1]
+        node.alive = False
+        node.bus.close()
+
+    def stop_companion(self, aircraft_id: int) -> None:
+        """The companion process dies (its vehicle flies on, its bus port is gone)."""
+        node = self.nodes[aircraft_id - 1]
+        node.companion_alive = False
+        node.bus.close()
+
     def fail_vehicle(self, aircraft_id: int) -> None:
         """The vehicle stops answering (frozen, silent); its companion keeps running."""
         self.nodes[aircraft_id - 1].vehicle_alive = False
@@ -226,14 +248,17 @@ class LockstepRun:
     def restart_companion(self, aircraft_id: int) -> None:
         """Replace a companion by a fresh one (no memory) on a new bus port, as after a restart."""
         node = self.nodes[aircraft_id - 1]
+        if not node.alive:
+            return
         node.bus.close()
         node.agent = CompanionAgent(node.agent.config)
         node.bus = SwarmBus.memory(self.medium, node_id=node.id, key=LOCKSTEP_KEY, boot_s=self.now_s)
+        node.companion_alive = True
 
     def _step_swarm(self, t: float) -> None:
         epoch = self.options.epoch_unix_s
         for env_node in self.nodes:
-            if not env_node.alive:
+            if not (env_node.alive and env_node.companion_alive):
                 continue
             for env in env_node.bus.receive(t):
                 env_node.agent.on_bus(env, t)
@@ -245,14 +270,19 @@ class LockstepRun:
                 node.aircraft.step(t)
                 for link, data in node.endpoint.poll(t):
                     if link == COMPANION_LINK:
-                        node.agent.on_vehicle(data, t)
+                        if node.companion_alive:
+                            node.agent.on_vehicle(data, t)
                     elif node.tlog is not None:
                         node.tlog.write(data, epoch + t)
-            to_vehicle, messages = node.agent.step(t)
-            if to_vehicle and node.vehicle_alive:
-                node.endpoint.receive(COMPANION_LINK, to_vehicle, t)
-            for m in messages:
-                node.bus.send(m, t)
+            if node.companion_alive:
+                to_vehicle, messages = node.agent.step(t)
+                if to_vehicle and node.vehicle_alive:
+                    node.endpoint.receive(COMPANION_LINK, to_vehicle, t)
+                    if node.tlog is not None:  # the uplink too, as a console's tlog has it (missions)
+                        for frame in split_frames(to_vehicle):
+                            node.tlog.write(frame, epoch + t)
+                for m in messages:
+                    node.bus.send(m, t)
             s = node.aircraft.state()
             x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
             node.bus.transport.set_position(node.id, x, y)
@@ -292,7 +322,7 @@ class LockstepRun:
             elif isinstance(msg, Ack):
                 director.on_ack(msg.aircraft_id, msg.command_id, msg.ok, msg.detail, t)
             elif isinstance(msg, Beacon):
-                director.on_beacon(msg.aircraft_id, env.sent_s)
+                director.on_beacon(msg, t)
         for tracked in director.drain_changes():
             rec = self._record(tracked.command_id)
             if rec is not None and tracked.state == "done" and not rec.at_completion_m:
@@ -302,8 +332,14 @@ class LockstepRun:
         return next((r for r in self.records if r.tracked.command_id == command_id), None)
 
     def _issue(self, order: Order, t: float) -> None:
-        """A command the director sends: the simulated world changes with it (a drop loses its
-        aircraft, an avoid's obstacles become the ones checked), then it goes on the bus."""
+        """A command the director sends: the first time, the simulated world changes with it (a
+        drop loses its aircraft, an avoid's obstacles become the ones checked); every time
+        (the director repeats it until every member has acked), it goes on the bus."""
+        if self._record(order.command_id) is None:
+            self._first_issue(order)
+        self.gcs.send(order.to_message(), t)
+
+    def _first_issue(self, order: Order) -> None:
         cmd = order.spec
         formation = cmd.final_formation
         if isinstance(cmd, Drop):
@@ -318,7 +354,6 @@ class LockstepRun:
         else:
             self.obstacles = np.zeros((0, 3))
         self.records.append(CommandRecord(self.director.commands[order.command_id], formation))
-        self.gcs.send(order.to_message(), t)
 
     def _formation_errors(self, rec: CommandRecord) -> list[float]:
         if rec.formation is None:
@@ -332,6 +367,13 @@ class LockstepRun:
             float(e)
             for e in formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))
         ]
+
+    def companion_errors(self) -> dict[str, int]:
+        """Cases the companions could not handle, by reason, summed over the swarm (0 expected)."""
+        total: Counter[str] = Counter()
+        for node in self.nodes:
+            total.update(node.agent.errors)
+        return dict(sorted(total.items()))
 
     def network_report(self) -> dict[str, int]:
         total = BusStats()

@@ -1,17 +1,22 @@
-"""`swarm plan`: the plan of one timeline command, from the scenario's initial state, without flight.
+"""`swarm plan`: the plan of one timeline command, without flight, as the companions will plan it.
 
-Commands are planned in order; each starts from the planned end state of the one before
-(everyone on its slot at the common arrival time, then straight on). The K-th command's plan is
-printed as the plan JSON of DESIGN.md (waypoints[0] is the aircraft's position when planned,
-the first leg leaves along its heading, the last arrives on the formation heading, route
-lengths count the turn arcs) or as a readable table. Planning time is measured here, at the
-edge; the planning core reads no clock.
+Planned by the companions' own planner (`companion.swarm_plan.plan_swarm`, with the scenario's
+setup: kinematics, safety distance, launch) from where the swarm will be at the instant the
+companions plan: a command issued at `issued_s` is planned `command_lead_s + plan_lead_s`
+later (the swarm's `Schedule`). Command 1 is issued at scenario time 0 (`swarm run` issues it
+at its first tick, 0.1 s); each later one when the one before is done (everyone on its slot,
+settled `settle_s`) and held `HOLD_S` (swarm run's default), a drop no earlier than its `at_s`;
+the swarm flies straight on meanwhile. The K-th command's plan is printed as the plan JSON of
+DESIGN.md (waypoints[0] is the aircraft's position when planned, the first leg leaves along its
+heading, the last arrives on the formation heading, route lengths count the turn arcs; plus the
+mission each companion uploads) or as a readable table. Planning time is measured here.
 """
 
 from __future__ import annotations
 
 import json
 import math
+import random
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -20,14 +25,19 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from companion.net.commands import Assemble, Avoid, Drop, Formation, Switch
-from companion.plan_runs import formation_spec
-from companion.planning.consensus import Fill
+from companion.flight import CONTINUE_M, mission_points
+from companion.net.commands import Assemble, Avoid, Drop, Formation
+from companion.net.schedule import Schedule
 from companion.planning.geometry import unit
-from companion.planning.plan import FormationPlan, mean_heading_deg, plan_formation
+from companion.planning.obstacles import AvoidanceInfeasible
 from companion.planning.routes import RouteInfeasible
 from companion.planning.types import Kinematics, Pose
+from companion.rounds import flood_rounds
+from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, layer_offset_m, plan_swarm
 from swarm.scenario import Scenario, ScenarioError, load_scenario
+
+HOLD_S = 60.0  # swarm run's default hold of each formation before the next command
+SCHEDULE = Schedule()
 
 
 class PlanError(ValueError):
@@ -36,13 +46,15 @@ class PlanError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class SwarmState:
-    """Aircraft ids, their poses, the scenario time (s) and length already committed (launch)."""
+    """Aircraft ids, their poses at `time_s` (scenario s), length already committed (launch),
+    and when the next command may be issued."""
 
     ids: list[int]
     poses: list[Pose]
     time_s: float
     offsets_m: list[float]
     formation: Formation | None = None
+    next_issue_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,7 +74,7 @@ def kinematics(scn: Scenario) -> Kinematics:
 
 
 def initial_state(scn: Scenario) -> SwarmState:
-    """Launch: all at the launch point, UAV k waiting k * interval; initial: where the file says."""
+    """Launch: all at the launch point, waiting on the catapult; initial: where the file says."""
     a = scn.aircraft
     ids = list(range(1, a.count + 1))
     if a.launch is not None:
@@ -76,14 +88,18 @@ def initial_state(scn: Scenario) -> SwarmState:
     return SwarmState(ids, poses, 0.0, [0.0] * a.count)
 
 
-def _propagate(state: SwarmState, to_s: float, speed_mps: float) -> SwarmState:
+def planning_instant_s(issued_s: float, schedule: Schedule = SCHEDULE) -> float:
+    """When the companions plan a command issued at `issued_s`."""
+    return issued_s + schedule.command_lead_s + schedule.plan_lead_s
+
+
+def _propagate(state: SwarmState, to_s: float, speed_mps: float, airborne: bool) -> SwarmState:
+    """Everyone flown straight on to `to_s` (aircraft on the catapult stay there)."""
     dt = to_s - state.time_s
-    if dt <= 0:
-        return state
-    poses = []
-    for p in state.poses:
-        x, y = p.xy + speed_mps * dt * unit(p.heading_deg)
-        poses.append(Pose(float(x), float(y), p.heading_deg))
+    if dt <= 0 or not airborne:
+        return replace(state, time_s=max(to_s, state.time_s))
+    moved = [(p.xy + speed_mps * dt * unit(p.heading_deg), p.heading_deg) for p in state.poses]
+    poses = [Pose(float(xy[0]), float(xy[1]), h) for xy, h in moved]
     return replace(state, poses=poses, time_s=to_s, offsets_m=[0.0] * len(poses))
 
 
@@ -92,163 +108,132 @@ def _finite(value: float) -> float | None:
     return round(value, 3) if math.isfinite(value) else None
 
 
-def _formation_doc(plan: FormationPlan, ids: list[int], speed_mps: float) -> dict[str, object]:
-    return {
-        "aircraft": [
-            {
-                "id": u.id,
-                "waypoints": np.round(u.route.waypoints, 6).tolist(),
-                "route_length_m": round(u.route.length_m, 6),
-                "arrival_s": round(u.arrival_s, 3),
-                "subformation": 0,
-                "slot": u.slot,
-                "turns": u.route.meta.get("turns"),
-                "start_delay_s": round(u.offset_m / speed_mps, 3),
-                "altitude_layer": u.altitude_layer,
-            }
-            for u in plan.uavs
-        ],
-        "subformations": [{"id": 0, "members": ids, "channel": []}],
-        "formation": {
-            "shape": plan.spec.shape,
-            "spacing_m": plan.spec.spacing_m,
-            "heading_deg": plan.heading_deg,
-        },
-        "common_length_m": round(plan.common_length_m, 3),
-        "comm_rounds": plan.comm_rounds,
-        "forward_m": plan.forward_m,
-        "formation_error_max_m": plan.formation_error_max_m,
-        "min_separation_m": _finite(plan.separation.min_m),
-        "separation_resolution": plan.resolution,
-    }
-
-
-def _plan_formation_command(
-    scn: Scenario, state: SwarmState, formation: Formation, reference: tuple[float, float] | None
-) -> tuple[dict[str, object], SwarmState, list[str]]:
-    kin = kinematics(scn)
-    heading = formation.heading_deg
-    if heading is None:
-        heading = mean_heading_deg([p.heading_deg for p in state.poses])
-    net = scn.network
-    fill: Fill = "last_known" if net.dead_reckoning else "drop"
-    try:
-        plan = plan_formation(
-            state.ids,
-            state.poses,
-            formation_spec(formation),
-            kin,
-            heading_deg=heading,
-            reference_xy=None if reference is None else np.array(reference, dtype=float),
-            offsets_m=state.offsets_m,
-            assignment=formation.assignment,
-            losses=[*net.loss_by_round, net.loss],
-            fill=fill,
-            prior_xy=np.array([p.xy for p in state.poses]) if net.dead_reckoning else None,
-            safe_distance_m=scn.aircraft.safe_distance_m,
-            range_m=net.range_m if net.topology == "range" else None,
-        )
-    except RouteInfeasible as exc:
-        raise PlanError(f"aircraft {state.ids[exc.uav_index]}: {exc.reason}") from None
-    end = SwarmState(
-        state.ids, plan.end_poses(), state.time_s + plan.uavs[0].arrival_s, [0.0] * len(state.ids)
+def _task(scn: Scenario, formation: Formation, cmd: object, launching: bool) -> Task:
+    setup = scn.setup()
+    return Task(
+        formation=formation,
+        kin=kinematics(scn),
+        safe_distance_m=setup.safe_distance_m,
+        reference_xy=cmd.point if isinstance(cmd, Assemble) else None,
+        launch=setup.launch if launching else None,
+        avoid=cmd if isinstance(cmd, Avoid) else None,
     )
-    return _formation_doc(plan, state.ids, kin.speed_mps), replace(end, formation=formation), plan.notes
 
 
-def _plan_avoid(
-    scn: Scenario, state: SwarmState, cmd: Avoid
-) -> tuple[dict[str, object], SwarmState, list[str]]:
-    from companion.planning.obstacles import Area, AvoidanceInfeasible, Circle, plan_avoidance
-
-    kin = kinematics(scn)
-    area = Area(cmd.area.center, cmd.area.length_m, cmd.area.width_m)
-    circles = [Circle(o.center, o.radius_m) for o in cmd.obstacles]
-    try:
-        plan = plan_avoidance(
-            state.poses,
-            area,
-            circles,
-            formation_spec(cmd.reform),
-            kin,
-            spacing_m=cmd.reform.spacing_m,
-            safety_m=scn.aircraft.safe_distance_m,
+def _aircraft_doc(scn: Scenario, plan: SwarmPlan, planned_s: float, task: Task) -> list[dict[str, Any]]:
+    r = plan.routes
+    v = task.kin.speed_mps
+    fp = plan.formation
+    owner = {m: s.id for s in plan.avoidance.subformations for m in s.members} if plan.avoidance else {}
+    rows = []
+    for k, aircraft_id in enumerate(r.ids):
+        route = r.routes[k]
+        mission = mission_points(
+            r.flown(k), r.settled_slot(k), r.heading_deg, scn.aircraft.altitude_m, layer_offset_m(r.layers[k])
         )
-    except AvoidanceInfeasible as exc:
-        raise PlanError(f"avoid: {exc}") from None
-    heading = mean_heading_deg([p.heading_deg for p in state.poses])
-    arrival = plan.common_length_m / kin.speed_mps
-    owner = {m: s.id for s in plan.subformations for m in s.members}
+        row: dict[str, Any] = {
+            "id": aircraft_id,
+            "waypoints": np.round(route.waypoints, 6).tolist(),
+            "route_length_m": round(route.length_m, 6),
+            "arrival_s": round((route.length_m + r.offsets_m[k]) / v, 3),
+            "subformation": owner.get(k, 0),
+            "start_delay_s": round(r.offsets_m[k] / v, 3),
+            "altitude_layer": r.layers[k],
+            "mission": [[round(x, 3), round(y, 3), round(alt, 3)] for x, y, alt in mission],
+        }
+        if fp is not None:
+            row.update(slot=plan.estimate.slots[aircraft_id], turns=fp.uavs[k].route.meta.get("turns"))
+        rows.append(row)
+    return rows
+
+
+def _plan_one(scn: Scenario, k: int, before: SwarmState) -> CommandPlan:
+    """Plan command k (0-based) issued as soon as `before` allows."""
+    cmd = scn.timeline[k]
+    kin = kinematics(scn)
+    issued = max(before.next_issue_s, cmd.at_s if isinstance(cmd, Drop) else 0.0)
+    planned_s = planning_instant_s(issued)
+    airborne = not (isinstance(cmd, Assemble))
+    state = _propagate(before, planned_s, kin.speed_mps, airborne)
+    if isinstance(cmd, Drop):
+        gone = sorted(set(cmd.aircraft) - set(state.ids))
+        if gone:
+            raise PlanError(f"command {k + 1} (drop): aircraft {gone} are no longer in the swarm")
+        keep = [i for i, a in enumerate(state.ids) if a not in cmd.aircraft]
+        if not keep:
+            raise PlanError(f"command {k + 1} (drop): drop removes every aircraft")
+        state = replace(state, ids=[state.ids[i] for i in keep], poses=[state.poses[i] for i in keep])
+    formation = cmd.final_formation if not isinstance(cmd, Drop) else (cmd.formation or state.formation)
+    if formation is None:
+        raise PlanError(f"command {k + 1} (drop): drop needs a formation: none given and none flown before")
+    task = _task(scn, formation, cmd, launching=isinstance(cmd, Assemble))
+    try:
+        plan = plan_swarm(task, dict(zip(state.ids, state.poses, strict=True)))
+    except RouteInfeasible as exc:
+        raise PlanError(
+            f"command {k + 1} ({cmd.command}): aircraft {state.ids[exc.uav_index]}: {exc.reason}"
+        ) from None
+    except (AvoidanceInfeasible, ValueError) as exc:
+        raise PlanError(f"command {k + 1} ({cmd.command}): {exc}") from None
+    doc, notes = _doc(scn, cmd, plan, task, state, planned_s)
+    r = plan.routes
+    flown_m = max(rt.length_m + r.settle_m + off for rt, off in zip(r.routes, r.offsets_m, strict=True))
+    arrival_s = planned_s + flown_m / kin.speed_mps  # everyone on its slot, settling leg flown
+    slots = [r.settled_slot(i) for i in range(len(r.ids))]
+    end_poses = [Pose(float(x), float(y), r.heading_deg) for x, y in slots]
+    next_issue_s = arrival_s + SCHEDULE.settle_s + HOLD_S
+    end = SwarmState(r.ids, end_poses, arrival_s, [0.0] * len(r.ids), formation, next_issue_s)
+    return CommandPlan(k, cmd.command, doc, end, notes)
+
+
+def _doc(
+    scn: Scenario, cmd: object, plan: SwarmPlan, task: Task, state: SwarmState, planned_s: float
+) -> tuple[dict[str, object], list[str]]:
+    fp, av = plan.formation, plan.avoidance
+    notes = list(fp.notes if fp is not None else av.notes if av is not None else [])
+    losses = [*scn.network.loss_by_round, scn.network.loss]
+    rounds = flood_rounds(len(state.ids), losses, random.Random(0), SCHEDULE.max_rounds)
     doc: dict[str, object] = {
-        "aircraft": [
-            {
-                "id": state.ids[i],
-                "waypoints": np.round(r.waypoints, 6).tolist(),
-                "route_length_m": round(r.length_m, 6),
-                "arrival_s": round(arrival, 3),
-                "subformation": owner.get(i),
-            }
-            for i, r in enumerate(plan.routes)
-        ],
-        "subformations": [
+        "command": getattr(cmd, "command", ""),
+        "start_s": round(planned_s, 3),
+        "aircraft": _aircraft_doc(scn, plan, planned_s, task),
+        "common_length_m": round(plan.estimate.common_length_m, 3),
+        "comm_rounds": rounds,
+        "min_separation_m": _finite(plan.separation.min_m),
+        "settle_m": plan.routes.settle_m,
+        "slot_line_m": CONTINUE_M,
+    }
+    if av is not None:
+        doc["subformations"] = [
             {
                 "id": s.id,
                 "members": [state.ids[m] for m in s.members],
                 "channel": np.round(s.channel, 3).tolist(),
             }
-            for s in plan.subformations
-        ],
-        "common_length_m": round(plan.common_length_m, 3),
-        "min_clearance_m": _finite(plan.min_clearance_m),
-        "min_separation_m": _finite(plan.min_separation_m),
-        "obstacle_violations": plan.obstacle_violations,
-        "comm_rounds": 1,
-    }
-    poses = [Pose(float(r.waypoints[-1, 0]), float(r.waypoints[-1, 1]), heading) for r in plan.routes]
-    end = SwarmState(state.ids, poses, state.time_s + arrival, [0.0] * len(poses), cmd.reform)
-    return doc, end, list(plan.notes)
-
-
-def _plan_one(scn: Scenario, k: int, state: SwarmState) -> CommandPlan:
-    """Plan command k (0-based) from `state`."""
-    cmd = scn.timeline[k]
-    try:
-        if isinstance(cmd, Assemble):
-            doc, end, notes = _plan_formation_command(scn, state, cmd.formation, cmd.point)
-        elif isinstance(cmd, Switch):
-            doc, end, notes = _plan_formation_command(scn, state, cmd.formation, None)
-        elif isinstance(cmd, Avoid):
-            doc, end, notes = _plan_avoid(scn, state, cmd)
-        else:
-            doc, end, notes = _plan_drop(scn, state, cmd)
-    except (PlanError, ValueError) as exc:
-        raise PlanError(f"command {k + 1} ({cmd.command}): {exc}") from None
-    doc = {"command": cmd.command, "index": k + 1, "start_s": round(state.time_s, 3), **doc, "notes": notes}
-    return CommandPlan(k, cmd.command, doc, end, notes)
-
-
-def _plan_drop(
-    scn: Scenario, state: SwarmState, cmd: Drop
-) -> tuple[dict[str, object], SwarmState, list[str]]:
-    formation = cmd.formation or state.formation
-    if formation is None:
-        raise PlanError("drop needs a formation: none given and none flown before")
-    keep = [i for i, a in enumerate(state.ids) if a not in cmd.aircraft]
-    if not keep:
-        raise PlanError("drop removes every aircraft")
-    gone = sorted(set(cmd.aircraft) - set(state.ids))
-    if gone:
-        raise PlanError(f"aircraft {gone} are no longer in the swarm")
-    moved = _propagate(state, cmd.at_s, scn.aircraft.speed_mps)
-    rest = replace(
-        moved,
-        ids=[moved.ids[i] for i in keep],
-        poses=[moved.poses[i] for i in keep],
-        offsets_m=[0.0] * len(keep),
-    )
-    doc, end, notes = _plan_formation_command(scn, rest, formation, None)
-    doc["dropped"] = sorted(cmd.aircraft)
-    return doc, end, notes
+            for s in av.subformations
+        ]
+        doc.update(min_clearance_m=_finite(av.min_clearance_m), obstacle_violations=av.obstacle_violations)
+    else:
+        assert fp is not None
+        doc["subformations"] = [{"id": 0, "members": state.ids, "channel": []}]
+        doc["formation"] = {
+            "shape": task.spec.shape,
+            "spacing_m": task.spec.spacing_m,
+            "heading_deg": plan.estimate.heading_deg,
+        }
+        layered = any(plan.routes.layers)
+        doc.update(
+            forward_m=fp.forward_m,
+            formation_error_max_m=fp.formation_error_max_m,
+            separation_resolution="altitude_layers" if layered else fp.resolution,
+        )
+        if layered:
+            pairs, layers = len(plan.separation.conflicts), max(plan.routes.layers) + 1
+            within = task.safe_distance_m + TRACKING_MARGIN_M
+            notes.append(f"{pairs} pairs closer than {within:g} m: on {layers} layers")
+    if isinstance(cmd, Drop):
+        doc["dropped"] = sorted(cmd.aircraft)
+    return doc, notes
 
 
 def plan_timeline(scn: Scenario, upto: int) -> list[CommandPlan]:
@@ -272,7 +257,7 @@ def plan_command(scn: Scenario, number: int) -> dict[str, Any]:
     t0 = time.perf_counter()
     plan = _plan_one(scn, number - 1, state)
     ms = (time.perf_counter() - t0) * 1e3
-    return {"planning_ms": round(ms, 3), **plan.doc}
+    return {"planning_ms": round(ms, 3), "index": number, **plan.doc, "notes": plan.notes}
 
 
 def _summary(doc: dict[str, object]) -> Table:

@@ -68,6 +68,7 @@ def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> di
         "obstacle_violations": len(run.violations),
         "commands": [command_report(rec) for rec in run.records],
         "network": run.network_report(),
+        "companion_errors": run.companion_errors(),
         "options": {"toa_loop": run.options.toa_loop, "wind_ned_mps": list(run.options.wind_ned_mps)},
     }
 

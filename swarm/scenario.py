@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
+from typing import Literal
 
 import yaml
 from pydantic import Field, ValidationError, model_validator
@@ -79,6 +80,20 @@ class Aircraft(Model):
         return self
 
 
+class ProcessFault(Model):
+    """Something that happens to one aircraft's processes at a scenario time (lockstep runs only).
+
+    `aircraft_lost`: vehicle and companion are gone at once (a crash, or a drop nobody
+    commanded). `vehicle_silent`: the vehicle stops answering; its companion runs on and falls
+    silent on the bus. `companion_restart`: the companion process dies and comes back fresh
+    (no memory, a new bus identity) `restart_after_s` later; its vehicle flies on meanwhile."""
+
+    at_s: float = Field(ge=0)
+    aircraft: int = Field(ge=1, le=254)
+    fault: Literal["aircraft_lost", "vehicle_silent", "companion_restart"]
+    restart_after_s: float = Field(default=0.0, ge=0, description="companion_restart: how long it is down")
+
+
 class Scenario(Model):
     """A whole scenario file."""
 
@@ -87,6 +102,7 @@ class Scenario(Model):
     aircraft: Aircraft
     network: Network = Network()
     timeline: list[TimelineEntry] = Field(default_factory=list)
+    process_faults: list[ProcessFault] = Field(default_factory=list, description="lockstep runs only")
 
     def setup(self) -> Setup:
         """What the companions plan this scenario's commands with (the bus `Setup`)."""
@@ -113,6 +129,10 @@ class Scenario(Model):
                     )
             if isinstance(cmd, Assemble) and self.aircraft.launch is None:
                 raise ValueError(f"timeline.{k}: assemble needs aircraft.launch")
+        for k, fault in enumerate(self.process_faults):
+            if fault.aircraft > self.aircraft.count:
+                ids = f"ids are 1..{self.aircraft.count}"
+                raise ValueError(f"process_faults.{k}.aircraft: no aircraft {fault.aircraft} ({ids})")
         return self
 
 

@@ -1,7 +1,7 @@
 """A private Docker engine for the compose test, and the offline image build it needs.
 
 This machine reaches no Docker Hub and its containers reach no package registry, so the test
-builds everything locally, as the issue asks: a Debian bookworm tree with python3 made by
+builds everything locally: a Debian bookworm tree with python3 made by
 debootstrap and imported with `docker import` (the BASE_IMAGE), the project's wheels built on
 the host with pip and served to `docker build` over loopback HTTP (`--network host`,
 PIP_NO_INDEX, PIP_FIND_LINKS). The engine is a dockerd of our own: its data root, exec root,

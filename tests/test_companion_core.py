@@ -9,8 +9,8 @@ import pytest
 from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
 from companion.net.commands import Formation, Order, Switch
 from companion.planning.formations import FormationSpec
-from companion.planning.types import Route
-from companion.rounds import Estimate, PlanRun
+from companion.planning.types import Kinematics, Pose, Route
+from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
 from companion.vehicle_link import TransferStatus, VehicleLink
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
@@ -21,16 +21,18 @@ from vehicle.model import InitialState, MissionItem, Mode
 def _run(members: tuple[int, ...] = (1, 2, 3)) -> PlanRun:
     formation = Formation(shape="v")
     return PlanRun(
-        order=Order(1, Switch(formation=formation), 9.5, members),
+        order=Order(1, Switch(formation=formation), 8.0, members),
         formation=formation,
         spec=FormationSpec("v"),
         plan_id=1,
         t0_s=10.0,
         plan_at_s=14.0,
         members=members,
+        kin=Kinematics(),
         period_s=1.0,
         collect_s=0.8,
         max_rounds=4,
+        courtesy_rounds=2,
     )
 
 
@@ -38,56 +40,61 @@ def _estimate(x: float, complete: bool = False, slots: dict[int, int] | None = N
     return Estimate(np.array([x, 0.0]), 90.0, 0.0, 1000.0 + x, slots or {1: 0, 2: 1, 3: 2}, complete)
 
 
-def test_estimate_survives_the_wire_body() -> None:
+def test_estimate_and_poses_survive_the_wire_body() -> None:
     est = _estimate(12.5, True)
     est.layers = {1: 0, 2: 1, 3: 0}
     back = Estimate.from_body(est.to_body())
-    assert back is not None
-    assert back.to_body() == est.to_body()
+    assert back is not None and back.same_plan(est)
     assert Estimate.from_body({"ref": "nonsense"}) is None
+    poses = {2: Pose(1.0, 2.0, 90.0), 1: Pose(-3.5, 4.0, 359.99)}
+    assert poses_from_body(poses_body(poses)) == poses
+    assert poses_from_body([[1, 0.0, float("nan"), 90.0]]) is None
+    assert poses_from_body([[1, 0.0]]) is None
 
 
-def test_round_schedule_sends_then_evaluates_each_round_once() -> None:
+def test_round_schedule_sends_each_round_once_and_a_late_member_catches_up() -> None:
     run = _run()
-    assert run.due_to_send(9.9) is None
+    assert run.due_to_send(9.9) is None and run.round_at(9.9) is None
     assert run.due_to_send(10.0) == 0
     run.sent.add(0)
-    assert run.due_to_evaluate(10.7) is None
-    assert run.due_to_evaluate(10.8) == 0
-    run.evaluated.add(0)
-    assert run.due_to_send(11.0) is None  # round 0 left no estimate yet: nothing to say
-    run.estimate = _estimate(0.0)
-    assert run.due_to_send(10.9) is None
+    assert run.due_to_send(10.5) is None and run.round_at(10.5) == 0
     assert run.due_to_send(11.0) == 1
+    late = _run()
+    assert late.due_to_send(12.3) == 2  # started late: the round running now, not stale ones
+    late.sent.add(2)
+    assert late.due_to_send(16.0) == 6  # rounds 0..4, then two courtesy rounds at most
+    late.sent.add(6)
+    assert late.due_to_send(30.0) is None
+    assert not run.decision_due(14.7) and run.decision_due(14.8)
+    run.decide_not_before_s = 20.0  # a late member waits for the answers it asked for
+    assert not run.decision_due(19.9) and run.decision_due(20.0)
 
 
-def test_a_complete_estimate_is_adopted_whole() -> None:
+def test_a_member_is_complete_with_every_candidates_round_0_pose() -> None:
     run = _run()
-    run.estimate = _estimate(0.0)
-    run.hear(1, 3, _estimate(30.0, complete=True, slots={1: 2, 2: 1, 3: 0}))
-    assert run.combine(1, own_id=1, agree_tol_m=0.5)
-    assert run.estimate.reference_xy[0] == 30.0
-    assert run.estimate.slots == {1: 2, 2: 1, 3: 0}
+    run.hear_poses({1: Pose(0, 0, 90), 2: Pose(0, 100, 90)})
+    assert not run.complete
+    run.hear_poses({3: Pose(0, 200, 90), 2: Pose(9, 9, 9)})  # a relayed copy never replaces the first
+    assert run.complete and run.poses0[2] == Pose(0, 100, 90)
 
 
-def test_partial_estimates_average_and_need_everyone_to_agree() -> None:
+def test_the_best_complete_estimate_has_the_most_members_then_the_lowest_sender() -> None:
     run = _run()
-    run.estimate = _estimate(0.0)
-    run.hear(1, 2, _estimate(3.0))
-    assert not run.combine(1, own_id=1, agree_tol_m=0.5)  # member 3 not heard
-    assert run.estimate.reference_xy[0] == pytest.approx(1.5)  # self-inclusive mean
-    run.hear(2, 2, _estimate(1.5))
-    run.hear(2, 3, _estimate(1.6))
-    assert run.combine(2, own_id=1, agree_tol_m=0.5)
+    assert not run.hear_complete(3, _estimate(0.0))  # an incomplete estimate is not adopted
+    assert run.hear_complete(3, _estimate(1.0, True, {1: 0, 3: 1}))
+    assert run.hear_complete(2, _estimate(2.0, True, {1: 0, 2: 1, 3: 2}))  # more members
+    assert not run.hear_complete(3, _estimate(3.0, True, {1: 0, 2: 1, 3: 2}))  # same size, higher sender
+    assert run.hear_complete(1, _estimate(4.0, True, {1: 0, 2: 1, 3: 2}))
+    assert run.best is not None and run.best[0] == 1
 
 
-def test_clashing_slots_converge_on_the_lowest_id() -> None:
+def test_courtesy_rounds_follow_the_decision() -> None:
     run = _run()
-    run.estimate = _estimate(0.0, slots={1: 0, 2: 1, 3: 2})
-    run.hear(1, 1, _estimate(0.0, slots={1: 1, 2: 0, 3: 2}))
-    run.hear(1, 2, _estimate(0.0, slots={1: 1, 2: 0, 3: 2}))
-    assert not run.combine(1, own_id=3, agree_tol_m=0.5)
-    assert run.estimate.slots == {1: 1, 2: 0, 3: 2}
+    run.final_round = 1
+    run.sent |= {0, 1, 2}
+    assert not run.courtesy_done()
+    run.sent.add(3)
+    assert run.courtesy_done() and run.rounds_used() == 2
 
 
 def test_arrival_airspeed_covers_the_remaining_length_in_the_time_left() -> None:

@@ -17,8 +17,8 @@ from test_gcs_bus import free_udp_port
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.live import LiveCompanion
-from companion.net.clock import SwarmClock
 from companion.net import Ack, Beacon, Command, Progress, SwarmBus, UdpBusConfig
+from companion.net.clock import SwarmClock
 
 KEY = b"live-faults-test-key-0123456789"
 ME, PEER, GCS = 5, 6, 255
@@ -52,18 +52,18 @@ async def _exchange(port: int) -> dict[str, Any]:
         return next((m for m in heard.get(command_id, []) if isinstance(m, Progress)), None)
 
     try:
-        await until(lambda: PEER in companion.agent.peers, "the peer's beacons")
+        await until(lambda: PEER in companion.agent.liveness.heard_s, "the peer's beacons")
         cut = {"links": [{"between": [PEER, ME], "loss": 1.0}]}
         gcs.send(Command(1, "faults", cut), clock())
         await until(lambda: final(1) is not None, "the faults command's progress")
-        last_heard = companion.agent.peers[PEER].heard_s
-        gcs.send(Command(2, "faults", {"loss": 7}), clock())  # bad: nothing changes
-        await until(lambda: final(2) is not None and len(heard[2]) >= 2, "the bad command's answer")
+        last_heard = companion.agent.liveness.heard_s[PEER]
+        gcs.send(Command(2, "faults", {"loss": 7}), clock())  # bad: refused, nothing changes
+        await until(lambda: bool(heard.get(2)), "the bad command's answer")
         gcs.send(Command(3, "faults", {"delay_ms": 0}), clock())  # its report carries the drop count
         await until(lambda: final(3) is not None, "a later progress")
         return {
             "cut": final(1), "bad": heard[2], "later": final(3), "config": companion.faults.config,
-            "peer_silent": companion.agent.peers[PEER].heard_s == last_heard,
+            "peer_silent": companion.agent.liveness.heard_s[PEER] == last_heard,
         }  # fmt: skip
     finally:
         companion.stop()
@@ -77,8 +77,8 @@ def test_a_faults_command_cuts_the_named_link_on_the_companions_own_bus() -> Non
     assert result["cut"].status == "done"
     assert result["config"].link_loss == {(PEER, ME): 1.0, (ME, PEER): 1.0}  # the bad one changed nothing
     bad = result["bad"]
-    assert any(isinstance(m, Progress) and m.status == "failed" for m in bad)
-    assert any(isinstance(m, Ack) and not m.ok and "outside [0, 1]" in m.detail for m in bad)
+    assert not any(isinstance(m, Progress) for m in bad)  # refused, not started
+    assert any(isinstance(m, Ack) and not m.ok and "loss" in m.detail and "1" in m.detail for m in bad)
     assert result["peer_silent"], "the peer's beacons still got through the cut link"
     later = result["later"]
     assert later.status == "done" and later.metrics["bus_dropped"] >= 1, later.metrics  # the peer's beacons

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
-from companion.net.clock import SwarmClock
 from companion.net.bus import SwarmBus
+from companion.net.clock import SwarmClock
 from companion.net.messages import Beacon, Command, Progress
 from companion.net.udp import UdpBusConfig
 from companion.planning.formations import FormationSpec

@@ -11,11 +11,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.net.commands import TERMINAL_STATES, Drop, Faults, Formation, Switch
+from companion.net.messages import Beacon
+from companion.net.schedule import Schedule
 from gcs.director import Director, Timing
 
 V = Switch(formation=Formation(shape="v"))
 LINE = Switch(formation=Formation(shape="line_abreast"))
-TIMING = Timing(margin_s=10.0, margin_share=0.0, settle_s=5.0)
+TIMING = Timing(Schedule(settle_s=5.0), margin_s=10.0, margin_share=0.0)
+
+
+def beacon(aircraft_id: int, heard: list[tuple[int, float]] | None = None) -> Beacon:
+    return Beacon(aircraft_id, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 65535, heard or [])
 
 
 def report(d: Director, ids: list[int], command_id: int, status: str, now_s: float, **metrics: float) -> None:
@@ -32,6 +38,7 @@ def test_commands_run_one_at_a_time_in_order_and_say_what_they_wait_for() -> Non
     d.submit(3, V, 1.0)
     assert d.commands[3].queued_behind == 2
     report(d, [1, 2], 1, "done", 2.0)
+    d.on_ack(3, 1, True, "", 2.0)
     assert d.commands[1].state == "executing" and d.step(2.0) == []  # aircraft 3 has not reported
     report(d, [3], 1, "done", 3.0)
     assert d.commands[1].state == "done" and d.commands[1].ended_s == 3.0
@@ -130,12 +137,13 @@ def test_faults_go_out_at_once_and_wait_for_nothing() -> None:
     d = Director([1, 2], TIMING)
     d.submit(1, V, 0.0)
     d.step(0.0)
+    report(d, [1, 2], 1, "planning", 0.2)
     d.submit(2, LINE, 0.5)
     d.submit(3, Faults(loss=0.2), 1.0)
     sent = d.step(1.0)
     assert [o.command_id for o in sent] == [3] and d.commands[2].state == "queued"
     report(d, [1, 2], 3, "done", 1.5)
-    assert d.commands[3].state == "done" and d.commands[1].state == "sent"
+    assert d.commands[3].state == "done" and d.commands[1].state == "planning"
 
 
 def test_a_drop_waits_for_its_time_and_leaves_its_aircraft_out_of_what_follows() -> None:
@@ -156,10 +164,10 @@ def test_a_timeline_waits_for_the_whole_swarm_then_settles() -> None:
     d = Director([1, 2], TIMING)
     d.submit_timeline([(1, Faults(loss=0.1), 0.0), (2, V, 0.0)], 10.0, wait_for_swarm=True)
     d.submit(3, LINE, 11.0)  # a REST command posted during the launch goes after the timeline
-    d.on_beacon(1, 9.0)  # heard before the start: does not count
+    d.on_beacon(beacon(1), 9.0)  # heard before the start: does not count
     assert d.step(12.0) == []
-    d.on_beacon(1, 12.5)
-    d.on_beacon(2, 13.0)
+    d.on_beacon(beacon(1), 12.5)
+    d.on_beacon(beacon(2), 13.0)
     assert d.step(13.0) == []  # all heard now: one settling second more
     assert [o.command_id for o in d.step(14.0)] == [1, 2]
     assert d.commands[3].queued_behind == 2
@@ -168,7 +176,7 @@ def test_a_timeline_waits_for_the_whole_swarm_then_settles() -> None:
 def test_a_silent_swarm_fails_the_whole_timeline_with_who_is_missing() -> None:
     d = Director([1, 2], TIMING)
     d.submit_timeline([(1, V, 0.0), (2, LINE, 0.0)], 0.0, wait_for_swarm=True)
-    d.on_beacon(1, 1.0)
+    d.on_beacon(beacon(1), 1.0)
     d.step(TIMING.swarm_timeout_s)
     assert d.commands[1].state == "queued"
     d.step(TIMING.swarm_timeout_s + 0.1)
@@ -194,6 +202,37 @@ def test_hold_between_commands() -> None:
     report(d, [1], 1, "done", 100.0)
     assert d.step(159.9) == []
     assert [o.command_id for o in d.step(160.0)] == [2]
+
+
+def test_a_command_goes_out_again_until_every_member_has_acked_it() -> None:
+    d = Director([1, 2, 3], TIMING)
+    d.submit(1, V, 0.0)
+    (first,) = d.step(0.0)
+    d.on_ack(1, 1, True, "", 0.1)
+    assert d.step(0.4) == []
+    again = d.step(0.5)  # the retransmission period of the schedule
+    assert again == [first] and again[0].issued_s == 0.0  # the same order: every member plans alike
+    d.on_ack(2, 1, True, "", 0.6)
+    report(d, [3], 1, "planning", 0.7)  # progress counts as an acknowledgement
+    assert d.step(1.0) == [] and d.step(5.0) == []
+
+
+def test_a_member_lost_on_the_way_is_not_waited_for() -> None:
+    d = Director([1, 2, 3], TIMING)
+    for i in (1, 2, 3):
+        d.on_beacon(beacon(i), 0.0)
+    d.submit(1, V, 0.0)
+    d.step(0.0)
+    d.on_beacon(beacon(1, heard=[(2, 0.0)]), 3.0)  # 3 went silent; 2 is heard by 1 only
+    report(d, [1, 2], 1, "done", 3.5)
+    d.step(3.5)
+    assert d.commands[1].state == "executing"
+    d.step(4.1)  # 4 s (the peer timeout) after anyone heard 3
+    assert d.commands[1].state == "done" and d.lost(4.1) == {3}
+    d.submit(2, LINE, 5.0)
+    assert d.step(5.0)[0].members == (1, 2)  # a lost member is not sent the next command either
+    d.on_beacon(beacon(3), 6.0)  # it is back
+    assert d.lost(6.0) == set()
 
 
 def test_every_submitted_id_is_tracked_once() -> None:

@@ -143,7 +143,7 @@ def test_oversized_bodies_get_413(served: ServedApp) -> None:
         ("formation", {"formation": {"shape": "custom"}}, ["body", "formation"]),
         ("faults", {"loss": 2}, ["body", "loss"]),
         ("faults", {"los": 0.1}, ["body", "los"]),
-        ("faults", {"topology": "random"}, ["body"]),  # the bus's FaultConfig has no random topology
+        ("faults", {"topology": "range"}, ["body"]),  # a range limit needs its range
     ],
 )
 def test_bad_command_bodies_get_422_naming_the_field(
@@ -178,7 +178,11 @@ def test_bad_scenarios_get_422_naming_the_field(served: ServedApp) -> None:
     assert response.status_code == 422 and "timeline.2.aircraft" in response.json()["detail"][0]["msg"]
     not_finite = SCENARIO_YAML.replace("speed_mps: 30", "speed_mps: .inf")
     response = httpx.post(url, content=not_finite, headers=yaml_headers)
-    assert response.status_code == 422 and "aircraft.speed_mps" in response.json()["detail"][0]["msg"]
+    assert response.status_code == 422 and response.json()["detail"][0]["loc"] == [
+        "body",
+        "aircraft",
+        "speed_mps",
+    ]
     broken = httpx.post(url, content="name: [unclosed", headers=yaml_headers)
     assert broken.status_code == 422 and "YAML" in broken.json()["detail"][0]["msg"]
     not_json = httpx.post(url, content=b"\xff\xfe", headers={**AUTH, "Content-Type": "application/json"})

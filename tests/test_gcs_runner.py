@@ -82,6 +82,12 @@ def with_runner(
     asyncio.run(main())
 
 
+def beacons(runner: CommandRunner, clock: Clock) -> None:
+    """Both aircraft heard now (a member silent for the peer timeout is not waited for)."""
+    for i in (1, 2):
+        runner.on_envelope(envelope(Beacon(i, clock.now_s, 0, 0, 0, 0, 0, 90, 0, 65535), i, clock.now_s))
+
+
 async def settled(runner: CommandRunner) -> None:
     """Let the runner's loop take one step and write what changed."""
     runner._wake.set()
@@ -98,8 +104,7 @@ def test_a_scenario_plays_behind_its_start_and_a_rest_command_waits_behind_it(tm
         assert posted.status == "queued" and posted.queued_behind == start.id + 3  # faults, assemble, drop
         await settled(runner)
         assert sink.sent == []  # nobody heard yet: the timeline waits for the swarm
-        for i in (1, 2):
-            runner.on_envelope(envelope(Beacon(i, clock.now_s, 0, 0, 0, 0, 0, 90, 0, 65535), i, clock.now_s))
+        beacons(runner, clock)
         await settled(runner)
         assert sink.sent == []  # every member heard: one second more, so they know each other
         clock.now_s += 1.0
@@ -113,6 +118,7 @@ def test_a_scenario_plays_behind_its_start_and_a_rest_command_waits_behind_it(tm
         await settled(runner)
         assert store.get_command(assemble.command_id).status == "done"  # type: ignore[union-attr]
         clock.now_s += 299.0
+        beacons(runner, clock)
         await settled(runner)
         assert len(sink.sent) == 2  # the drop waits for its at_s after the timeline's start
         clock.now_s += 1.0

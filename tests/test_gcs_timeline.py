@@ -21,7 +21,7 @@ import pytest
 from test_gcs_bus import free_udp_port
 from test_gcs_support import ServedApp, wait_until
 
-from companion.net import Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
+from companion.net import Ack, Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
 from companion.net.clock import SwarmClock
 from companion.net.commands import Faults, order_of
 from gcs.app import create_app
@@ -51,12 +51,12 @@ SCENARIO: dict[str, Any] = {
 def test_timeline_entries_are_the_scenario_entries_after_its_faults(path: Path) -> None:
     scenario = load_scenario(path)
     steps = timeline_entries(scenario)
-    if (faults := scenario.network.fault_spec()) is not None:  # the lockstep medium's faults, first
+    if scenario.network.faulty():  # the lockstep medium's faults, first
         (first, _), *steps = steps
         assert isinstance(first, Faults)
-        changes = first.changes()
-        assert FaultConfig.from_dict(changes) == LockstepRun(scenario, RunOptions()).medium.faults.config
-        assert FaultConfig.from_dict(changes) == FaultConfig.from_dict(faults)
+        assert first.fault_config() == LockstepRun(scenario, RunOptions()).medium.faults.config
+        live = Faults.model_validate(first.changes()).fault_config(FaultConfig(loss=0.5))  # from the bus
+        assert live == scenario.network.fault_config()  # every channel field: the old faults are gone
     assert [spec for spec, _ in steps] == scenario.timeline
     assert [at for _, at in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
 
@@ -78,8 +78,10 @@ class StandIns:
                     bus.send(Beacon(i, now, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 65535), now)
                 for env in bus.receive(now):
                     m = env.message
-                    if i == 1 and isinstance(m, Command) and env.sender_id == 255:
-                        self.commands.append((now, m))
+                    if isinstance(m, Command) and env.sender_id == 255:
+                        bus.send(Ack(i, m.command_id), now)  # else the ground station sends it again
+                        if i == 1 and m.command_id not in {c.command_id for _, c in self.commands}:
+                            self.commands.append((now, m))
             await asyncio.sleep(0.1)
 
     def report(self, ids: list[int], command_id: int, status: str) -> None:

@@ -36,7 +36,9 @@ def test_a_silent_vehicle_is_lost_and_the_others_reform() -> None:
     run.run()
     survivors = [1, 2, 3]
     agents = [run.nodes[i - 1].agent for i in survivors]
-    assert all(4 not in a.members for a in agents)
+    assert all(4 not in a.live_members(run.now_s) for a in agents)
+    assert all(a.last_run is not None and a.last_run.estimate is not None for a in agents)
+    assert all(set(a.last_run.estimate.slots) == {1, 2, 3} for a in agents)  # type: ignore[union-attr]
     plans = {a.last_run.plan_id for a in agents if a.last_run is not None}
     assert len(plans) == 1 and plans != {1}, plans  # one common re-plan, not the original
     assert all(a.status.status == "done" for a in agents)
@@ -52,6 +54,7 @@ def test_a_restarted_companion_rejoins_with_a_slot() -> None:
     assert agents[1].last_run is not None, "the restarted companion never joined a plan"
     plans = {a.last_run.plan_id for a in agents if a.last_run is not None}
     assert len(plans) == 1 and plans != {1}, plans
-    assert all(a.members == {1, 2, 3, 4} for a in agents)
+    assert all(a.live_members(run.now_s) == {1, 2, 3, 4} for a in agents)
+    assert all(set(a.last_run.estimate.slots) == {1, 2, 3, 4} for a in agents)  # type: ignore[union-attr]
     assert all(a.status.status == "done" for a in agents)
     assert float(_v_errors(run, [1, 2, 3, 4]).max()) <= 10.0

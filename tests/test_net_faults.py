@@ -1,5 +1,6 @@
 """Fault decisions: loss rates for a seed, loss by round, bursts, duplicates, delay and jitter,
-directed link loss, partitions, range; the spec parser; duplicates and reordering on UDP."""
+directed link loss, partitions, range; duplicates and reordering on UDP. The schema that
+builds a FaultConfig (`commands.Network`, `Faults`) is tested in test_net_fault_schema.py."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.net import Beacon, BusNode, FaultConfig, FaultModel, Partition, UdpBroadcastTransport
+from companion.net.commands import Faults, Network
 from companion.net.faults import Bursts
 
 N = 20_000
@@ -94,116 +96,6 @@ def test_range_limited_links_follow_positions() -> None:
     assert model.decide(1, 3, None, 0.0, positions).reason == "range"
     assert not model.decide(1, 255, None, 0.0, positions).dropped  # no position: not limited
     assert not FaultModel().decide(1, 3, None, 0.0, positions).dropped  # full topology
-
-
-def test_scenario_network_block_parses() -> None:
-    config = FaultConfig.from_dict(
-        {
-            "topology": "range",
-            "range_m": 2500,
-            "loss": 0.01,
-            "delay_ms": 20,
-            "jitter_ms": 5,
-            "loss_by_round": [0.18, 0.09],
-            "links": [{"from": 2, "to": 1, "loss": 0.9}, {"between": [1, 2], "loss": 0.5}],
-            "partitions": [{"ids": [3, 4], "start_s": 100, "end_s": 160}],
-            "bursts": {"mean_burst_frames": 4, "bad_share": 0.1},
-            "duplicate": 0.02,
-        }
-    )
-    assert config.range_m == 2500.0 and config.loss == 0.01
-    assert (config.delay_s, config.jitter_s) == (0.02, 0.005)
-    assert config.loss_by_round == (0.18, 0.09)
-    assert config.link_loss == {(1, 2): 0.5, (2, 1): 0.9}  # a directed entry wins for its direction
-    assert config.partitions == (Partition(frozenset({3, 4}), 100.0, 160.0),)
-    assert config.bursts == Bursts(4.0, 0.1, bad_loss=1.0) and config.duplicate == 0.02
-    assert FaultConfig.from_dict({"bursts": {}}, base=config).bursts is None  # an empty block: off
-    assert FaultConfig.from_dict(
-        {"bursts": {"mean_burst_frames": 2, "bad_share": 0.5, "bad_loss": 0.4}}
-    ).bursts == (Bursts(2.0, 0.5, 0.4))
-
-
-def test_a_faults_command_overrides_only_the_keys_it_gives() -> None:
-    base = FaultConfig.from_dict({"loss": 0.1, "delay_ms": 30})
-    changed = FaultConfig.from_dict({"partitions": [{"ids": [5]}]}, base=base)
-    assert (changed.loss, changed.delay_s) == (0.1, 0.03)
-    assert changed.partitions == (Partition(frozenset({5}), 0.0, math.inf),)
-    assert FaultConfig.from_dict({"topology": "full"}, base=FaultConfig(range_m=5.0)).range_m is None
-    assert FaultConfig.from_dict({"topology": "full", "range_m": 5.0}).range_m is None
-    assert FaultConfig.from_dict({"range_m": 5.0}).range_m == 5.0
-    assert FaultConfig.from_dict({"range_m": None}, base=FaultConfig(range_m=5.0)).range_m is None
-    assert FaultConfig.from_dict({"delay_ms": None, "loss_by_round": None}, base=base) == base
-    assert FaultConfig.from_dict({"dead_reckoning": True}, base=base) == base  # an agent setting
-
-
-@pytest.mark.parametrize(
-    ("spec", "match"),
-    [
-        ({"los": 0.1}, "unknown network fault keys"),
-        ({"loss": 1.5}, r"outside \[0, 1\]"),
-        ({"loss_by_round": [0.1, -0.2]}, r"outside \[0, 1\]"),
-        ({"delay_ms": -1}, ">= 0"),
-        ({"topology": "mesh"}, "not 'full' or 'range'"),
-        ({"topology": "range"}, "needs range_m"),
-        ({"jitter_ms": math.inf}, "jitter_ms inf must be a finite number"),
-        ({"links": [{"loss": 0.3}]}, r"links\[0\]: needs between: \[a, b\] or from: a and to: b"),
-        ({"links": [{"from": 1, "loss": 0.3}]}, r"links\[0\]: needs between"),
-        ({"links": [{"between": [1, 2]}]}, r"links\[0\]: needs loss"),
-        ({"links": [{"between": [1, 2], "loss": 1.1}]}, r"links\[0\].loss 1.1 outside \[0, 1\]"),
-        ({"links": [{"between": [1, 2, 3], "loss": 0.1}]}, r"links\[0\].between: expected two ids"),
-        ({"links": [{"between": [1, 2], "from": 1, "to": 2, "loss": 0.1}]}, "not both"),
-        ({"links": [{"from": 1, "to": 1, "loss": 0.1}]}, "two different ids"),
-        ({"links": [{"from": 1, "to": 300, "loss": 0.1}]}, r"links\[0\].to: 300 is not a node id"),
-        ({"links": [{"from": 1, "to": 2, "loss": 0.1}, {"from": 1, "to": 2, "loss": 0.2}]}, "given twice"),
-        ({"links": [{"between": [1, 2], "lose": 0.1}]}, r"links\[0\]: unknown keys \['lose'\]"),
-        ({"links": [7]}, r"links\[0\]: expected a mapping"),
-        ({"links": {"between": [1, 2]}}, "links: expected a list"),
-        ({"loss_by_round": 0.2}, "loss_by_round: expected a list"),
-        ({"partitions": [{"ids": [math.inf]}]}, r"partitions\[0\].ids: inf is not a node id"),
-        ({"partitions": [{"start_s": 1}]}, r"partitions\[0\]: needs ids"),
-        ({"partitions": [{"ids": 3}]}, r"partitions\[0\].ids: expected a list"),
-        ({"loss": "lots"}, "loss: 'lots' is not a number"),
-        ({"duplicate": 1.5}, r"duplicate 1.5 outside \[0, 1\]"),
-        ({"duplicate": "often"}, "duplicate: 'often' is not a number"),
-        ({"bursts": 3}, "bursts: expected a mapping"),
-        ({"bursts": {"bad_share": 0.1}}, r"bursts: needs \['mean_burst_frames'\]"),
-        ({"bursts": {"mean_burst_frames": 2, "bad_share": 0.1, "x": 1}}, r"bursts: unknown keys \['x'\]"),
-        ({"bursts": {"mean_burst_frames": 0.5, "bad_share": 0.1}}, "bursts.mean_burst_frames 0.5 must be"),
-        ({"bursts": {"mean_burst_frames": 2, "bad_share": -0.1}}, r"bursts.bad_share -0.1 outside \[0, 1\]"),
-        ({"bursts": {"mean_burst_frames": 2, "bad_share": 0.7}}, "bursts.bad_share 0.7 too large"),
-        (
-            {"bursts": {"mean_burst_frames": 2, "bad_share": 0.5, "bad_loss": 2}},
-            r"bursts.bad_loss 2.0 outside",
-        ),
-    ],
-)
-def test_bad_fault_specs_are_clear_errors(spec: dict[str, object], match: str) -> None:
-    with pytest.raises(ValueError, match=match):
-        FaultConfig.from_dict(spec)
-
-
-def test_a_live_faults_command_counts_partition_windows_from_its_sending() -> None:
-    model = FaultModel(rng=random.Random(0))
-    body = {"loss": 0.25, "partitions": [{"ids": [3], "start_s": 10, "end_s": 20}]}
-    assert model.apply_command(body, sent_s=1000.0) is None
-    assert model.config.loss == 0.25
-    assert model.config.partitions == (Partition(frozenset({3}), 1010.0, 1020.0),)
-    assert model.decide(3, 1, None, 1015.0).reason == "partition"
-    assert not model.perfect
-    assert model.apply_command({"partitions": [{"ids": [2]}]}, sent_s=50.0) is None  # open-ended
-    assert model.config.partitions == (Partition(frozenset({2}), 50.0, math.inf),)
-    assert model.config.loss == 0.25  # keys not given stay
-
-
-def test_a_bad_live_faults_command_changes_nothing_and_says_why() -> None:
-    model = FaultModel(FaultConfig(loss=0.1))
-    error = model.apply_command({"loss": 3.0}, sent_s=0.0)
-    assert error is not None and "outside [0, 1]" in error
-    assert model.apply_command({"jitter": 1}, sent_s=0.0) is not None  # unknown key
-    assert model.apply_command({"partitions": [7]}, sent_s=0.0) is not None  # not a partition
-    assert model.apply_command({"partitions": [{"ids": [1], "end_s": None}]}, sent_s=0.0) is not None
-    assert model.config == FaultConfig(loss=0.1)
-    assert model.apply_command({"loss": 0.0}, sent_s=0.0) is None and model.perfect
 
 
 # --- bursts (Gilbert-Elliott) ------------------------------------------------------------
@@ -290,15 +182,15 @@ def test_duplicates_arrive_twice_at_the_configured_rate_each_with_its_own_delay(
 
 
 def test_directed_link_loss_drops_only_one_direction() -> None:
-    config = FaultConfig.from_dict({"links": [{"from": 1, "to": 2, "loss": 1.0}]})
+    config = Network.model_validate({"links": [{"from": 1, "to": 2, "loss": 1.0}]}).fault_config()
     model = FaultModel(config, random.Random(2))
     assert all(model.decide(1, 2, None, 0.0).reason == "loss" for _ in range(200))
     assert not any(model.decide(2, 1, None, 0.0).dropped for _ in range(200))
     assert not any(model.decide(1, 3, None, 0.0).dropped for _ in range(200))
-    both = FaultConfig.from_dict(
-        {"links": [{"between": [1, 2], "loss": 0.4}, {"from": 1, "to": 2, "loss": 0}]}
-    )
-    assert both.link_loss == {(1, 2): 0.0, (2, 1): 0.4}
+    links = [{"from": 1, "to": 2, "loss": 0.0}, {"from": 2, "to": 1, "loss": 0.4}]
+    both = FaultModel(Network.model_validate({"links": links}).fault_config(), random.Random(2))
+    assert not any(both.decide(1, 2, None, 0.0).dropped for _ in range(200))
+    assert abs(drop_rate(both, sender=2, receiver=1) - 0.4) < tolerance(0.4)
 
 
 class ScriptedRandom(random.Random):
@@ -324,7 +216,7 @@ def test_draws_come_in_the_documented_order() -> None:
     assert model.decide(2, 1, None, 0.0).times == (0.5,)
     assert rng.draws == []
     rng = ScriptedRandom([0.9])
-    cut = FaultModel(FaultConfig.from_dict({"partitions": [{"ids": [1]}]}, base=config), rng)
+    cut = FaultModel(Faults.model_validate({"partitions": [{"ids": [1]}]}).fault_config(config), rng)
     assert cut.decide(1, 2, None, 0.0).reason == "partition"
     assert rng.draws == []  # the chain still stepped for the frame the partition dropped
 
@@ -378,7 +270,8 @@ def test_any_config_is_reproducible_and_verdicts_are_well_formed(
 def test_a_perfect_network_draws_nothing() -> None:
     rng = random.Random(1)
     state = rng.getstate()
-    model = FaultModel(FaultConfig.from_dict({"loss": 0, "duplicate": 0, "bursts": {}}), rng)
+    spec = {"loss": 0, "duplicate": 0, "bursts": None}
+    model = FaultModel(Network.model_validate(spec).fault_config(), rng)
     assert model.perfect
     assert all(model.decide(1, 2, k % 2, float(k)).times == (float(k),) for k in range(100))
     assert FaultModel(FaultConfig(delay_s=0.1), rng).decide(1, 2, None, 0.0).times == (0.1,)  # fixed: no draw

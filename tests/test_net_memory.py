@@ -25,6 +25,7 @@ from companion.net import (
     Progress,
     SwarmBus,
 )
+from companion.net.commands import Network
 from companion.net.faults import Bursts, Verdict
 from companion.net.wire import VERSION
 
@@ -312,7 +313,7 @@ def test_duplicates_reach_the_receiver_twice_and_the_copy_is_refused_as_a_replay
 
 
 def test_directed_link_loss_on_the_medium_cuts_one_direction_only() -> None:
-    config = FaultConfig.from_dict({"links": [{"from": 1, "to": 2, "loss": 1.0}]})
+    config = Network.model_validate({"links": [{"from": 1, "to": 2, "loss": 1.0}]}).fault_config()
     _, buses = swarm(3, config)
     for step in range(5):
         for i, bus in buses.items():

@@ -143,13 +143,15 @@ def test_unknown_version_is_rejected_even_when_signed() -> None:
     [
         msgpack.packb({"aircraft_id": 3}),  # a map, not the field array
         msgpack.packb([3, 1.0]),  # too few fields
-        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, 9]),  # too many
-        msgpack.packb([3, "t", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0]),  # wrong type
-        msgpack.packb([3, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0]),  # NaN state
-        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True, 0]),  # bool is not an int
-        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, 0]),  # negative id
-        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 5]),  # round differs from header
-        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0]) + b"\x00",  # trailing bytes
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, [], 9]),  # too many
+        msgpack.packb([3, "t", 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, []]),  # wrong type
+        msgpack.packb([3, math.nan, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, []]),  # NaN state
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, True, 0, []]),  # bool is not an int
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -1, 0, []]),  # negative id
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 5, []]),  # round differs from header
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, []]) + b"\x00",  # trailing bytes
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, [[300, 1.0]]]),  # heard: no such id
+        msgpack.packb([3, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, [[2, -1.0]]]),  # heard: negative age
         b"\xc1",  # never-used msgpack byte
         b"\x91" * 5000,  # deep nesting
     ],
@@ -165,7 +167,7 @@ def test_unknown_kind_and_bad_command_fields_are_malformed() -> None:
 
 
 def test_no_one_speaks_for_another_aircraft() -> None:
-    body = msgpack.packb([4, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0])
+    body = msgpack.packb([4, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, []])
     assert reason_of(signed_frame(body, sender=3)) == "bad_sender"
     assert reason_of(signed_frame(msgpack.packb([1, "drop", {}]), kind=2, sender=0)) == "bad_sender"
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from companion.planning.geometry import flown_length, turn_angles_deg
-from swarm.plan_cmd import PlanError, initial_state, plan_command
+from swarm.plan_cmd import PlanError, initial_state, plan_command, planning_instant_s
 from swarm.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,12 +35,18 @@ def _check_contract(doc: dict, scn_path: Path, number: int) -> None:
         assert np.all(turn_angles_deg(w) <= a.max_turn_deg + 1e-6)
         delay = x.get("start_delay_s", 0.0)
         assert delay + length / a.speed_mps == pytest.approx(x["arrival_s"], abs=0.01)
-    if number == 1:
+    if number == 1:  # planned where the companions plan it: flown straight on to the planning instant
         start = initial_state(scn)
+        planned_s = planning_instant_s(0.0)
+        assert doc["start_s"] == pytest.approx(planned_s)
         for x in doc["aircraft"]:
             pose = start.poses[start.ids.index(x["id"])]
+            ahead = 0.0 if a.launch is not None else a.speed_mps * planned_s
             w = np.array(x["waypoints"])
-            assert w[0] == pytest.approx(pose.xy, abs=1e-3)
+            heading = np.radians(pose.heading_deg)
+            assert w[0] == pytest.approx(
+                pose.xy + ahead * np.array([np.sin(heading), np.cos(heading)]), abs=1e-3
+            )
             assert abs((_heading(w[1] - w[0]) - pose.heading_deg + 180) % 360 - 180) < 1e-3
 
 

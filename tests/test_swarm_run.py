@@ -4,32 +4,19 @@ independently from the tlogs."""
 
 from __future__ import annotations
 
-import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import PaperRun, swarm_run
 from pymavlink import mavutil
 
-from companion.plan_runs import formation_spec
+from companion.swarm_plan import formation_spec
 from swarm.metrics import formation_errors, mean_track_deg, min_pair_distance
 from vehicle.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
-
-
-def _swarm_run(scenario: Path, out: Path, *extra: str) -> dict:
-    proc = subprocess.run(
-        [sys.executable, "-m", "swarm", "run", str(scenario), "--out", str(out), "--hold", "60", *extra],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert proc.returncode in (0, 1), proc.stderr[-2000:]
-    return json.loads((out / "report.json").read_text())
 
 
 def _check_targets(report: dict) -> list[str]:
@@ -53,7 +40,9 @@ def _check_targets(report: dict) -> list[str]:
             ("hold_formation_error_max_m", 10.0),
             ("arrival_spread_s", 0.3),
         ):
-            if c[key] is not None and c[key] > limit:
+            if c[key] is None:
+                bad.append(f"{name} {key} missing")
+            elif c[key] > limit:
                 bad.append(f"{name} {key} {c[key]:.2f} > {limit}")
     return bad
 
@@ -63,11 +52,12 @@ SCENARIOS = sorted(p.stem for p in PAPER.glob("paper-6.[123]*.yaml"))
 
 @pytest.mark.slow
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_paper_scenario_meets_the_targets(name: str, tmp_path: Path) -> None:
-    report = _swarm_run(PAPER / f"{name}.yaml", tmp_path)
+def test_paper_scenario_meets_the_targets(name: str, paper_run: PaperRun) -> None:
+    report, out = paper_run(name)
     assert report["scenario"]
     assert len(report["commands"]) >= 1
-    assert (tmp_path / "trajectories.png").stat().st_size > 10_000
+    assert (out / "trajectories.png").stat().st_size > 10_000
+    assert report["companion_errors"] == {}
     bad = _check_targets(report)
     assert not bad, bad
 
@@ -75,7 +65,7 @@ def test_paper_scenario_meets_the_targets(name: str, tmp_path: Path) -> None:
 @pytest.mark.slow
 def test_side_wind_is_absorbed_by_the_time_of_arrival_loop(tmp_path: Path) -> None:
     """5 m/s across the track (JSBSim atmosphere): assembly and switch still meet the targets."""
-    report = _swarm_run(PAPER / "paper-6.1-scene1.yaml", tmp_path, "--wind-north", "5")
+    report = swarm_run(PAPER / "paper-6.1-scene1.yaml", tmp_path, "--wind-north", "5")
     assert report["options"]["wind_ned_mps"] == [5.0, 0.0, 0.0]
     assert not _check_targets(report), _check_targets(report)
 
@@ -98,7 +88,7 @@ def _tlog_tracks(path: Path, frame: LocalFrame) -> tuple[np.ndarray, np.ndarray]
 def test_tlogs_reproduce_the_report(tmp_path: Path) -> None:
     """Recompute formation error at completion and separation from the tlogs alone."""
     scenario = PAPER / "paper-6.3.2-link-loss.yaml"
-    report = _swarm_run(scenario, tmp_path)
+    report = swarm_run(scenario, tmp_path)
     from swarm.scenario import load_scenario
 
     scn = load_scenario(scenario)

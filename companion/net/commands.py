@@ -13,14 +13,17 @@ a `switch`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, replace
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
 
+from companion.net import fault_config
 from companion.net.messages import Command
 
 Point = tuple[float, float]
+BusId = Annotated[int, Field(ge=1, le=255, description="an aircraft id, or 255 for the ground station")]
 Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
 CommandState = Literal["queued", "sent", "planning", "executing", "done", "failed", "superseded", "cancelled"]
 TERMINAL_STATES: frozenset[str] = frozenset({"done", "failed", "superseded", "cancelled"})
@@ -31,9 +34,9 @@ class CommandError(ValueError):
 
 
 class Model(BaseModel):
-    """Frozen, and unknown fields are errors: a typo is never silently ignored."""
+    """Frozen; unknown fields and non-finite numbers are errors: a typo is never silently ignored."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Formation(Model):
@@ -76,36 +79,132 @@ class Launch(Model):
     heading_deg: float = 90.0
 
 
+class Bursts(Model):
+    """Bursty loss: each directed link a two-state (Gilbert-Elliott) chain, good or bad."""
+
+    mean_burst_frames: float = Field(ge=1, description="mean run of consecutive frames sent in the bad state")
+    bad_share: float = Field(ge=0, lt=1, description="long-run share of frames sent in the bad state")
+    bad_loss: float = Field(default=1.0, ge=0, le=1, description="loss in the bad state")
+
+    @model_validator(mode="after")
+    def _chain_exists(self) -> Bursts:
+        fault_config.Bursts(self.mean_burst_frames, self.bad_share, self.bad_loss)  # ValueError: why not
+        return self
+
+
+class Link(Model):
+    """Extra loss on one link: both ways (`between`) or one way (`from` -> `to`)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, populate_by_name=True)
+    between: tuple[BusId, BusId] | None = None
+    from_: BusId | None = Field(default=None, alias="from")
+    to: BusId | None = None
+    loss: float = Field(ge=0, le=1)
+
+    @model_validator(mode="after")
+    def _one_way_or_both(self) -> Link:
+        one_way = self.from_ is not None or self.to is not None
+        if (self.between is not None) == one_way or (one_way and (self.from_ is None or self.to is None)):
+            raise ValueError("give between: [a, b], or from: a and to: b")
+        a, b = self.between or (self.from_, self.to)
+        if a == b:
+            raise ValueError(f"a link joins two different ids, got {a} twice")
+        return self
+
+    def directions(self) -> list[tuple[int, int]]:
+        if self.between is not None:
+            a, b = self.between
+            return [(a, b), (b, a)]
+        assert self.from_ is not None and self.to is not None
+        return [(self.from_, self.to)]
+
+
+class Partition(Model):
+    """These ids cut off from all the others from start_s to end_s (swarm seconds; open-ended
+    by default). In a scenario they count from the run's start, in a faults command from its sending."""
+
+    ids: list[BusId] = Field(min_length=1)
+    start_s: float = Field(default=0.0, ge=0)
+    end_s: float | None = Field(default=None, description="heals here; null: never")
+
+    @model_validator(mode="after")
+    def _ends_after_start(self) -> Partition:
+        if self.end_s is not None and self.end_s <= self.start_s:
+            raise ValueError(f"end_s {self.end_s:g} must be after start_s {self.start_s:g}")
+        return self
+
+
 class Network(Model):
-    """The swarm bus: topology, per-message loss, delay, and optional loss per consensus round."""
+    """The swarm bus: topology and what goes wrong on it (see docs/scenario.md)."""
 
     topology: Literal["full", "range", "random"] = "full"
-    loss: float = Field(default=0.0, ge=0, le=1)
+    loss: float = Field(default=0.0, ge=0, le=1, description="chance any frame is lost on a link")
     delay_ms: float = Field(default=0.0, ge=0)
-    loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(default_factory=list)
+    jitter_ms: float = Field(
+        default=0.0, ge=0, description="extra delay, uniform in [0, jitter_ms]: frames reorder"
+    )
+    loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(
+        default_factory=list, description="loss of a frame of consensus round k instead of `loss`"
+    )
     range_m: float | None = Field(default=None, gt=0, description="link range for topology 'range'")
+    bursts: Bursts | None = None
+    duplicate: float = Field(default=0.0, ge=0, le=1, description="chance a frame arrives twice")
+    links: list[Link] = Field(default_factory=list, description="extra loss on given links")
+    partitions: list[Partition] = Field(default_factory=list)
     dead_reckoning: bool = Field(default=False, description="fill lost messages with propagated last states")
-
-    def fault_spec(self) -> dict[str, Any] | None:
-        """The channel faults as a bus fault spec (`FaultConfig.from_dict`, a "faults" command
-        body); None for a perfect network. A range limit only for the "range" topology
-        ("random" flies as "full"); dead_reckoning is the agents' setting, not the channel's."""
-        ranged = self.topology == "range"
-        if not (self.loss or any(self.loss_by_round) or self.delay_ms or ranged):
-            return None
-        return {
-            "loss": self.loss,
-            "loss_by_round": list(self.loss_by_round),
-            "delay_ms": self.delay_ms,
-            "topology": "range" if ranged else "full",
-            "range_m": self.range_m if ranged else None,
-        }
 
     @model_validator(mode="after")
     def _range_given(self) -> Network:
-        if self.topology == "range" and self.range_m is None:
+        if self.topology == "range" and self.range_m is None and "topology" in self.model_fields_set:
             raise ValueError("topology 'range' needs range_m")
+        directions = [d for link in self.links for d in link.directions()]
+        if len(set(directions)) != len(directions):
+            raise ValueError("a link direction is given twice in links")
         return self
+
+    def faulty(self) -> bool:
+        """Whether any channel fault is set (a perfect network needs no faults command)."""
+        return self.fault_config() != fault_config.FaultConfig()
+
+    def channel(self) -> Faults:
+        """The channel part (everything but the agents' dead_reckoning) as a faults command."""
+        return Faults.model_validate(self.model_dump(exclude={"dead_reckoning"}, by_alias=True))
+
+    def fault_config(
+        self, base: fault_config.FaultConfig | None = None, since_s: float = 0.0
+    ) -> fault_config.FaultConfig:
+        """The bus fault model's config; with `base`, only the fields given here change (a faults
+        command). Partition windows count from `since_s`. "random" topology flies as "full"."""
+        given = self.model_fields_set if base is not None else set(type(self).model_fields)
+        changes: dict[str, Any] = {}
+        for name, value in (
+            ("loss", self.loss),
+            ("duplicate", self.duplicate),
+            ("loss_by_round", tuple(self.loss_by_round)),
+            ("delay_s", self.delay_ms / 1000.0),
+            ("jitter_s", self.jitter_ms / 1000.0),
+        ):
+            if {"delay_s": "delay_ms", "jitter_s": "jitter_ms"}.get(name, name) in given:
+                changes[name] = value
+        if "links" in given:
+            changes["link_loss"] = {d: link.loss for link in self.links for d in link.directions()}
+        if "partitions" in given:
+            changes["partitions"] = tuple(
+                fault_config.Partition(
+                    frozenset(p.ids), since_s + p.start_s, math.inf if p.end_s is None else since_s + p.end_s
+                )
+                for p in self.partitions
+            )
+        if "bursts" in given:
+            b = self.bursts
+            changes["bursts"] = (
+                None if b is None else fault_config.Bursts(b.mean_burst_frames, b.bad_share, b.bad_loss)
+            )
+        if "topology" in given and self.topology != "range":
+            changes["range_m"] = None  # full connectivity whatever range_m says
+        elif "range_m" in given:  # (a range topology is never given without its range)
+            changes["range_m"] = self.range_m
+        return replace(base or fault_config.FaultConfig(), **changes)
 
 
 class Assemble(Model):
@@ -167,8 +266,8 @@ class Faults(Network):
         return None
 
     def changes(self) -> dict[str, Any]:
-        """The fields the sender set, as a bus fault spec (`FaultConfig.from_dict` keys)."""
-        return self.model_dump(mode="json", exclude_unset=True, exclude={"command"})
+        """The fields the sender set (what the command body carries)."""
+        return self.model_dump(mode="json", exclude_unset=True, exclude={"command"}, by_alias=True)
 
 
 TimelineEntry = Annotated[Assemble | Switch | Avoid | Drop, Field(discriminator="command")]
@@ -210,7 +309,7 @@ class Order:
 
     def to_message(self) -> Command:
         partial = isinstance(self.spec, Faults)  # only the fault settings given change
-        body = self.spec.model_dump(mode="json", exclude={"command"}, exclude_unset=partial)
+        body = self.spec.model_dump(mode="json", exclude={"command"}, exclude_unset=partial, by_alias=True)
         setup = {} if self.setup is None else self.setup.model_dump(mode="json")
         return Command(self.command_id, self.kind, body, self.issued_s, list(self.members), setup)
 

@@ -2,7 +2,7 @@
 
 `FaultModel.decide(sender, receiver, round, now_s, positions)` answers for one frame on one
 directed link: drop it (and why) or deliver it once or twice, at given times. Faults, in the
-order applied (the configuration itself, and its parsing, is in `fault_config`):
+order applied (the configuration is in `fault_config`, its schema in `commands.Network`):
 
 0. bursts: with `bursts`, the link's good/bad chain steps once per frame offered on it, even
    for a frame a partition or the range then drops (bursts are a property of the link's
@@ -31,14 +31,13 @@ import math
 import random
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
-from companion.net.fault_config import AGENT_SIDE_KEYS, Bursts, FaultConfig, Partition
+from companion.net.commands import Faults
+from companion.net.fault_config import Bursts, FaultConfig, Partition
 
 Positions = Mapping[int, tuple[float, float]]
 
 __all__ = [
-    "AGENT_SIDE_KEYS",
     "PERFECT",
     "Bursts",
     "FaultConfig",
@@ -120,20 +119,13 @@ class FaultModel:
         self._bad[(sender, receiver)] = bad
         return bad
 
-    def apply_command(self, body: Mapping[str, Any], sent_s: float) -> str | None:
-        """Change the faults as a live "faults" command says (the keys given override the current
-        ones); partition windows count from the command's sending, `sent_s`, on the bus clock.
-        None when applied, else why not (the faults stay as they were)."""
-        spec = dict(body)
+    def apply_command(self, faults: Faults, sent_s: float) -> str | None:
+        """Change the faults as a live "faults" command says (the fields it gives override the
+        current ones); partition windows count from the command's sending, `sent_s`, on the bus
+        clock. None when applied, else why not (the faults stay as they were)."""
         try:
-            if spec.get("partitions"):
-                spec["partitions"] = [
-                    {**p, "start_s": sent_s + float(p.get("start_s", 0.0)),
-                     "end_s": sent_s + float(p.get("end_s", math.inf))}
-                    for p in spec["partitions"]
-                ]  # fmt: skip
-            self.config = FaultConfig.from_dict(spec, base=self.config)
-        except (ValueError, TypeError, AttributeError) as exc:
+            self.config = faults.fault_config(self.config, since_s=sent_s)
+        except ValueError as exc:
             return f"bad faults: {exc}"
         return None
 

@@ -38,7 +38,8 @@ class MessageError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Beacon:
-    """One aircraft's state, broadcast every communication round (the paper's event k)."""
+    """One aircraft's state, broadcast every beacon period, with the peers it heard itself lately
+    (`heard`), so a peer is given up only when nobody has heard it (see companion/liveness.py)."""
 
     KIND: ClassVar[int] = 1
     aircraft_id: int
@@ -51,6 +52,7 @@ class Beacon:
     heading_deg: float  # compass: 0 = north, 90 = east
     plan_id: int  # the plan the aircraft is flying, 0 for none
     round: int  # communication event k within the current command (0 first); loss_by_round reads it
+    heard: list[tuple[int, float]] = field(default_factory=list)  # (peer, s since heard directly)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -212,6 +214,20 @@ def _fit_ids(name: str, value: Any) -> list[int]:
     return [_fit_aircraft_id(f"{name}[{k}]", v) for k, v in enumerate(value)]
 
 
+def _fit_heard(name: str, value: Any) -> list[tuple[int, float]]:
+    if not isinstance(value, list | tuple):
+        raise MessageError(f"{name} must be a list of (aircraft id, age) pairs")
+    pairs = []
+    for k, pair in enumerate(value):
+        if not isinstance(pair, list | tuple) or len(pair) != 2:
+            raise MessageError(f"{name}[{k}] must be an (aircraft id, age) pair")
+        age = _fit_float(f"{name}[{k}] age", pair[1])
+        if age < 0:
+            raise MessageError(f"{name}[{k}] age {age} is negative")
+        pairs.append((_fit_aircraft_id(f"{name}[{k}] id", pair[0]), age))
+    return pairs
+
+
 def _fit_metrics(name: str, value: Any) -> dict[str, float]:
     return {k: _fit_float(f"{name}[{k!r}]", v) for k, v in _fit_body(name, value).items()}
 
@@ -224,6 +240,7 @@ _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "dict[str, Any]": _fit_body,
     "dict[str, float]": _fit_metrics,
     "list[int]": _fit_ids,
+    "list[tuple[int, float]]": _fit_heard,
 }
 
 

@@ -1,8 +1,12 @@
 """Which UAV takes which formation slot: optimal (minimum total distance) or the paper's index order.
 
 The optimal assignment solves the linear assignment problem on the distance matrix (scipy's
-Hungarian-type solver). Ties are broken deterministically toward index order by adding a cost
-far below a millimetre per index step away from the diagonal.
+Hungarian-type solver). A formed swarm offers many exact ties (a mirrored pair of wings costs
+the same), which a few centimetres of telemetry noise would break at random, each way giving
+other routes: so when the index order is within `INDEX_TOLERANCE_M` per UAV of the optimum it
+is taken, and otherwise remaining ties are broken toward index order by 1e-8 m per squared
+index step away from the diagonal (far below a millimetre in all; strictly convex, so it also
+separates swaps a linear term would leave tied).
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ from scipy.optimize import linear_sum_assignment
 from companion.planning.types import FloatArray
 
 METHODS = ("optimal", "index")
+INDEX_TOLERANCE_M = 1.0  # per UAV: index order within this of the least total distance is taken
 
 
 def assign_slots(
@@ -35,8 +40,11 @@ def assign_slots(
     cost = np.asarray(cost, dtype=float)
     if cost.shape != (n, m):
         raise ValueError(f"cost_m must be {n} x {m}")
-    tie = 1e-7 * np.abs(np.arange(n)[:, None] - np.arange(m)[None, :])
+    tie = 1e-8 * np.square(np.arange(n)[:, None] - np.arange(m)[None, :])
     rows, cols = linear_sum_assignment(cost + tie)
+    best_m = float(cost[rows, cols].sum())
+    if float(np.trace(cost[:, :n])) <= best_m + n * INDEX_TOLERANCE_M:
+        return np.arange(n)
     out = np.empty(n, dtype=np.int_)
     out[rows] = cols
     return out

@@ -82,7 +82,8 @@ def adaptive_forward_m(
     kin: Kinematics,
     resolution_m: float = 1.0,
 ) -> float:
-    """Smallest D >= 0 (rounded up to resolution_m) with which every UAV has a forward route.
+    """Smallest D >= 0, rounded up to resolution_m with half a step of margin, with which every UAV
+    has a forward route.
 
     The reference is the full-connectivity agreement mean(x_j - r_j); each UAV's least D comes
     from a small LP (routes.min_forward_m) and the swarm needs the largest of them.
@@ -100,7 +101,9 @@ def adaptive_forward_m(
             f"no forward distance lets UAV index {i} (heading {starts[i].heading_deg:.2f} deg) reach its "
             f"slot on the formation heading {heading_deg:.2f} deg"
         )
-    return math.ceil(need / resolution_m - 1e-9) * resolution_m
+    # Half a step of margin: the exact geometry of a formed swarm gives whole-metre needs, which
+    # telemetry noise would otherwise round either way (a metre's difference in every route).
+    return math.ceil(need / resolution_m + 0.5) * resolution_m
 
 
 def _launch_orders(rel: FloatArray, heading_deg: float) -> list[NDArray[np.int_]]:
@@ -130,10 +133,13 @@ def plan_formation(
     margin_m: float | None = None,
     prior_xy: FloatArray | None = None,
     range_m: float | None = None,
+    assign_layers: bool = True,
 ) -> FormationPlan:
     """Plan one formation command. reference_xy fixes the formation (assembly at a point, no
     consensus needed); otherwise the waypoints come from consensus rounds over `losses`, with
-    `fill`, `prior_xy` and `range_m` (link range) as in simulate_consensus."""
+    `fill`, `prior_xy` and `range_m` (link range) as in simulate_consensus. Pairs still in
+    conflict go on altitude layers unless `assign_layers` is off (a caller that checks the
+    routes as flown, settling leg included, assigns them itself: `companion.swarm_plan`)."""
     n = len(starts)
     if n == 0 or len(ids) != n:
         raise ValueError("need one id per start pose and at least one UAV")
@@ -143,10 +149,10 @@ def plan_formation(
     if heading_deg is not None and not math.isfinite(heading_deg):
         raise ValueError(f"heading_deg must be a finite compass heading, got {heading_deg!r}")
     heading = (
-        mean_heading_deg([p.heading_deg for p in starts])
-        if heading_deg is None
-        else float(np.round(heading_deg, 9) % 360.0)  # -1e-15 is 0, not 360
+        mean_heading_deg([p.heading_deg for p in starts]) if heading_deg is None else heading_deg % 360.0
     )
+    if heading >= 360.0:  # a tiny negative heading wraps to 360.0 in floating point: it is north, 0
+        heading = 0.0
     rel = slot_positions(spec, n, np.zeros(2), heading)
     x = np.array([p.xy for p in starts])
     notes: list[str] = []
@@ -218,7 +224,7 @@ def plan_formation(
     _, slot_of, waypoints, targets, sync, sep, chosen_sides = best
     layers = [0] * n
     resolution = fix if first_conflicts and not sep.conflicts else "none"
-    if sep.conflicts:
+    if sep.conflicts and assign_layers:
         layers = altitude_layers(n, sep.conflicts)
         resolution = "altitude_layers"
         notes.append(

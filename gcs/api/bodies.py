@@ -14,7 +14,6 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from companion.net import FaultConfig
 from companion.net.commands import Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
 
 
@@ -82,18 +81,13 @@ class DropCommand(Preemptable):
 class FaultsCommand(Network, FiniteBody):
     """Change the swarm bus's fault injection: the scenario's `network` section.
 
-    Only the keys given change (the bus applies `FaultConfig.from_dict(body, base=current)`),
-    so the route forwards exactly the fields that were set; they must parse as a FaultConfig.
+    Only the fields given change (the bus applies them over its current faults), so the route
+    forwards exactly the fields that were set. The one schema validates them (`Network`).
     """
-
-    @model_validator(mode="after")
-    def _bus_accepts(self) -> FaultsCommand:
-        FaultConfig.from_dict(self.model_dump(exclude_unset=True))  # ValueError -> 422
-        return self
 
     def to_spec(self) -> Faults:
         """Only the fields given, so the bus changes just those."""
-        return Faults.model_validate(self.model_dump(exclude_unset=True))
+        return Faults.model_validate(self.model_dump(exclude_unset=True, by_alias=True))
 
 
 CommandBody = FormationCommand | AvoidCommand | DropCommand | FaultsCommand

@@ -68,7 +68,9 @@ class AvoidancePlan:
     notes: list[str] = field(default_factory=list)
 
 
-def _check_inputs(starts: Sequence[Pose], kin: Kinematics, spacing_m: float, safety_m: float) -> float:
+def _check_inputs(
+    starts: Sequence[Pose], kin: Kinematics, spacing_m: float, safety_m: float, heading_deg: float | None
+) -> float:
     if not starts:
         raise ValueError("plan_avoidance needs at least one start pose")
     if not (kin.turn_radius_m > 0 and 0 < kin.max_turn_deg < 180 and kin.speed_mps > 0):
@@ -80,7 +82,7 @@ def _check_inputs(starts: Sequence[Pose], kin: Kinematics, spacing_m: float, saf
     for i, p in enumerate(starts):
         if not (math.isfinite(p.x_m) and math.isfinite(p.y_m) and math.isfinite(p.heading_deg)):
             raise ValueError(f"start {i} is not a finite pose: {p}")
-    heading = travel_heading_deg(starts)
+    heading = travel_heading_deg(starts) if heading_deg is None else heading_deg % 360.0
     tol = min(HEADING_TOL_DEG, kin.max_turn_deg / 2.0)
     offsets = heading_offsets_deg(starts, heading)
     worst = int(np.argmax(np.abs(offsets)))
@@ -138,6 +140,7 @@ def plan_avoidance(
     safety_m: float = 50.0,
     omega: float = 1.0,
     step_m: float = 10.0,
+    heading_deg: float | None = None,
 ) -> AvoidancePlan:
     """Plan the swarm through (and around) the obstacle area and back into `reform`.
 
@@ -145,11 +148,12 @@ def plan_avoidance(
     max turn) of their circular mean, the direction of travel; each route's first leg leaves along
     its own start heading. spacing_m: d, the lateral interval of UAVs in a channel (eq. 15). safety_m:
     d_safe, the least distance from any obstacle edge and between UAVs. omega: eq. 15's
-    scale in (0, 1]. step_m: half the sampling step of the separation checks. Raises ValueError for
+    scale in (0, 1]. step_m: half the sampling step of the separation checks. heading_deg: the
+    direction of travel, if not the starts' circular mean. Raises ValueError for
     bad input and AvoidanceInfeasible when not even flying around the area is safe. Every
     route arrives at its slot at the same moment (equal flown lengths, same speed).
     """
-    heading = _check_inputs(starts, kin, spacing_m, safety_m)
+    heading = _check_inputs(starts, kin, spacing_m, safety_m, heading_deg)
     frame = TravelFrame(heading)
     scene = make_scene(area, obstacles, frame, safety_m)
     xy = frame.to_travel(np.array([p.xy for p in starts], dtype=float))

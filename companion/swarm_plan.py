@@ -1,0 +1,216 @@
+"""One command planned for the whole swarm from exact poses: what a complete member computes and
+what `swarm plan` previews, so the two cannot differ.
+
+A formation command (assemble, switch, a drop's re-form) takes slots, the adaptive forward
+distance D, heading and excursion sides from the planner's `plan_formation`; the routes are
+then planned for that agreed estimate (`member_routes`), which a member that adopted someone
+else's estimate can also do for itself alone. `avoid` goes through the obstacle planner.
+
+Every route is flown on past its slot by a settling leg of `SETTLE_M`, so the aircraft is
+established on its slot line before the formation counts as formed; the mission then goes on
+along the slot line (`companion.flight.mission_points`). Routes are checked for separation
+as flown, settling leg included; pairs closer than the safety distance plus a tracking
+margin are put on different altitude layers for the transit and the settling leg.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from companion.net.commands import Avoid, Formation, LaunchOrder
+from companion.planning.formations import FormationSpec, slot_offsets, to_plane
+from companion.planning.geometry import unit
+from companion.planning.obstacles.avoidance import AvoidancePlan, plan_avoidance
+from companion.planning.obstacles.model import Area, Circle
+from companion.planning.plan import FormationPlan, mean_heading_deg, plan_formation
+from companion.planning.routes import plan_synchronised_routes
+from companion.planning.separation import Separation, altitude_layers, route_separation
+from companion.planning.types import FloatArray, Kinematics, Pose, Route
+from companion.rounds import Estimate
+
+SETTLE_M = 300.0
+LAYER_STEP_M = 45.0  # altitude between layers that keep crossing routes apart (>= 30 m even mid-climb)
+TRACKING_MARGIN_M = 40.0  # routes are planned this much further apart than the safety distance
+
+
+def formation_spec(formation: Formation) -> FormationSpec:
+    """The planning core's slot geometry of a command's formation."""
+    offsets = tuple((float(a), float(b)) for a, b in (formation.offsets or ()))
+    return FormationSpec(formation.shape, formation.spacing_m, formation.half_angle_deg, offsets)
+
+
+def layer_offset_m(layer: int) -> float:
+    """Altitude offset of a layer: 0, +45, -45, +90, -90, ... metres."""
+    return LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
+
+
+@dataclass(frozen=True, slots=True)
+class Task:
+    """What a command asks the planner, beside the poses: the formation to end in, how the
+    aircraft fly, the separation to keep, and (assembly) where and when they leave."""
+
+    formation: Formation
+    kin: Kinematics
+    safe_distance_m: float = 50.0
+    reference_xy: tuple[float, float] | None = None  # assembly: the formation's slot 0 here
+    launch: LaunchOrder | None = None  # assembly: launch order and interval
+    avoid: Avoid | None = None  # an obstacle crossing
+
+    @property
+    def spec(self) -> FormationSpec:
+        return formation_spec(self.formation)
+
+    def offsets_m(self, ids: list[int]) -> list[float]:
+        """Length committed before each member's route starts: launch delay * V (0 unless assembling)."""
+        if self.launch is None:
+            return [0.0] * len(ids)
+        return [self.launch.order.index(i) * self.launch.interval_s * self.kin.speed_mps for i in ids]
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmRoutes:
+    """Every member's route (member order = ids), flown on by `settle_m`, its slot and layer."""
+
+    ids: list[int]
+    routes: list[Route]  # as planned, ending at the slot
+    slots_xy: FloatArray  # where each route ends
+    heading_deg: float
+    layers: list[int]
+    offsets_m: list[float]
+    settle_m: float = SETTLE_M
+
+    def flown(self, k: int) -> Route:
+        """Member k's route with its settling leg: what its mission flies."""
+        return extended(self.routes[k], self.settle_m * unit(self.heading_deg))
+
+    def settled_slot(self, k: int) -> FloatArray:
+        return self.slots_xy[k] + self.settle_m * unit(self.heading_deg)
+
+
+@dataclass(frozen=True, slots=True)
+class SwarmPlan:
+    """A command's plan: the estimate members agree on, every route, and the planner's figures."""
+
+    estimate: Estimate
+    routes: SwarmRoutes
+    separation: Separation
+    formation: FormationPlan | None = None
+    avoidance: AvoidancePlan | None = None
+
+
+def formation_heading_deg(task: Task, poses: dict[int, Pose]) -> float:
+    """The formation's heading, else the swarm's circular mean heading to the whole degree: a
+    formation flown on by telemetry a few hundredths of a degree off must not tilt the next one
+    (30 km of slot line at 0.03 deg is 16 m), and every member, and the preview, round alike."""
+    if task.formation.heading_deg is not None:
+        return task.formation.heading_deg % 360.0
+    if task.reference_xy is not None and task.launch is not None:
+        return task.launch.heading_deg % 360.0  # an assembly flies on the launch heading
+    return float(round(mean_heading_deg([p.heading_deg for p in poses.values()])) % 360)
+
+
+def plan_swarm(task: Task, poses: dict[int, Pose], complete: bool = True) -> SwarmPlan:
+    """Plan the command for every member in `poses` (ValueError, RouteInfeasible or
+    AvoidanceInfeasible when it cannot be planned, with the reason)."""
+    ids = sorted(poses)
+    if task.avoid is not None:
+        return _plan_avoid(task, poses, complete)
+    fp = plan_formation(
+        ids,
+        [poses[i] for i in ids],
+        task.spec,
+        task.kin,
+        heading_deg=formation_heading_deg(task, poses),
+        assignment=task.formation.assignment,
+        reference_xy=None if task.reference_xy is None else np.asarray(task.reference_xy, dtype=float),
+        offsets_m=task.offsets_m(ids),
+        safe_distance_m=task.safe_distance_m,
+        assign_layers=False,
+    )
+    rel = to_plane(slot_offsets(task.spec, len(ids)), fp.heading_deg)
+    ref = np.mean([u.target.xy - rel[u.slot] for u in fp.uavs], axis=0)
+    est = Estimate(
+        ref, fp.heading_deg, fp.forward_m, fp.common_length_m, {u.id: u.slot for u in fp.uavs}, complete
+    )
+    if fp.sides is not None:  # the sides the planner chose to keep routes apart
+        est.sides = {u.id: float(v) for u, v in zip(fp.uavs, fp.sides, strict=True)}
+    routes, separation = member_routes(task, est, poses)
+    est.layers = dict(zip(routes.ids, routes.layers, strict=True))
+    return SwarmPlan(est, routes, separation, formation=fp)
+
+
+def member_routes(
+    task: Task, est: Estimate, poses: dict[int, Pose], only: int | None = None
+) -> tuple[SwarmRoutes, Separation]:
+    """Every member's route for `est`, and altitude layers (the estimate's if it has them).
+
+    With `only` and an estimate that carries every member's layer (an agreed plan), just that
+    member's route is planned, to exactly the agreed common length: peers' poses as this
+    member knows them may be stale, and must not change its length or layers.
+    """
+    ids = [i for i in sorted(est.slots) if i in poses]
+    if only is not None and est.layers and all(i in est.layers for i in est.slots):
+        ids = [only]
+    rel = to_plane(slot_offsets(task.spec, len(est.slots)), est.heading_deg)
+    slot_xy = np.array([est.reference_xy + rel[est.slots[i]] for i in ids])
+    targets = [Pose(float(x), float(y), est.heading_deg) for x, y in slot_xy]
+    starts = [poses[i] for i in ids]
+    offsets = task.offsets_m(ids)
+    if est.sides and all(i in est.sides for i in ids):
+        sides = [est.sides[i] for i in ids]
+    else:  # excursions outward from the formation centre cross fewer routes (the planner's default)
+        sides = np.sign((slot_xy - slot_xy.mean(axis=0)) @ unit(est.heading_deg + 90.0)).tolist()
+    sync = plan_synchronised_routes(starts, targets, task.kin, offsets, sides=sides)
+    if est.common_length_m > sync.common_length_m + 1e-6:
+        margin = est.common_length_m - float((sync.needs_m + np.asarray(offsets)).max())
+        sync = plan_synchronised_routes(starts, targets, task.kin, offsets, margin_m=margin, sides=sides)
+    planned = SwarmRoutes(ids, list(sync.routes), slot_xy, est.heading_deg, [0] * len(ids), offsets)
+    separation = _separation(task, planned)
+    if est.layers and all(i in est.layers for i in ids):
+        layers = [est.layers[i] for i in ids]
+    else:
+        layers = altitude_layers(len(ids), separation.conflicts) if separation.conflicts else [0] * len(ids)
+    return SwarmRoutes(ids, planned.routes, slot_xy, est.heading_deg, layers, offsets), separation
+
+
+def _separation(task: Task, routes: SwarmRoutes) -> Separation:
+    """Separation of the routes as flown, settling leg included, against safety + tracking margin."""
+    flown = [routes.flown(k) for k in range(len(routes.ids))]
+    start_s = np.asarray(routes.offsets_m) / task.kin.speed_mps
+    threshold = task.safe_distance_m + TRACKING_MARGIN_M
+    return route_separation(flown, task.kin.turn_radius_m, task.kin.speed_mps, threshold, start_s=start_s)
+
+
+def _plan_avoid(task: Task, poses: dict[int, Pose], complete: bool) -> SwarmPlan:
+    ids = sorted(poses)
+    avoid = task.avoid
+    assert avoid is not None
+    plan = plan_avoidance(
+        [poses[i] for i in ids],
+        Area(avoid.area.center, avoid.area.length_m, avoid.area.width_m),
+        [Circle(o.center, o.radius_m) for o in avoid.obstacles],
+        task.spec,
+        task.kin,
+        spacing_m=task.formation.spacing_m,
+        safety_m=task.safe_distance_m,
+        heading_deg=formation_heading_deg(task, poses),
+    )
+    ends = np.array([r.waypoints[-1] for r in plan.routes], dtype=float)
+    last = plan.routes[0].waypoints[-1] - plan.routes[0].waypoints[-2]
+    heading = float(np.degrees(np.arctan2(last[0], last[1])) % 360.0)
+    routes = SwarmRoutes(
+        ids, list(plan.routes), ends, heading, [0] * len(ids), [0.0] * len(ids), settle_m=0.0
+    )
+    slots = {i: k for k, i in enumerate(ids)}
+    est = Estimate(np.zeros(2), heading, 0.0, plan.common_length_m, slots, complete)
+    separation = Separation(plan.min_separation_m, None, 0.0)
+    return SwarmPlan(est, routes, separation, avoidance=plan)
+
+
+def extended(route: Route, ahead_xy: FloatArray) -> Route:
+    """The route with its last leg lengthened straight on by `ahead_xy`."""
+    w = np.array(route.waypoints, dtype=float)
+    w[-1] = w[-1] + ahead_xy
+    return Route(w, route.length_m + float(np.hypot(*ahead_xy)), dict(route.meta))
