@@ -1,7 +1,10 @@
 """The live map in real headless Chromium (Debian's /usr/bin/chromium via playwright).
 
 The page loads from the served app, shows the TEST PEER aircraft (test_gcs_support) moving,
-and its buttons send a formation switch and an obstacle field that the API records. A
+and its buttons send a formation switch and an obstacle field that the API records. Its
+Commands panel lists every command with its state: without a bus a posted command fails at
+once ("not delivered"); a started scenario's timeline stays queued (it waits for the swarm to
+be heard), so the page's Cancel button cancels an entry through the real DELETE route. A
 screenshot goes to the test's tmp dir and to artifacts/ (git-ignored).
 """
 
@@ -15,7 +18,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from playwright.sync_api import Page, sync_playwright
+from playwright.sync_api import Locator, Page, expect, sync_playwright
 from test_gcs_support import ORIGIN_LAT, ORIGIN_LON, MavlinkPeer, ServedApp, wait_until
 
 from gcs.app import create_app
@@ -23,11 +26,26 @@ from gcs.settings import AircraftEndpoint, GcsSettings, Origin
 
 CHROMIUM = Path("/usr/bin/chromium")
 TOKEN = "page-test-token"
+AUTH = {"Authorization": f"Bearer {TOKEN}"}
 ARTIFACTS = Path(__file__).resolve().parents[1] / "artifacts"
 CHROMIUM_ARGS = [
     "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
     "--disable-background-networking", "--disable-component-update", "--disable-sync",
 ]  # fmt: skip
+# Its timeline (network faults first, then three entries) waits for the swarm on the bus: queued.
+WAITING_SCENARIO = """
+name: page-test
+origin: {lat: 47.0, lon: 8.0, alt_m: 0}
+aircraft: {count: 2, speed_mps: 30, turn_radius_m: 300, max_turn_deg: 90, altitude_m: 300,
+           launch: {point: [0, 0], interval_s: 5, heading_deg: 90}}
+network: {topology: full, loss: 0.05, delay_ms: 0}
+timeline:
+  - {command: assemble, point: [0, 2000], formation: {shape: inverted_v, spacing_m: 100, half_angle_deg: 45}}
+  - {command: avoid, area: {center: [7000, 5000], length_m: 10000, width_m: 10000},
+     obstacles: [{center: [3000, 7000], radius_m: 500}, {center: [5000, 4000], radius_m: 800}],
+     reform: {shape: v, spacing_m: 100}}
+  - {command: switch, formation: {shape: column, spacing_m: 120}}
+"""
 
 # Skipped on a developer machine without chromium; in CI (.ci/run installs it) a missing browser fails.
 pytestmark = pytest.mark.skipif(
@@ -47,6 +65,32 @@ def page(tmp_path: Path) -> Iterator[Page]:
             yield context.new_page()
         finally:
             context.close()
+
+
+def command_row(page: Page, command_id: int) -> Locator:
+    return page.locator(f'#commands-table tbody tr[data-id="{command_id}"]')
+
+
+def expect_row(page: Page, command_id: int, status: str, detail: str) -> Locator:
+    """The panel's row shows the command's state and what it waits for (or why it ended)."""
+    row = command_row(page, command_id)
+    expect(row).to_have_attribute("data-status", status)
+    expect(row.locator(".state")).to_have_text(status)
+    expect(row.locator(".detail")).to_contain_text(detail)
+    expect(row.locator("button.cancel")).to_have_count(1 if status == "queued" else 0)
+    return row
+
+
+def start_waiting_scenario(url: str) -> dict[str, int]:
+    """Upload and start WAITING_SCENARIO; its command ids by kind (start, faults, assemble, ...)."""
+    created = httpx.post(
+        f"{url}/api/scenarios", content=WAITING_SCENARIO, headers={**AUTH, "Content-Type": "text/yaml"}
+    )
+    assert created.status_code == 201, created.text
+    scenario_id = created.json()["id"]
+    assert httpx.post(f"{url}/api/scenarios/{scenario_id}/start", headers=AUTH).status_code == 202
+    listed = httpx.get(f"{url}/api/commands").json()
+    return {c["kind"]: c["id"] for c in listed if c["scenario_id"] == scenario_id}
 
 
 def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) -> None:
@@ -93,9 +137,45 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             page.locator("#overlay circle.obstacle").nth(1).wait_for(timeout=5_000)
             assert page.locator("#overlay rect.area").count() == 1
 
-            page.fill("#token", "wrong")
+            # the panel: without a bus both failed at once, with the reason
+            expect_row(page, formation_id, "failed", "not delivered: the ground station has no swarm bus")
+            ids = start_waiting_scenario(served.url)
+            expect_row(page, ids["start"], "executing", "")
+            expect_row(page, ids["faults"], "queued", "next in queue")
+            expect_row(page, ids["assemble"], "queued", f"queued behind #{ids['faults']}")
+            expect_row(page, ids["switch"], "queued", f"queued behind #{ids['avoid']}")
+            expect(command_row(page, ids["switch"]).locator(".kind")).to_have_text("switch")
+
+            page.click("#send-formation")  # queued behind the whole timeline
+            wait_until(lambda: f"behind #{ids['switch']}" in status.inner_text(), 10, "a queued reply")
+            queued_id = int(status.get_attribute("data-command-id") or "0")
+            expect_row(page, queued_id, "queued", f"queued behind #{ids['switch']}")
+            page.check("#formation-preempt")  # ahead of the queue, sent at once, so not delivered
             page.click("#send-formation")
-            wait_until(lambda: "refused (401)" in status.inner_text(), 10, "the 401 shown")
+            wait_until(lambda: "failed" in status.inner_text(), 10, "the preempting reply")
+            preempt_id = int(status.get_attribute("data-command-id") or "0")
+            expect_row(page, preempt_id, "failed", "not delivered")
+            page.uncheck("#formation-preempt")
+
+            command_row(page, ids["switch"]).locator("button.cancel").click()
+            wait_until(lambda: f"command {ids['switch']}: cancelled" in status.inner_text(), 10, "cancelled")
+            cancelled = httpx.get(f"{served.url}/api/commands/{ids['switch']}").json()
+            assert (cancelled["status"], cancelled["reason"]) == ("cancelled", "cancelled")
+            expect_row(page, ids["switch"], "cancelled", "cancelled")
+            expect_row(page, queued_id, "queued", f"queued behind #{ids['avoid']}")  # moved up
+            listed = httpx.get(f"{served.url}/api/commands").json()
+            rows = page.locator("#commands-table tbody tr")
+            expect(rows).to_have_count(len(listed))  # newest first, as GET /api/commands lists them
+            assert [int(r.get_attribute("data-id") or "0") for r in rows.all()] == [c["id"] for c in listed]
+            assert [r.get_attribute("data-status") for r in rows.all()] == [c["status"] for c in listed]
+
+            page.fill("#token", "wrong")
+            command_row(page, queued_id).locator("button.cancel").click()
+            wait_until(lambda: "refused (401)" in status.inner_text(), 10, "the cancel's 401 shown")
+            assert httpx.get(f"{served.url}/api/commands/{queued_id}").json()["status"] == "queued"
+            page.click("#send-formation")
+            wait_until(lambda: "formation refused (401)" in status.inner_text(), 10, "the 401 shown")
+            command_row(page, queued_id).scroll_into_view_if_needed()
             shot = tmp_path / "gcs-live-map.png"
             page.screenshot(path=str(shot))
             assert errors == []

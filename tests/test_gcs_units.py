@@ -1,9 +1,10 @@
 """Unit tests of the ground station's pure parts: telemetry state machine, geometry, fan-out,
-tlog rotation, store, progress folding, settings, bodies. No sockets here."""
+tlog rotation, store, progress folding, settings, bodies, the telemetry frame. No sockets here."""
 
 from __future__ import annotations
 
 import asyncio
+import json
 import math
 import subprocess
 import sys
@@ -18,11 +19,15 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from companion.net.commands import Avoid, Drop, Switch
 from companion.net.messages import PROGRESS_STATUSES
 from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_finite_path
+from gcs.api.models import CommandOut
+from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_commands
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import next_backoff_s
 from gcs.progress import ORDER, Report, summarise
-from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
+from gcs.settings import AircraftEndpoint, GcsSettings, Origin, parse_aircraft_list, resolve_token
+from gcs.sink import UnwiredSink
+from gcs.state import GcsState
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from swarm.tlog import RotatingTlog
@@ -190,6 +195,40 @@ def test_a_store_of_the_first_format_gains_the_new_columns(tmp_path: Path) -> No
     assert store.fail_unfinished("ground station restarted") == 1
     record = store.get_command(1)
     assert record is not None and (record.status, record.reason) == ("failed", "ground station restarted")
+    store.close()
+
+
+def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    older = [store.add_command("formation", {}) for _ in range(RECENT_COMMANDS)]
+    store.update_command(older[-1].id, "failed", 0, {}, "not delivered: no bus")
+    running = store.add_command("switch", {"formation": {"shape": "v"}}, "scenario-1")
+    store.update_command(running.id, "planning", 3, {"reporting_aircraft": 2.0, "deadline_s": 9.0})
+    waiting = store.add_command("avoid", {})
+    store.update_command(waiting.id, "queued", queued_behind=running.id)
+    rows = recent_commands(store)
+    newest_first = [waiting.id, running.id, *(c.id for c in reversed(older))]
+    assert [r["id"] for r in rows] == newest_first[:RECENT_COMMANDS]
+    assert rows[:3] == [
+        {"id": waiting.id, "kind": "avoid", "status": "queued", "reason": "", "queued_behind": running.id,
+         "comm_rounds": None, "reporting_aircraft": None, "scenario_id": None},
+        {"id": running.id, "kind": "switch", "status": "planning", "reason": "", "queued_behind": None,
+         "comm_rounds": 3, "reporting_aircraft": 2, "scenario_id": "scenario-1"},
+        {"id": older[-1].id, "kind": "formation", "status": "failed", "reason": "not delivered: no bus",
+         "queued_behind": None, "comm_rounds": 0, "reporting_aircraft": None, "scenario_id": None},
+    ]  # fmt: skip
+    for record, row in zip(store.list_commands(RECENT_COMMANDS), rows, strict=True):  # as GET shows them
+        shown = CommandOut.model_validate(record, from_attributes=True).model_dump()
+        same = row.keys() - {"reporting_aircraft"}  # that one comes from metrics
+        assert {k: shown[k] for k in same} == {k: row[k] for k in same}
+    state = GcsState(
+        settings=GcsSettings(data_dir=tmp_path, aircraft=[AircraftEndpoint(id=1)]),
+        token="t", store=store, fleet=Fleet([1], None, 3.0), fanout=FanOut(8), sink=UnwiredSink(),
+    )  # fmt: skip
+    frame = build_frame(state, 7, 0.0, 100.0, rows)
+    assert list(frame) == ["type", "seq", "unix_s", "origin", "aircraft", "overlay", "commands"]
+    assert json.loads(json.dumps(frame))["commands"] == rows
+    assert build_frame(state, 8, 0.0, 100.0)["commands"] == []
     store.close()
 
 

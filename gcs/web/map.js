@@ -1,10 +1,13 @@
 // Live map of the swarm: telemetry frames from WS /api/telemetry drawn as SVG (x east, y north, m).
 // No external assets. The token for commands comes from the input or the URL fragment #token=...
+// The frame's `commands` (newest first) fill the Commands panel; a queued one can be cancelled.
 "use strict";
 
 const SVG_NS = "http://www.w3.org/2000/svg";
 const TRAIL_POINTS = 300;
 const trails = new Map(); // aircraft id -> [[x, y], ...]
+const commandRows = new Map(); // command id -> { row, key }: a row is rebuilt only when it changes
+const ENDED_WITH_REASON = new Set(["failed", "superseded", "cancelled"]);
 let latest = null;
 
 function el(name, attrs, parent) {
@@ -120,6 +123,78 @@ function drawTable(aircraft) {
   }
 }
 
+function commandDetail(c) {
+  if (c.status === "queued") return c.queued_behind === null ? "next in queue" : `queued behind #${c.queued_behind}`;
+  return ENDED_WITH_REASON.has(c.status) ? c.reason : "";
+}
+
+function commandRow(c) {
+  const row = document.createElement("tr");
+  row.dataset.id = c.id;
+  row.dataset.status = c.status;
+  row.className = `command ${c.status}` + (c.scenario_id ? " from-scenario" : "");
+  if (c.scenario_id) row.title = `scenario ${c.scenario_id}`;
+  const cell = (text, className) => {
+    const td = document.createElement("td");
+    if (className) td.className = className;
+    td.textContent = text;
+    row.appendChild(td);
+    return td;
+  };
+  cell(c.id);
+  cell(c.kind, "kind");
+  const state = cell("", "state");
+  const badge = document.createElement("span");
+  badge.className = `badge ${c.status}`;
+  badge.textContent = c.status;
+  state.appendChild(badge);
+  const detail = cell("", "detail");
+  const text = document.createElement("div");
+  text.textContent = commandDetail(c);
+  text.title = text.textContent;
+  detail.appendChild(text);
+  cell(c.reporting_aircraft === null ? "–" : fmt(c.comm_rounds), "rounds"); // 0 until someone reports
+  cell(fmt(c.reporting_aircraft), "reporting");
+  const action = cell("", "action");
+  if (c.status === "queued") {
+    const button = document.createElement("button");
+    button.className = "cancel";
+    button.type = "button";
+    button.textContent = "Cancel";
+    button.addEventListener("click", guarded(() => cancelCommand(c.id)));
+    action.appendChild(button);
+  }
+  return row;
+}
+
+function drawCommands(commands) {
+  // Rows are kept while their command is unchanged (and not moved), so a Cancel click is never lost.
+  const body = document.querySelector("#commands-table tbody");
+  const seen = new Set();
+  let next = body.firstElementChild;
+  for (const c of commands) {
+    seen.add(c.id);
+    const key = JSON.stringify(c);
+    let entry = commandRows.get(c.id);
+    if (!entry || entry.key !== key) {
+      if (entry) {
+        if (entry.row === next) next = next.nextElementSibling;
+        entry.row.remove();
+      }
+      entry = { row: commandRow(c), key };
+      commandRows.set(c.id, entry);
+    }
+    if (entry.row === next) next = next.nextElementSibling;
+    else body.insertBefore(entry.row, next);
+  }
+  for (const [id, entry] of commandRows) {
+    if (!seen.has(id)) { entry.row.remove(); commandRows.delete(id); }
+  }
+  const queued = commands.filter((c) => c.status === "queued").length;
+  document.getElementById("commands-count").textContent = commands.length ? `(${queued} queued)` : "";
+  document.getElementById("commands-empty").hidden = commands.length > 0;
+}
+
 function render(frame) {
   latest = frame;
   for (const a of frame.aircraft) {
@@ -138,6 +213,7 @@ function render(frame) {
   drawOverlay(frame.overlay, box);
   drawAircraft(frame.aircraft, box);
   drawTable(frame.aircraft);
+  drawCommands(frame.commands || []);
 }
 
 function connect() {
@@ -157,34 +233,57 @@ function pair(text) {
   return parts;
 }
 
+function authorization() {
+  return { Authorization: `Bearer ${document.getElementById("token").value}` };
+}
+
+function showRefusal(what, response, reply) {
+  const status = document.getElementById("command-status");
+  status.className = "bad";
+  const detail = Array.isArray(reply.detail)
+    ? reply.detail.map((d) => `${d.loc.join(".")}: ${d.msg}`).join("; ") : reply.detail;
+  status.textContent = `${what} refused (${response.status}): ${detail}`;
+}
+
 async function postCommand(kind, body) {
   const status = document.getElementById("command-status");
-  const token = document.getElementById("token").value;
   const response = await fetch(`/api/commands/${kind}`, {
     method: "POST",
-    headers: { "Content-Type": "application/json", Authorization: `Bearer ${token}` },
+    headers: { "Content-Type": "application/json", ...authorization() },
     body: JSON.stringify(body),
   });
   const reply = await response.json();
   if (response.status === 202) {
     status.className = "good";
     status.dataset.commandId = reply.id;
-    status.textContent = `${kind} command ${reply.id}: ${reply.status}`;
+    const behind = reply.queued_behind === null ? "" : ` behind #${reply.queued_behind}`;
+    status.textContent = `${kind} command ${reply.id}: ${reply.status}${behind}`;
   } else {
-    status.className = "bad";
-    const detail = Array.isArray(reply.detail)
-      ? reply.detail.map((d) => `${d.loc.join(".")}: ${d.msg}`).join("; ") : reply.detail;
-    status.textContent = `${kind} refused (${response.status}): ${detail}`;
+    showRefusal(kind, response, reply);
+  }
+}
+
+async function cancelCommand(id) {
+  const status = document.getElementById("command-status");
+  const response = await fetch(`/api/commands/${id}`, { method: "DELETE", headers: authorization() });
+  const reply = await response.json();
+  if (response.status === 200) {
+    status.className = "good";
+    status.dataset.commandId = reply.id;
+    status.textContent = `${reply.kind} command ${reply.id}: ${reply.status}`;
+  } else {
+    showRefusal(`cancel of command ${id}`, response, reply);
   }
 }
 
 function guarded(fn) {
+  const fail = (err) => {
+    const status = document.getElementById("command-status");
+    status.className = "bad"; status.textContent = err.message;
+  };
   return (event) => {
     event.preventDefault();
-    try { fn(); } catch (err) {
-      const status = document.getElementById("command-status");
-      status.className = "bad"; status.textContent = err.message;
-    }
+    try { Promise.resolve(fn()).catch(fail); } catch (err) { fail(err); }
   };
 }
 
@@ -195,6 +294,7 @@ document.getElementById("formation-form").addEventListener("submit", guarded(() 
     spacing_m: Number(document.getElementById("spacing").value),
     half_angle_deg: Number(document.getElementById("half-angle").value),
   },
+  preempt: document.getElementById("formation-preempt").checked,
 })));
 document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
   const [length_m, width_m] = pair(document.getElementById("area-size").value);
@@ -207,6 +307,7 @@ document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
     area: { center: pair(document.getElementById("area-center").value), length_m, width_m },
     obstacles,
     reform: { shape: document.getElementById("reform-shape").value, spacing_m: Number(document.getElementById("spacing").value) },
+    preempt: document.getElementById("avoid-preempt").checked,
   });
 }));
 connect();

@@ -3,6 +3,11 @@
 One task (`broadcast_frames`, owned by the app lifespan) builds and serialises each frame
 once and publishes it to the fan-out; each client's sender only forwards its queue, so a
 slow reader can never slow the broadcaster or the other clients.
+
+The frame's `commands` are the newest `RECENT_COMMANDS` as the store holds them (the one
+place that has every command: REST and timeline commands, `start` commands, earlier runs),
+read off the event loop at most every `COMMANDS_REFRESH_S` and only while a client listens,
+so the store is not queried per frame whatever the rate.
 """
 
 from __future__ import annotations
@@ -10,20 +15,52 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import json
+import logging
+import math
+import sqlite3
 import time
+from collections.abc import Sequence
 from typing import Any
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
+from fastapi.concurrency import run_in_threadpool
 
 from gcs.fanout import Subscriber
 from gcs.state import GcsDep, GcsState
+from gcs.store import CommandRecord, Store
 
+log = logging.getLogger(__name__)
 router = APIRouter(tags=["telemetry"])
 CLOSE_TRY_AGAIN_LATER = 1013
+RECENT_COMMANDS = 20  # command rows in a frame, newest first
+COMMANDS_REFRESH_S = 0.5  # the rows are read from the store at most this often (event-loop seconds)
 
 
-def build_frame(gcs: GcsState, seq: int, now_s: float, unix_s: float) -> dict[str, Any]:
-    """One telemetry frame: every aircraft as GET /api/aircraft shows it, plus origin and map overlay."""
+def command_row(record: CommandRecord) -> dict[str, Any]:
+    """A frame's row for one command: GET /api/commands without body, times and the other metrics."""
+    reporting = record.metrics.get("reporting_aircraft")
+    return {
+        "id": record.id,
+        "kind": record.kind,
+        "status": record.status,
+        "reason": record.reason,
+        "queued_behind": record.queued_behind,
+        "comm_rounds": record.comm_rounds,
+        "reporting_aircraft": None if reporting is None else int(reporting),
+        "scenario_id": record.scenario_id,
+    }
+
+
+def recent_commands(store: Store, limit: int = RECENT_COMMANDS) -> list[dict[str, Any]]:
+    """The newest `limit` commands as frame rows, newest first (blocking: call it off the loop)."""
+    return [command_row(r) for r in store.list_commands(limit)]
+
+
+def build_frame(
+    gcs: GcsState, seq: int, now_s: float, unix_s: float, commands: Sequence[dict[str, Any]] = ()
+) -> dict[str, Any]:
+    """One telemetry frame: every aircraft as GET /api/aircraft shows it, origin, map overlay and
+    the recent command rows (`recent_commands`)."""
     origin = gcs.fleet.origin()
     return {
         "type": "telemetry",
@@ -32,18 +69,28 @@ def build_frame(gcs: GcsState, seq: int, now_s: float, unix_s: float) -> dict[st
         "origin": None if origin is None else origin.model_dump(),
         "aircraft": gcs.fleet.view(now_s),
         "overlay": gcs.overlay,
+        "commands": list(commands),
     }
 
 
 async def broadcast_frames(gcs: GcsState) -> None:
-    """Publish a frame every 1/telemetry_rate_hz seconds, on a drift-free schedule."""
+    """Publish a frame every 1/telemetry_rate_hz seconds, on a drift-free schedule; the command
+    rows are re-read every COMMANDS_REFRESH_S."""
     period_s = 1.0 / gcs.settings.telemetry_rate_hz
     loop = asyncio.get_running_loop()
     next_s = loop.time()
     seq = 0
+    commands: list[dict[str, Any]] = []
+    commands_read_s = -math.inf
     while True:
         if gcs.fanout.subscribers:
-            frame = build_frame(gcs, seq, time.monotonic(), time.time())
+            if loop.time() >= commands_read_s + COMMANDS_REFRESH_S:
+                commands_read_s = loop.time()
+                try:
+                    commands = await run_in_threadpool(recent_commands, gcs.store)
+                except sqlite3.Error:  # the frames go on with the rows read last
+                    log.exception("reading the recent commands for the telemetry frame failed")
+            frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands)
             gcs.fanout.publish(json.dumps(frame, separators=(",", ":")))
             seq += 1
         next_s = max(next_s + period_s, loop.time())
@@ -63,7 +110,8 @@ async def _read_until_closed(websocket: WebSocket) -> None:
 
 @router.websocket("/api/telemetry")
 async def telemetry(websocket: WebSocket, gcs: GcsDep) -> None:
-    """JSON frames {type, seq, unix_s, origin, aircraft: [...], overlay}; read-only, no token needed."""
+    """JSON frames {type, seq, unix_s, origin, aircraft: [...], overlay, commands: [...]}; read-only,
+    no token needed."""
     await websocket.accept()
     subscriber = gcs.fanout.subscribe()
     sender = asyncio.create_task(_forward(websocket, subscriber))
