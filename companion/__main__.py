@@ -17,6 +17,7 @@ from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.schedule import Schedule
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics
+from vehicle.ports import tcp_port
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,7 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--vehicle",
         default=None,
         metavar="HOST:PORT",
-        help="the vehicle's MAVLink TCP address (default 127.0.0.1:5760+10*(id-1))",
+        help="the vehicle's MAVLink TCP address (default 127.0.0.1 and the id's TCP port, vehicle/ports.py)",
     )
     p.add_argument(
         "--origin", default="47.0,8.0", metavar="LAT,LON", help="scenario origin of the local plane"
@@ -57,7 +58,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if not 1 <= args.id <= 254:
             raise ValueError(f"--id {args.id}: aircraft ids are 1..254")
         lat, lon = (float(v) for v in args.origin.split(","))
-        host, _, port = (args.vehicle or f"127.0.0.1:{5760 + 10 * (args.id - 1)}").rpartition(":")
+        host, _, port = (args.vehicle or f"127.0.0.1:{tcp_port(args.id)}").rpartition(":")
         vehicle_port = int(port)
         if args.speedup <= 0:
             raise ValueError("--speedup must be positive")

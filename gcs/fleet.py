@@ -2,7 +2,7 @@
 
 The origin of x/y is the one the settings or the started scenario give; failing both, the
 first aircraft's home. `view(now_s)` is pure: it reads the state machines and a clock value
-the caller passes, and returns the fields DESIGN.md lists for `GET /api/aircraft`.
+the caller passes, and returns the fields docs/architecture.md lists for `GET /api/aircraft`.
 """
 
 from __future__ import annotations

@@ -64,4 +64,8 @@ def render(state: GcsState) -> str:
         "gcs_mavlink_reconnects_total", "counter", "TCP connects after the first, per aircraft.",
         [(max(0, t.link.connects - 1), {"aircraft": str(t.aircraft_id)}) for t in links],
     )  # fmt: skip
+    family(
+        "gcs_companion_errors", "gauge", "Cases a companion could not handle, by reason (its latest report).",
+        [(n, {"aircraft": str(a), "reason": r}) for (a, r), n in sorted(state.companion_errors.items())],
+    )  # fmt: skip
     return "\n".join(out) + "\n"

@@ -39,6 +39,7 @@ log = logging.getLogger(__name__)
 TICK_S = 0.1  # wall seconds between director steps when nothing arrives
 STOPPED = "the ground station stopped"
 RESTARTED = "ground station restarted"
+ERRORS_PREFIX = "errors."  # Progress metrics counting what a companion could not handle
 
 
 def timeline_entries(scenario: Scenario) -> list[tuple[CommandSpec, float]]:
@@ -117,6 +118,9 @@ class CommandRunner:
         """A verified bus message: progress, refusals and beacons go to the director."""
         m, now, director = envelope.message, self.clock(), self.director
         if isinstance(m, Progress):
+            for name, count in m.metrics.items():
+                if name.startswith(ERRORS_PREFIX):
+                    self.state.companion_errors[(m.aircraft_id, name.removeprefix(ERRORS_PREFIX))] = count
             director.on_progress(
                 m.aircraft_id, m.command_id, m.status, m.comm_rounds, m.metrics, now, m.detail
             )

@@ -24,7 +24,7 @@ class AircraftEndpoint(BaseModel):
 
     id: int = Field(ge=1, le=254, description="Aircraft id = MAVLink system id")
     host: str = "127.0.0.1"
-    port: int = Field(default=0, ge=0, le=65535, description="0 = the DESIGN.md port for this id")
+    port: int = Field(default=0, ge=0, le=65535, description="0 = the docs/architecture.md port for this id")
 
     def tcp_port(self) -> int:
         return self.port or tcp_port(self.id)

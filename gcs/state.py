@@ -33,6 +33,8 @@ class GcsState:
     http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
+    # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
+    companion_errors: dict[tuple[int, str], float] = field(default_factory=dict)
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

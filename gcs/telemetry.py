@@ -1,7 +1,7 @@
 """Aircraft state from MAVLink bytes: a pure state machine per aircraft, no sockets, no clock reads.
 
 `AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own pymavlink parser
-(system 255, component 190, as DESIGN.md gives the ground station) and folds HEARTBEAT,
+(system 255, component 190, as docs/architecture.md gives the ground station) and folds HEARTBEAT,
 GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the latest state.
 `now_s` is the caller's monotonic clock; `unix_s` its wall clock, so ages and log stamps
 are both available without this module reading a clock.
@@ -55,7 +55,7 @@ class LinkHealth:
 
 @dataclass(slots=True)
 class AircraftState:
-    """Latest values per field, in DESIGN.md units (degrees, metres, m/s)."""
+    """Latest values per field, in docs/architecture.md units (degrees, metres, m/s)."""
 
     lat: float | None = None
     lon: float | None = None

@@ -33,7 +33,7 @@ def _root() -> None:
 def plan(
     scenario: Annotated[str, typer.Argument(help="scenario file (YAML or JSON)")],
     as_json: Annotated[
-        bool, typer.Option("--json", help="print the plan JSON (DESIGN.md) instead of a table")
+        bool, typer.Option("--json", help="print the plan JSON (docs/architecture.md) instead of a table")
     ] = False,
     command: Annotated[
         int, typer.Option("--command", "-k", help="which timeline command, 1 = the first (default)", min=1)

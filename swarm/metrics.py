@@ -1,6 +1,6 @@
 """Run figures computed from true aircraft positions, independently of what companions say.
 
-Formation error (DESIGN.md): the distance of each aircraft from its slot, the slots placed by
+Formation error (docs/architecture.md): the distance of each aircraft from its slot, the slots placed by
 the least-squares fit of the target shape to the swarm. The fit here: the shape is oriented
 on the swarm's mean ground track, each aircraft is matched to a slot by the optimal
 assignment, and the translation is the mean residual (the least-squares optimum for a rigid

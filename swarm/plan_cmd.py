@@ -7,7 +7,7 @@ later (the swarm's `Schedule`). Command 1 is issued at scenario time 0 (`swarm r
 at its first tick, 0.1 s); each later one when the one before is done (everyone on its slot,
 settled `settle_s`) and held `HOLD_S` (swarm run's default), a drop no earlier than its `at_s`;
 the swarm flies straight on meanwhile. The K-th command's plan is printed as the plan JSON of
-DESIGN.md (waypoints[0] is the aircraft's position when planned, the first leg leaves along its
+docs/architecture.md (waypoints[0] is the aircraft's position when planned, the first leg leaves along its
 heading, the last arrives on the formation heading, route lengths count the turn arcs; plus the
 mission each companion uploads) or as a readable table. Planning time is measured here.
 """

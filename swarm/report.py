@@ -1,4 +1,4 @@
-"""report.json and trajectories.png of a lockstep run (the DESIGN.md report contract).
+"""report.json and trajectories.png of a lockstep run (the docs/architecture.md report contract).
 
 Formation errors come from the true aircraft positions (swarm.metrics), arrival spread from
 the arrival times the companions measured and reported, rounds and planning time from their

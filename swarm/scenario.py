@@ -2,7 +2,7 @@
 
 A scenario says where the swarm is (origin, aircraft, launch or initial positions), how the
 network behaves, and the timeline of commands (assemble, switch, avoid, drop) run in order.
-Frames and units follow DESIGN.md: x east, y north, metres; compass headings in degrees.
+Frames and units follow docs/architecture.md: x east, y north, metres; compass headings in degrees.
 `load_scenario` reads YAML or JSON and turns any problem into one ScenarioError line naming
 the field; `schema_json` is the JSON Schema published as docs/scenario.schema.json.
 """
@@ -10,7 +10,6 @@ the field; `schema_json` is the JSON Schema published as docs/scenario.schema.js
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Literal
 
@@ -144,7 +143,6 @@ def parse_scenario(data: object, source: str = "scenario") -> Scenario:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ScenarioError(f"{source}: {describe(exc)}") from None
-    _check_finite(data, source)
     return scenario
 
 
@@ -161,14 +159,6 @@ def default_scenario(count: int = DEFAULT_COUNT) -> Scenario:
             )
         ],
     )
-
-
-def _check_finite(data: object, source: str, path: str = "") -> None:
-    if isinstance(data, float) and not math.isfinite(data):
-        raise ScenarioError(f"{source}: {path or 'scenario'}: numbers must be finite")
-    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else []
-    for key, value in items:
-        _check_finite(value, source, f"{path}.{key}" if path else str(key))
 
 
 def load_scenario(path: str | Path) -> Scenario:

@@ -3,7 +3,7 @@
 `UpOptions` are the command line; `resolve_scenario` gives the scenario to fly (the default:
 the paper's 12 aircraft on the catapult at (0, 0) heading 90, launched 5 s apart and
 assembled into an inverted V at (0, 2000)); `process_specs` gives every child's command line:
-N `python -m vehicle` (ids 1..N, DESIGN.md ports), N `python -m companion` and one
+N `python -m vehicle` (ids 1..N, docs/architecture.md ports), N `python -m companion` and one
 `python -m gcs`, all on one swarm clock (`--epoch`, `--speedup`) and one swarm bus.
 Any problem is an `UpError` whose message is one line.
 """
@@ -46,7 +46,7 @@ class ProcessSpec:
 
 
 def vehicle_ports(aircraft_id: int) -> tuple[int, int]:
-    """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (DESIGN.md)."""
+    """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (docs/architecture.md)."""
     return tcp_port(aircraft_id), udp_port(aircraft_id)
 
 

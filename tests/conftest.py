@@ -2,23 +2,88 @@
 
 `paper_run(name)` flies a shipped paper scenario once per session with `swarm run` (real
 JSBSim, real bus, a subprocess as a user runs it) and hands every test its report and output
-folder, so the targets test and the preview-is-the-flight test share one flight.
+folder, so the targets test and the preview-is-the-flight test share one flight. The live
+tests share a free bus port, the live speedup, and positions and formation checks read through
+independent pymavlink connections to the vehicles (support modules: `gcs_support`,
+`mavlink_support`, `bus_attacker`, `docker_engine`).
 """
 
 from __future__ import annotations
 
 import json
+import socket
 import subprocess
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import httpx
+import numpy as np
 import pytest
+from pymavlink import mavutil
+
+from companion.net.udp import LOOPBACK_BROADCAST
+from companion.planning.formations import FormationSpec
+from swarm.metrics import formation_errors
+from vehicle.geo import LocalFrame
+from vehicle.ports import tcp_port
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
 PaperRun = Callable[[str], tuple[dict[str, Any], Path]]
+SPEEDUP = 10.0  # the live tests' swarm clock rate
+FRAME = LocalFrame(47.0, 8.0)  # the default scenario's origin
+
+
+def free_udp_port() -> int:
+    """A UDP port free on the loopback broadcast address (each live test its own swarm bus)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        sock.bind((LOOPBACK_BROADCAST, 0))
+        return int(sock.getsockname()[1])
+
+
+def positions_over_mavlink(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
+    """Positions at one instant, read over each aircraft's own MAVLink TCP port by independent
+    pymavlink clients polled together; each fix is carried to the latest fix's wall time with
+    its own velocity (at 10x a tenth of a wall second is 30 m of flight)."""
+    conns = [mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_port(i)}", source_system=254) for i in ids]
+    try:
+        for conn in conns:  # discard whatever was queued before now
+            while conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False) is not None:
+                pass
+        fixes: dict[int, tuple[float, float, float, float, float]] = {}
+        deadline = time.monotonic() + 10.0
+        while len(fixes) < len(ids) and time.monotonic() < deadline:
+            for i, conn in zip(ids, conns, strict=True):
+                msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
+                if msg is not None and i not in fixes:
+                    x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
+                    fixes[i] = (time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01)
+            time.sleep(0.002)
+        assert len(fixes) == len(ids), f"no position from {set(ids) - set(fixes)}"
+    finally:
+        for conn in conns:
+            conn.close()
+    t_common = max(f[0] for f in fixes.values())
+    return np.array(
+        [
+            [x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP]
+            for t, x, y, ve, vn in fixes.values()
+        ]
+    )
+
+
+def check_formation(client: httpx.Client, ids: list[int], shape: str) -> None:
+    """Positions through independent pymavlink connections; the shape on the mean heading."""
+    rows = [r for r in client.get("/api/aircraft").json() if r["id"] in ids]
+    headings = np.radians([r["heading_deg"] for r in rows])
+    heading = float(np.degrees(np.arctan2(np.sin(headings).mean(), np.cos(headings).mean())) % 360.0)
+    xy = positions_over_mavlink(tuple(ids), FRAME)
+    errors = formation_errors(xy, FormationSpec(shape, 100.0, 45.0), heading)
+    assert float(errors.max()) <= 10.0, (ids, heading, xy, errors)
 
 
 def swarm_run(scenario: Path, out: Path, *extra: str) -> dict[str, Any]:

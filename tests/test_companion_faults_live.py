@@ -12,7 +12,7 @@ import asyncio
 import time
 from typing import Any
 
-from test_gcs_bus import free_udp_port
+from conftest import free_udp_port
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig

@@ -16,9 +16,8 @@ import time
 from collections.abc import Iterator
 from pathlib import Path
 
-import numpy as np
 import pytest
-from pymavlink import mavutil
+from conftest import SPEEDUP, positions_over_mavlink
 
 from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
@@ -29,7 +28,6 @@ from swarm.metrics import formation_errors
 from vehicle.geo import LocalFrame
 
 IDS = (41, 42, 43, 44)
-SPEEDUP = 10.0
 KEY = "live-test-swarm-key-0123456789"
 ORIGIN = (47.0, 8.0)
 
@@ -78,43 +76,10 @@ def swarm(tmp_path: Path) -> Iterator[dict]:
         logs.close()
 
 
-def _positions(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
-    """Positions at one instant, read over each aircraft's own MAVLink TCP port by independent
-    pymavlink clients polled together; each fix is carried to the latest fix's wall time with
-    its own velocity (at 10x a tenth of a wall second is 30 m of flight)."""
-    conns = [
-        mavutil.mavlink_connection(f"tcp:127.0.0.1:{5760 + 10 * (i - 1)}", source_system=254) for i in ids
-    ]
-    try:
-        for conn in conns:  # discard whatever was queued before now
-            while conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False) is not None:
-                pass
-        fixes: dict[int, tuple[float, float, float, float, float]] = {}
-        deadline = time.monotonic() + 10.0
-        while len(fixes) < len(ids) and time.monotonic() < deadline:
-            for i, conn in zip(ids, conns, strict=True):
-                msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
-                if msg is not None and i not in fixes:
-                    x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
-                    fixes[i] = (time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01)
-            time.sleep(0.002)
-        assert len(fixes) == len(ids), f"no position from {set(ids) - set(fixes)}"
-    finally:
-        for conn in conns:
-            conn.close()
-    t_common = max(f[0] for f in fixes.values())
-    return np.array(
-        [
-            [x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP]
-            for t, x, y, ve, vn in fixes.values()
-        ]
-    )
-
-
 FAULTS_ID, SWITCH_ID, CLEAR_ID = 1, 2, 3
-# Usually the survivors re-form 13-14 wall s after the kill; 2 runs in 10 took 33 and 108 s
-# (docs/companion.md, known limits), so the bound is generous.
-REFORM_TIMEOUT_S = 240
+FORGED_ID = 99  # the command id the attacker forges (tests/bus_attacker.py)
+FLIGHT_TIMEOUT_S = 240  # launch-free: beacons, faults, the switch and the re-form, all told
+REFORM_WITHIN_S = 60.0  # wall seconds from the kill to every survivor reporting done
 
 
 async def _fly(ctx: dict) -> dict:
@@ -129,18 +94,23 @@ async def _fly(ctx: dict) -> dict:
     )  # fmt: skip
     seen: set[int] = ctx.setdefault("seen", set())
     status: dict[int, Progress] = ctx.setdefault("status", {})
+    accepted: list[tuple[int, int, int]] = []  # (sender, epoch, counter) of every frame accepted
+    forged_seen: list[object] = []  # anything about the attacker's forged command that got in
     killed_at: float | None = None
     replanned: set[int] = set()
     done_after_kill: set[int] = set()
     survivors = IDS[:3]
     try:
-        async with asyncio.timeout(REFORM_TIMEOUT_S):
+        async with asyncio.timeout(FLIGHT_TIMEOUT_S):
             sent_command = sent_faults = False
             faults_done: set[int] = set()
             while done_after_kill < set(survivors):
                 now = clock()
                 for env in gcs.receive(now):
                     m = env.message
+                    accepted.append((env.sender_id, env.epoch, env.counter))
+                    if getattr(m, "command_id", None) == FORGED_ID:
+                        forged_seen.append(m)
                     if isinstance(m, Beacon):
                         seen.add(m.aircraft_id)
                     elif isinstance(m, Progress) and m.command_id == FAULTS_ID and m.status == "done":
@@ -173,14 +143,13 @@ async def _fly(ctx: dict) -> dict:
         attack_frames = int(attacker.communicate(timeout=60)[0] or 0)
         stats = gcs.stats.detail()
         gcs.close()
-    return {"status": status, "attack_frames": attack_frames, "stats": stats, "replanned": replanned}
+    return {
+        "status": status, "attack_frames": attack_frames, "stats": stats, "replanned": replanned,
+        "accepted": accepted, "forged_seen": forged_seen,
+    }  # fmt: skip
 
 
 @pytest.mark.slow
-# Known limit (docs/companion.md): in roughly one run in ten the survivors re-plan but do not
-# report done in time; one fresh re-run (new processes) keeps CI from failing on it while a
-# systematic failure still fails. The re-run shows in pytest's summary ("rerun").
-@pytest.mark.flaky(reruns=1)
 def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict) -> None:
     try:
         result = asyncio.run(_fly(swarm))
@@ -192,20 +161,22 @@ def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict
         pytest.fail(f"the live swarm did not reform in time: beacons {swarm.get('seen')}, {seen}\n{logs}")
     survivors = IDS[:3]
     print(f"re-formed {swarm['reform_wall_s']:.1f} wall s after the kill")  # shown with -s
+    assert swarm["reform_wall_s"] <= REFORM_WITHIN_S, swarm["reform_wall_s"]
     assert result["replanned"] >= set(survivors)
     for i in survivors:
         assert result["status"][i].status == "done"
     # the faults command reached every companion (each reported it done before the switch went
-    # out) and their reports carry their bus counts; whether 18 %/9 % dropped any of the dozen
-    # round frames is chance (about 1 run in 10 drops none), so the dropping itself is checked
-    # deterministically in tests/test_companion_faults_live.py
-    assert all(result["status"][i].metrics["bus_dropped"] >= 0 for i in survivors), result["status"]
-    # None of the attacker's frames was accepted by the ground station's node either.
+    # out; the dropping itself is checked deterministically in tests/test_companion_faults_live.py)
+    # None of the attacker's frames was accepted by the ground station's node: its forged command
+    # never got in (nor did any companion report on it), and no frame was accepted twice (a
+    # replay); an altered frame cannot pass the tag. Some were seen and refused.
     stats = result["stats"]
     assert result["attack_frames"] > 50
-    assert stats["rejected"] >= result["attack_frames"] // 2, stats
+    assert result["forged_seen"] == []
+    assert len(set(result["accepted"])) == len(result["accepted"])
+    assert stats["rejected"] > 0, stats
     # Formation offsets of the three survivors, through independent MAVLink connections.
-    xy = _positions(survivors, swarm["frame"])
+    xy = positions_over_mavlink(survivors, swarm["frame"])
     errors = formation_errors(xy, FormationSpec("v", 100.0, 45.0), 90.0)
     assert float(errors.max()) <= 10.0, (xy, errors)
     # the companions rejected the attacker too, and kept running

@@ -21,6 +21,7 @@ from typing import Any
 
 import httpx
 import pytest
+from conftest import FRAME, SPEEDUP, check_formation
 from docker_engine import (
     REPO,
     Engine,
@@ -31,8 +32,6 @@ from docker_engine import (
     served,
 )
 from pymavlink import mavutil
-from test_companion_live import SPEEDUP
-from test_swarm_up import FRAME, check_formation
 
 from swarm.up_plan import vehicle_ports
 

@@ -1,4 +1,4 @@
-"""Slot geometry of every shape (DESIGN.md), rotation into the plane, formation error."""
+"""Slot geometry of every shape (docs/architecture.md), rotation into the plane, formation error."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """The ground station served by uvicorn on loopback, reading a real MAVLink TCP peer.
 
-The peer is the TEST PEER of test_gcs_support (real pymavlink frames over real TCP), not
+The peer is the TEST PEER of gcs_support (real pymavlink frames over real TCP), not
 the vehicle. REST and WebSocket read its state; auth (401), size (413) and validation (422)
 paths; scenarios and commands survive a restart; the link reconnects; tlogs are readable.
 """
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+from gcs_support import ORIGIN_LAT, ORIGIN_LON, MavlinkPeer, ServedApp, free_socket, wait_until
 from pymavlink import mavutil
-from test_gcs_support import ORIGIN_LAT, ORIGIN_LON, MavlinkPeer, ServedApp, free_socket, wait_until
 from websockets.sync.client import connect
 
 from gcs.app import create_app
@@ -162,7 +162,8 @@ def test_non_finite_command_numbers_get_422(served: ServedApp) -> None:
         headers={**AUTH, "Content-Type": "application/json"},
     )
     assert response.status_code == 422
-    assert "formation.spacing_m: numbers must be finite" in response.json()["detail"][0]["msg"]
+    error = response.json()["detail"][0]
+    assert error["loc"] == ["body", "formation", "spacing_m"] and "finite" in error["msg"]
 
 
 def test_bad_scenarios_get_422_naming_the_field(served: ServedApp) -> None:

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+from gcs_support import ServedApp, wait_until
 from mavlink_support import vehicle_process
-from test_gcs_support import ServedApp, wait_until
 
 from gcs.app import create_app
 from gcs.autostart import autostart_scenario

@@ -8,30 +8,22 @@ with Progress. The ground station's stored status follows: sent -> executing -> 
 from __future__ import annotations
 
 import asyncio
-import socket
 import time
 from pathlib import Path
 
 import httpx
 import pytest
-from test_gcs_support import ServedApp
+from conftest import free_udp_port
+from gcs_support import ServedApp
 
 from companion.net import Ack, Command, Progress, SwarmBus, UdpBusConfig
 from companion.net.commands import Drop, order_of
-from companion.net.udp import LOOPBACK_BROADCAST
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
 
 TOKEN = "bus-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
 KEY = b"gcs-bus-test-key-0123456789"
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        sock.bind((LOOPBACK_BROADCAST, 0))
-        return int(sock.getsockname()[1])
 
 
 async def next_command(bus: SwarmBus, command_id: int) -> Command:

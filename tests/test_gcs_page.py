@@ -1,6 +1,6 @@
 """The live map in real headless Chromium (Debian's /usr/bin/chromium via playwright).
 
-The page loads from the served app, shows the TEST PEER aircraft (test_gcs_support) moving,
+The page loads from the served app, shows the TEST PEER aircraft (gcs_support) moving,
 and its buttons send a formation switch and an obstacle field that the API records. Its
 Commands panel lists every command with its state: without a bus a posted command fails at
 once ("not delivered"); a started scenario's timeline stays queued (it waits for the swarm to
@@ -18,8 +18,8 @@ from pathlib import Path
 
 import httpx
 import pytest
+from gcs_support import ORIGIN_LAT, ORIGIN_LON, MavlinkPeer, ServedApp, wait_until
 from playwright.sync_api import Locator, Page, expect, sync_playwright
-from test_gcs_support import ORIGIN_LAT, ORIGIN_LON, MavlinkPeer, ServedApp, wait_until
 
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings, Origin

@@ -19,6 +19,7 @@ from companion.net.wire import Envelope
 from gcs.director import Timing
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
+from gcs.metrics import render
 from gcs.runner import CommandRunner
 from gcs.settings import AircraftEndpoint, GcsSettings
 from gcs.state import GcsState
@@ -172,3 +173,14 @@ def parse_switch():  # type: ignore[no-untyped-def]
     from companion.net.commands import Formation, Switch
 
     return Switch(formation=Formation(shape="line_abreast"))
+
+
+def test_what_a_companion_could_not_handle_reaches_the_metrics(tmp_path: Path) -> None:
+    async def body(runner: CommandRunner, sink: RecordingSink, clock: Clock) -> None:
+        metrics = {"planning_ms": 3.0, "errors.bus.Plan: KeyError": 2.0}
+        runner.on_envelope(envelope(Progress(2, 7, "executing", 1, metrics), 2, clock.now_s))
+        assert runner.state.companion_errors == {(2, "bus.Plan: KeyError"): 2.0}
+        text = render(runner.state)
+        assert 'gcs_companion_errors{aircraft="2",reason="bus.Plan: KeyError"} 2.0' in text
+
+    with_runner(tmp_path, body)

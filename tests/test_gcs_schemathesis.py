@@ -13,8 +13,8 @@ from pathlib import Path
 
 import pytest
 import schemathesis
+from gcs_support import ServedApp
 from hypothesis import HealthCheck, settings
-from test_gcs_support import ServedApp
 
 from gcs.app import create_app
 from gcs.settings import GcsSettings

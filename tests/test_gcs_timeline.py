@@ -18,8 +18,8 @@ from typing import Any
 
 import httpx
 import pytest
-from test_gcs_bus import free_udp_port
-from test_gcs_support import ServedApp, wait_until
+from conftest import free_udp_port
+from gcs_support import ServedApp, wait_until
 
 from companion.net import Ack, Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
 from companion.net.clock import SwarmClock

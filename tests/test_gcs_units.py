@@ -13,12 +13,13 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic import ValidationError
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.net.commands import Avoid, Drop, Switch
 from companion.net.messages import PROGRESS_STATUSES
-from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand, non_finite_path
+from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand
 from gcs.api.models import CommandOut
 from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_commands
 from gcs.fanout import FanOut
@@ -281,9 +282,13 @@ def test_progress_order_covers_the_bus_statuses() -> None:
     assert {*ORDER, "failed"} == PROGRESS_STATUSES
 
 
-def test_non_finite_paths_are_named() -> None:
-    assert non_finite_path({"a": [1.0, {"b": math.inf}]}) == "a.1.b"
-    assert non_finite_path({"a": [1.0, 2]}) is None
+def test_non_finite_numbers_are_refused_naming_the_field() -> None:
+    with pytest.raises(ValidationError) as info:
+        DropCommand.model_validate({"aircraft": [1], "at_s": math.inf})
+    assert info.value.errors()[0]["loc"] == ("at_s",)
+    with pytest.raises(ValidationError) as info:
+        FormationCommand.model_validate({"formation": {"shape": "v", "spacing_m": math.nan}})
+    assert info.value.errors()[0]["loc"] == ("formation", "spacing_m")
 
 
 def test_cli_help_and_bad_arguments(tmp_path: Path) -> None:

@@ -1,6 +1,6 @@
 """The ground station against the real vehicle: `python -m vehicle` (JSBSim + autopilot) on loopback.
 
-The vehicle starts airborne heading east; the ground station connects to its DESIGN.md TCP
+The vehicle starts airborne heading east; the ground station connects to its docs/architecture.md TCP
 port and REST and WebSocket show it flying: GUIDED, armed, ~300 m up, x growing.
 """
 
@@ -16,7 +16,7 @@ from pathlib import Path
 
 import httpx
 import pytest
-from test_gcs_support import ServedApp, wait_until
+from gcs_support import ServedApp, wait_until
 from websockets.sync.client import connect
 
 from gcs.app import create_app
@@ -34,7 +34,7 @@ def port_free(kind: int, port: int) -> bool:
 
 
 def free_aircraft_id() -> int:
-    """An id whose DESIGN.md ports are free (other suites may run vehicles 1..n meanwhile)."""
+    """An id whose docs/architecture.md ports are free (other suites may run vehicles 1..n meanwhile)."""
     for ident in random.sample(range(100, 250), 150):
         if port_free(socket.SOCK_STREAM, vehicle_tcp_port(ident)) and port_free(
             socket.SOCK_DGRAM, 14540 + ident
@@ -68,7 +68,7 @@ def vehicle(tmp_path: Path) -> Iterator[int]:
 def test_ground_station_tracks_the_real_vehicle(tmp_path: Path, vehicle: int) -> None:
     settings = GcsSettings(
         data_dir=tmp_path / "data",
-        aircraft=[AircraftEndpoint(id=vehicle)],  # port from the id, as DESIGN.md gives it
+        aircraft=[AircraftEndpoint(id=vehicle)],  # port from the id, as docs/architecture.md gives it
         origin=Origin(lat=47.0, lon=8.0),
         reconnect_min_s=0.1,
         reconnect_max_s=0.5,

@@ -14,9 +14,9 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from conftest import free_udp_port
+from gcs_support import ServedApp
 from mavlink_support import vehicle_process
-from test_gcs_bus import free_udp_port
-from test_gcs_support import ServedApp
 
 from companion.net.messages import Beacon
 from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig

@@ -21,21 +21,15 @@ from pathlib import Path
 from typing import Any
 
 import httpx
-import numpy as np
 import pytest
-from test_companion_live import SPEEDUP, _positions
-from test_gcs_bus import free_udp_port
-from test_gcs_support import free_socket
+from conftest import SPEEDUP, check_formation, free_udp_port
+from gcs_support import free_socket
 from websockets.sync.client import connect
 
-from companion.planning.formations import FormationSpec
-from swarm.metrics import formation_errors
 from swarm.up_plan import vehicle_ports
-from vehicle.geo import LocalFrame
 
 TOKEN = "swarm-up-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
-FRAME = LocalFrame(47.0, 8.0)  # the default scenario's origin
 
 
 def wait_for(predicate: Callable[[], Any], timeout_s: float, what: str, up: subprocess.Popen[bytes]) -> Any:
@@ -92,16 +86,6 @@ def command_done(client: httpx.Client, command_id: int) -> dict[str, Any] | None
     return record if record["status"] == "done" else None
 
 
-def check_formation(client: httpx.Client, ids: list[int], shape: str) -> None:
-    """Positions through independent pymavlink connections; the shape on the mean heading."""
-    rows = [r for r in client.get("/api/aircraft").json() if r["id"] in ids]
-    headings = np.radians([r["heading_deg"] for r in rows])
-    heading = float(np.degrees(np.arctan2(np.sin(headings).mean(), np.cos(headings).mean())) % 360.0)
-    xy = _positions(tuple(ids), FRAME)
-    errors = formation_errors(xy, FormationSpec(shape, 100.0, 45.0), heading)
-    assert float(errors.max()) <= 10.0, (ids, heading, xy, errors)
-
-
 @pytest.mark.slow
 def test_swarm_up_flies_formation_commands_and_stops_cleanly(swarm_up: dict[str, Any]) -> None:
     up: subprocess.Popen[bytes] = swarm_up["up"]
@@ -147,20 +131,37 @@ def fly(ctx: dict[str, Any]) -> None:
             frame = json.loads(ws.recv(timeout=5))
         assert frame["type"] == "telemetry" and sorted(a["id"] for a in frame["aircraft"]) == [1, 2, 3, 4]
 
-        def assembled() -> bool:
+        def assembly() -> dict[str, Any] | None:
             commands = client.get("/api/commands").json()
             assert all(c["status"] != "failed" for c in commands), commands
-            return any(c["kind"] == "assemble" and c["status"] == "done" for c in commands)
+            return next((c for c in commands if c["kind"] == "assemble" and c["status"] != "queued"), None)
 
-        wait_for(assembled, 120, "the startup assembly", up)
-
-        body = {"formation": {"shape": "v", "spacing_m": 100}}
-        switch = client.post("/api/commands/formation", json=body).json()
-        assert switch["status"] == "sent", switch
-        record = wait_for(lambda: command_done(client, switch["id"]), 90, "the switch", up)
+        launching = wait_for(assembly, 120, "the startup assembly on its way", up)
+        # posted during the launch: queued behind the assembly, flown after it
+        v = client.post(
+            "/api/commands/formation", json={"formation": {"shape": "v", "spacing_m": 100}}
+        ).json()
+        assert (v["status"], v["queued_behind"]) == ("queued", launching["id"]), v
+        wait_for(lambda: command_done(client, launching["id"]), 120, "the startup assembly", up)
+        running = wait_for(
+            lambda: (r := client.get(f"/api/commands/{v['id']}").json())["status"] == "executing" and r,
+            60, "the queued V to be flown", up,
+        )  # fmt: skip
+        assert running["queued_behind"] is None
+        # a preempting line abreast supersedes the V while it flies
+        body = {"formation": {"shape": "line_abreast", "spacing_m": 100}, "preempt": True}
+        line = client.post("/api/commands/formation", json=body).json()
+        assert line["status"] == "sent", line
+        superseded = client.get(f"/api/commands/{v['id']}").json()
+        assert (superseded["status"], superseded["reason"]) == (
+            "superseded",
+            f"superseded by command {line['id']}",
+        )
+        record = wait_for(lambda: command_done(client, line["id"]), 90, "the preempting line abreast", up)
         assert record["metrics"]["reporting_aircraft"] == 4
-        check_formation(client, [1, 2, 3, 4], "v")
+        check_formation(client, [1, 2, 3, 4], "line_abreast")
+        assert client.get(f"/api/commands/{v['id']}").json()["status"] == "superseded"  # final stays
 
         drop = client.post("/api/commands/drop", json={"aircraft": [4]}).json()
         wait_for(lambda: command_done(client, drop["id"]), 90, "the reform after the drop", up)
-        check_formation(client, [1, 2, 3], "v")
+        check_formation(client, [1, 2, 3], "line_abreast")

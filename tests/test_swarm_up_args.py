@@ -16,8 +16,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from test_gcs_bus import free_udp_port
-from test_gcs_support import free_socket, wait_until
+from conftest import free_udp_port
+from gcs_support import free_socket, wait_until
 
 from companion.net.udp import LOOPBACK_BROADCAST
 from swarm.scenario import load_scenario

@@ -1,4 +1,4 @@
-"""Where aircraft `id` serves MAVLink (DESIGN.md): TCP 5760 + 10*(id-1), UDP 14540 + id.
+"""Where aircraft `id` serves MAVLink (docs/architecture.md): TCP 5760 + 10*(id-1), UDP 14540 + id.
 
 Its own module, free of the simulator, so the ground station, the launcher and the health
 checks can use it without importing JSBSim.

@@ -1,7 +1,7 @@
 """Formation shapes as slot offsets in the formation's own frame, and their placement in the plane.
 
 Offsets are (along, lateral) metres: along points toward the direction of flight, lateral to
-its right. Slot geometry (k = 0 .. n-1) follows DESIGN.md: v has its apex at slot 0 and rank
+its right. Slot geometry (k = 0 .. n-1) follows docs/architecture.md: v has its apex at slot 0 and rank
 r = ceil(k/2) behind it (odd k right, even k left); inverted_v is v mirrored forward; column is
 in-trail; line_abreast is centred on the reference; echelons trail to one side.
 """

@@ -1,4 +1,4 @@
-"""Command request bodies: a scenario timeline entry without its `command` key (DESIGN.md).
+"""Command request bodies: a scenario timeline entry without its `command` key (docs/architecture.md).
 
 Built from the one set of command models (`companion.net.commands`): the same Formation,
 Area, Obstacle and Network models, the same fields as Switch, Avoid and Drop less `command`
@@ -9,36 +9,17 @@ field, never a silently stored value.
 
 from __future__ import annotations
 
-import math
-from typing import Annotated, Any
+from typing import Annotated
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field
 
 from companion.net.commands import Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
 
 
-def non_finite_path(data: Any, path: str = "") -> str | None:
-    """The dotted path of the first NaN or infinity in parsed JSON, else None."""
-    if isinstance(data, float) and not math.isfinite(data):
-        return path or "body"
-    items = data.items() if isinstance(data, dict) else enumerate(data) if isinstance(data, list) else []
-    for key, value in items:
-        found = non_finite_path(value, f"{path}.{key}" if path else str(key))
-        if found is not None:
-            return found
-    return None
-
-
 class FiniteBody(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    """Unknown keys and non-finite numbers are refused (a 422 naming the field), as in every command model."""
 
-    @model_validator(mode="before")
-    @classmethod
-    def _finite(cls, data: Any) -> Any:
-        where = non_finite_path(data)
-        if where is not None:
-            raise ValueError(f"{where}: numbers must be finite")
-        return data
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 class Preemptable(FiniteBody):

@@ -38,7 +38,6 @@ def _frame_len(buf: bytearray, pos: int) -> int:
     return _HEADER_V1 + buf[pos + 1] + _CRC_LEN
 
 
-
 def split_frames(data: bytes) -> list[bytes]:
     """Well-formed MAVLink frames back to back (what an endpoint sends) as one frame each, e.g.
     for a tlog, whose records hold one frame; trailing bytes that are not a whole frame are kept
@@ -52,6 +51,7 @@ def split_frames(data: bytes) -> list[bytes]:
     if pos < len(buf):
         out.append(bytes(buf[pos:]))
     return out
+
 
 class FrameParser:
     """One link's receive side: `feed(bytes)` returns the valid messages found so far."""

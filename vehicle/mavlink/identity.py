@@ -84,5 +84,5 @@ def timesync_reply(mav: mavlink2.MAVLink, ts1: int, now_s: float) -> Message:
 
 
 def system_time_fields(state: VehicleState, epoch_unix_s: float) -> tuple[int, int]:
-    """SYSTEM_TIME on simulated time: unix = epoch + simulated seconds (DESIGN: logs line up)."""
+    """SYSTEM_TIME on simulated time: unix = epoch + simulated seconds (so a run's logs line up)."""
     return (int((epoch_unix_s + state.time_s) * 1e6), int(state.time_s * 1000))

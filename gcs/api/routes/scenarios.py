@@ -17,7 +17,7 @@ router = APIRouter(prefix="/api/scenarios", tags=["scenarios"])
 
 _SCENARIO_BODY = {  # the Scenario schema is merged into the components by gcs.app
     "required": True,
-    "description": "A scenario file as DESIGN.md defines it, as JSON or YAML.",
+    "description": "A scenario file as docs/architecture.md defines it, as JSON or YAML.",
     "content": {
         "application/json": {"schema": {"$ref": "#/components/schemas/Scenario"}},
         "application/yaml": {"schema": {"type": "string"}},
