@@ -19,9 +19,7 @@ from vehicle.autopilot.types import Demands, Loiter, NavInput, Tuning
 from vehicle.model import CommandResult, Event, MissionItem, MissionItemReached, Mode, NavStatus, StatusText
 from vehicle.params import Params
 
-SEV_WARNING = 4
-SEV_NOTICE = 5
-SEV_INFO = 6
+SEV_WARNING, SEV_NOTICE, SEV_INFO = 4, 5, 6  # MAV_SEVERITY values
 _DEG = math.pi / 180.0
 # Airborne start / CRUISE: a straight line this far ahead on the current course.
 _HOLD_LINE_M = 100_000.0
