@@ -66,6 +66,7 @@ class CompanionAgent:
             self.pilot,
             self.reporter,
             self._planning_pose,
+            self._plan_members,
             self._outbox.append,
         )
         self.left = False
@@ -205,11 +206,21 @@ class CompanionAgent:
         """The swarm alive as this companion knows it: itself and every peer someone heard lately."""
         return ({self.id} | self.liveness.alive(now_s)) - self.agreement.dropped
 
+    def _vehicle_answers(self, now_s: float) -> bool:
+        heard_s = self.link.state.time_s
+        return heard_s >= 0 and now_s - heard_s <= self.schedule.vehicle_timeout_s
+
+    def _plan_members(self, now_s: float) -> set[int]:
+        """Whom a run this companion joins should include: the swarm alive, less itself while its
+        vehicle does not answer (it is silent on the bus then, and the others plan without it)."""
+        live = self.live_members(now_s)
+        return live if self._vehicle_answers(now_s) else live - {self.id}
+
     def _beacon(self, now_s: float) -> None:
         if now_s < self._next_beacon_s:
             return
         pose = self.own_pose(now_s)
-        if pose is None or now_s - self.link.state.time_s > self.schedule.vehicle_timeout_s:
+        if pose is None or not self._vehicle_answers(now_s):
             return  # no vehicle, or it stopped answering: fall silent so the others re-form
         self._next_beacon_s = now_s + self.schedule.beacon_period_s
         s = self.link.state

@@ -37,6 +37,7 @@ class Agreement:
         pilot: Pilot,
         reporter: Reporter,
         planning_pose: Callable[[PlanRun, float], Pose | None],
+        alive: Callable[[float], set[int]],
         send: Callable[[Message], None],
     ) -> None:
         self.id = own_id
@@ -45,6 +46,7 @@ class Agreement:
         self.pilot = pilot
         self.reporter = reporter
         self.planning_pose = planning_pose  # where this aircraft starts a run's plan
+        self.alive = alive  # the swarm alive as this companion knows it (itself, if its vehicle answers)
         self.send = send
         self.run: PlanRun | None = None
         self.last_run: PlanRun | None = None  # the plan being flown
@@ -138,10 +140,6 @@ class Agreement:
     def _adopt_run(self, msg: Plan, now_s: float) -> PlanRun | None:
         """Join a plan run another member started (we missed its command, or noticed later)."""
         b = msg.body
-        if (self.run is not None and self.run.plan_id > msg.plan_id) or (
-            self.last_run is not None and self.last_run.plan_id > msg.plan_id
-        ):
-            return None  # older than what we agree on or fly
         try:
             t0 = float(b["t0"])
             order = Order.from_body(b["order"])
@@ -149,9 +147,15 @@ class Agreement:
         except (KeyError, TypeError, ValueError):
             self.reporter.count("plan: cannot adopt")
             return None
-        members = self._candidates_in(b)
+        precedence = (order.issued_s, t0, msg.plan_id)
+        if any(run is not None and run.precedence > precedence for run in (self.run, self.last_run)):
+            return None  # older than what we agree on or fly
+        # Whom we know alive takes part too: a member that started the run without a peer it
+        # missed for a while on a lossy radio would otherwise make the swarm re-plan twice (once
+        # without the peer, once more when it is heard outside the plan).
+        members = self._candidates_in(b) | self.alive(now_s)
         if self.id not in members:
-            return None  # a plan without us: we re-join when the swarm sees us flying outside it
+            return None  # our vehicle does not answer: the others plan without us
         self.seen_commands.add(msg.command_id)
         return self.start(order, msg.plan_id, formation, t0, tuple(sorted(members)), now_s)
 

@@ -131,6 +131,13 @@ class PlanRun:
     def kind(self) -> str:
         return self.order.kind
 
+    @property
+    def precedence(self) -> tuple[float, float, int]:
+        """Which of two runs is newer: the later command (the director sends them in the order they
+        run, so a preempting command with a high id still precedes the queued ones after it), then
+        the later re-plan of it."""
+        return (self.order.issued_s, self.t0_s, self.plan_id)
+
     def round_start_s(self, k: int) -> float:
         return self.t0_s + k * self.period_s
 

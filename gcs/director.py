@@ -52,6 +52,12 @@ class Timing:
         flight_s = max(0.0, planned_arrival_s - issued_s)
         return planned_arrival_s + self.schedule.settle_s + self.margin_s + self.margin_share * flight_s
 
+    def deadline_cap_s(self, issued_s: float, first_deadline_s: float) -> float:
+        """The latest a command's deadline may move to as re-plans push its arrival back: twice the
+        time its first plan was given. A swarm that keeps re-planning (members lost and heard
+        again on a bad radio) fails the command instead of keeping it open for good."""
+        return first_deadline_s + (first_deadline_s - issued_s)
+
 
 @dataclass(slots=True)
 class Tracked:
@@ -68,7 +74,7 @@ class Tracked:
     queued_behind: int | None = None  # the command it waits for, while queued
     issued_s: float | None = None
     members: frozenset[int] = frozenset()  # the aircraft it was sent to
-    expected: frozenset[int] = frozenset()  # the aircraft that must report done
+    expected: frozenset[int] = frozenset()  # the aircraft that must report done: members not lost now
     reports: dict[int, Report] = field(default_factory=dict)
     acked: set[int] = field(default_factory=set)  # members that acknowledged it
     refusals: dict[int, str] = field(default_factory=dict)  # aircraft -> why it refused
@@ -77,6 +83,7 @@ class Tracked:
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
     deadline_s: float | None = None
+    deadline_cap_s: float | None = None  # set by the first planned arrival (`Timing.deadline_cap_s`)
     ended_s: float | None = None
 
     @property
@@ -210,8 +217,7 @@ class Director:
         lost = self.lost(now_s)
         for command_id in [*self.in_flight, *([self.active] if self.active is not None else [])]:
             tracked = self.commands[command_id]
-            if tracked.expected & lost:  # a member lost on the way: the others finish without it
-                tracked.expected -= lost
+            if tracked.members - lost != tracked.expected:
                 self._fold(tracked, now_s)
             if not tracked.terminal and tracked.deadline_s is not None and now_s > tracked.deadline_s:
                 self._end(tracked, "failed", now_s, self._overdue_reason(tracked))
@@ -328,6 +334,7 @@ class Director:
 
     def _fold(self, tracked: Tracked, now_s: float) -> None:
         """Fold the reports into figures and (unless ended: a final state stays) the state."""
+        tracked.expected = tracked.members - self.lost(now_s)  # a lost member is waited for once heard again
         summary = summarise(tracked.reports, tracked.expected)
         tracked.comm_rounds = summary.comm_rounds
         tracked.metrics = summary.metrics
@@ -345,12 +352,20 @@ class Director:
             tracked.state = "sent" if summary.status == "accepted" else summary.status  # type: ignore[assignment]
             if "planned_arrival_s" in tracked.metrics and tracked.issued_s is not None:
                 arrival = tracked.metrics["planned_arrival_s"]
-                tracked.deadline_s = self.timing.flight_deadline_s(tracked.issued_s, arrival)
+                deadline = self.timing.flight_deadline_s(tracked.issued_s, arrival)
+                if tracked.deadline_cap_s is None:
+                    tracked.deadline_cap_s = self.timing.deadline_cap_s(tracked.issued_s, deadline)
+                tracked.deadline_s = min(deadline, tracked.deadline_cap_s)
 
     def _overdue_reason(self, tracked: Tracked) -> str:
+        if not tracked.expected:
+            return f"deadline passed: every aircraft it was sent to ({sorted(tracked.members)}) is lost"
         missing = sorted(i for i in tracked.expected if tracked.reports.get(i, Report("")).status != "done")
         phase = "planned" if tracked.state == "sent" else "done"
-        return f"deadline passed: aircraft {missing} not {phase} by t = {tracked.deadline_s:.1f} s"
+        why = f"deadline passed: aircraft {missing} not {phase} by t = {tracked.deadline_s:.1f} s"
+        if tracked.deadline_s == tracked.deadline_cap_s:
+            why += " (the latest deadline re-plans may move it to)"
+        return why
 
     def _end(self, tracked: Tracked, state: CommandState, now_s: float, reason: str = "") -> None:
         tracked.state = state

@@ -12,6 +12,7 @@ scenario and seed (no wall clock enters the simulation).
 from __future__ import annotations
 
 import heapq
+import itertools
 import random
 from collections import Counter
 from collections.abc import Callable
@@ -134,6 +135,7 @@ class LockstepRun:
         self.min_clearance_m = float("inf")
         self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
         self._events: list[tuple[float, int, Callable[[LockstepRun], None]]] = []
+        self._event_seq = itertools.count()  # ties at one time run in the order scheduled
         for fault in scenario.process_faults:
             self._schedule_process_fault(fault)
 
@@ -217,7 +219,7 @@ class LockstepRun:
 
     def schedule(self, at_s: float, event: Callable[[LockstepRun], None]) -> None:
         """Run `event(self)` once the simulated clock reaches at_s (fault injection in tests)."""
-        heapq.heappush(self._events, (at_s, len(self._events), event))
+        heapq.heappush(self._events, (at_s, next(self._event_seq), event))
 
     def _schedule_process_fault(self, fault: ProcessFault) -> None:
         i = fault.aircraft
@@ -327,6 +329,11 @@ class LockstepRun:
             rec = self._record(tracked.command_id)
             if rec is not None and tracked.state == "done" and not rec.at_completion_m:
                 rec.at_completion_m = self._formation_errors(rec)
+            self.on_command_changed(tracked)
+
+    def on_command_changed(self, tracked: Tracked) -> None:
+        """Called once a tick for each command whose state or figures changed; a subclass that
+        observes the run (a test, a study) overrides it."""
 
     def _record(self, command_id: int) -> CommandRecord | None:
         return next((r for r in self.records if r.tracked.command_id == command_id), None)

@@ -235,6 +235,56 @@ def test_a_member_lost_on_the_way_is_not_waited_for() -> None:
     assert d.lost(6.0) == set()
 
 
+def test_a_member_heard_again_is_waited_for_again() -> None:
+    """A member the radio hid for a while (not lost) still has to finish: losing it from the
+    expected set for good would let the command end without it, or never."""
+    d = Director([1, 2], TIMING)
+    for i in (1, 2):
+        d.on_beacon(beacon(i), 0.0)
+    d.submit(1, V, 0.0)
+    d.step(0.0)
+    d.on_beacon(beacon(1), 4.0)
+    d.step(4.5)  # 2 unheard for 4.5 s: lost, not waited for
+    assert d.commands[1].expected == {1}
+    d.on_beacon(beacon(2), 5.0)
+    report(d, [1], 1, "done", 5.0)
+    d.step(5.0)
+    assert d.commands[1].expected == {1, 2} and d.commands[1].state == "executing"
+    report(d, [2], 1, "done", 6.0)
+    assert d.commands[1].state == "done"
+
+
+def test_re_plans_move_the_deadline_at_most_to_twice_the_first_plans_time() -> None:
+    d = Director([1, 2], TIMING)
+    d.submit(1, V, 10.0)
+    d.step(10.0)
+    report(d, [1, 2], 1, "executing", 12.0, planned_arrival_s=100.0)
+    first = 100.0 + 5.0 + 10.0
+    assert d.commands[1].deadline_s == first
+    report(d, [1], 1, "executing", 50.0, planned_arrival_s=150.0)  # a re-plan: later arrival
+    assert d.commands[1].deadline_s == 150.0 + 15.0
+    report(d, [2], 1, "executing", 90.0, planned_arrival_s=400.0)  # re-plan after re-plan
+    cap = first + (first - 10.0)
+    assert d.commands[1].deadline_s == cap == TIMING.deadline_cap_s(10.0, first)
+    d.step(cap + 0.1)
+    tracked = d.commands[1]
+    assert tracked.state == "failed" and "the latest deadline re-plans may move it to" in tracked.reason
+
+
+def test_a_command_whose_every_member_is_lost_says_so_at_its_deadline() -> None:
+    d = Director([1, 2], TIMING)
+    for i in (1, 2):
+        d.on_beacon(beacon(i), 0.0)
+    d.submit(1, V, 0.0)
+    d.step(0.0)
+    deadline = TIMING.planning_deadline_s(0.0)
+    d.step(deadline + 0.1)
+    tracked = d.commands[1]
+    assert tracked.state == "failed" and tracked.reason == (
+        "deadline passed: every aircraft it was sent to ([1, 2]) is lost"
+    )
+
+
 def test_every_submitted_id_is_tracked_once() -> None:
     d = Director([1], TIMING)
     d.submit(1, V, 0.0)
