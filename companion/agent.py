@@ -29,6 +29,7 @@ from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan
 from companion.net.wire import Envelope
 from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor
+from companion.planning.separation import altitude_profile, snap_altitude_m
 from companion.planning.types import Pose
 from companion.reporter import Reporter
 from companion.rounds import PlanRun
@@ -182,7 +183,18 @@ class CompanionAgent:
             return None
         x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
         dt = t_s - s.time_s
-        return Pose(x + s.ve_mps * dt, y + s.vn_mps * dt, s.heading_deg)
+        return Pose(x + s.ve_mps * dt, y + s.vn_mps * dt, s.heading_deg, self.alt_offset_at(t_s))
+
+    def alt_offset_at(self, t_s: float) -> float:
+        """Own altitude above the formation altitude at t_s: from telemetry, flown on toward the
+        altitude the autopilot is tracking now (`altitude_profile`, already under way: no lag),
+        snapped to a layer within `ALT_SNAP_M` so metres of noise plan like the layer itself."""
+        s = self.link.state
+        alt = s.alt_rel_m - self.config.altitude_m
+        target = self.pilot.altitude_target_m()
+        if target is not None and t_s > s.time_s:
+            alt = float(altitude_profile(t_s - s.time_s, alt, target, lag_s=0.0))
+        return snap_altitude_m(alt)
 
     def predicted_pose(self, t_s: float, cruise_mps: float) -> Pose | None:
         """Own pose at t_s flying on along the track at the cruise airspeed the autopilot returns
@@ -194,7 +206,7 @@ class CompanionAgent:
             return self.own_pose(t_s)
         x, y = self.frame.to_local(s.lat_deg, s.lon_deg)
         scale = (ground_mps - (s.airspeed_mps - cruise_mps)) / ground_mps * (t_s - s.time_s)
-        return Pose(x + s.ve_mps * scale, y + s.vn_mps * scale, s.heading_deg)
+        return Pose(x + s.ve_mps * scale, y + s.vn_mps * scale, s.heading_deg, self.alt_offset_at(t_s))
 
     def _planning_pose(self, run: PlanRun, now_s: float) -> Pose | None:
         """Where this aircraft starts the run's plan (see `Pilot.planning_pose`)."""

@@ -54,6 +54,7 @@ class Pilot:
         self._airspeed_cmd = config.kin.speed_mps
         self._mission_started = False
         self._launch_at_s: float | None = None  # catapult launch time of an assembly
+        self._transit_offset_m = 0.0  # the route's altitude layer (m above the formation altitude)
 
     def fly(self, outcome: PlanOutcome, launch_at_s: float | None, now_s: float) -> None:
         """Upload the route as the vehicle's mission; it starts once accepted (see `control`)."""
@@ -65,11 +66,21 @@ class Pilot:
         home = MissionItem(seq=0, command=MAV_CMD_NAV_WAYPOINT, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
         mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
         self.link.upload_mission(mission, now_s)
+        self._transit_offset_m = outcome.altitude_offset_m
         self._mission_started = False
         self._launch_at_s = launch_at_s
 
     def stop(self) -> None:
         self.flight = None
+
+    def altitude_target_m(self) -> float | None:
+        """The altitude the autopilot is flying to now, above the formation altitude: the route's
+        transit layer until arrival (settling leg included), then the slot line's 0
+        (`companion.flight.mission_points`); None without a route (it holds its altitude)."""
+        flight = self.flight
+        if flight is None:
+            return None
+        return self._transit_offset_m if flight.arrived_at_s is None else 0.0
 
     def planning_pose(
         self, now_s: float, at_s: float, pose_at: Callable[[float], Pose | None]
@@ -77,7 +88,8 @@ class Pilot:
         """Where the next plan starts this aircraft at `at_s`: its slot, moving with the formation,
         while it holds it (settled, within `HOLD_SNAP_M`); else its own pose predicted to `at_s`.
         Planning from the formation as agreed, not as measured a metre off, makes every member's
-        plan (and the preview's) the same, and keeps noise from flipping the planner's ties."""
+        plan (and the preview's) the same, and keeps noise from flipping the planner's ties.
+        The altitude is the predicted one either way (on the slot line: the formation's, 0)."""
         pose = pose_at(at_s)
         flight = self.flight
         now = pose_at(now_s)
@@ -89,7 +101,7 @@ class Pilot:
         if not (settled and off_m <= HOLD_SNAP_M and heading_off <= HOLD_SNAP_DEG):
             return pose
         x, y = flight.slot_at(at_s)
-        return Pose(float(x), float(y), flight.heading_deg)
+        return Pose(float(x), float(y), flight.heading_deg, pose.alt_offset_m)
 
     def control(self, now_s: float, pose_at: Callable[[float], Pose | None]) -> FlightEvent | None:
         """One control step (at most every control_period_s); `pose_at(t)` is the aircraft's pose

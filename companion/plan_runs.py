@@ -16,6 +16,7 @@ from typing import Any
 from companion.net.commands import Assemble, Avoid, Formation, LaunchOrder, Order
 from companion.planning.obstacles.avoidance import AvoidanceInfeasible
 from companion.planning.routes import RouteInfeasible
+from companion.planning.separation import layer_offset_m
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import PlanRun
 from companion.swarm_plan import (
@@ -23,7 +24,6 @@ from companion.swarm_plan import (
     SwarmRoutes,
     Task,
     formation_spec,
-    layer_offset_m,
     member_routes,
     plan_swarm,
 )

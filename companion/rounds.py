@@ -81,16 +81,21 @@ class Estimate:
 
 
 def poses_body(poses: Mapping[int, Pose]) -> list[list[float]]:
-    return [[i, p.x_m, p.y_m, p.heading_deg] for i, p in sorted(poses.items())]
+    """[[id, x, y, heading, altitude offset], ...] (docs/swarm-bus.md)."""
+    return [[i, p.x_m, p.y_m, p.heading_deg, p.alt_offset_m] for i, p in sorted(poses.items())]
 
 
 def poses_from_body(body: Any) -> dict[int, Pose] | None:
-    """The round-0 poses in a Plan body ([[id, x, y, heading], ...]), or None if malformed."""
+    """The round-0 poses in a Plan body ([[id, x, y, heading, altitude offset], ...]; a member of
+    an older build sends no altitude offset: 0, the formation altitude), or None if malformed."""
     try:
         out = {}
-        for i, x, y, h in body:
-            pose = Pose(float(x), float(y), float(h))
-            if not all(np.isfinite(pose.xy)) or not np.isfinite(pose.heading_deg):
+        for entry in body:
+            if len(entry) not in (4, 5):
+                return None
+            i, *values = entry
+            pose = Pose(*(float(v) for v in values))
+            if not np.isfinite([*pose.xy, pose.heading_deg, pose.alt_offset_m]).all():
                 return None
             out[int(i)] = pose
         return out

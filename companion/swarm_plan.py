@@ -10,7 +10,8 @@ Every route is flown on past its slot by a settling leg of `SETTLE_M`, so the ai
 established on its slot line before the formation counts as formed; the mission then goes on
 along the slot line (`companion.flight.mission_points`). Routes are checked for separation
 as flown, settling leg included; pairs closer than the safety distance plus a tracking
-margin are put on different altitude layers for the transit and the settling leg.
+margin are put on altitude layers for the transit and the settling leg, apart vertically
+while they are close (`companion.planning.separation.altitude_layers`).
 """
 
 from __future__ import annotations
@@ -31,7 +32,6 @@ from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import Estimate
 
 SETTLE_M = 300.0
-LAYER_STEP_M = 45.0  # altitude between layers that keep crossing routes apart (>= 30 m even mid-climb)
 TRACKING_MARGIN_M = 40.0  # routes are planned this much further apart than the safety distance
 
 
@@ -39,11 +39,6 @@ def formation_spec(formation: Formation) -> FormationSpec:
     """The planning core's slot geometry of a command's formation."""
     offsets = tuple((float(a), float(b)) for a, b in (formation.offsets or ()))
     return FormationSpec(formation.shape, formation.spacing_m, formation.half_angle_deg, offsets)
-
-
-def layer_offset_m(layer: int) -> float:
-    """Altitude offset of a layer: 0, +45, -45, +90, -90, ... metres."""
-    return LAYER_STEP_M * ((layer + 1) // 2) * (1 if layer % 2 else -1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -80,6 +75,7 @@ class SwarmRoutes:
     layers: list[int]
     offsets_m: list[float]
     settle_m: float = SETTLE_M
+    notes: tuple[str, ...] = ()  # what the layer assignment could not do (pairs left short)
 
     def flown(self, k: int) -> Route:
         """Member k's route with its settling leg: what its mission flies."""
@@ -168,11 +164,14 @@ def member_routes(
         sync = plan_synchronised_routes(starts, targets, task.kin, offsets, margin_m=margin, sides=sides)
     planned = SwarmRoutes(ids, list(sync.routes), slot_xy, est.heading_deg, [0] * len(ids), offsets)
     separation = _separation(task, planned)
+    notes: tuple[str, ...] = ()
     if est.layers and all(i in est.layers for i in ids):
         layers = [est.layers[i] for i in ids]
-    else:
-        layers = altitude_layers(len(ids), separation.conflicts) if separation.conflicts else [0] * len(ids)
-    return SwarmRoutes(ids, planned.routes, slot_xy, est.heading_deg, layers, offsets), separation
+    else:  # from where each member is now: a layer it cannot reach in time keeps no one apart
+        assigned = altitude_layers(len(ids), separation.windows, [p.alt_offset_m for p in starts])
+        layers, notes = assigned.layers, tuple(assigned.notes(ids))
+    routes = SwarmRoutes(ids, planned.routes, slot_xy, est.heading_deg, layers, offsets, notes=notes)
+    return routes, separation
 
 
 def _separation(task: Task, routes: SwarmRoutes) -> Separation:

@@ -31,9 +31,10 @@ from companion.net.schedule import Schedule
 from companion.planning.geometry import unit
 from companion.planning.obstacles import AvoidanceInfeasible
 from companion.planning.routes import RouteInfeasible
+from companion.planning.separation import layer_offset_m
 from companion.planning.types import Kinematics, Pose
 from companion.rounds import flood_rounds
-from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, layer_offset_m, plan_swarm
+from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, plan_swarm
 from swarm.scenario import Scenario, ScenarioError, load_scenario
 
 HOLD_S = 60.0  # swarm run's default hold of each formation before the next command
@@ -231,6 +232,7 @@ def _doc(
             pairs, layers = len(plan.separation.conflicts), max(plan.routes.layers) + 1
             within = task.safe_distance_m + TRACKING_MARGIN_M
             notes.append(f"{pairs} pairs closer than {within:g} m: on {layers} layers")
+        notes += plan.routes.notes  # pairs the layers leave closer than 30 m vertically
     if isinstance(cmd, Drop):
         doc["dropped"] = sorted(cmd.aircraft)
     return doc, notes

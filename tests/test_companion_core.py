@@ -46,10 +46,18 @@ def test_estimate_and_poses_survive_the_wire_body() -> None:
     back = Estimate.from_body(est.to_body())
     assert back is not None and back.same_plan(est)
     assert Estimate.from_body({"ref": "nonsense"}) is None
-    poses = {2: Pose(1.0, 2.0, 90.0), 1: Pose(-3.5, 4.0, 359.99)}
+    poses = {2: Pose(1.0, 2.0, 90.0, 45.0), 1: Pose(-3.5, 4.0, 359.99, -12.5)}
     assert poses_from_body(poses_body(poses)) == poses
+    assert poses_body(poses)[0] == [1, -3.5, 4.0, 359.99, -12.5]
+    # a member of an older build sends [id, x, y, heading]: at the formation altitude
+    assert poses_from_body([[1, 0.0, 5.0, 90.0], [2, 1.0, 2.0, 90.0, 45.0]]) == {
+        1: Pose(0.0, 5.0, 90.0, 0.0),
+        2: Pose(1.0, 2.0, 90.0, 45.0),
+    }
     assert poses_from_body([[1, 0.0, float("nan"), 90.0]]) is None
+    assert poses_from_body([[1, 0.0, 0.0, 90.0, float("inf")]]) is None
     assert poses_from_body([[1, 0.0]]) is None
+    assert poses_from_body([[1, 0.0, 0.0, 90.0, 0.0, 7.0]]) is None
 
 
 def test_round_schedule_sends_each_round_once_and_a_late_member_catches_up() -> None:

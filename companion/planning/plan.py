@@ -144,7 +144,7 @@ def plan_formation(
     if n == 0 or len(ids) != n:
         raise ValueError("need one id per start pose and at least one UAV")
     for i, p in enumerate(starts):
-        if not (math.isfinite(p.x_m) and math.isfinite(p.y_m) and math.isfinite(p.heading_deg)):
+        if not all(map(math.isfinite, (p.x_m, p.y_m, p.heading_deg, p.alt_offset_m))):
             raise ValueError(f"start {i} (id {ids[i]}) is not a finite pose: {p}")
     if heading_deg is not None and not math.isfinite(heading_deg):
         raise ValueError(f"heading_deg must be a finite compass heading, got {heading_deg!r}")
@@ -225,11 +225,13 @@ def plan_formation(
     layers = [0] * n
     resolution = fix if first_conflicts and not sep.conflicts else "none"
     if sep.conflicts and assign_layers:
-        layers = altitude_layers(n, sep.conflicts)
+        assigned = altitude_layers(n, sep.windows, [p.alt_offset_m for p in starts])
+        layers = assigned.layers
         resolution = "altitude_layers"
         notes.append(
             f"{len(sep.conflicts)} pairs closer than {safe_distance_m} m: put on {max(layers) + 1} layers"
         )
+        notes += assigned.notes([int(i) for i in ids])
     arrival = sync.common_length_m / kin.speed_mps
     uavs = [
         UavPlan(

@@ -18,11 +18,13 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class Pose:
-    """A UAV's planar position and compass heading."""
+    """A UAV's planar position and compass heading, and its altitude above the formation
+    altitude (where a re-plan finds it: the altitude layers must start from there)."""
 
     x_m: float
     y_m: float
     heading_deg: float
+    alt_offset_m: float = 0.0  # m above the formation altitude
 
     @property
     def xy(self) -> FloatArray:
