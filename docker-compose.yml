@@ -2,7 +2,7 @@
 # companion container per aircraft, one ground station. Generated, do not edit:
 #   swarm compose
 # Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).
-# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14540+I; ground station
+# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14600+I; ground station
 # http://127.0.0.1:8000/ (token: SWARM_GCS_TOKEN, else printed in its log).
 
 x-swarm: &swarm
@@ -16,7 +16,7 @@ services:
   vehicle-1:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "1", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5760:5760", "14541:14541/udp"]
+    ports: ["5760:5760", "14601:14601/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "1"]
       interval: 15s
@@ -26,7 +26,7 @@ services:
   vehicle-2:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "2", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5770:5770", "14542:14542/udp"]
+    ports: ["5770:5770", "14602:14602/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "2"]
       interval: 15s
@@ -36,7 +36,7 @@ services:
   vehicle-3:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "3", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5780:5780", "14543:14543/udp"]
+    ports: ["5780:5780", "14603:14603/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "3"]
       interval: 15s
@@ -46,7 +46,7 @@ services:
   vehicle-4:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "4", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5790:5790", "14544:14544/udp"]
+    ports: ["5790:5790", "14604:14604/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "4"]
       interval: 15s
@@ -56,7 +56,7 @@ services:
   vehicle-5:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "5", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5800:5800", "14545:14545/udp"]
+    ports: ["5800:5800", "14605:14605/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "5"]
       interval: 15s
@@ -66,7 +66,7 @@ services:
   vehicle-6:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "6", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5810:5810", "14546:14546/udp"]
+    ports: ["5810:5810", "14606:14606/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "6"]
       interval: 15s
@@ -76,7 +76,7 @@ services:
   vehicle-7:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "7", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5820:5820", "14547:14547/udp"]
+    ports: ["5820:5820", "14607:14607/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "7"]
       interval: 15s
@@ -86,7 +86,7 @@ services:
   vehicle-8:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "8", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5830:5830", "14548:14548/udp"]
+    ports: ["5830:5830", "14608:14608/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "8"]
       interval: 15s
@@ -96,7 +96,7 @@ services:
   vehicle-9:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "9", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5840:5840", "14549:14549/udp"]
+    ports: ["5840:5840", "14609:14609/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "9"]
       interval: 15s
@@ -106,7 +106,7 @@ services:
   vehicle-10:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "10", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5850:5850", "14550:14550/udp"]
+    ports: ["5850:5850", "14610:14610/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "10"]
       interval: 15s
@@ -116,7 +116,7 @@ services:
   vehicle-11:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "11", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5860:5860", "14551:14551/udp"]
+    ports: ["5860:5860", "14611:14611/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "11"]
       interval: 15s
@@ -126,7 +126,7 @@ services:
   vehicle-12:
     <<: *swarm
     command: ["python", "-m", "vehicle", "--id", "12", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5870:5870", "14552:14552/udp"]
+    ports: ["5870:5870", "14612:14612/udp"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "12"]
       interval: 15s

@@ -117,7 +117,7 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
         "# companion container per aircraft, one ground station. Generated, do not edit:",
         f"#   {generated_by}",
         "# Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).",
-        "# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14540+I; ground station",
+        "# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14600+I; ground station",
         f"# http://127.0.0.1:{options.gcs_port}/ (token: SWARM_GCS_TOKEN, else printed in its log).",
         "",
         "x-swarm: &swarm",

@@ -239,7 +239,7 @@ def tcp_port(vehicle_id: int) -> int:
 
 
 def udp_port(vehicle_id: int) -> int:
-    return 14540 + vehicle_id
+    return 14600 + vehicle_id
 
 
 @dataclass

@@ -37,7 +37,7 @@ def free_aircraft_id() -> int:
     """An id whose docs/architecture.md ports are free (other suites may run vehicles 1..n meanwhile)."""
     for ident in random.sample(range(100, 250), 150):
         if port_free(socket.SOCK_STREAM, vehicle_tcp_port(ident)) and port_free(
-            socket.SOCK_DGRAM, 14540 + ident
+            socket.SOCK_DGRAM, 14600 + ident
         ):
             return ident
     raise RuntimeError("no free vehicle ports")

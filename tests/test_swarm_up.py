@@ -109,7 +109,7 @@ def test_swarm_up_flies_formation_commands_and_stops_cleanly(swarm_up: dict[str,
     output = swarm_up["out"].read_text()
     assert (
         f"API token: {TOKEN}" in output
-        and "aircraft 4: MAVLink tcp:127.0.0.1:5790 udp:127.0.0.1:14544" in output
+        and "aircraft 4: MAVLink tcp:127.0.0.1:5790 udp:127.0.0.1:14604" in output
     )
     for log in (swarm_up["data"] / "logs").glob("*.log"):
         assert "Traceback" not in log.read_text(errors="replace"), log.name

@@ -39,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="python -m vehicle",
         description=(
             "One simulated fixed-wing aircraft (JSBSim + autopilot) served over MAVLink 2 on "
-            "TCP 5760+10*(id-1) and UDP 14540+id."
+            "TCP 5760+10*(id-1) and UDP 14600+id."
         ),
     )
     parser.add_argument("--id", type=int, required=True, help="aircraft id = MAVLink system id (1..250)")

@@ -34,7 +34,7 @@ from companion.net.faults import FaultModel
 from companion.net.stats import BusStats
 from companion.net.wire import WireError, peek, peek_position
 
-DEFAULT_PORT = 47474  # clear of MAVLink's 5760 + 10 (id - 1) TCP and 14540 + id UDP ports
+DEFAULT_PORT = 47474  # clear of MAVLink's 5760 + 10 (id - 1) TCP and 14600 + id UDP ports
 LOOPBACK_BROADCAST = "127.255.255.255"
 MAX_QUEUED_FRAMES = 4096
 
