@@ -15,8 +15,9 @@ x-swarm: &swarm
 services:
   vehicle-1:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "1", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5760:5760", "14601:14601/udp"]
+    command: ["python", "-m", "vehicle", "--id", "1", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5760:5760", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14601:14601/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "1"]
       interval: 15s
@@ -25,8 +26,9 @@ services:
       start_period: 120s
   vehicle-2:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "2", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5770:5770", "14602:14602/udp"]
+    command: ["python", "-m", "vehicle", "--id", "2", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5770:5770", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14602:14602/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "2"]
       interval: 15s
@@ -35,8 +37,9 @@ services:
       start_period: 120s
   vehicle-3:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "3", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5780:5780", "14603:14603/udp"]
+    command: ["python", "-m", "vehicle", "--id", "3", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5780:5780", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14603:14603/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "3"]
       interval: 15s
@@ -45,8 +48,9 @@ services:
       start_period: 120s
   vehicle-4:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "4", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5790:5790", "14604:14604/udp"]
+    command: ["python", "-m", "vehicle", "--id", "4", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5790:5790", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14604:14604/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "4"]
       interval: 15s
@@ -55,8 +59,9 @@ services:
       start_period: 120s
   vehicle-5:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "5", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5800:5800", "14605:14605/udp"]
+    command: ["python", "-m", "vehicle", "--id", "5", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5800:5800", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14605:14605/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "5"]
       interval: 15s
@@ -65,8 +70,9 @@ services:
       start_period: 120s
   vehicle-6:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "6", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5810:5810", "14606:14606/udp"]
+    command: ["python", "-m", "vehicle", "--id", "6", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5810:5810", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14606:14606/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "6"]
       interval: 15s
@@ -75,8 +81,9 @@ services:
       start_period: 120s
   vehicle-7:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "7", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5820:5820", "14607:14607/udp"]
+    command: ["python", "-m", "vehicle", "--id", "7", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5820:5820", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14607:14607/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "7"]
       interval: 15s
@@ -85,8 +92,9 @@ services:
       start_period: 120s
   vehicle-8:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "8", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5830:5830", "14608:14608/udp"]
+    command: ["python", "-m", "vehicle", "--id", "8", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5830:5830", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14608:14608/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "8"]
       interval: 15s
@@ -95,8 +103,9 @@ services:
       start_period: 120s
   vehicle-9:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "9", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5840:5840", "14609:14609/udp"]
+    command: ["python", "-m", "vehicle", "--id", "9", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5840:5840", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14609:14609/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "9"]
       interval: 15s
@@ -105,8 +114,9 @@ services:
       start_period: 120s
   vehicle-10:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "10", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5850:5850", "14610:14610/udp"]
+    command: ["python", "-m", "vehicle", "--id", "10", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5850:5850", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14610:14610/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "10"]
       interval: 15s
@@ -115,8 +125,9 @@ services:
       start_period: 120s
   vehicle-11:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "11", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5860:5860", "14611:14611/udp"]
+    command: ["python", "-m", "vehicle", "--id", "11", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5860:5860", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14611:14611/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "11"]
       interval: 15s
@@ -125,8 +136,9 @@ services:
       start_period: 120s
   vehicle-12:
     <<: *swarm
-    command: ["python", "-m", "vehicle", "--id", "12", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}"]
-    ports: ["5870:5870", "14612:14612/udp"]
+    command: ["python", "-m", "vehicle", "--id", "12", "--lat", "47.0", "--lon", "8.0", "--alt", "0.0", "--heading", "90.0", "--speed", "30.0", "--bind", "0.0.0.0", "--speedup", "${SWARM_SPEEDUP:-1}", "--out", "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:5870:5870", "${SWARM_PUBLISH_ADDR:-127.0.0.1}:14612:14612/udp"]
+    extra_hosts: ["host.docker.internal:host-gateway"]
     healthcheck:
       test: ["CMD", "python", "-m", "swarm.healthcheck", "vehicle", "12"]
       interval: 15s
@@ -280,7 +292,7 @@ services:
   gcs:
     <<: *swarm
     command: ["python", "-m", "gcs", "--port", "8000", "--aircraft", "1:vehicle-1:5760,2:vehicle-2:5770,3:vehicle-3:5780,4:vehicle-4:5790,5:vehicle-5:5800,6:vehicle-6:5810,7:vehicle-7:5820,8:vehicle-8:5830,9:vehicle-9:5840,10:vehicle-10:5850,11:vehicle-11:5860,12:vehicle-12:5870", "--data-dir", "/data", "--origin", "47.0,8.0,0.0", "--swarm-bus-port", "47474", "--host", "0.0.0.0", "--swarm-bus-broadcast", "255.255.255.255", "--speedup", "${SWARM_SPEEDUP:-1}", "--epoch", "${SWARM_EPOCH:-0}", "--key-file", "/run/secrets/swarm_key", "--autostart", "default"]
-    ports: ["8000:8000"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:8000:8000"]
     environment: {SWARM_GCS_TOKEN: "${SWARM_GCS_TOKEN:-}"}
     volumes: ["gcs-data:/data"]
     secrets: [swarm_key]

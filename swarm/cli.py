@@ -105,10 +105,27 @@ def up(
     insecure: Annotated[
         bool, typer.Option("--insecure", help="demo only: the public swarm key anyone can forge")
     ] = False,
+    gcs_udp: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--gcs-udp",
+            metavar="HOST:PORT",
+            help="push every aircraft's MAVLink here (repeatable; default 127.0.0.1:14550, QGroundControl's)",
+        ),
+    ] = None,
+    no_gcs_udp: Annotated[bool, typer.Option("--no-gcs-udp", help="push MAVLink nowhere")] = False,
 ) -> None:
     """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it."""
     from swarm.up import run_up
-    from swarm.up_plan import UpOptions
+    from swarm.up_plan import GCS_UDP, UpError, UpOptions, parse_udp_address
+
+    try:
+        pushes = () if no_gcs_udp else tuple(parse_udp_address(a) for a in gcs_udp or []) or (GCS_UDP,)
+        if no_gcs_udp and gcs_udp:
+            raise UpError("--gcs-udp and --no-gcs-udp exclude each other")
+    except UpError as exc:
+        typer.echo(f"swarm up: error: {exc}", err=True)
+        raise typer.Exit(2) from None
 
     options = UpOptions(
         count=count,
@@ -119,6 +136,7 @@ def up(
         data_dir=data_dir,
         key_file=key_file.absolute() if key_file is not None else None,
         insecure=insecure,
+        gcs_udp=pushes,
     )
     raise typer.Exit(run_up(options))
 
@@ -134,11 +152,14 @@ def compose(
     ] = "docker-compose.yml",
     gcs_port: GcsPortOption = 8000,
     bus_port: BusPortOption = 47474,
+    no_gcs_udp: Annotated[
+        bool, typer.Option("--no-gcs-udp", help="vehicles push no MAVLink to the host's UDP 14550")
+    ] = False,
 ) -> None:
     """Write a docker-compose.yml for N aircraft (or a scenario): vehicles, companions, ground station."""
     from swarm.compose_cmd import write_compose
 
-    raise typer.Exit(write_compose(count, scenario, out, gcs_port, bus_port))
+    raise typer.Exit(write_compose(count, scenario, out, gcs_port, bus_port, gcs_udp=not no_gcs_udp))
 
 
 def main() -> None:

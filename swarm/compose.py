@@ -10,9 +10,12 @@ test keeps them equal).
 Inside the compose network: vehicles serve on 0.0.0.0 and companions reach theirs by service
 name; companions and the ground station share the swarm bus by UDP broadcast to
 255.255.255.255 on the network (no subnet needs to be known); the ground station starts the
-scenario by itself once every aircraft has a fix (`--autostart`). Run-time knobs are compose
-variables: SWARM_SPEEDUP, SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE,
-SWARM_GCS_TOKEN, SWARM_IMAGE.
+scenario by itself once every aircraft has a fix (`--autostart`). Every vehicle pushes its
+MAVLink to the host's UDP 14550 (QGroundControl's port, as `swarm up` does), and every port is
+published on the host's 127.0.0.1 only. Run-time knobs are compose variables: SWARM_SPEEDUP,
+SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE, SWARM_GCS_TOKEN,
+SWARM_IMAGE, SWARM_PUBLISH_ADDR (the host address ports are published on), SWARM_GCS_UDP
+(where vehicles push MAVLink).
 """
 
 from __future__ import annotations
@@ -31,6 +34,9 @@ DATA_DIR = "/data"
 SPEEDUP = "${SWARM_SPEEDUP:-1}"
 EPOCH = "${SWARM_EPOCH:-0}"
 CLOCK_AND_KEY = ("--speedup", SPEEDUP, "--epoch", EPOCH, "--key-file", KEY_PATH)  # companions and gcs
+PUBLISH_ADDR = "${SWARM_PUBLISH_ADDR:-127.0.0.1}"
+HOST_ALIAS = "host.docker.internal"  # the host, seen from a container (extra_hosts: host-gateway)
+GCS_UDP = "${SWARM_GCS_UDP:-" + HOST_ALIAS + ":14550}"
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +44,7 @@ class ComposeOptions:
     gcs_port: int = 8000
     bus_port: int = 47474
     scenario_mount: str | None = None  # host path of the scenario file (relative to the compose file)
+    gcs_udp: bool = True  # vehicles push MAVLink to SWARM_GCS_UDP
 
 
 def _flow(items: list[str]) -> str:
@@ -56,14 +63,24 @@ def _healthcheck(test: list[str], start_period_s: int) -> list[str]:
     ]
 
 
-def _vehicle(scenario: Scenario, i: int) -> list[str]:
+def _published(*ports: str) -> str:
+    """`ports:` entries bound to SWARM_PUBLISH_ADDR on the host (127.0.0.1 unless told otherwise)."""
+    return _flow([f"{PUBLISH_ADDR}:{port}" for port in ports])
+
+
+def _vehicle(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
     tcp, udp = vehicle_ports(i)
     command = ["python", *vehicle_args(scenario, i), "--bind", "0.0.0.0", "--speedup", SPEEDUP]
+    push = []
+    if options.gcs_udp:
+        command += ["--out", f"udp:{GCS_UDP}"]
+        push = [f"    extra_hosts: {_flow([f'{HOST_ALIAS}:host-gateway'])}"]
     return [
         f"  vehicle-{i}:",
         "    <<: *swarm",
         f"    command: {_flow(command)}",
-        f"    ports: {_flow([f'{tcp}:{tcp}', f'{udp}:{udp}/udp'])}",
+        f"    ports: {_published(f'{tcp}:{tcp}', f'{udp}:{udp}/udp')}",
+        *push,
         *_healthcheck(["vehicle", str(i)], 120),
     ]
 
@@ -99,7 +116,7 @@ def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
         "  gcs:",
         "    <<: *swarm",
         f"    command: {_flow(command)}",
-        f"    ports: {_flow([f'{options.gcs_port}:{options.gcs_port}'])}",
+        f"    ports: {_published(f'{options.gcs_port}:{options.gcs_port}')}",
         '    environment: {SWARM_GCS_TOKEN: "${SWARM_GCS_TOKEN:-}"}',
         f"    volumes: {_flow(volumes)}",
         "    secrets: [swarm_key]",
@@ -130,7 +147,7 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
         "services:",
     ]
     for i in range(1, n + 1):
-        lines += _vehicle(scenario, i)
+        lines += _vehicle(scenario, i, options)
     for i in range(1, n + 1):
         lines += _companion(scenario, i, options)
     lines += _gcs(scenario, options)

@@ -11,7 +11,9 @@ from swarm.compose import ComposeOptions, compose_text, scenario_mount
 from swarm.up_plan import UpError, UpOptions, check_options, ports_in_use_plan, resolve_scenario
 
 
-def generated_by(count: int | None, scenario: Path | None, out: str, gcs_port: int, bus_port: int) -> str:
+def generated_by(
+    count: int | None, scenario: Path | None, out: str, gcs_port: int, bus_port: int, gcs_udp: bool
+) -> str:
     """The command line that writes this file again (defaults left out)."""
     args = ["swarm", "compose"]
     if scenario is not None:
@@ -22,13 +24,20 @@ def generated_by(count: int | None, scenario: Path | None, out: str, gcs_port: i
         args += ["--gcs-port", str(gcs_port)]
     if bus_port != 47474:
         args += ["--bus-port", str(bus_port)]
+    if not gcs_udp:
+        args.append("--no-gcs-udp")
     if out != "docker-compose.yml":
         args += ["-o", out]
     return shlex.join(args)
 
 
 def write_compose(
-    count: int | None, scenario_path: Path | None, out: str, gcs_port: int, bus_port: int
+    count: int | None,
+    scenario_path: Path | None,
+    out: str,
+    gcs_port: int,
+    bus_port: int,
+    gcs_udp: bool = True,
 ) -> int:
     """Exit code: 0 written, 2 bad options (one line on stderr)."""
     options = UpOptions(count=count, scenario_path=scenario_path, gcs_port=gcs_port, bus_port=bus_port)
@@ -43,8 +52,8 @@ def write_compose(
     mount = None if scenario_path is None else scenario_mount(scenario_path, target)
     text = compose_text(
         scenario,
-        ComposeOptions(gcs_port=gcs_port, bus_port=bus_port, scenario_mount=mount),
-        generated_by(count, scenario_path, out, gcs_port, bus_port),
+        ComposeOptions(gcs_port=gcs_port, bus_port=bus_port, scenario_mount=mount, gcs_udp=gcs_udp),
+        generated_by(count, scenario_path, out, gcs_port, bus_port, gcs_udp),
     )
     if target is None:
         sys.stdout.write(text)

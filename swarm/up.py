@@ -105,13 +105,17 @@ def _summary(scenario: Scenario, options: UpOptions, url: str, token: str, out: 
         f"live map: {url}/#token={token}",
         f"API token: {token}",
     ]
+    if options.gcs_udp:
+        targets = " ".join(f"udp:{host}:{port}" for host, port in options.gcs_udp)
+        lines.append(f"MAVLink of every aircraft pushed to {targets} (QGroundControl: just start it)")
     aircraft = []
     for i in range(1, n + 1):
         tcp, udp = vehicle_ports(i)
         lines.append(f"aircraft {i}: MAVLink tcp:{HOST}:{tcp} udp:{HOST}:{udp}")
         aircraft.append({"id": i, "tcp": tcp, "udp": udp})
     print("\n".join(lines), file=out, flush=True)
-    return {"url": url, "token": token, "bus_port": options.bus_port, "aircraft": aircraft}
+    pushes = [f"{host}:{port}" for host, port in options.gcs_udp]
+    return {"url": url, "token": token, "bus_port": options.bus_port, "gcs_udp": pushes, "aircraft": aircraft}
 
 
 def _show_progress(api: GcsApi, shown: dict[int, str], out: TextIO) -> None:

@@ -3,8 +3,10 @@
 `UpOptions` are the command line; `resolve_scenario` gives the scenario to fly (the default:
 the paper's 12 aircraft on the catapult at (0, 0) heading 90, launched 5 s apart and
 assembled into an inverted V at (0, 2000)); `process_specs` gives every child's command line:
-N `python -m vehicle` (ids 1..N, docs/architecture.md ports), N `python -m companion` and one
-`python -m gcs`, all on one swarm clock (`--epoch`, `--speedup`) and one swarm bus.
+N `python -m vehicle` (ids 1..N, docs/architecture.md ports; each also pushes its MAVLink to
+the `--gcs-udp` addresses, udp:127.0.0.1:14550 by default, as ArduPilot SITL does for
+QGroundControl), N `python -m companion` and one `python -m gcs`, all on one swarm clock
+(`--epoch`, `--speedup`) and one swarm bus.
 Any problem is an `UpError` whose message is one line.
 """
 
@@ -19,6 +21,7 @@ from vehicle.ports import tcp_port, udp_port
 
 HOST = "127.0.0.1"
 MAX_PORT = 65535
+GCS_UDP = ("127.0.0.1", 14550)  # where QGroundControl listens by default (ArduPilot SITL's push)
 
 
 class UpError(RuntimeError):
@@ -35,6 +38,7 @@ class UpOptions:
     data_dir: Path = Path("swarm-data")
     key_file: Path | None = None
     insecure: bool = False
+    gcs_udp: tuple[tuple[str, int], ...] = (GCS_UDP,)  # every vehicle pushes its MAVLink to these
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,6 +52,14 @@ class ProcessSpec:
 def vehicle_ports(aircraft_id: int) -> tuple[int, int]:
     """(TCP, UDP) MAVLink ports of aircraft `aircraft_id` (docs/architecture.md)."""
     return tcp_port(aircraft_id), udp_port(aircraft_id)
+
+
+def parse_udp_address(text: str) -> tuple[str, int]:
+    """HOST:PORT of `--gcs-udp`; UpError names the bad value."""
+    host, _, port_text = text.rpartition(":")
+    if not host or not port_text.isdigit() or not 1 <= int(port_text) <= MAX_PORT:
+        raise UpError(f"--gcs-udp {text!r}: expected HOST:PORT, e.g. 127.0.0.1:14550")
+    return host, int(port_text)
 
 
 def check_options(options: UpOptions) -> None:
@@ -84,7 +96,10 @@ def ports_in_use_plan(scenario: Scenario, options: UpOptions) -> list[tuple[str,
         tcp, udp = vehicle_ports(i)
         wanted += [(f"vehicle {i}", "tcp", tcp), (f"vehicle {i}", "udp", udp)]
     seen: dict[tuple[str, int], str] = {}
+    local = {port for host, port in options.gcs_udp if host in (HOST, "localhost")}
     for what, proto, port in wanted:
+        if proto == "udp" and port in local:
+            raise UpError(f"--gcs-udp {HOST}:{port} is the udp port of {what}; pick another port")
         if (proto, port) in seen:
             raise UpError(f"{what} and {seen[proto, port]} would both use {proto} port {port}")
         seen[proto, port] = what
@@ -137,7 +152,10 @@ def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> lis
     n = scenario.aircraft.count
     clock = ["--speedup", repr(options.speedup)]
     shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
-    specs = [ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock)) for i in range(1, n + 1)]
+    push = [arg for host, port in options.gcs_udp for arg in ("--out", f"udp:{host}:{port}")]
+    specs = [
+        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock, *push)) for i in range(1, n + 1)
+    ]
     specs += [
         ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared))
         for i in range(1, n + 1)

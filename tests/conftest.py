@@ -11,6 +11,7 @@ independent pymavlink connections to the vehicles (support modules: `gcs_support
 from __future__ import annotations
 
 import json
+import signal
 import socket
 import subprocess
 import sys
@@ -43,6 +44,17 @@ def free_udp_port() -> int:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         sock.bind((LOOPBACK_BROADCAST, 0))
         return int(sock.getsockname()[1])
+
+
+def stop_process(proc: subprocess.Popen[Any], timeout_s: float = 30.0) -> None:
+    """SIGTERM, then SIGKILL if it has not exited within `timeout_s`; reaped either way."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+    try:
+        proc.wait(timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
 
 
 def positions_over_mavlink(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:

@@ -16,7 +16,7 @@ import functools
 import http.server
 import os
 import shutil
-import signal
+import socket
 import subprocess
 import tarfile
 import threading
@@ -24,6 +24,8 @@ import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+from conftest import stop_process
 
 REPO = Path(__file__).resolve().parents[1]
 DEBIAN_MIRROR = "http://deb.debian.org/debian"
@@ -61,6 +63,13 @@ class Engine:
         return done.stdout
 
 
+def host_address() -> str:
+    """The host's address on its default route: what containers reach the host at without docker0."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.connect(("10.255.255.255", 9))  # no datagram leaves: connect only picks the route
+        return str(sock.getsockname()[0])
+
+
 @contextlib.contextmanager
 def private_engine(root: Path) -> Iterator[Engine]:
     """Start dockerd with everything under `root`; stop it (and only it) afterwards."""
@@ -75,6 +84,9 @@ def private_engine(root: Path) -> Iterator[Engine]:
         "--bridge=none",  # no docker0: compose makes its own networks, the build uses the host's
         "--iptables=false",  # published ports go through docker-proxy; the host's rules stay as they were
         "--ip-forward=false",
+        # host.docker.internal (the compose file's MAVLink push to the host's UDP 14550) is the
+        # default bridge's gateway, and there is no docker0 here: name the host's own address
+        f"--host-gateway-ip={host_address()}",
     ]
     proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT)
     engine = Engine(root, {**os.environ, "DOCKER_HOST": f"unix://{socket_path}"})
@@ -86,12 +98,7 @@ def private_engine(root: Path) -> Iterator[Engine]:
             time.sleep(0.5)
         yield engine
     finally:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        stop_process(proc)
         log.close()
         for mount in mounts_under(root):  # dockerd leaves its default network namespace mounted
             subprocess.run(["umount", "--lazy", mount], check=False)

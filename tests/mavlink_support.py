@@ -291,3 +291,36 @@ def vehicle_process(
             proc.kill()
             _, vp.stderr = proc.communicate()
         vp.returncode = proc.returncode
+
+
+class UdpConsole:
+    """The receiving and answering side of one UDP link, as QGroundControl runs it."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.mav = M.MAVLink(None, 255, 190)
+        self.parser = M.MAVLink(None)
+        self.peers: dict[int, tuple[str, int]] = {}  # system id -> address its frames come from
+
+    def receive(self, seconds: float) -> list[M.MAVLink_message]:
+        deadline = time.monotonic() + seconds
+        messages = []
+        while time.monotonic() < deadline:
+            try:
+                data, addr = self.sock.recvfrom(65536)
+            except TimeoutError:
+                continue
+            for msg in self.parser.parse_buffer(data) or []:
+                self.peers.setdefault(msg.get_srcSystem(), addr)
+                messages.append(msg)
+        return messages
+
+    def send(self, msg: M.MAVLink_message) -> None:
+        data = msg.pack(self.mav)
+        self.mav.seq = (self.mav.seq + 1) & 0xFF
+        for addr in set(self.peers.values()):
+            self.sock.sendto(data, addr)
+
+
+def answers(messages: list[M.MAVLink_message], kind: str) -> set[int]:
+    return {m.get_srcSystem() for m in messages if m.get_type() == kind}

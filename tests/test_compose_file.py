@@ -58,8 +58,11 @@ def test_every_aircraft_gets_its_vehicle_companion_ports_and_the_gcs_knows_them(
     for i in range(1, n + 1):
         tcp, udp = vehicle_ports(i)
         vehicle, companion = svc[f"vehicle-{i}"], svc[f"companion-{i}"]
-        assert vehicle["ports"] == [f"{tcp}:{tcp}", f"{udp}:{udp}/udp"]
+        host = "${SWARM_PUBLISH_ADDR:-127.0.0.1}"  # published on the host's loopback unless told otherwise
+        assert vehicle["ports"] == [f"{host}:{tcp}:{tcp}", f"{host}:{udp}:{udp}/udp"]
         assert arg(vehicle["command"], "--id") == str(i) and arg(vehicle["command"], "--bind") == "0.0.0.0"
+        assert arg(vehicle["command"], "--out") == "udp:${SWARM_GCS_UDP:-host.docker.internal:14550}"
+        assert vehicle["extra_hosts"] == ["host.docker.internal:host-gateway"]
         assert arg(companion["command"], "--vehicle") == f"vehicle-{i}:{tcp}"
         assert arg(companion["command"], "--key-file") == "/run/secrets/swarm_key"
         assert companion["secrets"] == ["swarm_key"]
@@ -69,7 +72,8 @@ def test_every_aircraft_gets_its_vehicle_companion_ports_and_the_gcs_knows_them(
     aircraft = arg(gcs, "--aircraft").split(",")
     assert aircraft == [f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1)]
     assert arg(gcs, "--autostart") == "default" and arg(gcs, "--host") == "0.0.0.0"
-    assert svc["gcs"]["ports"] == ["8000:8000"] and svc["gcs"]["volumes"] == ["gcs-data:/data"]
+    assert svc["gcs"]["ports"] == ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:8000:8000"]
+    assert svc["gcs"]["volumes"] == ["gcs-data:/data"]
     assert arg(gcs, "--swarm-bus-broadcast") == "255.255.255.255"
     every_clock = [arg(svc[name]["command"], "--speedup") for name in svc]
     assert set(every_clock) == {"${SWARM_SPEEDUP:-1}"}
@@ -107,6 +111,16 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], message: str) -> N
     assert done.returncode == 2, done
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_no_gcs_udp_leaves_the_push_out(tmp_path: Path) -> None:
+    out = tmp_path / "compose.yml"
+    done = swarm_compose("-n", "2", "--no-gcs-udp", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    text = out.read_text()
+    assert "#   swarm compose -n 2 --no-gcs-udp -o" in text
+    vehicle = services(text)["vehicle-1"]
+    assert "--out" not in vehicle["command"] and "extra_hosts" not in vehicle
 
 
 def test_writing_replaces_the_file_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -6,13 +6,16 @@ wheels built on the host (tests/docker_engine.py says why), the compose file is 
 its own compose network: every container must turn healthy, the ground station must start
 the assembly by itself, a formation switch posted over REST must complete with the V held
 (positions read over each vehicle's MAVLink TCP port published on the host, with pymavlink),
-and `GET /api/aircraft` must agree with MAVLink. Afterwards the project is taken down, the
-images removed and our dockerd stopped; nothing of it may be left.
+and `GET /api/aircraft` must agree with MAVLink. A console listening on the host's UDP 14550,
+as QGroundControl does, must hear every aircraft and get an answer from the one it addresses.
+Afterwards the project is taken down, the images removed and our dockerd stopped; nothing of
+it may be left.
 """
 
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -31,6 +34,7 @@ from docker_engine import (
     private_engine,
     served,
 )
+from mavlink_support import UdpConsole, answers
 from pymavlink import mavutil
 
 from swarm.up_plan import vehicle_ports
@@ -82,7 +86,23 @@ def image(engine: Engine, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
 
 
 @pytest.fixture
-def compose(engine: Engine, image: str, tmp_path: Path) -> Iterator[dict[str, Any]]:
+def qgc_socket() -> Iterator[socket.socket]:
+    """UDP 14550 on every interface, bound before the swarm starts, as QGroundControl does."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(("0.0.0.0", 14550))
+    except OSError:
+        sock.close()
+        pytest.fail("udp 14550 is taken: a console is running on this machine")
+    sock.settimeout(0.2)
+    yield sock
+    sock.close()
+
+
+@pytest.fixture
+def compose(
+    engine: Engine, image: str, tmp_path: Path, qgc_socket: socket.socket
+) -> Iterator[dict[str, Any]]:
     compose_file = tmp_path / "docker-compose.yml"
     key = tmp_path / "swarm.key"
     key.write_text("compose-test-swarm-key-0123456789\n")
@@ -97,7 +117,7 @@ def compose(engine: Engine, image: str, tmp_path: Path) -> Iterator[dict[str, An
     }
     base = ["docker-compose", "-p", PROJECT, "-f", str(compose_file), "--project-directory", str(REPO)]
     run_env = Engine(engine.root, {**engine.env, **env})
-    ctx = {"engine": run_env, "compose": base}
+    ctx = {"engine": run_env, "compose": base, "qgc": qgc_socket}
     try:
         run_env.run([*base, "up", "-d", "--no-build"], timeout_s=600)
         yield ctx
@@ -147,6 +167,7 @@ def fly(ctx: dict[str, Any]) -> None:
     statuses = wait_for(lambda: (h := health(ctx)) and all(s == "healthy" for s in h.values()) and h, 240,
                         "every container healthy")  # fmt: skip
     assert len(statuses) == 2 * N + 1, statuses
+    console_on_the_host(ctx["qgc"])
     with httpx.Client(base_url=GCS_URL, headers=AUTH, timeout=10) as client:
         assembly = wait_for(lambda: command(client, "assemble"), 240, "the startup assembly")
         scenarios = client.get("/api/scenarios").json()  # nobody posted one: the gcs autostarted it
@@ -182,3 +203,19 @@ def fly(ctx: dict[str, Any]) -> None:
         # both within a wall second or so of each other: at 10x and 30 m/s, under 600 m apart
         assert abs(api["x_m"] - x) < 600 and abs(api["y_m"] - y) < 600, (api, x, y)
         assert abs(api["alt_m"] - position.relative_alt / 1000) < 5
+
+
+def console_on_the_host(sock: socket.socket) -> None:
+    """Every aircraft pushes to the host's UDP 14550; an answer over that link reaches aircraft 3 only."""
+    console = UdpConsole(sock)
+    heard: set[int] = set()
+    deadline = time.monotonic() + 30.0
+    while heard != set(range(1, N + 1)):
+        assert time.monotonic() < deadline, f"heartbeats on the host's udp 14550 only from {sorted(heard)}"
+        heard |= answers(console.receive(1.0), "HEARTBEAT")
+    request = mavutil.mavlink.MAVLink_command_long_message(
+        3, 1, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
+        mavutil.mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0,
+    )  # fmt: skip
+    console.send(request)
+    assert answers(console.receive(3.0), "AUTOPILOT_VERSION") == {3}

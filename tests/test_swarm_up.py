@@ -22,7 +22,7 @@ from typing import Any
 
 import httpx
 import pytest
-from conftest import SPEEDUP, check_formation, free_udp_port
+from conftest import SPEEDUP, check_formation, free_udp_port, stop_process
 from gcs_support import free_socket
 from websockets.sync.client import connect
 
@@ -70,13 +70,7 @@ def swarm_up(tmp_path: Path) -> Iterator[dict[str, Any]]:
     try:
         yield ctx
     finally:
-        if up.poll() is None:
-            up.send_signal(signal.SIGTERM)
-            try:
-                up.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                up.kill()
-                up.wait()
+        stop_process(up)
         out.close()
 
 

@@ -87,6 +87,29 @@ def test_bad_numbers_are_refused(tmp_path: Path) -> None:
     assert_refused(swarm_up(tmp_path, "--gcs-port", "70000", env=KEY_ENV), tmp_path, "--gcs-port")
 
 
+def test_bad_gcs_udp_is_refused(tmp_path: Path) -> None:
+    assert_refused(swarm_up(tmp_path, "--gcs-udp", "14550", env=KEY_ENV), tmp_path, "--gcs-udp", "HOST:PORT")
+    assert_refused(swarm_up(tmp_path, "--gcs-udp", "h:0", env=KEY_ENV), tmp_path, "--gcs-udp")
+    clash = swarm_up(tmp_path, "-n", "3", "--gcs-udp", f"127.0.0.1:{vehicle_ports(2)[1]}", env=KEY_ENV)
+    assert_refused(clash, tmp_path, "--gcs-udp", "vehicle 2")
+    both = swarm_up(tmp_path, "--gcs-udp", "127.0.0.1:14551", "--no-gcs-udp", env=KEY_ENV)
+    assert_refused(both, tmp_path, "exclude")
+
+
+def test_every_vehicle_pushes_to_the_ground_station_udp_addresses() -> None:
+    """By default to QGroundControl's 127.0.0.1:14550, else to each --gcs-udp, or nowhere."""
+
+    def pushes(options: UpOptions) -> list[list[str]]:
+        specs = [s for s in process_specs(default_scenario(3), options, 0.0) if s.name.startswith("vehicle")]
+        assert len(specs) == 3
+        return [[s.args[i + 1] for i, a in enumerate(s.args) if a == "--out"] for s in specs]
+
+    assert pushes(UpOptions(insecure=True)) == [["udp:127.0.0.1:14550"]] * 3
+    two = UpOptions(insecure=True, gcs_udp=(("10.0.0.2", 14550), ("127.0.0.1", 14551)))
+    assert pushes(two) == [["udp:10.0.0.2:14550", "udp:127.0.0.1:14551"]] * 3
+    assert pushes(UpOptions(insecure=True, gcs_udp=())) == [[]] * 3
+
+
 def test_gcs_port_in_use_is_refused(tmp_path: Path) -> None:
     with free_socket() as sock:
         sock.listen()

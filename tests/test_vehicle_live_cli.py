@@ -33,6 +33,7 @@ def test_help_lists_the_options() -> None:
         (["--id", "3", "--lat", "91"], "--lat"),
         (["--id", "3", "--lon", "nan"], "--lon must be a finite number"),
         (["--id", "3", "--out", "tcp:1.2.3.4:5"], "udp:HOST:PORT"),
+        (["--id", "3", "--out", "udp:no-such-host.invalid:14550"], "cannot resolve"),
         (["--id", "x"], "invalid int value"),
         (["--speedup", "2"], "--id"),
         (["--id", "3", "--params-file", "/nonexistent/dir/p.json"], "does not exist"),

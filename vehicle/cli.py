@@ -10,6 +10,7 @@ import argparse
 import asyncio
 import errno
 import math
+import socket
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -27,11 +28,17 @@ class ArgumentError(ValueError):
 
 
 def _out_address(text: str) -> tuple[str, int]:
+    """(IPv4 address, port) of `udp:HOST:PORT`. The name is resolved once here: datagrams that
+    come back from that peer carry its address, and must land on the same link as the push."""
     scheme, _, rest = text.partition(":")
     host, _, port_text = rest.rpartition(":")
     if scheme != "udp" or not host or not port_text.isdigit() or not 0 < int(port_text) < 65536:
         raise argparse.ArgumentTypeError(f"expected udp:HOST:PORT, got {text!r}")
-    return host, int(port_text)
+    try:
+        address = socket.getaddrinfo(host, int(port_text), socket.AF_INET, socket.SOCK_DGRAM)[0][4][0]
+    except (OSError, UnicodeError) as exc:
+        raise argparse.ArgumentTypeError(f"cannot resolve {host!r} in {text!r}: {exc}") from None
+    return str(address), int(port_text)
 
 
 def build_parser() -> argparse.ArgumentParser:
