@@ -135,6 +135,7 @@ _HANDLED = [
     M.MAVLink_mission_request_int_message, M.MAVLink_mission_request_message, M.MAVLink_mission_ack_message,
     M.MAVLink_mission_clear_all_message, M.MAVLink_mission_set_current_message,
     M.MAVLink_param_request_list_message, M.MAVLink_param_request_read_message, M.MAVLink_param_set_message,
+    M.MAVLink_file_transfer_protocol_message,
 ]  # fmt: skip
 _INT_BITS = {
     "uint8_t": (8, False), "int8_t": (8, True), "uint16_t": (16, False), "int16_t": (16, True),
@@ -194,4 +195,11 @@ def test_any_handled_message_with_any_field_values_never_breaks_a_handler() -> N
 
     run()
     kinds = {m.get_type() for m in answers.received}
-    assert {"COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE", "TIMESYNC", "MISSION_COUNT"} <= kinds
+    assert {
+        "COMMAND_ACK",
+        "MISSION_ACK",
+        "PARAM_VALUE",
+        "TIMESYNC",
+        "MISSION_COUNT",
+        "FILE_TRANSFER_PROTOCOL",
+    } <= kinds

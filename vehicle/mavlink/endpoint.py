@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass
+from functools import partial
+from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -21,6 +23,7 @@ from vehicle.mavlink import identity
 from vehicle.mavlink.codec import Encoder, Message, statustext
 from vehicle.mavlink.commands import ACCEPTED, Command, FlightCommands, Outcome, denied, mode_from_set_mode
 from vehicle.mavlink.framing import FrameParser
+from vehicle.mavlink.ftp import FtpServer
 from vehicle.mavlink.mission import MissionProtocol
 from vehicle.mavlink.params import ParamProtocol
 from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
@@ -34,6 +37,15 @@ _TYPEMASK_POSITION_IGNORED = (
     | M.POSITION_TARGET_TYPEMASK_Y_IGNORE
     | M.POSITION_TARGET_TYPEMASK_Z_IGNORE
 )
+
+
+class _Paced(Protocol):
+    """A protocol with work that spans polls (mission retries, parameter lists, FTP bursts)."""
+
+    @property
+    def busy(self) -> bool: ...
+
+    def poll(self, now_s: float) -> Sequence[tuple[LinkId, Message]]: ...
 
 
 @dataclass(slots=True)
@@ -72,6 +84,8 @@ class MavlinkEndpoint:
         self._stream_ids = self._telemetry.message_ids()
         self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current)
         self._params = ParamProtocol(aircraft.params, mav)
+        self._ftp = FtpServer(aircraft.params, mav)
+        self._paced: tuple[_Paced, ...] = (self._mission, self._params, self._ftp)
         self._commands = FlightCommands(aircraft)
         self._replies: list[tuple[LinkId, bytes]] = []  # already encoded, in sending order
         self._next_stream_due_s = -math.inf
@@ -85,9 +99,11 @@ class MavlinkEndpoint:
             M.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
         }
         for msg_id in self._mission.message_ids():
-            handlers[msg_id] = self._to_mission
+            handlers[msg_id] = partial(self._relay, self._mission.handle)
         for msg_id in self._params.message_ids():
             handlers[msg_id] = self._to_params
+        for msg_id in self._ftp.message_ids():
+            handlers[msg_id] = partial(self._relay, self._ftp.handle)
         self._handlers = handlers
 
     # links ------------------------------------------------------------------------------------
@@ -102,6 +118,7 @@ class MavlinkEndpoint:
         if self._links.pop(link_id, None) is not None:
             self._mission.close_link(link_id)
             self._params.close_link(link_id)
+            self._ftp.close_link(link_id)
             self._replies = [(k, m) for k, m in self._replies if k != link_id]
 
     @property
@@ -148,17 +165,17 @@ class MavlinkEndpoint:
         """
         events = self._aircraft.drain_events()
         streams_due = now_s >= self._next_stream_due_s and bool(self._links)
-        if not (events or self._replies or streams_due or self._mission.busy or self._params.busy):
+        protocols = self._paced
+        busy = self._mission.busy or self._params.busy or self._ftp.busy  # no generator: this is hot
+        if not (events or self._replies or streams_due or busy):
             return ()
         out = self._replies
         self._replies = []
         pack = self._encoder.pack
-        if self._mission.busy:
-            for link_id, msg in self._mission.poll(now_s):
-                out.append((link_id, pack(msg)))
-        if self._params.busy:
-            for link_id, msg in self._params.poll(now_s):
-                out.append((link_id, pack(msg)))
+        for protocol in protocols:  # work spanning polls: retries, lists, bursts
+            if protocol.busy:
+                for link_id, msg in protocol.poll(now_s):
+                    out.append((link_id, pack(msg)))
         if events:
             self._broadcast_events(events, out)
         if streams_due:
@@ -205,8 +222,10 @@ class MavlinkEndpoint:
         self._replies.append((link_id, data))
 
     # handlers ---------------------------------------------------------------------------------
-    def _to_mission(self, link_id: LinkId, msg: Message, now_s: float) -> None:
-        for reply in self._mission.handle(link_id, msg, now_s):
+    def _relay(self, handle: Callable[[LinkId, Message, float], list[Message]], link_id: LinkId,
+               msg: Message, now_s: float) -> None:  # fmt: skip
+        """A protocol's replies go back on the link the request came from."""
+        for reply in handle(link_id, msg, now_s):
             self._reply(link_id, reply)
 
     def _to_params(self, link_id: LinkId, msg: Message, now_s: float) -> None:

@@ -3,6 +3,11 @@
 Consoles decide how to talk to us from these: MAV_TYPE_FIXED_WING + MAV_AUTOPILOT_ARDUPILOTMEGA
 make them name ArduPlane modes from `custom_mode`, and the AUTOPILOT_VERSION capability bits make
 MAVSDK use MISSION_ITEM_INT, COMMAND_INT and C-cast parameter encoding.
+
+MAV_PROTOCOL_CAPABILITY_FTP is deliberately not claimed: MAVProxy and QGroundControl try the FTP
+parameter file with any ArduPilot whatever the bit says, and the bit promises the whole FTP v1
+protocol (tools read it as "there is a file system to browse"), which our read-only `@PARAM`
+server is not.
 """
 
 from __future__ import annotations
