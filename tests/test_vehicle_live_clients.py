@@ -4,8 +4,8 @@ pymavlink fetches and sets parameters (persisted across a restart) and changes m
 clients attached at once (two TCP, one UDP); MAVSDK (4.x asyncio API) discovers the aircraft,
 reads position, mode and arming, uploads a MissionRaw mission, starts it, sees items reached, then
 sends it to a point in GUIDED (DO_REPOSITION) and home (RTL); MAVProxy connects headless, uploads
-and lists a mission and changes mode. Ids 35..39 are this suite's (the companion's live test uses
-41..44, the gcs's picks free ids from 100 up).
+and lists a mission and changes mode, and loads the parameters over MAVLink FTP. Ids 35..39 and 201
+are this suite's (the companion's live test uses 41..44, the gcs's picks free ids from 100 up).
 """
 
 from __future__ import annotations
@@ -31,6 +31,15 @@ from vehicle.params import PARAM_SPECS
 
 M = mavlink2
 HOME = (47.0, 8.0)
+
+
+def _mavproxy(master: str, state_dir: Path, modules: str) -> _Console:
+    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
+    return _Console(
+        [sys.executable, mavproxy, f"--master={master}", f"--state-basedir={state_dir}",
+         f"--logfile={state_dir / 'mav.tlog'}", f"--default-modules={modules}"],
+        state_dir,
+    )  # fmt: skip
 
 
 def _connect(url: str, system_id: int) -> mavutil.mavfile:
@@ -267,13 +276,8 @@ def test_mavproxy_shows_mode_and_mission(tmp_path: Path) -> None:
         f"1\t0\t3\t16\t0\t0\t0\t0\t{lat}\t{lon + 0.01}\t300\t1\n"
         f"2\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.004}\t{lon + 0.01}\t250\t1\n"
     )
-    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
     with vehicle_process(vid, speedup=4.0) as vp:
-        console = _Console(
-            [sys.executable, mavproxy, f"--master={vp.tcp}", f"--state-basedir={tmp_path}",
-             f"--logfile={tmp_path / 'mav.tlog'}", "--default-modules=log,wp,mode,param,cmdlong,misc"],
-            tmp_path,
-        )  # fmt: skip
+        console = _mavproxy(vp.tcp, tmp_path, "log,wp,mode,param,cmdlong,misc")
         try:
             console.expect(r"online system 38")
             console.expect(r"Mode GUIDED")
@@ -291,4 +295,48 @@ def test_mavproxy_shows_mode_and_mission(tmp_path: Path) -> None:
             console.expect(r"Mode RTL")
         finally:
             console.close()
+    assert vp.returncode == 0 and "Traceback" not in vp.stderr
+
+
+def _param_list(conn: mavutil.mavfile, vid: int) -> dict[str, float]:
+    conn.mav.param_request_list_send(vid, 1)
+    values: dict[str, float] = {}
+    while len(values) < len(PARAM_SPECS):
+        msg = conn.recv_match(type="PARAM_VALUE", blocking=True, timeout=10)
+        assert msg is not None, f"param list stalled after {len(values)}"
+        values[msg.param_id] = msg.param_value
+    return values
+
+
+def _parm_file(path: Path) -> dict[str, float]:
+    return {name: float(value) for name, value in (line.split() for line in path.read_text().splitlines())}
+
+
+def test_mavproxy_loads_parameters_over_ftp(tmp_path: Path) -> None:
+    """MAVProxy's first parameter download is the FTP file (no time-out, no fallback), and what it
+    saves is what PARAM_REQUEST_LIST gives; the defaults it saves are the specs' defaults."""
+    vid = 201
+    params_file = tmp_path / "params.json"
+    params_file.write_text(json.dumps({"WP_RADIUS": 45.0, "TECS_PTCH_DAMP": 0.7}))
+    with vehicle_process(vid, "--params-file", str(params_file), speedup=4.0) as vp:
+        console = _mavproxy(vp.tcp, tmp_path, "log,param,ftp")
+        try:
+            console.expect(rf"online system {vid}")
+            console.expect(rf"Received {len(PARAM_SPECS)} parameters \(ftp\)", timeout_s=20)
+            saved = Path(console.expect(r"Saved \d+ parameters to ").split(" to ", 1)[1])
+            defaults = Path(console.expect(r"Saved \d+ defaults to ").split(" to ", 1)[1])
+            console.send("param show WP_RADIUS")
+            assert console.expect(r"WP_RADIUS\s").split()[-2:] == ["WP_RADIUS", "45.0"]
+            conn = _connect(vp.tcp, 254)
+            try:
+                listed = _param_list(conn, vid)
+            finally:
+                conn.close()
+        finally:
+            console.close()
+    assert not [line for line in console.seen if "FTP" in line and ("timed out" in line or "failed" in line)]
+    assert not [line for line in console.seen if "Requested parameter list" in line]
+    assert _parm_file(saved) == pytest.approx(listed, abs=1e-6)  # MAVProxy writes 6 decimals
+    assert _parm_file(defaults) == pytest.approx({s.name: s.default for s in PARAM_SPECS}, abs=1e-6)
+    assert listed["WP_RADIUS"] == 45.0
     assert vp.returncode == 0 and "Traceback" not in vp.stderr
