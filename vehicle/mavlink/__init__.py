@@ -5,7 +5,8 @@
 separate modules: `framing` (bytes to messages, resynchronising on garbage), `codec` (encoding),
 `identity` (HEARTBEAT, AUTOPILOT_VERSION, TIMESYNC, SYSTEM_TIME), `telemetry` (state to
 messages), `streams` (rates per link), `mission` (mission microservice), `params` (parameter
-microservice), `commands` (COMMAND_LONG/INT, SET_MODE). The live runtime (`vehicle.live`) and the
+microservice), `ftp` (read-only FTP of the packed parameter file, `param_pack`), `commands`
+(COMMAND_LONG/INT, SET_MODE). The live runtime (`vehicle.live`) and the
 lockstep runtime drive the same endpoint.
 """
 
