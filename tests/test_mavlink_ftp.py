@@ -401,3 +401,15 @@ def test_endpoint_serves_ftp_on_the_asking_link_only() -> None:
     (nak,) = ftp_replies(asking.pump(endpoint.poll(3.0)))
     assert nak[2] == NAK
     assert endpoint.stats.handler_errors == 0
+
+
+def test_names_that_share_long_prefixes_or_are_prefixes_decode() -> None:
+    """A name sharing all but its last character with the one before, or a prefix of it, decodes."""
+    names = ["ABCDEFGHIJKLMNOP", "ABCDEFGHIJKLMNOQ", "ABCDEFGHIJKLMNO", "ABC", "ABCD", "B"]
+    specs = [ParamSpec(n, float(i), -10.0, 10.0, integer=i % 2 == 1) for i, n in enumerate(names)]
+    server, store = server_for(specs)
+    assert store.set("ABC", -7.0)
+    decoded = ftp_param_decode(Peer(server).download(PARAM_FILE + b"?withdefaults=1"))
+    assert decoded is not None
+    assert [(n.decode(), v) for n, v, _ in decoded.params] == [(n, store.get(n)) for n in names]
+    assert [(n.decode(), v) for n, v, _ in decoded.defaults] == [(s.name, s.default) for s in specs]
