@@ -7,6 +7,7 @@ aircraft and real clients are exercised in tests/test_vehicle_live*.py.
 from __future__ import annotations
 
 import math
+import struct
 
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -16,6 +17,7 @@ from vehicle.mavlink import MavlinkEndpoint
 from vehicle.model import Mode
 
 M = mavlink2
+FTP_HEADER = struct.Struct("<HBBBBBxI")  # FILE_TRANSFER_PROTOCOL payload header, packed independently
 
 
 @pytest.fixture
@@ -278,3 +280,36 @@ def test_fast_telemetry_encoding_is_byte_identical_to_pymavlink(setup) -> None:
         repacker = M.MAVLink(None, 7, 1)
         repacker.seq = msg.get_seq()
         assert bytes(msg.pack(repacker)) == data, msg.get_type()
+
+
+def test_endpoint_serves_ftp_on_the_asking_link_only(setup) -> None:
+    """Wired into the endpoint: addressed requests are answered on their own link, bursts come
+    out of poll, requests for another system or component are left alone (no reply at all)."""
+    _, endpoint, asking = setup
+    other = Client(endpoint, link_id="other")
+    ack, nak = M.MAV_FTP_OPCODE_ACK, M.MAV_FTP_OPCODE_NAK
+    path = b"@PARAM/param.pck"
+
+    def request(
+        seq: int, opcode: int, data: bytes = b"", target: tuple[int, int] = (7, 1)
+    ) -> M.MAVLink_message:
+        payload = (FTP_HEADER.pack(seq, 0, opcode, len(data), 0, 0, 0) + data).ljust(251, b"\x00")
+        return asking.mav.file_transfer_protocol_encode(0, *target, list(payload))
+
+    def replies(client: Client, out: list) -> list[tuple[int, ...]]:
+        got = of_type(client.pump(out), "FILE_TRANSFER_PROTOCOL")
+        return [FTP_HEADER.unpack_from(bytes(m.payload)) for m in got]
+
+    asking.send(request(1, M.MAV_FTP_OPCODE_OPENFILERO, path), 1.0)
+    out = list(endpoint.poll(1.0))
+    assert [r[:3] for r in replies(asking, out)] == [(2, 0, ack)] and not replies(other, out)
+    asking.send(request(2, M.MAV_FTP_OPCODE_BURSTREADFILE), 1.0)
+    out = list(endpoint.poll(1.0))
+    (packet,) = replies(asking, out)
+    assert packet[:3] == (3, 0, ack) and packet[5] == 1 and not replies(other, out)  # whole file, complete
+    for target in ((8, 1), (7, 191)):
+        asking.send(request(3, M.MAV_FTP_OPCODE_OPENFILERO, path, target), 2.0)
+        assert not replies(asking, list(endpoint.poll(2.0)))
+    asking.send(request(4, M.MAV_FTP_OPCODE_CREATEFILE, path), 3.0)
+    assert [r[2] for r in replies(asking, list(endpoint.poll(3.0)))] == [nak]  # refused at once
+    assert endpoint.stats.handler_errors == 0

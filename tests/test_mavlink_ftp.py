@@ -18,8 +18,8 @@ from hypothesis import strategies as st
 from MAVProxy.modules.lib.param_ftp import ftp_param_decode
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import STANDIN_PARAMS, Client, DictParams, KinematicAircraft, of_type
-from vehicle.mavlink import MavlinkEndpoint, ftp
+from tests.mavlink_support import STANDIN_PARAMS, DictParams
+from vehicle.mavlink import ftp
 from vehicle.mavlink.ftp import FtpServer
 from vehicle.mavlink.params import ParamProtocol
 from vehicle.model import ParamSpec
@@ -369,38 +369,6 @@ def test_garbage_payloads_are_answered_never_raised(payload: bytes, opened: bool
     assert replies, "every request gets an answer"
     assert all(r.req_opcode == opcode and r.target == peer.ids for r in replies)
     assert [r.seq for r in replies] == [(seq + 1 + k) & 0xFFFF for k in range(len(replies))]
-
-
-def test_endpoint_serves_ftp_on_the_asking_link_only() -> None:
-    """Wired into the endpoint: addressed requests are answered on their own link, bursts come
-    out of poll, requests for another system or component are left alone (no reply at all)."""
-    aircraft = KinematicAircraft()
-    endpoint = MavlinkEndpoint(aircraft, VID)
-    asking, other = Client(endpoint, "asking"), Client(endpoint, "other")
-
-    def request(client: Client, seq: int, opcode: int, data: bytes = b"", target: tuple[int, int] = (VID, 1)):
-        payload = (HEADER.pack(seq, 0, opcode, len(data), 0, 0, 0) + data).ljust(251, b"\x00")
-        return client.mav.file_transfer_protocol_encode(0, *target, list(payload))
-
-    def ftp_replies(messages: list) -> list[tuple[int, ...]]:
-        return [HEADER.unpack_from(bytes(m.payload)) for m in of_type(messages, "FILE_TRANSFER_PROTOCOL")]
-
-    asking.send(request(asking, 1, OPEN, PARAM_FILE), 1.0)
-    out = endpoint.poll(1.0)
-    assert [r[:3] for r in ftp_replies(asking.pump(out))] == [(2, 0, ACK)] and not ftp_replies(
-        other.pump(out)
-    )
-    asking.send(request(asking, 2, BURST), 1.0)
-    out = endpoint.poll(1.0)
-    (packet,) = ftp_replies(asking.pump(out))
-    assert packet[:3] == (3, 0, ACK) and packet[5] == 1 and not ftp_replies(other.pump(out))
-    for target in ((VID + 1, 1), (VID, 191)):
-        asking.send(request(asking, 3, OPEN, PARAM_FILE, target), 2.0)
-        assert not ftp_replies(asking.pump(endpoint.poll(2.0)))
-    asking.send(request(asking, 4, 6, PARAM_FILE), 3.0)  # CreateFile: refused at once
-    (nak,) = ftp_replies(asking.pump(endpoint.poll(3.0)))
-    assert nak[2] == NAK
-    assert endpoint.stats.handler_errors == 0
 
 
 def test_names_that_share_long_prefixes_or_are_prefixes_decode() -> None:
