@@ -15,9 +15,12 @@ from __future__ import annotations
 import operator
 import struct
 from collections.abc import Callable, Sequence
-from typing import Any, TypeAlias
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+if TYPE_CHECKING:
+    from vehicle.mavlink.signing import Signer
 
 Message: TypeAlias = mavlink2.MAVLink_message
 _HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
@@ -25,7 +28,8 @@ _CRC = struct.Struct("<H")
 _crc16: Callable[[bytes, int], int] | None = getattr(mavlink2, "mcrf4xx", None)
 
 
-def _checksum(data: bytes) -> int:
+def checksum(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX of `data` (header after the magic byte, payload, CRC extra)."""
     if _crc16 is not None:
         return _crc16(data, 0xFFFF)
     return int(mavlink2.x25crc(data).crc)
@@ -52,12 +56,14 @@ class Layout:
 class Encoder:
     """Packs messages as (system_id, component_id); `mav` builds them (`mav.heartbeat_encode(...)`)."""
 
-    def __init__(self, system_id: int, component_id: int) -> None:
+    def __init__(self, system_id: int, component_id: int, signer: Signer | None = None) -> None:
         if not 1 <= system_id <= 255 or not 0 <= component_id <= 255:
             raise ValueError(f"MAVLink ids out of range: system {system_id}, component {component_id}")
         self.mav = mavlink2.MAVLink(None, system_id, component_id)
         self.system_id = system_id
         self.component_id = component_id
+        self.signer = signer
+        self._incompat = 0 if signer is None else mavlink2.MAVLINK_IFLAG_SIGNED
         self.packed = 0
 
     def pack(self, msg: Message) -> bytes:
@@ -66,7 +72,7 @@ class Encoder:
         buf = msg.pack(mav)
         mav.seq = (mav.seq + 1) & 0xFF
         self.packed += 1
-        return bytes(buf)
+        return bytes(buf) if self.signer is None else self.signer.sign_frame(buf)
 
     def pack_fields(self, layout: Layout, values: Sequence[Any]) -> bytes:
         """MAVLink 2 wire bytes from field values in declaration order (same bytes as `pack`)."""
@@ -77,10 +83,12 @@ class Encoder:
         self.packed += 1
         msg_id = layout.msg_id
         header = _HEADER.pack(
-            0xFD, len(payload), 0, 0, seq, self.system_id, self.component_id, msg_id & 0xFFFF, msg_id >> 16
-        )
+            0xFD, len(payload), self._incompat, 0, seq, self.system_id, self.component_id,
+            msg_id & 0xFFFF, msg_id >> 16,
+        )  # fmt: skip
         body = header[1:] + payload
-        return header[:1] + body + _CRC.pack(_checksum(body + layout.crc_extra))
+        frame = header[:1] + body + _CRC.pack(checksum(body + layout.crc_extra))
+        return frame if self.signer is None else self.signer.append_signature(frame)
 
 
 def statustext(mav: mavlink2.MAVLink, severity: int, text: str) -> Message:

@@ -7,6 +7,10 @@ identity); `poll(now_s)` returns the replies and the telemetry that is due, each
 once and handed to every link that wants it. `now_s` is the clock the peers live in (wall time in
 the live runtime, simulated time in lockstep): stream rates and protocol timeouts count in it,
 while message timestamps come from the aircraft's simulated time.
+
+With a `LinkSigning` every frame we send is signed, and every frame received passes its
+verifier before any handler sees it (docs/mavlink.md, Signing). SETUP_SIGNING is never obeyed:
+the key is the operator's file, not something a peer can change over a link.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ from vehicle.mavlink.commands import ACCEPTED, Command, FlightCommands, Outcome,
 from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.mission import MissionProtocol
 from vehicle.mavlink.params import ParamProtocol
+from vehicle.mavlink.signing import LinkSigning
 from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
 from vehicle.mavlink.telemetry import TelemetrySource
 from vehicle.model import AircraftControl, Event, MissionItemReached, StatusText
@@ -48,6 +53,7 @@ class EndpointStats:
     frames_bad: int = 0
     messages_out: int = 0
     handler_errors: int = 0
+    setup_signing_ignored: int = 0
 
 
 class MavlinkEndpoint:
@@ -60,8 +66,10 @@ class MavlinkEndpoint:
         component_id: int = 1,
         *,
         epoch_unix_s: float = 0.0,
+        signing: LinkSigning | None = None,
     ) -> None:
-        self._encoder = Encoder(system_id, component_id)
+        self.signing = signing
+        self._encoder = Encoder(system_id, component_id, None if signing is None else signing.signer)
         mav = self._encoder.mav
         self._mav = mav
         self._aircraft = aircraft
@@ -83,6 +91,7 @@ class MavlinkEndpoint:
             M.MAVLINK_MSG_ID_SET_POSITION_TARGET_GLOBAL_INT: self._on_position_target,
             M.MAVLINK_MSG_ID_REQUEST_DATA_STREAM: self._on_request_data_stream,
             M.MAVLINK_MSG_ID_TIMESYNC: self._on_timesync,
+            M.MAVLINK_MSG_ID_SETUP_SIGNING: self._on_setup_signing,
         }
         for msg_id in self._mission.message_ids():
             handlers[msg_id] = self._to_mission
@@ -119,7 +128,10 @@ class MavlinkEndpoint:
         bad_before = parser.frames_bad
         messages = parser.feed(data)
         self.stats.frames_bad += parser.frames_bad - bad_before
+        verifier = None if self.signing is None else self.signing.verifier
         for msg in messages:
+            if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
+                continue  # counted by the verifier
             self.stats.frames_in += 1
             if not self._addressed_to_us(msg):
                 continue
@@ -313,6 +325,9 @@ class MavlinkEndpoint:
         rate_hz = float(msg.req_message_rate) if msg.start_stop else 0.0
         self._links[link_id].streams.set_rate(group, rate_hz)
         self._next_stream_due_s = -math.inf
+
+    def _on_setup_signing(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        self.stats.setup_signing_ignored += 1
 
     def _on_timesync(self, link_id: LinkId, msg: Message, now_s: float) -> None:
         if msg.tc1 == 0:  # a request; tc1 != 0 would be a reply to a sync we never start
