@@ -1,7 +1,8 @@
 """Command line of `python -m vehicle`: parse and check the arguments, build and run one vehicle.
 
 Bad arguments and unusable ports end the process with one clear line on stderr and a non-zero
-exit (2 for bad arguments, 1 for a port in use or an aircraft that cannot be built).
+exit (2 for bad arguments or an unusable signing key file, 1 for a port in use or an aircraft
+that cannot be built).
 """
 
 from __future__ import annotations
@@ -11,11 +12,13 @@ import asyncio
 import errno
 import math
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 from typing import cast
 
 from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers
+from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.model import InitialState
 from vehicle.ports import tcp_port, udp_port
 
@@ -61,6 +64,14 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument("--status-every", type=float, default=10.0, metavar="S",
                         help="wall seconds between progress lines (0: none)")  # fmt: skip
+    parser.add_argument(
+        "--signing-key-file", type=Path, default=None, metavar="FILE",
+        help="MAVLink 2 signing: the passphrase file (one line); sign everything sent",
+    )  # fmt: skip
+    parser.add_argument(
+        "--signing", choices=[m.value for m in SigningMode], default=None,
+        help="with --signing-key-file: drop unsigned input (required, the default) or serve it too",
+    )  # fmt: skip
     return parser
 
 
@@ -88,6 +99,19 @@ def check(args: argparse.Namespace) -> None:
         raise ArgumentError("--status-every must be >= 0")
     if args.params_file is not None and not args.params_file.parent.is_dir():
         raise ArgumentError(f"--params-file: directory {args.params_file.parent} does not exist")
+    if args.signing is not None and args.signing_key_file is None:
+        raise ArgumentError("--signing needs --signing-key-file")
+
+
+def signing(args: argparse.Namespace) -> LinkSigning | None:
+    """The endpoint's signing from --signing-key-file / --signing; ArgumentError if unusable."""
+    if args.signing_key_file is None:
+        return None
+    try:
+        key = read_key_file(args.signing_key_file)
+    except SigningKeyError as exc:
+        raise ArgumentError(f"--signing-key-file: {exc}") from None
+    return LinkSigning(key, SigningMode(args.signing or SigningMode.REQUIRED.value), time.time())
 
 
 def initial_state(args: argparse.Namespace) -> InitialState:
@@ -117,15 +141,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)  # exits 2 with a usage line on malformed arguments
     try:
         check(args)
+        link_signing = signing(args)
     except ArgumentError as exc:
         return _fail(str(exc), 2)
     try:
-        return _run(args)
+        return _run(args, link_signing)
     except KeyboardInterrupt:  # Ctrl-C before the signal handlers were installed (while loading)
         return 130
 
 
-def _run(args: argparse.Namespace) -> int:
+def _run(args: argparse.Namespace, link_signing: LinkSigning | None) -> int:
     from vehicle.aircraft import Aircraft  # JSBSim loads here, after the arguments are known good
     from vehicle.mavlink import MavlinkEndpoint
 
@@ -136,7 +161,7 @@ def _run(args: argparse.Namespace) -> int:
     # Aircraft.params is a Params (a ParamStore); the Protocol declares the attribute mutable, so
     # mypy holds it invariant. The cast states what is true at run time; see docs/vehicle.md.
     control = cast(LiveAircraft, aircraft)
-    endpoint = MavlinkEndpoint(control, args.id, 1)
+    endpoint = MavlinkEndpoint(control, args.id, 1, signing=link_signing)
     config = LiveConfig(args.id, args.speedup, args.bind, list(args.out), args.status_every)
     vehicle = LiveVehicle(control, endpoint, config)
     try:

@@ -5,7 +5,8 @@ chunks so socket traffic is served between them. MAVLink 2 is served on TCP (any
 clients, each its own link) and UDP (each peer address that has sent to us is a link and gets
 replies and telemetry), and pushed to any `--out` UDP addresses. The endpoint is given the wall
 clock (seconds since start), so stream rates and protocol timeouts are in real seconds whatever the
-speedup; message timestamps carry simulated time.
+speedup; message timestamps carry simulated time. With MAVLink signing the runtime also keeps
+the endpoint's signing clock on the wall clock's Unix time (the pure endpoint reads no clock).
 """
 
 from __future__ import annotations
@@ -55,12 +56,14 @@ class LiveVehicle:
         config: LiveConfig,
         *,
         clock: Callable[[], float] = time.monotonic,
+        unix_clock: Callable[[], float] = time.time,
         log: Callable[[str], None] = lambda text: print(text, flush=True),
     ) -> None:
         self._aircraft = aircraft
         self._endpoint = endpoint
         self._config = config
         self._clock = clock
+        self._unix_clock = unix_clock
         self._log = log
         self._wall0 = clock()
         self._tcp: dict[object, asyncio.StreamWriter] = {}
@@ -73,6 +76,13 @@ class LiveVehicle:
     def now_s(self) -> float:
         """Wall seconds since start: the endpoint's clock."""
         return self._clock() - self._wall0
+
+    def _endpoint_now_s(self) -> float:
+        """now_s(), with the signing clock (if any) brought up to the Unix time first."""
+        signing = self._endpoint.signing
+        if signing is not None:
+            signing.advance(self._unix_clock())
+        return self.now_s()
 
     async def run(self, stop: asyncio.Event) -> None:
         """Serve until `stop` is set. Raises OSError if a port cannot be bound."""
@@ -95,6 +105,11 @@ class LiveVehicle:
             f"udp:{cfg.bind}:{udp_port(cfg.vehicle_id)}"
             + "".join(f" out:{h}:{p}" for h, p in cfg.outs)
             + f", speedup {cfg.speedup:g}"
+            + (
+                ""
+                if self._endpoint.signing is None
+                else f", signing {self._endpoint.signing.verifier.mode.value}"
+            )
         )
         try:
             async with asyncio.TaskGroup() as tasks:
@@ -146,9 +161,15 @@ class LiveVehicle:
             last_sim, last_wall = sim, wall
             s = self._aircraft.state()
             state = f"{s.mode.name} {'armed' if s.armed else 'disarmed'} alt={s.alt_rel_m:.0f}m"
+            signing = self._endpoint.signing
+            counts = (
+                ""
+                if signing is None
+                else f" signing {signing.verifier.mode.value}: {signing.stats.summary()}"
+            )
             self._log(
                 f"vehicle {self._config.vehicle_id}: t={sim:.1f}s ({rate:.1f}x) {state} "
-                f"links={len(self._endpoint.links)}"
+                f"links={len(self._endpoint.links)}{counts}"
             )
 
     # I/O ----------------------------------------------------------------------------------------
@@ -156,7 +177,7 @@ class LiveVehicle:
         """Send whatever the endpoint has for its links now."""
         self._flush_pending = False
         tcp, udp = self._tcp, self._udp
-        for link_id, data in self._endpoint.poll(self.now_s()):
+        for link_id, data in self._endpoint.poll(self._endpoint_now_s()):
             writer = tcp.get(link_id)
             if writer is not None:
                 if writer.transport.get_write_buffer_size() > TCP_MAX_BUFFER_B:
@@ -174,7 +195,7 @@ class LiveVehicle:
 
     def on_udp(self, data: bytes, addr: tuple[str, int]) -> None:
         host, port = addr[0], addr[1]
-        now = self.now_s()
+        now = self._endpoint_now_s()
         if (host, port) not in self._udp_fixed:
             self._udp_seen[(host, port)] = now
         self._endpoint.receive(("udp", host, port), data, now)
@@ -194,7 +215,7 @@ class LiveVehicle:
         self._endpoint.open_link(link_id)
         try:
             while data := await reader.read(4096):
-                self._endpoint.receive(link_id, data, self.now_s())
+                self._endpoint.receive(link_id, data, self._endpoint_now_s())
                 self._flush_soon()
         except (ConnectionError, OSError):
             pass
