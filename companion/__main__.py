@@ -7,6 +7,7 @@ import asyncio
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
@@ -17,6 +18,7 @@ from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.schedule import Schedule
 from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics
+from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.ports import tcp_port
 
 
@@ -49,6 +51,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--epoch", type=float, default=None, help="swarm clock anchor, Unix s (same for every node)"
     )
     p.add_argument("--no-toa", action="store_true", help="no time-of-arrival airspeed loop")
+    p.add_argument(
+        "--mavlink-signing-key-file", type=Path, default=None, metavar="FILE",
+        help="MAVLink 2 signing passphrase file: sign to the vehicle, drop what it sends unsigned",
+    )  # fmt: skip
     return p
 
 
@@ -63,7 +69,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.speedup <= 0:
             raise ValueError("--speedup must be positive")
         key = resolve_key(args.key_file, insecure=args.insecure)
-    except MissingKeyError as exc:
+        signing_file = args.mavlink_signing_key_file
+        mavlink_key = None if signing_file is None else read_key_file(signing_file)
+    except (MissingKeyError, SigningKeyError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return 2
     except ValueError as exc:
@@ -80,8 +88,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     clock = SwarmClock(time.time() if args.epoch is None else args.epoch, args.speedup)
     bus = UdpBusConfig(args.bus_port, args.broadcast, args.bind)
+    signing = None
+    if mavlink_key is not None:
+        signing = LinkSigning(mavlink_key, SigningMode.REQUIRED, time.time())
     live = LiveCompanion(
-        CompanionAgent(config),
+        CompanionAgent(config, mavlink_signing=signing),
         key,
         clock,
         vehicle_host=host or "127.0.0.1",

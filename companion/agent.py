@@ -35,6 +35,7 @@ from companion.reporter import Reporter
 from companion.rounds import PlanRun
 from companion.vehicle_link import VehicleLink
 from vehicle.geo import LocalFrame
+from vehicle.mavlink.signing import LinkSigning
 from vehicle.model import Mode
 
 PERIODIC_ROUND = 65535  # beacons outside any communication event
@@ -45,7 +46,13 @@ PROGRESS_REPEAT_PERIODS = 2.0  # beacon periods between repeats of the latest Pr
 class CompanionAgent:
     """The distributed formation algorithm for aircraft `config.aircraft_id`."""
 
-    def __init__(self, config: AgentConfig, timer: Callable[[], float] = time.perf_counter) -> None:
+    def __init__(
+        self,
+        config: AgentConfig,
+        timer: Callable[[], float] = time.perf_counter,
+        *,
+        mavlink_signing: LinkSigning | None = None,
+    ) -> None:
         self.config = config
         self.schedule = config.schedule
         # Where a "faults" command goes, `apply_faults(faults, sent_s)` -> None or why not: the live
@@ -54,7 +61,7 @@ class CompanionAgent:
         self.apply_faults: Callable[[Faults, float], str | None] | None = None
         self.id = config.aircraft_id
         self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
-        self.link = VehicleLink(self.id)
+        self.link = VehicleLink(self.id, mavlink_signing)
         self.liveness = Liveness(self.id, self.schedule.peer_timeout_s)
         self.planless: set[int] = set()  # peers whose latest beacon says they fly no plan
         self.pilot = Pilot(config, self.link, self.frame)

@@ -6,6 +6,8 @@ ground station plays a scenario's network faults that way), and every Progress c
 node's bus drop and reject counts. Every companion of a swarm reads the same swarm clock,
 `epoch + (wall - epoch) * speedup`, so their round schedules and the bus's replay windows
 agree across processes; the ground station must use the same clock (see `swarm up`).
+MAVLink signing timestamps are real time, not swarm time: this shell keeps the link's signing
+clock on the wall clock's Unix time.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import asyncio
 import contextlib
 import random
 import signal
+import time
 from collections.abc import Callable
 from dataclasses import replace
 
@@ -66,6 +69,13 @@ class LiveCompanion:
     def stop(self) -> None:
         self._stop.set()
 
+    def _now(self) -> float:
+        """Swarm time, with the vehicle link's signing clock (if any) brought to the Unix time."""
+        signing = self.agent.link.signing
+        if signing is not None:
+            signing.advance(time.time())
+        return self.clock()
+
     async def run(self) -> None:
         bus = await SwarmBus.udp(
             node_id=self.agent.id,
@@ -106,7 +116,7 @@ class LiveCompanion:
             self.log(f"companion {self.agent.id}: connected to its vehicle")
             try:
                 while data := await reader.read(65536):
-                    self.agent.on_vehicle(data, self.clock())
+                    self.agent.on_vehicle(data, self._now())
             except OSError:
                 pass
             self._writer = None
@@ -114,7 +124,7 @@ class LiveCompanion:
 
     async def _tick(self, bus: SwarmBus) -> None:
         while True:
-            now = self.clock()
+            now = self._now()
             for env in bus.receive(now):
                 self.agent.on_bus(env, now)
             to_vehicle, messages = self.agent.step(now)

@@ -5,7 +5,10 @@ A pure state machine over one byte link: `receive(data, now_s)` feeds bytes from
 command retries). No sockets and no clock reads: the live runtime and the lockstep runtime
 carry the bytes and pass the time.
 
-It speaks as the vehicle's onboard computer: same system id, component 191.
+It speaks as the vehicle's onboard computer: same system id, component 191. Given a
+`LinkSigning` it signs every frame it sends and drops whatever its vehicle sends that does not
+verify (unsigned, badly signed, replayed), counting it in `signing.stats`; its owner advances
+the signing clock with the Unix time.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from vehicle.mavlink.signing import LinkSigning, Signer
 from vehicle.model import MissionItem, Mode
 
 COMPANION_COMPONENT_ID = 191
@@ -43,13 +47,15 @@ STREAM_REFRESH_S = 10.0
 
 
 class _Outbox:
-    """File-like sink so pymavlink's own send() numbers and packs frames for us."""
+    """File-like sink so pymavlink's own send() numbers and packs frames for us (one frame per
+    write, signed here when there is a signer)."""
 
-    def __init__(self) -> None:
+    def __init__(self, signer: Signer | None = None) -> None:
         self.chunks: list[bytes] = []
+        self.signer = signer
 
     def write(self, data: bytes) -> None:
-        self.chunks.append(bytes(data))
+        self.chunks.append(bytes(data) if self.signer is None else self.signer.sign_frame(data))
 
     def take(self) -> bytes:
         out = b"".join(self.chunks)
@@ -97,9 +103,10 @@ class _Pending:
 class VehicleLink:
     """MAVLink client of one vehicle (system `system_id`, autopilot component 1)."""
 
-    def __init__(self, system_id: int) -> None:
+    def __init__(self, system_id: int, signing: LinkSigning | None = None) -> None:
         self.system_id = system_id
-        self._out = _Outbox()
+        self.signing = signing
+        self._out = _Outbox(None if signing is None else signing.signer)
         self._mav = mavlink.MAVLink(self._out, system_id, COMPANION_COMPONENT_ID)
         self._mav.robust_parsing = True
         self._parser = mavlink.MAVLink(None, system_id, COMPANION_COMPONENT_ID)
@@ -121,8 +128,11 @@ class VehicleLink:
             messages = self._parser.parse_buffer(data) or []
         except mavlink.MAVError:
             return
+        verifier = None if self.signing is None else self.signing.verifier
         for msg in messages:
             if msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:
+                continue
+            if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
                 continue
             handler = self._handlers.get(msg.get_msgId())
             if handler is not None:
