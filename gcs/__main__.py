@@ -19,6 +19,7 @@ from companion.net import MissingKeyError, resolve_key
 from gcs.app import create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from swarm.scenario import ScenarioError
+from vehicle.mavlink.signing import SigningKeyError, read_key_file
 
 
 class NotHealthProbes(logging.Filter):
@@ -55,6 +56,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--speedup", type=float, help="swarm clock rate, simulated s per wall s (default 1)")
     parser.add_argument("--epoch", type=float, help="swarm clock anchor, Unix s (as the companions)")
     parser.add_argument("--key-file", type=Path, help="swarm key file (default: SWARM_KEY)")
+    parser.add_argument(
+        "--mavlink-signing-key-file",
+        type=Path,
+        help="MAVLink 2 signing passphrase file: sign to the vehicles, drop their unsigned frames",
+    )
     parser.add_argument(
         "--autostart",
         metavar="FILE|default",
@@ -95,6 +101,12 @@ def main(argv: list[str] | None = None) -> int:
         try:
             resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
         except MissingKeyError as exc:
+            print(f"python -m gcs: {exc}", file=sys.stderr)
+            return 2
+    if settings.mavlink_signing_key_file is not None:
+        try:
+            read_key_file(settings.mavlink_signing_key_file)
+        except SigningKeyError as exc:
             print(f"python -m gcs: {exc}", file=sys.stderr)
             return 2
     token, generated = resolve_token(settings)

@@ -41,6 +41,7 @@ from gcs.state import GcsState
 from gcs.store import Store
 from swarm.scenario import Scenario
 from swarm.tlog import RotatingTlog
+from vehicle.mavlink.signing import read_key_file
 
 DB_NAME = "gcs.sqlite3"
 SWARM_WAIT_WALL_S = 120.0  # a started scenario fails when its swarm is not all heard by then
@@ -86,17 +87,22 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     """Build the ground-station app; `token` overrides settings (the CLI resolves and prints it).
 
     `settings.autostart` is resolved here: a scenario that cannot be used raises ScenarioError.
+    The MAVLink signing key file too: an unusable one raises SigningKeyError.
     `sink` replaces the default (the swarm bus when `swarm_bus_port` is set, else UnwiredSink);
     a BusSink passed in has its receiver run by the lifespan but is closed by its owner.
     """
     bearer = token if token is not None else resolve_token(settings)[0]
     autostart = autostart_scenario(settings.autostart, len(settings.aircraft)) if settings.autostart else None
     http_requests: Counter[tuple[str, int]] = Counter()
+    key_file = settings.mavlink_signing_key_file
+    mavlink_key = None if key_file is None else read_key_file(key_file)  # SigningKeyError if unusable
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.data_dir / DB_NAME)
-        fleet = Fleet([a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s)
+        fleet = Fleet(
+            [a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s, mavlink_key
+        )
         clock = swarm_clock(settings)
         try:
             wants_bus = sink is None and settings.swarm_bus_port

@@ -10,14 +10,23 @@ from __future__ import annotations
 from typing import Any
 
 from gcs.settings import Origin
-from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
+from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name, telemetry_signing
 
 
 class Fleet:
     """All aircraft the ground station listens to, keyed by id."""
 
-    def __init__(self, aircraft_ids: list[int], origin: Origin | None, link_timeout_s: float) -> None:
-        self.aircraft = {ident: AircraftTelemetry(ident) for ident in sorted(set(aircraft_ids))}
+    def __init__(
+        self,
+        aircraft_ids: list[int],
+        origin: Origin | None,
+        link_timeout_s: float,
+        mavlink_key: bytes | None = None,
+    ) -> None:
+        self.aircraft = {
+            ident: AircraftTelemetry(ident, None if mavlink_key is None else telemetry_signing(mavlink_key))
+            for ident in sorted(set(aircraft_ids))
+        }
         self._origin = origin
         self.link_timeout_s = link_timeout_s
 
@@ -83,5 +92,6 @@ def aircraft_view(
             "bytes_in": link.bytes_in,
             "foreign_messages": link.foreign_messages,
             "bad_frames": link.bad_frames,
+            "signing_rejected": 0 if telemetry.signing is None else telemetry.signing.stats.rejected,
         },
     }

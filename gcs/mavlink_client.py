@@ -3,6 +3,8 @@
 A thin shell: bytes from the socket go to `AircraftTelemetry.feed` (the pure state machine)
 and, stamped, to the aircraft's rotating tlog. It sends a 1 Hz GCS HEARTBEAT (system 255,
 component 190) so the vehicle sees a ground station, and asks once per connect for streams.
+With MAVLink signing (the telemetry's `signing`), what it sends is signed and the signing clock
+is kept on the Unix time.
 """
 
 from __future__ import annotations
@@ -85,6 +87,7 @@ class MavlinkLink:
         heartbeat = asyncio.create_task(self._heartbeats(writer))
         try:
             while data := await reader.read(READ_CHUNK_BYTES):
+                self._advance_signing()
                 messages = self.telemetry.feed(data, time.monotonic(), time.time())
                 if self.tlog is not None:
                     unix_s = time.time()
@@ -103,7 +106,7 @@ class MavlinkLink:
             message = self._encoder.heartbeat_encode(
                 mavlink2.MAV_TYPE_GCS, mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE
             )
-            writer.write(message.pack(self._encoder))
+            writer.write(self._pack(message))
             await writer.drain()
             await asyncio.sleep(HEARTBEAT_PERIOD_S)
 
@@ -111,4 +114,17 @@ class MavlinkLink:
         message = self._encoder.request_data_stream_encode(
             self.endpoint.id, 1, mavlink2.MAV_DATA_STREAM_ALL, self.stream_rate_hz, 1
         )
-        return bytes(message.pack(self._encoder))
+        return self._pack(message)
+
+    def _pack(self, message: mavlink2.MAVLink_message) -> bytes:
+        """Wire bytes of one message, signed when the link signs."""
+        data = bytes(message.pack(self._encoder))
+        signing = self.telemetry.signing
+        if signing is None:
+            return data
+        self._advance_signing()
+        return signing.signer.sign_frame(data)
+
+    def _advance_signing(self) -> None:
+        if self.telemetry.signing is not None:
+            self.telemetry.signing.advance(time.time())

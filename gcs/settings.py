@@ -74,6 +74,9 @@ class GcsSettings(BaseSettings):
     swarm_bus_broadcast: str = "127.255.255.255"
     key_file: Path | None = Field(default=None, description="swarm key file; else SWARM_KEY")
     insecure_demo_key: bool = Field(default=False, description="demo only: the public key anyone can forge")
+    mavlink_signing_key_file: Path | None = Field(
+        default=None, description="MAVLink 2 signing passphrase file: sign to the vehicles, verify them"
+    )
     tlog_keep_files: int = Field(default=3, ge=1, description="rotated files kept per aircraft")
     speedup: float = Field(
         default=1.0, gt=0, le=1000, description="swarm clock rate (simulated s per wall s), as the companions"

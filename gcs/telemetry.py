@@ -4,7 +4,8 @@
 (system 255, component 190, as docs/architecture.md gives the ground station) and folds HEARTBEAT,
 GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the latest state.
 `now_s` is the caller's monotonic clock; `unix_s` its wall clock, so ages and log stamps
-are both available without this module reading a clock.
+are both available without this module reading a clock. With MAVLink signing, messages that do
+not verify (unsigned, badly signed, replayed) are dropped and counted in `signing.stats`.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import Origin
 from vehicle.geo import LocalFrame
+from vehicle.mavlink.signing import LinkSigning, SigningMode
 from vehicle.model import Mode
 
 GCS_SYSTEM_ID = 255
@@ -80,11 +82,18 @@ class AircraftState:
     counts: dict[str, int] = field(default_factory=dict)
 
 
+def telemetry_signing(key: bytes) -> LinkSigning:
+    """The ground station's signing of one aircraft link: everything the vehicle sends must verify.
+    Its clock starts at the signing epoch; the link's shell advances it to the Unix time."""
+    return LinkSigning(key, SigningMode.REQUIRED, 0.0)
+
+
 class AircraftTelemetry:
     """One aircraft's parser and state; drive it with the bytes its TCP link delivers."""
 
-    def __init__(self, aircraft_id: int) -> None:
+    def __init__(self, aircraft_id: int, signing: LinkSigning | None = None) -> None:
         self.aircraft_id = aircraft_id
+        self.signing = signing
         self.state = AircraftState()
         self.link = LinkHealth()
         self._parser = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
@@ -105,6 +114,11 @@ class AircraftTelemetry:
         """Parse `data`, fold every message of this aircraft into the state, return them all."""
         self.link.bytes_in += len(data)
         messages = self._parser.parse_buffer(data) or []
+        if self.signing is not None:
+            admit = self.signing.verifier.admit
+            messages = [
+                m for m in messages if m.get_type() == "BAD_DATA" or admit(m.get_msgbuf(), m.get_msgId())
+            ]
         for message in messages:
             self.handle(message, now_s, unix_s)
         return messages

@@ -77,6 +77,9 @@ class LinkOut(BaseModel):
     bytes_in: int
     foreign_messages: int
     bad_frames: int
+    signing_rejected: int = Field(
+        default=0, description="frames dropped for failing MAVLink signing (unsigned, bad, replayed)"
+    )
 
 
 class AircraftOut(BaseModel):
