@@ -67,6 +67,9 @@ def run(
     max_time: Annotated[
         float, typer.Option("--max-time", help="stop after this much simulated time, s")
     ] = 3600.0,
+    mavlink_signing: Annotated[
+        bool, typer.Option("--mavlink-signing", help="every vehicle requires signed MAVLink; companions sign")
+    ] = False,
 ) -> None:
     """Fly a scenario headless in the lockstep runtime: DIR/report.json, trajectories.png, tlogs/."""
     from rich.console import Console
@@ -83,6 +86,7 @@ def run(
         toa_loop=not no_toa,
         hold_s=hold,
         max_time_s=max_time,
+        mavlink_signing=mavlink_signing,
     )
     raise typer.Exit(code)
 
@@ -105,6 +109,12 @@ def up(
     insecure: Annotated[
         bool, typer.Option("--insecure", help="demo only: the public swarm key anyone can forge")
     ] = False,
+    mavlink_signing: Annotated[
+        bool,
+        typer.Option(
+            "--mavlink-signing", help="require MAVLink 2 signing on every vehicle (key file in --data-dir)"
+        ),
+    ] = False,
 ) -> None:
     """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it."""
     from swarm.up import run_up
@@ -119,6 +129,7 @@ def up(
         data_dir=data_dir,
         key_file=key_file.absolute() if key_file is not None else None,
         insecure=insecure,
+        mavlink_signing=mavlink_signing,
     )
     raise typer.Exit(run_up(options))
 

@@ -6,7 +6,8 @@ medium with the scenario's seeded faults. The runtime also plays the ground stat
 ground station's own director (`gcs.director`): the scenario's timeline is its queue, every
 tick it folds the bus's progress and sends what is due, holding each formation `hold_s`
 before the next command while the formation error is measured. Deterministic for a given
-scenario and seed (no wall clock enters the simulation).
+scenario and seed (no wall clock enters the simulation). With `mavlink_signing` every vehicle
+requires signed MAVLink and every companion signs, on signing clocks at epoch + simulated time.
 """
 
 from __future__ import annotations
@@ -14,7 +15,6 @@ from __future__ import annotations
 import heapq
 import itertools
 import random
-from collections import Counter
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +30,6 @@ from companion.net.commands import Avoid, Drop, Formation, Order
 from companion.net.faults import FaultModel
 from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID, Ack, Beacon, Progress
-from companion.net.stats import BusStats
 from companion.planning.types import Kinematics
 from companion.swarm_plan import formation_spec
 from gcs.director import Director, Timing, Tracked
@@ -42,12 +41,14 @@ from vehicle.geo import LocalFrame
 from vehicle.kinematic import KinematicAircraft
 from vehicle.mavlink.endpoint import MavlinkEndpoint
 from vehicle.mavlink.framing import split_frames
+from vehicle.mavlink.signing import LinkSigning, SigningMode, key_from_passphrase
 from vehicle.model import InitialState
 
 COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts as a collision
 COMPANION_LINK = "companion"
 TLOG_LINK = "tlog"
 LOCKSTEP_KEY = b"lockstep-run-key-not-secret"
+LOCKSTEP_MAVLINK_KEY = key_from_passphrase("lockstep-mavlink-passphrase-not-secret")
 TLOG_MAX_BYTES = 1 << 30  # per aircraft and run; hours of telemetry, a cap should a run go on
 
 
@@ -62,6 +63,7 @@ class RunOptions:
     max_time_s: float = 3600.0
     epoch_unix_s: float = 1_767_225_600.0  # 2026-01-01T00:00:00Z: tlog times line up across runs
     airframe: Literal["jsbsim", "kinematic"] = "jsbsim"  # kinematic: the fast point-mass stand-in
+    mavlink_signing: bool = False  # every vehicle requires signed MAVLink; companions sign
 
 
 @dataclass(slots=True)
@@ -118,8 +120,8 @@ class LockstepRun:
         faults = scenario.network.fault_config()
         self.medium = MemoryMedium(FaultModel(faults, random.Random(options.seed)))
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
-        self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
         self.now_s = 0.0
+        self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
         schedule = self.nodes[0].agent.schedule
         self.director = Director((n.id for n in self.nodes), Timing(schedule, dwell_s=options.hold_s))
         self.director.setup = scenario.setup()
@@ -164,7 +166,8 @@ class LockstepRun:
         )
         if any(self.options.wind_ned_mps):
             aircraft.set_wind_ned(*self.options.wind_ned_mps)
-        endpoint = MavlinkEndpoint(aircraft, aircraft_id, epoch_unix_s=self.options.epoch_unix_s)
+        epoch = self.options.epoch_unix_s
+        endpoint = MavlinkEndpoint(aircraft, aircraft_id, epoch_unix_s=epoch, signing=self._mavlink_signing())
         endpoint.open_link(COMPANION_LINK)
         tlog = None
         if self.options.out_dir is not None:
@@ -178,7 +181,7 @@ class LockstepRun:
             altitude_m=ac.altitude_m,
             tuning=FlightTuning(toa_loop=self.options.toa_loop),
         )
-        agent = CompanionAgent(config)
+        agent = CompanionAgent(config, mavlink_signing=self._mavlink_signing())
         bus = SwarmBus.memory(self.medium, node_id=aircraft_id, key=LOCKSTEP_KEY, boot_s=0.0)
         return Node(aircraft_id, aircraft, endpoint, agent, bus, tlog)
 
@@ -253,9 +256,14 @@ class LockstepRun:
         if not node.alive:
             return
         node.bus.close()
-        node.agent = CompanionAgent(node.agent.config)
+        node.agent = CompanionAgent(node.agent.config, mavlink_signing=self._mavlink_signing())
         node.bus = SwarmBus.memory(self.medium, node_id=node.id, key=LOCKSTEP_KEY, boot_s=self.now_s)
         node.companion_alive = True
+
+    def _mavlink_signing(self) -> LinkSigning | None:
+        """A vehicle's or companion's own signing, its clock at the swarm's present (if the run signs)."""
+        unix_s, on = self.options.epoch_unix_s + self.now_s, self.options.mavlink_signing
+        return LinkSigning(LOCKSTEP_MAVLINK_KEY, SigningMode.REQUIRED, unix_s) if on else None
 
     def _step_swarm(self, t: float) -> None:
         epoch = self.options.epoch_unix_s
@@ -268,6 +276,9 @@ class LockstepRun:
         for k, node in enumerate(self.nodes):
             if not node.alive:
                 continue
+            for signing in (node.endpoint.signing, node.agent.link.signing):
+                if signing is not None:
+                    signing.advance(epoch + t)
             if node.vehicle_alive:
                 node.aircraft.step(t)
                 for link, data in node.endpoint.poll(t):
@@ -370,23 +381,5 @@ class LockstepRun:
         states = [n.aircraft.state() for n in self.nodes if n.alive and n.id in rec.members]
         xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])
         v = np.array([[s.ve_mps, s.vn_mps] for s in states])
-        return [
-            float(e)
-            for e in formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))
-        ]
-
-    def companion_errors(self) -> dict[str, int]:
-        """Cases the companions could not handle, by reason, summed over the swarm (0 expected)."""
-        total: Counter[str] = Counter()
-        for node in self.nodes:
-            total.update(node.agent.errors)
-        return dict(sorted(total.items()))
-
-    def network_report(self) -> dict[str, int]:
-        total = BusStats()
-        for stats in [self.gcs.stats, *(n.bus.stats for n in self.nodes)]:
-            total.sent += stats.sent
-            total.delivered += stats.delivered
-            total.dropped_by.update(stats.dropped_by)
-            total.rejected_by.update(stats.rejected_by)
-        return total.report()
+        errors = formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))
+        return [float(e) for e in errors]

@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import json
 import math
+from collections import Counter
+from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from companion.net.stats import BusStats
 from swarm.lockstep import CommandRecord, LockstepRun
+from vehicle.mavlink.signing import SigningStats
 
 
 def _rms(values: list[float]) -> float | None:
@@ -28,6 +32,42 @@ def _max(values: list[float]) -> float | None:
 def _finite_or_none(value: float) -> float | None:
     """JSON has no infinity: a figure never measured (no pair, no obstacle) is null."""
     return None if math.isinf(value) else float(value)
+
+
+def companion_errors(run: LockstepRun) -> dict[str, int]:
+    """Cases the companions could not handle, by reason, summed over the swarm (0 expected)."""
+    total: Counter[str] = Counter()
+    for node in run.nodes:
+        total.update(node.agent.errors)
+    return dict(sorted(total.items()))
+
+
+def network_report(run: LockstepRun) -> dict[str, int]:
+    """Swarm-bus counts summed over the ground station and every companion."""
+    total = BusStats()
+    for stats in [run.gcs.stats, *(n.bus.stats for n in run.nodes)]:
+        total.sent += stats.sent
+        total.delivered += stats.delivered
+        total.dropped_by.update(stats.dropped_by)
+        total.rejected_by.update(stats.rejected_by)
+    return total.report()
+
+
+def mavlink_signing_report(run: LockstepRun) -> dict[str, dict[str, int]]:
+    """MAVLink signing verdicts summed over the vehicles and over the companions (rejected: 0
+    expected, the lockstep links carry only correctly signed frames)."""
+    sides = {
+        "vehicles": [n.endpoint.signing for n in run.nodes],
+        "companions": [n.agent.link.signing for n in run.nodes],
+    }
+    report: dict[str, dict[str, int]] = {}
+    for side, signings in sides.items():
+        total: Counter[str] = Counter()
+        for signing in signings:
+            if signing is not None:
+                total.update(asdict(signing.stats))
+        report[side] = {name: total[name] for name in SigningStats.__dataclass_fields__}
+    return report
 
 
 def command_report(rec: CommandRecord) -> dict[str, Any]:
@@ -67,8 +107,9 @@ def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> di
         "collisions": len(run.close_pairs),
         "obstacle_violations": len(run.violations),
         "commands": [command_report(rec) for rec in run.records],
-        "network": run.network_report(),
-        "companion_errors": run.companion_errors(),
+        "network": network_report(run),
+        "companion_errors": companion_errors(run),
+        "mavlink_signing": mavlink_signing_report(run) if run.options.mavlink_signing else None,
         "options": {"toa_loop": run.options.toa_loop, "wind_ned_mps": list(run.options.wind_ned_mps)},
     }
 

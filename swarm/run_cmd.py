@@ -29,6 +29,7 @@ def run_scenario(
     toa_loop: bool = True,
     hold_s: float = 60.0,
     max_time_s: float = 3600.0,
+    mavlink_signing: bool = False,
 ) -> int:
     """Run one scenario; returns the process exit code (0 ok, 1 a command failed, 2 bad input)."""
     try:
@@ -40,6 +41,7 @@ def run_scenario(
             toa_loop=toa_loop,
             hold_s=hold_s,
             max_time_s=max_time_s,
+            mavlink_signing=mavlink_signing,
         )
         out_dir.mkdir(parents=True, exist_ok=True)
         run = LockstepRun(scenario, options)

@@ -2,7 +2,8 @@
 
 The one tlog writer of the project: the ground station logs what it receives, the lockstep
 runtime what each vehicle sends (stamped with simulated time, so a run's logs line up). Both
-hand it whole frames.
+hand it whole frames. Signed frames are logged unsigned (signature removed, CRC redone), as the
+MAVLink signing spec asks, so a log never holds material to attack the key with.
 
 Files rotate at `max_bytes` and only `keep_files` rotated files are kept, so a long-running
 swarm's logs stay under (keep_files + 1) * max_bytes per aircraft. MAVProxy, pymavlink's
@@ -14,6 +15,8 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 from typing import BinaryIO
+
+from vehicle.mavlink.signing import strip_signature
 
 
 class RotatingTlog:
@@ -28,7 +31,7 @@ class RotatingTlog:
         self._size = 0
 
     def write(self, frame: bytes, unix_s: float) -> None:
-        record = struct.pack(">Q", int(unix_s * 1e6)) + frame
+        record = struct.pack(">Q", int(unix_s * 1e6)) + strip_signature(frame)
         if self._file is None:
             self._open()
         if self._size + len(record) > self.max_bytes and self._size > 0:
