@@ -5,9 +5,11 @@ then starts N vehicles, N companions and one ground station on one swarm clock (
 now, `--speedup`) and one swarm key, waits until the ground station sees every aircraft,
 uploads the scenario and starts it over the REST API (the ground station runs its timeline),
 prints the map URL, the token and every aircraft's MAVLink ports, and shows each command's
-status as it changes. SIGINT or SIGTERM stops every child (their process groups), waits for
-them and removes `<data dir>/swarm.json`. Errors are one line on stderr: exit 2 for bad
-input, 1 when the swarm cannot start or a child dies.
+status as it changes. With `--mavlink-signing` it first writes a fresh MAVLink signing
+passphrase (0600) into the data dir, hands its path to every child and prints the path (never
+the passphrase). SIGINT or SIGTERM stops every child (their process groups), waits for them and
+removes `<data dir>/swarm.json` (and the passphrase file). Errors are one line on stderr: exit 2
+for bad input, 1 when the swarm cannot start or a child dies.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ from swarm.up_plan import (
     UpError,
     UpOptions,
     check_options,
+    mavlink_key_path,
     ports_in_use_plan,
     process_specs,
     resolve_scenario,
@@ -96,6 +99,17 @@ def _write_atomic(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
+def write_signing_key(path: Path) -> None:
+    """A fresh random passphrase (URL-safe ASCII, what MAVProxy's `signing key` takes) in a file
+    only its owner can read, replaced atomically."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.unlink(missing_ok=True)
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as file:
+        file.write(secrets.token_urlsafe(24) + "\n")
+    os.replace(tmp, path)
+
+
 def _summary(scenario: Scenario, options: UpOptions, url: str, token: str, out: TextIO) -> dict[str, Any]:
     n = scenario.aircraft.count
     lines = [
@@ -110,8 +124,12 @@ def _summary(scenario: Scenario, options: UpOptions, url: str, token: str, out: 
         tcp, udp = vehicle_ports(i)
         lines.append(f"aircraft {i}: MAVLink tcp:{HOST}:{tcp} udp:{HOST}:{udp}")
         aircraft.append({"id": i, "tcp": tcp, "udp": udp})
+    key_path = mavlink_key_path(options)
+    if key_path is not None:
+        lines.append(f"MAVLink signing required on every vehicle; passphrase in {key_path}")
     print("\n".join(lines), file=out, flush=True)
-    return {"url": url, "token": token, "bus_port": options.bus_port, "aircraft": aircraft}
+    info = {"url": url, "token": token, "bus_port": options.bus_port, "aircraft": aircraft}
+    return info | ({} if key_path is None else {"mavlink_signing_key_file": str(key_path)})
 
 
 def _show_progress(api: GcsApi, shown: dict[int, str], out: TextIO) -> None:
@@ -157,6 +175,9 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         scenario = prepare(options, env)
         log_dir = options.data_dir / "logs"
         log_dir.mkdir(parents=True, exist_ok=True)
+        key_path = mavlink_key_path(options)
+        if key_path is not None:
+            write_signing_key(key_path)
     except (UpError, OSError) as exc:
         print(f"swarm up: error: {exc}", file=err)
         return 2
@@ -195,6 +216,8 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         print("swarm up: stopping", file=out, flush=True)
         killed = children.stop_all()
         state_file.unlink(missing_ok=True)
+        if key_path is not None:
+            key_path.unlink(missing_ok=True)
         if killed:
             print(f"swarm up: killed {', '.join(killed)} (did not stop in time)", file=err, flush=True)
         print("swarm up: stopped", file=out, flush=True)

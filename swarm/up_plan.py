@@ -4,7 +4,8 @@
 the paper's 12 aircraft on the catapult at (0, 0) heading 90, launched 5 s apart and
 assembled into an inverted V at (0, 2000)); `process_specs` gives every child's command line:
 N `python -m vehicle` (ids 1..N, docs/architecture.md ports), N `python -m companion` and one
-`python -m gcs`, all on one swarm clock (`--epoch`, `--speedup`) and one swarm bus.
+`python -m gcs`, all on one swarm clock (`--epoch`, `--speedup`) and one swarm bus, and with
+`--mavlink-signing` one MAVLink signing key file for all of them (vehicles require signing).
 Any problem is an `UpError` whose message is one line.
 """
 
@@ -35,6 +36,10 @@ class UpOptions:
     data_dir: Path = Path("swarm-data")
     key_file: Path | None = None
     insecure: bool = False
+    mavlink_signing: bool = False
+
+
+MAVLINK_KEY_NAME = "mavlink-signing.key"  # in the data dir, 0600, for the run's lifetime
 
 
 @dataclass(frozen=True, slots=True)
@@ -132,17 +137,28 @@ def gcs_args(scenario: Scenario, aircraft: str, data_dir: str, port: int, bus_po
     return [*args, "--swarm-bus-port", str(bus_port)]
 
 
+def mavlink_key_path(options: UpOptions) -> Path | None:
+    """Where the run's MAVLink signing passphrase is written, if the run signs."""
+    return options.data_dir / MAVLINK_KEY_NAME if options.mavlink_signing else None
+
+
 def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
     """Vehicles first, then companions, then the ground station, all on loopback."""
     n = scenario.aircraft.count
     clock = ["--speedup", repr(options.speedup)]
     shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
-    specs = [ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock)) for i in range(1, n + 1)]
+    key_path = mavlink_key_path(options)
+    signs = [] if key_path is None else ["--mavlink-signing-key-file", str(key_path)]
+    vehicle_signs = [] if key_path is None else ["--signing-key-file", str(key_path), "--signing", "required"]
+    specs = [
+        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock, *vehicle_signs))
+        for i in range(1, n + 1)
+    ]
     specs += [
-        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared))
+        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared, *signs))
         for i in range(1, n + 1)
     ]
     ids = ",".join(str(i) for i in range(1, n + 1))
     gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
-    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared)))
+    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared, *signs)))
     return specs

@@ -202,3 +202,18 @@ def test_swarm_up_leaves_nothing_running(tmp_path: Path, how: str) -> None:
         if up.poll() is None:
             up.kill()
             up.wait()
+
+
+def test_mavlink_signing_hands_one_key_file_to_every_child() -> None:
+    options = UpOptions(data_dir=Path("d"), insecure=True, mavlink_signing=True)
+    specs = process_specs(default_scenario(2), options, epoch_s=0.0)
+    key = str(Path("d") / "mavlink-signing.key")
+    for spec in specs:
+        args = list(spec.args)
+        if spec.name.startswith("vehicle"):
+            assert args[args.index("--signing-key-file") + 1] == key
+            assert args[args.index("--signing") + 1] == "required"
+        else:
+            assert args[args.index("--mavlink-signing-key-file") + 1] == key
+    unsigned = process_specs(default_scenario(2), UpOptions(insecure=True), epoch_s=0.0)
+    assert not any("signing" in arg for spec in unsigned for arg in spec.args)
