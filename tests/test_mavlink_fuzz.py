@@ -1,6 +1,8 @@
 """Bad input never stops the aircraft flying: the real JSBSim Aircraft flies a mission through the
 endpoint (lockstep style: simulated clock, in-memory link, real wire bytes) while random bytes,
-mutated and truncated copies of real frames, unknown messages and out-of-range commands arrive.
+mutated and truncated copies of real frames, unknown messages and out-of-range commands arrive;
+and, with signing required, signed-looking garbage, truncated signatures, wrong-key and unsigned
+commands and replays of the operator's own signed frames.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from tests.mavlink_support import Client, KinematicAircraft, of_type
 from vehicle.aircraft import Aircraft
 from vehicle.mavlink import MavlinkEndpoint
+from vehicle.mavlink.codec import checksum
+from vehicle.mavlink.signing import LinkSigning, SigningMode, key_from_passphrase, ticks
 from vehicle.model import InitialState, Mode
 
 M = mavlink2
@@ -125,6 +129,97 @@ def test_hostile_bytes_while_flying_a_mission() -> None:
     assert endpoint.stats.handler_errors == 0
     refusals = [m.result for m in of_type(attacker.received, "COMMAND_ACK")]
     assert refusals and M.MAV_RESULT_ACCEPTED not in refusals
+
+
+UNIX_S = 1_767_225_600.0
+KEY = key_from_passphrase("fuzz-operator-passphrase")
+
+
+class _SigningClient(Client):
+    """The operator: signs with pymavlink's own signing and keeps every frame it sent."""
+
+    def __init__(self, endpoint: MavlinkEndpoint, link_id: object, key: bytes, system_id: int = 255) -> None:
+        super().__init__(endpoint, link_id, system_id)
+        self.mav.signing.secret_key, self.mav.signing.sign_outgoing = key, True
+        self.mav.signing.timestamp = ticks(UNIX_S)
+        self.sent: list[bytes] = []
+
+    def send(self, msg: M.MAVLink_message, now_s: float) -> None:
+        data = bytes(msg.pack(self.mav))
+        self.mav.seq = (self.mav.seq + 1) % 256
+        self.sent.append(data)
+        self.endpoint.receive(self.link_id, data, now_s)
+
+
+def _signed_hostile_inputs(operator: _SigningClient, rng: random.Random) -> list[bytes]:
+    """Frames a signing vehicle must drop: each would change the flight if it were obeyed."""
+    unsigned = M.MAVLink(None, 66, 190)
+    forger = M.MAVLink(None, 255, 190)  # the operator's ids, a guessed key
+    forger.signing.secret_key, forger.signing.sign_outgoing = key_from_passphrase("guess"), True
+    forger.signing.timestamp = ticks(UNIX_S) + 10**9
+    rtl = [M.MAV_CMD_DO_SET_MODE, 0, 1, Mode.RTL, 0, 0, 0, 0, 0]
+
+    def flagged_with_junk(frame: bytes) -> bytes:  # CRC-valid, signed flag, garbage signature
+        body = bytearray(frame[:-2])
+        body[2] |= 0x01
+        crc_extra = M.mavlink_map[frame[7] | frame[8] << 8 | frame[9] << 16].crc_extra
+        return (
+            bytes(body)
+            + checksum(bytes(body[1:]) + bytes([crc_extra])).to_bytes(2, "little")
+            + rng.randbytes(13)
+        )
+
+    out: list[bytes] = []
+    for _ in range(60):
+        kind = rng.randrange(6)
+        if kind == 0:  # a replay of something the operator really sent (mission upload, start)
+            out.append(rng.choice(operator.sent))
+        elif kind == 1:
+            out.append(bytes(forger.command_long_encode(VID, 1, *rtl).pack(forger)))
+        elif kind == 2:
+            out.append(bytes(unsigned.command_long_encode(VID, 1, *rtl).pack(unsigned)))
+        elif kind == 3:
+            out.append(flagged_with_junk(bytes(unsigned.mission_clear_all_encode(VID, 1, 0).pack(unsigned))))
+        elif kind == 4:  # a real signed frame with its signature cut short, then junk
+            frame = rng.choice(operator.sent)
+            out.append(frame[: len(frame) - rng.randrange(1, 13)] + rng.randbytes(rng.randrange(0, 30)))
+        else:  # a real signed frame with one bit flipped in its signature block
+            data = bytearray(rng.choice(operator.sent))
+            data[len(data) - rng.randrange(1, 14)] ^= 1 << rng.randrange(8)
+            out.append(bytes(data))
+    return out
+
+
+def test_signed_garbage_and_replays_while_flying_a_mission_with_signing_required() -> None:
+    aircraft = Aircraft(InitialState(*HOME, heading_deg=90.0, airborne_alt_rel_m=300.0))
+    signing = LinkSigning(KEY, SigningMode.REQUIRED, UNIX_S)
+    endpoint = MavlinkEndpoint(aircraft, VID, signing=signing)
+    operator = _SigningClient(endpoint, "gcs", KEY)
+    _upload(operator, 0.0)
+    start = operator.mav.command_long_encode(VID, 1, M.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert of_type(operator.exchange(start, 0.0), "COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED
+    rng = random.Random(20261215)
+    inputs = _signed_hostile_inputs(operator, rng)
+    attacker = Client(endpoint, "attacker", system_id=66)
+    reached: list[int] = []
+    t = 0.0
+    while len(reached) < 2 and t < 200.0:
+        t = round(t + 0.05, 2)
+        aircraft.step(t)
+        signing.advance(UNIX_S + t)
+        if inputs and rng.random() < 0.5:
+            endpoint.receive("attacker", inputs.pop(), t)
+        out = endpoint.poll(t)
+        attacker.pump(out)
+        reached += [m.seq for m in of_type(operator.pump(out), "MISSION_ITEM_REACHED")]
+        assert aircraft.state().mode == Mode.AUTO, f"mode changed to {aircraft.state().mode.name} at t={t}"
+    assert not inputs and reached == [1, 2] and len(aircraft.mission()) == 4
+    assert endpoint.stats.handler_errors == 0
+    stats = signing.stats
+    assert stats.replayed > 0 and stats.bad_signature > 0 and stats.unsigned_rejected > 0, stats
+    assert not of_type(attacker.received, "COMMAND_ACK") and not of_type(
+        attacker.received, "MISSION_REQUEST_INT"
+    )
 
 
 _HANDLED = [
