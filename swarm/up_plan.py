@@ -6,7 +6,8 @@ assembled into an inverted V at (0, 2000)); `process_specs` gives every child's 
 N `python -m vehicle` (ids 1..N, docs/architecture.md ports; each also pushes its MAVLink to
 the `--gcs-udp` addresses, udp:127.0.0.1:14550 by default, as ArduPilot SITL does for
 QGroundControl), N `python -m companion` and one `python -m gcs`, all on one swarm clock
-(`--epoch`, `--speedup`) and one swarm bus.
+(`--epoch`, `--speedup`) and one swarm bus, and with `--mavlink-signing` one MAVLink signing
+key file for all of them (vehicles require signing).
 Any problem is an `UpError` whose message is one line.
 """
 
@@ -39,6 +40,10 @@ class UpOptions:
     key_file: Path | None = None
     insecure: bool = False
     gcs_udp: tuple[tuple[str, int], ...] = (GCS_UDP,)  # every vehicle pushes its MAVLink to these
+    mavlink_signing: bool = False
+
+
+MAVLINK_KEY_NAME = "mavlink-signing.key"  # in the data dir, 0600, for the run's lifetime
 
 
 @dataclass(frozen=True, slots=True)
@@ -147,20 +152,29 @@ def gcs_args(scenario: Scenario, aircraft: str, data_dir: str, port: int, bus_po
     return [*args, "--swarm-bus-port", str(bus_port)]
 
 
+def mavlink_key_path(options: UpOptions) -> Path | None:
+    """Where the run's MAVLink signing passphrase is written, if the run signs."""
+    return options.data_dir / MAVLINK_KEY_NAME if options.mavlink_signing else None
+
+
 def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
     """Vehicles first, then companions, then the ground station, all on loopback."""
     n = scenario.aircraft.count
     clock = ["--speedup", repr(options.speedup)]
     shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
+    key_path = mavlink_key_path(options)
+    signs = [] if key_path is None else ["--mavlink-signing-key-file", str(key_path)]
+    vehicle_signs = [] if key_path is None else ["--signing-key-file", str(key_path), "--signing", "required"]
     push = [arg for host, port in options.gcs_udp for arg in ("--out", f"udp:{host}:{port}")]
     specs = [
-        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock, *push)) for i in range(1, n + 1)
+        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock, *push, *vehicle_signs))
+        for i in range(1, n + 1)
     ]
     specs += [
-        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared))
+        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared, *signs))
         for i in range(1, n + 1)
     ]
     ids = ",".join(str(i) for i in range(1, n + 1))
     gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
-    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared)))
+    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared, *signs)))
     return specs
