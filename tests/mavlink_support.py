@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import contextlib
 import math
+import queue
+import re
 import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -324,3 +327,71 @@ class UdpConsole:
 
 def answers(messages: list[M.MAVLink_message], kind: str) -> set[int]:
     return {m.get_srcSystem() for m in messages if m.get_type() == kind}
+
+
+class MavproxyConsole:
+    """MAVProxy as a child process; lines from its stdout are awaited with timeouts."""
+
+    def __init__(self, args: list[str], cwd: Path) -> None:
+        self.proc = subprocess.Popen(
+            args, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+        )
+        self.lines: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=self._pump, daemon=True).start()
+
+    def _pump(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.put(line.rstrip("\n"))
+
+    def send(self, command: str) -> None:
+        assert self.proc.stdin is not None
+        self.proc.stdin.write(command + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout_s: float = 30.0) -> str:
+        regex = re.compile(pattern)
+        while True:
+            try:
+                line = self.lines.get(timeout=timeout_s)
+            except queue.Empty:
+                raise AssertionError(f"MAVProxy never printed {pattern!r}; saw: {self.seen[-20:]}") from None
+            self.seen.append(line)
+            if regex.search(line):
+                return line
+
+    def printed(self, pattern: str, timeout_s: float) -> bool:
+        """Whether a line matching `pattern` comes within `timeout_s` (lines before it are consumed)."""
+        try:
+            self.expect(pattern, timeout_s)
+        except AssertionError:
+            return False
+        return True
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+        self.proc.communicate(timeout=10)
+
+
+def mavproxy(master: str, state_dir: Path, modules: str) -> MavproxyConsole:
+    """MAVProxy headless on `master`, its state and tlog in `state_dir`, with only `modules`."""
+    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
+    return MavproxyConsole(
+        [sys.executable, mavproxy, f"--master={master}", f"--state-basedir={state_dir}",
+         f"--logfile={state_dir / 'mav.tlog'}", f"--default-modules={modules}"],
+        state_dir,
+    )  # fmt: skip
+
+
+def never_prints(console: MavproxyConsole, pattern: str, seconds: float) -> None:
+    """No line matching `pattern` for `seconds`."""
+    deadline = time.monotonic() + seconds
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            line = console.lines.get(timeout=left)
+        except queue.Empty:
+            return
+        console.seen.append(line)
+        assert not re.search(pattern, line), f"MAVProxy printed {line!r}"

@@ -14,32 +14,20 @@ import asyncio
 import json
 import math
 import os
-import queue
-import re
 import signal
 import subprocess
 import sys
-import threading
 from pathlib import Path
 
 import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import ROOT, tcp_port, udp_port, vehicle_process
+from tests.mavlink_support import ROOT, mavproxy, tcp_port, udp_port, vehicle_process
 from vehicle.params import PARAM_SPECS
 
 M = mavlink2
 HOME = (47.0, 8.0)
-
-
-def _mavproxy(master: str, state_dir: Path, modules: str) -> _Console:
-    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
-    return _Console(
-        [sys.executable, mavproxy, f"--master={master}", f"--state-basedir={state_dir}",
-         f"--logfile={state_dir / 'mav.tlog'}", f"--default-modules={modules}"],
-        state_dir,
-    )  # fmt: skip
 
 
 def _connect(url: str, system_id: int) -> mavutil.mavfile:
@@ -229,44 +217,6 @@ def test_mavsdk_discovers_flies_mission_raw() -> None:
     assert vp.returncode == 0 and "Traceback" not in vp.stderr
 
 
-class _Console:
-    """MAVProxy as a child process; lines from its stdout are awaited with timeouts."""
-
-    def __init__(self, args: list[str], cwd: Path) -> None:
-        self.proc = subprocess.Popen(
-            args, cwd=cwd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
-        )
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.seen: list[str] = []
-        threading.Thread(target=self._pump, daemon=True).start()
-
-    def _pump(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.lines.put(line.rstrip("\n"))
-
-    def send(self, command: str) -> None:
-        assert self.proc.stdin is not None
-        self.proc.stdin.write(command + "\n")
-        self.proc.stdin.flush()
-
-    def expect(self, pattern: str, timeout_s: float = 30.0) -> str:
-        regex = re.compile(pattern)
-        while True:
-            try:
-                line = self.lines.get(timeout=timeout_s)
-            except queue.Empty:
-                raise AssertionError(f"MAVProxy never printed {pattern!r}; saw: {self.seen[-20:]}") from None
-            self.seen.append(line)
-            if regex.search(line):
-                return line
-
-    def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-        self.proc.communicate(timeout=10)
-
-
 def test_mavproxy_shows_mode_and_mission(tmp_path: Path) -> None:
     vid = 38
     lat, lon = HOME
@@ -277,7 +227,7 @@ def test_mavproxy_shows_mode_and_mission(tmp_path: Path) -> None:
         f"2\t0\t3\t16\t0\t0\t0\t0\t{lat + 0.004}\t{lon + 0.01}\t250\t1\n"
     )
     with vehicle_process(vid, speedup=4.0) as vp:
-        console = _mavproxy(vp.tcp, tmp_path, "log,wp,mode,param,cmdlong,misc")
+        console = mavproxy(vp.tcp, tmp_path, "log,wp,mode,param,cmdlong,misc")
         try:
             console.expect(r"online system 38")
             console.expect(r"Mode GUIDED")
@@ -319,7 +269,7 @@ def test_mavproxy_loads_parameters_over_ftp(tmp_path: Path) -> None:
     params_file = tmp_path / "params.json"
     params_file.write_text(json.dumps({"WP_RADIUS": 45.0, "TECS_PTCH_DAMP": 0.7}))
     with vehicle_process(vid, "--params-file", str(params_file), speedup=4.0) as vp:
-        console = _mavproxy(vp.tcp, tmp_path, "log,param,ftp")
+        console = mavproxy(vp.tcp, tmp_path, "log,param,ftp")
         try:
             console.expect(rf"online system {vid}")
             console.expect(rf"Received {len(PARAM_SPECS)} parameters \(ftp\)", timeout_s=20)

@@ -4,8 +4,6 @@ unusable key files are one line and exit 2. Ids 211..215 are this suite's."""
 
 from __future__ import annotations
 
-import queue
-import re
 import subprocess
 import sys
 import time
@@ -15,8 +13,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import ROOT, vehicle_process
-from tests.test_vehicle_live_clients import _Console
+from tests.mavlink_support import ROOT, mavproxy, never_prints, vehicle_process
 from vehicle.mavlink.signing import key_from_passphrase
 from vehicle.params import PARAM_SPECS
 
@@ -98,41 +95,31 @@ def test_signing_required_serves_signed_clients_only(key_file: Path) -> None:
     assert vp.returncode == 0 and "Traceback" not in vp.stderr
 
 
-def test_mavproxy_with_signing_key_changes_mode_and_reads_parameters(tmp_path: Path, key_file: Path) -> None:
+def test_mavproxy_with_signing_key_changes_mode_and_sets_parameters(tmp_path: Path, key_file: Path) -> None:
     vid = 215
-    mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
     with vehicle_process(vid, "--signing-key-file", str(key_file), speedup=4.0) as vp:
-        console = _Console(
-            [sys.executable, mavproxy, f"--master={vp.tcp}", f"--state-basedir={tmp_path}",
-             f"--logfile={tmp_path / 'mav.tlog'}", "--default-modules=log,mode,param,cmdlong,misc,signing"],
-            tmp_path,
-        )  # fmt: skip
+        console = mavproxy(vp.tcp, tmp_path, "log,mode,param,cmdlong,misc,signing")
         try:
             console.expect(rf"online system {vid}")
             console.expect(r"Mode GUIDED")
             console.send("mode RTL")  # no key yet: the vehicle must not obey
-            _never(console, r"Mode RTL|DO_SET_MODE", 4.0)
+            never_prints(console, r"Mode RTL|DO_SET_MODE", 4.0)
             console.send(f"signing key {PASSPHRASE}")
             console.expect(r"Setup signing key")
+            console.expect(rf"Received {len(PARAM_SPECS)} parameters", 60.0)  # its list, fetched signed
             console.send("mode LOITER")
             console.expect(r"DO_SET_MODE: ACCEPTED")
             console.expect(r"Mode LOITER")
-            console.expect(rf"Received {len(PARAM_SPECS)} parameters", 60.0)  # its list, fetched signed
             console.send("param fetch WP_RADIUS")
             default = next(spec.default for spec in PARAM_SPECS if spec.name == "WP_RADIUS")
             console.expect(rf"WP_RADIUS = {float(default):.7f}")
+            # MAVProxy prints nothing on a set and sends it from its idle loop, maybe after a fetch
+            # typed later: fetch until the new value comes back
+            console.send(f"param set WP_RADIUS {default + 17:g}")
+            deadline = time.monotonic() + 15.0
+            while not console.printed(rf"WP_RADIUS = {float(default + 17):.7f}", 1.0):
+                assert time.monotonic() < deadline, f"WP_RADIUS never changed; saw: {console.seen[-10:]}"
+                console.send("param fetch WP_RADIUS")
         finally:
             console.close()
     assert vp.returncode == 0 and "Traceback" not in vp.stderr
-
-
-def _never(console: _Console, pattern: str, seconds: float) -> None:
-    """No line matching `pattern` for `seconds`."""
-    deadline = time.monotonic() + seconds
-    while (left := deadline - time.monotonic()) > 0:
-        try:
-            line = console.lines.get(timeout=left)
-        except queue.Empty:
-            return
-        console.seen.append(line)
-        assert not re.search(pattern, line), f"MAVProxy printed {line!r} without the key"
