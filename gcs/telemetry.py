@@ -84,8 +84,12 @@ class AircraftState:
 
 def telemetry_signing(key: bytes) -> LinkSigning:
     """The ground station's signing of one aircraft link: everything the vehicle sends must verify.
-    Its clock starts at the signing epoch; the link's shell advances it to the Unix time."""
-    return LinkSigning(key, SigningMode.REQUIRED, 0.0)
+    Its clock starts at the signing epoch; the link's shell advances it to the Unix time.
+
+    It signs on link id GCS_COMPONENT_ID, not 0: a vehicle keeps one timestamp per (system,
+    component, link id), and consoles such as QGroundControl are system 255, component 190 as
+    we are, signing on link 0; on one stream the two clocks would reject each other's frames."""
+    return LinkSigning(key, SigningMode.REQUIRED, 0.0, link_id=GCS_COMPONENT_ID)
 
 
 class AircraftTelemetry:

@@ -166,11 +166,20 @@ def compose(
     no_gcs_udp: Annotated[
         bool, typer.Option("--no-gcs-udp", help="vehicles push no MAVLink to the host's UDP 14550")
     ] = False,
+    mavlink_signing: Annotated[
+        bool,
+        typer.Option(
+            "--mavlink-signing",
+            help="every vehicle requires MAVLink signing (passphrase: SWARM_MAVLINK_KEY_FILE)",
+        ),
+    ] = False,
 ) -> None:
     """Write a docker-compose.yml for N aircraft (or a scenario): vehicles, companions, ground station."""
+    from swarm.compose import ComposeOptions
     from swarm.compose_cmd import write_compose
 
-    raise typer.Exit(write_compose(count, scenario, out, gcs_port, bus_port, gcs_udp=not no_gcs_udp))
+    options = ComposeOptions(gcs_port, bus_port, gcs_udp=not no_gcs_udp, mavlink_signing=mavlink_signing)
+    raise typer.Exit(write_compose(count, scenario, out, options))
 
 
 def main() -> None:

@@ -15,7 +15,8 @@ MAVLink to the host's UDP 14550 (QGroundControl's port, as `swarm up` does), and
 published on the host's 127.0.0.1 only. Run-time knobs are compose variables: SWARM_SPEEDUP,
 SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE, SWARM_GCS_TOKEN,
 SWARM_IMAGE, SWARM_PUBLISH_ADDR (the host address ports are published on), SWARM_GCS_UDP
-(where vehicles push MAVLink).
+(where vehicles push MAVLink), and with `--mavlink-signing` SWARM_MAVLINK_KEY_FILE (the MAVLink
+signing passphrase every vehicle requires and every companion and the ground station sign with).
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
 
 BUS_BROADCAST = "255.255.255.255"
 KEY_PATH = "/run/secrets/swarm_key"
+MAVLINK_KEY_PATH = "/run/secrets/mavlink_signing"
 SCENARIO_PATH = "/etc/swarm/scenario.yaml"
 DATA_DIR = "/data"
 SPEEDUP = "${SWARM_SPEEDUP:-1}"
@@ -45,6 +47,16 @@ class ComposeOptions:
     bus_port: int = 47474
     scenario_mount: str | None = None  # host path of the scenario file (relative to the compose file)
     gcs_udp: bool = True  # vehicles push MAVLink to SWARM_GCS_UDP
+    mavlink_signing: bool = False  # vehicles require MAVLink signing with SWARM_MAVLINK_KEY_FILE
+
+    def client_signing(self) -> list[str]:
+        """What a companion or the ground station adds to sign its MAVLink."""
+        return ["--mavlink-signing-key-file", MAVLINK_KEY_PATH] if self.mavlink_signing else []
+
+    def secrets(self) -> str:
+        """The `secrets:` line of a service that holds the swarm key (and the MAVLink key)."""
+        names = "swarm_key, mavlink_signing" if self.mavlink_signing else "swarm_key"
+        return f"    secrets: [{names}]"
 
 
 def _flow(items: list[str]) -> str:
@@ -71,16 +83,19 @@ def _published(*ports: str) -> str:
 def _vehicle(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
     tcp, udp = vehicle_ports(i)
     command = ["python", *vehicle_args(scenario, i), "--bind", "0.0.0.0", "--speedup", SPEEDUP]
-    push = []
+    extra = []
     if options.gcs_udp:
         command += ["--out", f"udp:{GCS_UDP}"]
-        push = [f"    extra_hosts: {_flow([f'{HOST_ALIAS}:host-gateway'])}"]
+        extra.append(f"    extra_hosts: {_flow([f'{HOST_ALIAS}:host-gateway'])}")
+    if options.mavlink_signing:
+        command += ["--signing-key-file", MAVLINK_KEY_PATH, "--signing", "required"]
+        extra.append("    secrets: [mavlink_signing]")
     return [
         f"  vehicle-{i}:",
         "    <<: *swarm",
         f"    command: {_flow(command)}",
         f"    ports: {_published(f'{tcp}:{tcp}', f'{udp}:{udp}/udp')}",
-        *push,
+        *extra,
         *_healthcheck(["vehicle", str(i)], 120),
     ]
 
@@ -89,12 +104,13 @@ def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]
     tcp, _ = vehicle_ports(i)
     command = ["python", *companion_args(scenario, i, options.bus_port)]
     command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
+    command += options.client_signing()
     bus = ["--bus-port", str(options.bus_port), "--broadcast", BUS_BROADCAST, "--key-file", KEY_PATH]
     return [
         f"  companion-{i}:",
         "    <<: *swarm",
         f"    command: {_flow(command)}",
-        "    secrets: [swarm_key]",
+        options.secrets(),
         "    depends_on:",
         f"      vehicle-{i}: {{condition: service_healthy}}",
         *_healthcheck(["companion", str(i), *bus], 60),
@@ -106,6 +122,7 @@ def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
     aircraft = ",".join(f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1))
     command = ["python", *gcs_args(scenario, aircraft, DATA_DIR, options.gcs_port, options.bus_port)]
     command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
+    command += options.client_signing()
     volumes = [f"gcs-data:{DATA_DIR}"]
     if options.scenario_mount is None:
         command += ["--autostart", "default"]
@@ -119,7 +136,7 @@ def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
         f"    ports: {_published(f'{options.gcs_port}:{options.gcs_port}')}",
         '    environment: {SWARM_GCS_TOKEN: "${SWARM_GCS_TOKEN:-}"}',
         f"    volumes: {_flow(volumes)}",
-        "    secrets: [swarm_key]",
+        options.secrets(),
         "    depends_on:",
     ]
     lines += [f"      companion-{i}: {{condition: service_healthy}}" for i in range(1, n + 1)]
@@ -156,6 +173,11 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
         "secrets:",
         "  swarm_key:",
         "    file: ${SWARM_KEY_FILE:-./.swarm/key}",
+        *(
+            ["  mavlink_signing:", "    file: ${SWARM_MAVLINK_KEY_FILE:-./.swarm/mavlink-signing.key}"]
+            if options.mavlink_signing
+            else []
+        ),
         "",
         "volumes:",
         "  gcs-data:",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import shlex
 import sys
@@ -11,40 +12,35 @@ from swarm.compose import ComposeOptions, compose_text, scenario_mount
 from swarm.up_plan import UpError, UpOptions, check_options, ports_in_use_plan, resolve_scenario
 
 
-def generated_by(
-    count: int | None, scenario: Path | None, out: str, gcs_port: int, bus_port: int, gcs_udp: bool
-) -> str:
+def generated_by(count: int | None, scenario: Path | None, out: str, options: ComposeOptions) -> str:
     """The command line that writes this file again (defaults left out)."""
     args = ["swarm", "compose"]
     if scenario is not None:
         args += ["--scenario", str(scenario)]
     if count is not None:
         args += ["-n", str(count)]
-    if gcs_port != 8000:
-        args += ["--gcs-port", str(gcs_port)]
-    if bus_port != 47474:
-        args += ["--bus-port", str(bus_port)]
-    if not gcs_udp:
+    if options.gcs_port != 8000:
+        args += ["--gcs-port", str(options.gcs_port)]
+    if options.bus_port != 47474:
+        args += ["--bus-port", str(options.bus_port)]
+    if not options.gcs_udp:
         args.append("--no-gcs-udp")
+    if options.mavlink_signing:
+        args.append("--mavlink-signing")
     if out != "docker-compose.yml":
         args += ["-o", out]
     return shlex.join(args)
 
 
-def write_compose(
-    count: int | None,
-    scenario_path: Path | None,
-    out: str,
-    gcs_port: int,
-    bus_port: int,
-    gcs_udp: bool = True,
-) -> int:
+def write_compose(count: int | None, scenario_path: Path | None, out: str, options: ComposeOptions) -> int:
     """Exit code: 0 written, 2 bad options (one line on stderr)."""
-    options = UpOptions(count=count, scenario_path=scenario_path, gcs_port=gcs_port, bus_port=bus_port)
+    up = UpOptions(
+        count=count, scenario_path=scenario_path, gcs_port=options.gcs_port, bus_port=options.bus_port
+    )
     try:
-        check_options(options)
-        scenario = resolve_scenario(options)
-        ports_in_use_plan(scenario, options)  # clashes between the swarm's own ports
+        check_options(up)
+        scenario = resolve_scenario(up)
+        ports_in_use_plan(scenario, up)  # clashes between the swarm's own ports
     except UpError as exc:
         print(f"swarm compose: error: {exc}", file=sys.stderr)
         return 2
@@ -52,8 +48,8 @@ def write_compose(
     mount = None if scenario_path is None else scenario_mount(scenario_path, target)
     text = compose_text(
         scenario,
-        ComposeOptions(gcs_port=gcs_port, bus_port=bus_port, scenario_mount=mount, gcs_udp=gcs_udp),
-        generated_by(count, scenario_path, out, gcs_port, bus_port, gcs_udp),
+        dataclasses.replace(options, scenario_mount=mount),
+        generated_by(count, scenario_path, out, options),
     )
     if target is None:
         sys.stdout.write(text)

@@ -297,11 +297,16 @@ def vehicle_process(
 
 
 class UdpConsole:
-    """The receiving and answering side of one UDP link, as QGroundControl runs it."""
+    """The receiving and answering side of one UDP link, as QGroundControl runs it; with `key`,
+    what it sends is signed (pymavlink's own signing, on link 0, its clock on Unix time)."""
 
-    def __init__(self, sock: socket.socket) -> None:
+    def __init__(self, sock: socket.socket, system_id: int = 255, key: bytes | None = None) -> None:
         self.sock = sock
-        self.mav = M.MAVLink(None, 255, 190)
+        self.mav = M.MAVLink(None, system_id, 190)
+        if key is not None:
+            self.mav.signing.secret_key = key
+            self.mav.signing.sign_outgoing = True
+            self.mav.signing.timestamp = int((time.time() - 1_420_070_400) * 100_000)
         self.parser = M.MAVLink(None)
         self.peers: dict[int, tuple[str, int]] = {}  # system id -> address its frames come from
 

@@ -123,10 +123,30 @@ def test_no_gcs_udp_leaves_the_push_out(tmp_path: Path) -> None:
     assert "--out" not in vehicle["command"] and "extra_hosts" not in vehicle
 
 
+def test_mavlink_signing_is_required_by_every_vehicle_and_used_by_every_client(tmp_path: Path) -> None:
+    out = tmp_path / "compose.yml"
+    done = swarm_compose("-n", "2", "--mavlink-signing", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    data = yaml.safe_load(out.read_text())
+    svc, key = data["services"], "/run/secrets/mavlink_signing"
+    for i in (1, 2):
+        vehicle, companion = svc[f"vehicle-{i}"]["command"], svc[f"companion-{i}"]["command"]
+        assert arg(vehicle, "--signing-key-file") == key and arg(vehicle, "--signing") == "required"
+        assert arg(companion, "--mavlink-signing-key-file") == key
+        assert svc[f"vehicle-{i}"]["secrets"] == ["mavlink_signing"]
+        assert svc[f"companion-{i}"]["secrets"] == ["swarm_key", "mavlink_signing"]
+    assert arg(svc["gcs"]["command"], "--mavlink-signing-key-file") == key
+    assert svc["gcs"]["secrets"] == ["swarm_key", "mavlink_signing"]
+    passphrase = data["secrets"]["mavlink_signing"]["file"]
+    assert passphrase == "${SWARM_MAVLINK_KEY_FILE:-./.swarm/mavlink-signing.key}"
+    unsigned = services(compose_text(default_scenario(2), ComposeOptions(), "swarm compose"))
+    assert not any("signing" in " ".join(s["command"]) for s in unsigned.values())
+
+
 def test_writing_replaces_the_file_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "docker-compose.yml"
     out.write_text("old\n")
-    assert write_compose(2, None, str(out), 8000, 47474) == 0
+    assert write_compose(2, None, str(out), ComposeOptions()) == 0
     assert "5 services" in capsys.readouterr().out
     assert sorted(services(out.read_text())) == [
         "companion-1",

@@ -2,12 +2,14 @@
 
 The image is built from the repository's Dockerfile on a debootstrapped Debian base with
 wheels built on the host (tests/docker_engine.py says why), the compose file is `swarm compose
--n 4` (the same generator as the committed 12-aircraft file), and the swarm runs at 10x on
+-n 4 --mavlink-signing` (the generator of the committed 12-aircraft file), and the swarm runs at 10x on
 its own compose network: every container must turn healthy, the ground station must start
 the assembly by itself, a formation switch posted over REST must complete with the V held
 (positions read over each vehicle's MAVLink TCP port published on the host, with pymavlink),
 and `GET /api/aircraft` must agree with MAVLink. A console listening on the host's UDP 14550,
-as QGroundControl does, must hear every aircraft and get an answer from the one it addresses.
+as QGroundControl does, must hear every aircraft and, as every vehicle requires MAVLink signing
+(companions and the ground station sign), get an answer only when signed, from the aircraft it
+addresses.
 Afterwards the project is taken down, the images removed and our dockerd stopped; nothing of
 it may be left.
 """
@@ -38,6 +40,7 @@ from mavlink_support import UdpConsole, answers
 from pymavlink import mavutil
 
 from swarm.up_plan import vehicle_ports
+from vehicle.mavlink.signing import key_from_passphrase
 
 pytestmark = pytest.mark.docker
 TOKEN = "compose-test-token"
@@ -47,6 +50,7 @@ BASE_TAG = "fixedwing-swarm-test-base:bookworm"
 IMAGE_TAG = "fixedwing-swarm:compose-test"
 GCS_URL = "http://127.0.0.1:8000"
 N = 4
+MAVLINK_PASSPHRASE = "compose-test-mavlink-passphrase"
 
 
 def _need_tools() -> None:
@@ -107,12 +111,17 @@ def compose(
     key = tmp_path / "swarm.key"
     key.write_text("compose-test-swarm-key-0123456789\n")
     key.chmod(0o644)  # the containers' user (uid 10001) reads the bind-mounted secret
-    made = engine.run([sys.executable, "-m", "swarm", "compose", "-n", str(N), "-o", str(compose_file)])
+    passphrase = tmp_path / "mavlink-signing.key"
+    passphrase.write_text(MAVLINK_PASSPHRASE + "\n")
+    passphrase.chmod(0o644)
+    compose_args = ["-n", str(N), "--mavlink-signing", "-o", str(compose_file)]
+    made = engine.run([sys.executable, "-m", "swarm", "compose", *compose_args])
     assert f"{2 * N + 1} services" in made
     env = {
         "SWARM_IMAGE": image,
         "SWARM_SPEEDUP": str(SPEEDUP),  # SWARM_EPOCH left at the file's default, 0, as a user would
         "SWARM_KEY_FILE": str(key),
+        "SWARM_MAVLINK_KEY_FILE": str(passphrase),
         "SWARM_GCS_TOKEN": TOKEN,
     }
     base = ["docker-compose", "-p", PROJECT, "-f", str(compose_file), "--project-directory", str(REPO)]
@@ -206,16 +215,21 @@ def fly(ctx: dict[str, Any]) -> None:
 
 
 def console_on_the_host(sock: socket.socket) -> None:
-    """Every aircraft pushes to the host's UDP 14550; an answer over that link reaches aircraft 3 only."""
-    console = UdpConsole(sock)
+    """Every aircraft pushes to the host's UDP 14550; over that link, a request without the
+    signing key gets nothing, a signed one an answer from the aircraft it addresses only."""
+    unsigned = UdpConsole(sock, system_id=254)
     heard: set[int] = set()
     deadline = time.monotonic() + 30.0
     while heard != set(range(1, N + 1)):
         assert time.monotonic() < deadline, f"heartbeats on the host's udp 14550 only from {sorted(heard)}"
-        heard |= answers(console.receive(1.0), "HEARTBEAT")
+        heard |= answers(unsigned.receive(1.0), "HEARTBEAT")
     request = mavutil.mavlink.MAVLink_command_long_message(
         3, 1, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
         mavutil.mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0,
     )  # fmt: skip
-    console.send(request)
-    assert answers(console.receive(3.0), "AUTOPILOT_VERSION") == {3}
+    unsigned.send(request)
+    assert answers(unsigned.receive(3.0), "AUTOPILOT_VERSION") == set(), "served without the key"
+    signed = UdpConsole(sock, system_id=254, key=key_from_passphrase(MAVLINK_PASSPHRASE))
+    signed.peers = unsigned.peers
+    signed.send(request)
+    assert answers(signed.receive(3.0), "AUTOPILOT_VERSION") == {3}
