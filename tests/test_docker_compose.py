@@ -38,6 +38,7 @@ from docker_engine import (
 )
 from mavlink_support import UdpConsole, answers
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from swarm.up_plan import vehicle_ports
 from vehicle.mavlink.signing import key_from_passphrase
@@ -223,10 +224,9 @@ def console_on_the_host(sock: socket.socket) -> None:
     while heard != set(range(1, N + 1)):
         assert time.monotonic() < deadline, f"heartbeats on the host's udp 14550 only from {sorted(heard)}"
         heard |= answers(unsigned.receive(1.0), "HEARTBEAT")
-    request = mavutil.mavlink.MAVLink_command_long_message(
-        3, 1, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, 0,
-        mavutil.mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0,
-    )  # fmt: skip
+    request = mavlink2.MAVLink_command_long_message(  # the MAVLink 2 dialect: v1 frames cannot be signed
+        3, 1, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+    )
     unsigned.send(request)
     assert answers(unsigned.receive(3.0), "AUTOPILOT_VERSION") == set(), "served without the key"
     signed = UdpConsole(sock, system_id=254, key=key_from_passphrase(MAVLINK_PASSPHRASE))
