@@ -119,6 +119,7 @@ class Director:
         self.liveness = Liveness(GCS_ID, self.timing.schedule.peer_timeout_s)  # as the companions see it
         self.last_end_s = -math.inf
         self._changed: list[int] = []
+        self._bus_heard_s: float | None = None  # when the first beacon of anyone was heard
 
     # ------------------------------------------------------------------ inputs
     def submit(
@@ -173,12 +174,17 @@ class Director:
 
     def on_beacon(self, beacon: Beacon, now_s: float) -> None:
         """A beacon heard (with the peers its sender heard): who is alive, as the companions judge it."""
+        if self._bus_heard_s is None:
+            self._bus_heard_s = now_s
         self.liveness.on_beacon(beacon, now_s)
 
     def lost(self, now_s: float) -> set[int]:
-        """Members heard once and silent since, for everyone (they are not waited for)."""
+        """Members silent for everyone for a peer timeout (they are not waited for): since last
+        heard, or, for one never heard, since the bus was first heard at all (an aircraft lost
+        before its first beacon would otherwise be waited for until the deadline)."""
         alive = self.liveness.alive_s
-        return {i for i in self.members if i in alive and now_s - alive[i] > self.liveness.timeout_s}
+        since = math.inf if self._bus_heard_s is None else self._bus_heard_s
+        return {i for i in self.members if now_s - alive.get(i, since) > self.liveness.timeout_s}
 
     def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
         """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""

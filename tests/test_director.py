@@ -235,6 +235,23 @@ def test_a_member_lost_on_the_way_is_not_waited_for() -> None:
     assert d.lost(6.0) == set()
 
 
+def test_a_member_never_heard_is_lost_a_peer_timeout_after_the_bus_was_first_heard() -> None:
+    """An aircraft lost before its first beacon: the others are heard, it never is; the
+    command must not wait for it until its deadline."""
+    d = Director([1, 2, 3], TIMING)
+    d.submit(1, V, 0.0)
+    d.step(0.0)
+    for at in (0.5, 3.0):
+        d.on_beacon(beacon(1), at)
+        d.on_beacon(beacon(2), at)
+    report(d, [1, 2], 1, "done", 3.0)
+    d.step(4.4)
+    assert d.commands[1].state == "executing" and d.lost(4.4) == set()
+    d.step(4.6)  # the peer timeout after the first beacon of anyone
+    assert d.commands[1].state == "done" and d.lost(4.6) == {3}
+    assert Director([1]).lost(100.0) == set()  # a director that hears no bus judges nobody lost
+
+
 def test_a_member_heard_again_is_waited_for_again() -> None:
     """A member the radio hid for a while (not lost) still has to finish: losing it from the
     expected set for good would let the command end without it, or never."""
