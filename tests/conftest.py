@@ -57,35 +57,43 @@ def stop_process(proc: subprocess.Popen[Any], timeout_s: float = 30.0) -> None:
         proc.wait()
 
 
-def positions_over_mavlink(ids: tuple[int, ...], frame: LocalFrame) -> np.ndarray:
+def positions_over_mavlink(ids: tuple[int, ...], frame: LocalFrame, window_s: float = 1.0) -> np.ndarray:
     """Positions at one instant, read over each aircraft's own MAVLink TCP port by independent
-    pymavlink clients polled together; each fix is carried to the latest fix's wall time with
-    its own velocity (at 10x a tenth of a wall second is 30 m of flight)."""
+    pymavlink clients polled together for `window_s`; each fix is carried with its own velocity
+    to the newest fix's instant (at 10x a tenth of a wall second is 30 m of flight).
+
+    When a fix was sent is not when it was read: a loaded machine can leave frames in a socket
+    for a second. So each aircraft's simulated clock (time_boot_ms) is tied to the wall clock by
+    its promptest frame in the window (the least read-minus-sent delay), and every fix is dated
+    by that tie rather than by when it was read."""
     conns = [mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_port(i)}", source_system=254) for i in ids]
+    seen: dict[int, list[tuple[float, float, float, float, float, float]]] = {i: [] for i in ids}
     try:
         for conn in conns:  # discard whatever was queued before now
             while conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False) is not None:
                 pass
-        fixes: dict[int, tuple[float, float, float, float, float]] = {}
         deadline = time.monotonic() + 10.0
-        while len(fixes) < len(ids) and time.monotonic() < deadline:
+        window_end = time.monotonic() + window_s
+        while time.monotonic() < deadline and (time.monotonic() < window_end or not all(seen.values())):
             for i, conn in zip(ids, conns, strict=True):
-                msg = conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)
-                if msg is not None and i not in fixes:
+                while (msg := conn.recv_match(type="GLOBAL_POSITION_INT", blocking=False)) is not None:
                     x, y = frame.to_local(msg.lat * 1e-7, msg.lon * 1e-7)
-                    fixes[i] = (time.time(), x, y, msg.vy * 0.01, msg.vx * 0.01)
+                    sim_wall_s = msg.time_boot_ms * 1e-3 / SPEEDUP
+                    seen[i].append((time.monotonic(), sim_wall_s, x, y, msg.vy * 0.01, msg.vx * 0.01))
             time.sleep(0.002)
-        assert len(fixes) == len(ids), f"no position from {set(ids) - set(fixes)}"
+        missing = {i for i, fixes in seen.items() if not fixes}
+        assert not missing, f"no position from {missing}"
     finally:
         for conn in conns:
             conn.close()
-    t_common = max(f[0] for f in fixes.values())
-    return np.array(
-        [
-            [x + ve * (t_common - t) * SPEEDUP, y + vn * (t_common - t) * SPEEDUP]
-            for t, x, y, ve, vn in fixes.values()
-        ]
-    )
+    dated = []
+    for fixes in seen.values():
+        offset = min(read - sim for read, sim, *_ in fixes)  # the promptest frame's delay
+        _, sim, x, y, ve, vn = fixes[-1]
+        dated.append((sim + offset, x, y, ve, vn))
+    t_common = max(d[0] for d in dated)
+    ahead = [(t_common - t) * SPEEDUP for t, *_ in dated]
+    return np.array([[x + ve * a, y + vn * a] for a, (_, x, y, ve, vn) in zip(ahead, dated, strict=True)])
 
 
 def check_formation(client: httpx.Client, ids: list[int], shape: str) -> None:
