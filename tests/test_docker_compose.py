@@ -36,12 +36,13 @@ from docker_engine import (
     private_engine,
     served,
 )
-from mavlink_support import UdpConsole, answers
+from mavlink_support import UdpConsole, answers, mavproxy
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from swarm.up_plan import vehicle_ports
 from vehicle.mavlink.signing import key_from_passphrase
+from vehicle.params import PARAM_SPECS
 
 pytestmark = pytest.mark.docker
 TOKEN = "compose-test-token"
@@ -50,7 +51,8 @@ PROJECT = "fwswarmtest"
 BASE_TAG = "fixedwing-swarm-test-base:bookworm"
 IMAGE_TAG = "fixedwing-swarm:compose-test"
 GCS_URL = "http://127.0.0.1:8000"
-N = 4
+N = int(os.environ.get("SWARM_COMPOSE_TEST_AIRCRAFT", "4"))  # 12: the default swarm (docs/docker.md)
+SLOWER = max(1.0, N / 4)  # waits grow with the swarm on the same two cores
 MAVLINK_PASSPHRASE = "compose-test-mavlink-passphrase"
 
 
@@ -127,7 +129,7 @@ def compose(
     }
     base = ["docker-compose", "-p", PROJECT, "-f", str(compose_file), "--project-directory", str(REPO)]
     run_env = Engine(engine.root, {**engine.env, **env})
-    ctx = {"engine": run_env, "compose": base, "qgc": qgc_socket}
+    ctx = {"engine": run_env, "compose": base, "qgc": qgc_socket, "tmp": tmp_path, "t0": time.monotonic()}
     try:
         run_env.run([*base, "up", "-d", "--no-build"], timeout_s=600)
         yield ctx
@@ -174,12 +176,20 @@ def test_compose_swarm_switches_formation_over_rest_and_mavlink(compose: dict[st
 
 
 def fly(ctx: dict[str, Any]) -> None:
-    statuses = wait_for(lambda: (h := health(ctx)) and all(s == "healthy" for s in h.values()) and h, 240,
-                        "every container healthy")  # fmt: skip
+    timings: dict[str, float] = {}
+
+    def mark(what: str) -> None:
+        timings[what] = round(time.monotonic() - ctx["t0"], 1)
+
+    statuses = wait_for(lambda: (h := health(ctx)) and all(s == "healthy" for s in h.values()) and h,
+                        240 * SLOWER, "every container healthy")  # fmt: skip
     assert len(statuses) == 2 * N + 1, statuses
+    mark("healthy")
     console_on_the_host(ctx["qgc"])
+    mark("console")
     with httpx.Client(base_url=GCS_URL, headers=AUTH, timeout=10) as client:
-        assembly = wait_for(lambda: command(client, "assemble"), 240, "the startup assembly")
+        assembly = wait_for(lambda: command(client, "assemble"), 240 * SLOWER, "the startup assembly")
+        mark("assembled")
         scenarios = client.get("/api/scenarios").json()  # nobody posted one: the gcs autostarted it
         assert [s["name"] for s in scenarios] == [f"swarm-up-default-{N}"], scenarios
         assert assembly["scenario_id"] == scenarios[0]["id"], assembly
@@ -193,7 +203,8 @@ def fly(ctx: dict[str, Any]) -> None:
             assert record["status"] != "failed", record
             return record if record["status"] == "done" else None
 
-        record = wait_for(switched, 180, "the formation switch")
+        record = wait_for(switched, 180 * SLOWER, "the formation switch")
+        mark("switched")
         assert record["comm_rounds"] >= 1 and record["metrics"]["reporting_aircraft"] == N, record
         check_formation(client, list(range(1, N + 1)), "v")  # pymavlink TCP to every host port
 
@@ -213,6 +224,20 @@ def fly(ctx: dict[str, Any]) -> None:
         # both within a wall second or so of each other: at 10x and 30 m/s, under 600 m apart
         assert abs(api["x_m"] - x) < 600 and abs(api["y_m"] - y) < 600, (api, x, y)
         assert abs(api["alt_m"] - position.relative_alt / 1000) < 5
+    mavproxy_on_the_host(ctx["tmp"])
+    mark("mavproxy")
+    print(f"compose timings, {N} aircraft, wall s from up: {timings}")
+
+
+def mavproxy_on_the_host(state_dir: Path) -> None:
+    """MAVProxy from the host, given the passphrase, loads aircraft 2's parameters."""
+    console = mavproxy(f"tcp:127.0.0.1:{vehicle_ports(2)[0]}", state_dir, "log,param,signing,misc")
+    try:
+        console.expect(r"online system 2", 60.0)
+        console.send(f"signing key {MAVLINK_PASSPHRASE}")
+        console.expect(rf"Received {len(PARAM_SPECS)} parameters", 60.0)
+    finally:
+        console.close()
 
 
 def console_on_the_host(sock: socket.socket) -> None:
