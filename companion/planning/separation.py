@@ -4,7 +4,9 @@ Each UAV flies its route at speed V starting at its own start time (a launch del
 the UAV is not airborne and is left out) and after arrival continues straight on the formation
 heading. The minimum horizontal distance over all pairs and sampled times is the reported
 separation; every pair closer than the safety distance is a conflict, with the time window it
-is that close in.
+is that close in. Only the pairs a spatial index per time slice says can come that close, or
+as close as the least distance, are compared sample by sample (`near_pairs`): the same figures
+as over all pairs, in time about linear in the swarm's size.
 
 Conflicting pairs are put on altitude layers (`altitude_layers`) so that they are vertically
 apart over the whole window, given where each aircraft starts and how fast it really changes
@@ -20,6 +22,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from companion.planning.geometry import FlownPath
+from companion.planning.near_pairs import candidate_pairs
 from companion.planning.types import FloatArray, Route
 
 LAYER_STEP_M = 45.0  # between layers: 0, +45, -45, +90, ... (one step is more than VERTICAL_MIN_M)
@@ -80,19 +83,21 @@ def route_separation(
     end = float(np.max(start + np.array([r.length_m for r in routes]) / speed_mps)) + tail_s
     times = np.arange(float(start.min()), end + step_s, step_s)
     p = positions_over_time(routes, turn_radius_m, speed_mps, times, start)
-    best, pair, when = np.inf, (0, 1), 0.0
+    # only the pairs that can come that close (a spatial index per time slice), then exactly
+    cand = candidate_pairs(p, safe_distance_m, speed_mps * step_s)
+    a, b = cand[:, 0], cand[:, 1]
+    d = np.hypot(p[b, :, 0] - p[a, :, 0], p[b, :, 1] - p[a, :, 1])
+    d = np.where(np.isnan(d), np.inf, d)  # (pairs x T)
+    per_pair = d.min(axis=1)
     windows: dict[Pair, Window] = {}
-    for i in range(n - 1):
-        d = np.hypot(p[i + 1 :, :, 0] - p[i, :, 0], p[i + 1 :, :, 1] - p[i, :, 1])
-        d = np.where(np.isnan(d), np.inf, d)  # ((n - i - 1) x T)
-        per_pair = d.min(axis=1)
-        for near in np.flatnonzero(per_pair < safe_distance_m):
-            close = np.flatnonzero(d[near] < safe_distance_m)
-            windows[(i, i + 1 + int(near))] = (float(times[close[0]]), float(times[close[-1]]))
-        q = int(np.argmin(per_pair))
-        if per_pair[q] < best:
-            best, pair, when = float(per_pair[q]), (i, i + 1 + q), float(times[int(np.argmin(d[q]))])
-    return Separation(best, pair, when, list(windows), windows)
+    for c in np.flatnonzero(per_pair < safe_distance_m):
+        close = np.flatnonzero(d[c] < safe_distance_m)
+        windows[(int(a[c]), int(b[c]))] = (float(times[close[0]]), float(times[close[-1]]))
+    if len(cand) == 0 or not np.isfinite(per_pair.min()):  # never two airborne at once
+        return Separation(np.inf, (0, 1), 0.0)
+    q = int(np.argmin(per_pair))  # the first of equals: the lowest pair, as over all pairs
+    pair, when = (int(a[q]), int(b[q])), float(times[int(np.argmin(d[q]))])
+    return Separation(float(per_pair[q]), pair, when, list(windows), windows)
 
 
 def layer_offset_m(layer: int) -> float:

@@ -1,0 +1,63 @@
+"""Which pairs of sampled tracks can come near each other, without comparing every pair at every sample.
+
+Comparing all n (n - 1) / 2 pairs at all T samples grows with n^2 T: 250 aircraft over a
+12 km switch are 31 000 pairs at 1 400 samples. Aircraft fly at a bounded speed, so a pair far
+apart at one sample stays apart for a while: a KD-tree of the positions every k-th sample (a
+slice), queried with the distance wanted plus what two aircraft can close in half a slice,
+finds every pair that can be that close at any sample. The caller computes the exact
+distances of those pairs only, so its figures are the same as over all pairs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from companion.planning.types import FloatArray
+
+IntArray = NDArray[np.int_]
+
+# How far two aircraft may close on each other between a slice and a sample next to it: slices
+# are as far apart as that allows. Larger: fewer trees, more candidate pairs to check exactly.
+SLICE_CLOSING_M = 120.0
+_TOL_M = 1e-6  # the tree's distances and the caller's may differ by rounding
+
+
+def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntArray:
+    """Index pairs (i < j, sorted) that include every pair closer than `within_m` at some sample
+    and every pair as close as the least distance over all samples (the swarm's separation).
+
+    `tracks` is (n x T x 2), NaN before an aircraft is airborne (then airborne to the end);
+    `step_m` bounds how far one aircraft moves from one sample to the next (speed * step).
+    """
+    n, count = tracks.shape[:2]
+    live = ~np.isnan(tracks[:, :, 0])
+    first = np.where(live.any(axis=1), live.argmax(axis=1), count)
+    k = max(1, int(SLICE_CLOSING_M // max(step_m, 1e-9)))
+    half = k // 2  # every sample is at most this many samples from a slice
+    slices = np.unique(np.append(np.arange(0, count, k), count - 1))
+    least = min((_least_m(tracks[live[:, t], t]) for t in slices), default=np.inf)
+    if not np.isfinite(least):  # no slice has two aircraft airborne: keep every pair
+        i, j = np.triu_indices(n, 1)
+        return np.stack([i, j], axis=1)
+    radius = max(within_m, least) + 2.0 * half * step_m + _TOL_M
+    found = [np.empty((0, 2), dtype=np.int_)]
+    for t in slices:
+        # airborne now, or soon enough to be near someone by a sample this slice stands for
+        # (held where it takes off: it moves no further than flying would take it)
+        members = np.flatnonzero(first <= t + half)
+        if len(members) < 2:
+            continue
+        at = np.maximum(first[members], t)
+        pairs = cKDTree(tracks[members, at]).query_pairs(radius, output_type="ndarray")
+        found.append(members[pairs])
+    return np.unique(np.concatenate(found), axis=0)
+
+
+def _least_m(points: FloatArray) -> float:
+    """The least distance between any two of the points (inf for fewer than two)."""
+    if len(points) < 2:
+        return float("inf")
+    d, _ = cKDTree(points).query(points, k=2)
+    return float(d[:, 1].min())
