@@ -27,6 +27,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.net.commands import Formation, Order
 from companion.planning.formations import FormationSpec
@@ -207,18 +208,19 @@ def flood_rounds(n: int, losses: list[float], rng: random.Random, max_rounds: in
     """How many rounds n members need until every one is final, when each round every member sends
     every round-0 pose it holds and a frame of round k is lost with `losses[k]` (the last value
     for later rounds): a member is final once it holds every pose or hears from one that does.
-    A model of the protocol for the preview (`swarm plan`); the flight counts its own rounds."""
-    held = [{i} for i in range(n)]
-    final = [n == 1] * n
+    A model of the protocol for the preview (`swarm plan`); the flight counts its own rounds.
+    One draw of `rng` per frame, receiver by receiver, each in sender order (as sent)."""
+    held = np.eye(n, dtype=bool)  # held[i, j]: member i holds member j's round-0 pose
+    final = np.full(n, n == 1)
+    others = ~np.eye(n, dtype=bool)
     for k in range(max_rounds + 1):
         p = losses[min(k, len(losses) - 1)] if losses else 0.0
-        sent = [(set(h), len(h) == n) for h in held]
-        for i in range(n):
-            for j in range(n):
-                if i != j and rng.random() >= p:
-                    held[i] |= sent[j][0]
-                    final[i] = final[i] or sent[j][1]
-            final[i] = final[i] or len(held[i]) == n
-        if all(final):
+        draws = np.zeros((n, n))
+        draws[others] = [rng.random() for _ in range(n * (n - 1))]  # row by row: receiver, sender
+        heard: NDArray[np.bool_] = others & (draws >= p)
+        complete = np.asarray(held.all(axis=1))  # what each sent, complete or not, before
+        held = held | (heard.astype(np.int64) @ held.astype(np.int64) > 0)
+        final = final | (heard & complete[None, :]).any(axis=1) | held.all(axis=1)
+        if final.all():
             return k + 1
     return max_rounds + 1

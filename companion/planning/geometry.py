@@ -23,6 +23,8 @@ _FLY_TOL_M = 1e-3  # a leg may miss its corners' tangents by this much (rounded 
 def unit(heading_deg: float | FloatArray) -> FloatArray:
     """Unit vector(s) along compass heading(s): (sin h, cos h)."""
     h = np.radians(np.asarray(heading_deg, dtype=float))
+    if h.ndim == 0:  # one heading (most calls): np.stack costs 20 times the arithmetic
+        return np.array([np.sin(h), np.cos(h)])
     return np.stack([np.sin(h), np.cos(h)], axis=-1)
 
 
@@ -48,6 +50,10 @@ def _legs(waypoints: FloatArray) -> tuple[FloatArray, FloatArray]:
 def signed_turns_deg(waypoints: FloatArray) -> FloatArray:
     """Signed turn angle at each interior waypoint, degrees; positive = right (clockwise) turn."""
     vec, _ = _legs(waypoints)
+    return _signed_turns(vec)
+
+
+def _signed_turns(vec: FloatArray) -> FloatArray:
     a, b = vec[:-1], vec[1:]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]  # > 0: counter-clockwise (left)
     dot = np.einsum("ij,ij->i", a, b)
@@ -68,8 +74,11 @@ def _corner_tangents(turns_deg: FloatArray, turn_radius_m: float) -> FloatArray:
 
 def check_flyable(waypoints: FloatArray, turn_radius_m: float) -> None:
     """Raise ValueError naming the first leg too short for the tangent arcs of its corners."""
-    _, length = _legs(waypoints)
-    t = _corner_tangents(signed_turns_deg(waypoints), turn_radius_m)
+    vec, length = _legs(waypoints)
+    _check_tangents(length, _corner_tangents(_signed_turns(vec), turn_radius_m), turn_radius_m)
+
+
+def _check_tangents(length: FloatArray, t: FloatArray, turn_radius_m: float) -> None:
     need = np.zeros_like(length)
     need[:-1] += t
     need[1:] += t
@@ -97,48 +106,41 @@ class FlownPath:
     """The flown path as straight pieces and arcs, evaluable at any arc length (vectorised)."""
 
     def __init__(self, waypoints: FloatArray, turn_radius_m: float) -> None:
-        check_flyable(waypoints, turn_radius_m)
         w = np.asarray(waypoints, dtype=float)
         vec, length = _legs(w)
-        u = vec / length[:, None]
-        turns = signed_turns_deg(w)
+        turns = _signed_turns(vec)
         t = _corner_tangents(turns, turn_radius_m)
+        _check_tangents(length, t, turn_radius_m)
+        u = vec / length[:, None]
         t_in = np.concatenate([[0.0], t])  # tangent cut at the start of each leg
         t_out = np.concatenate([t, [0.0]])  # tangent cut at the end of each leg
-        kinds: list[int] = []
-        p0: list[FloatArray] = []
-        d: list[FloatArray] = []
-        centre: list[FloatArray] = []
-        sign: list[float] = []
-        lengths: list[float] = []
-        for j in range(len(length)):
-            a = w[j] + t_in[j] * u[j]
-            seg = length[j] - t_in[j] - t_out[j]
-            kinds.append(0)
-            p0.append(a)
-            d.append(u[j])
-            centre.append(np.zeros(2))
-            sign.append(0.0)
-            lengths.append(max(seg, 0.0))
-            if j < len(t):
-                beta = math.radians(abs(turns[j]))
-                left = turns[j] < 0
-                normal = np.array([-u[j][1], u[j][0]]) if left else np.array([u[j][1], -u[j][0]])
-                b = w[j + 1] - t[j] * u[j]
-                kinds.append(1)
-                p0.append(b)
-                d.append(np.zeros(2))
-                centre.append(b + turn_radius_m * normal)
-                sign.append(1.0 if left else -1.0)
-                lengths.append(turn_radius_m * beta)
+        # pieces in flying order: leg 0, arc 0, leg 1, ..., the last leg (legs even, arcs odd)
+        legs, arcs = slice(0, None, 2), slice(1, None, 2)
+        count = 2 * len(length) - 1
+        kind, sign, lengths = np.zeros(count, dtype=int), np.zeros(count), np.zeros(count)
+        p0, d, centre = np.zeros((count, 2)), np.zeros((count, 2)), np.zeros((count, 2))
+        p0[legs] = w[:-1] + t_in[:, None] * u
+        d[legs] = u
+        lengths[legs] = np.maximum(length - t_in - t_out, 0.0)
+        left = turns < 0
+        ua = u[:-1]
+        normal = np.where(
+            left[:, None], np.stack([-ua[:, 1], ua[:, 0]], 1), np.stack([ua[:, 1], -ua[:, 0]], 1)
+        )
+        b = w[1:-1] - t[:, None] * ua
+        kind[arcs] = 1
+        p0[arcs] = b
+        centre[arcs] = b + turn_radius_m * normal
+        sign[arcs] = np.where(left, 1.0, -1.0)
+        lengths[arcs] = [turn_radius_m * math.radians(abs(x)) for x in turns.tolist()]
         self.radius_m = float(turn_radius_m)
-        self._kind = np.array(kinds)
-        self._len = np.array(lengths)
+        self._kind = kind
+        self._len = lengths
         self._start = np.concatenate([[0.0], np.cumsum(self._len)[:-1]])
-        self._p0 = np.array(p0)
-        self._d = np.array(d)
-        self._c = np.array(centre)
-        self._sign = np.array(sign)
+        self._p0 = p0
+        self._d = d
+        self._c = centre
+        self._sign = sign
         self.length_m = float(self._len.sum())
         self.end_xy = w[-1].copy()
         self.end_dir = u[-1].copy()

@@ -37,27 +37,28 @@ def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntAr
     k = max(1, int(SLICE_CLOSING_M // max(step_m, 1e-9)))
     half = k // 2  # every sample is at most this many samples from a slice
     slices = np.unique(np.append(np.arange(0, count, k), count - 1))
-    least = min((_least_m(tracks[live[:, t], t]) for t in slices), default=np.inf)
+    # airborne at the slice, or soon enough to be near someone by a sample the slice stands for
+    # (held where it takes off: it moves no further than flying would take it)
+    trees, least = [], np.inf
+    for t in slices:
+        members = np.flatnonzero(first <= t + half)
+        if len(members) < 2:
+            continue
+        tree = cKDTree(tracks[members, np.maximum(first[members], t)])
+        trees.append((members, tree))
+        airborne = first[members] <= t
+        if airborne.all():
+            least = min(least, float(tree.query(tree.data, k=2)[0][:, 1].min()))
+        elif airborne.sum() >= 2:
+            points = tracks[members[airborne], t]
+            least = min(least, float(cKDTree(points).query(points, k=2)[0][:, 1].min()))
     if not np.isfinite(least):  # no slice has two aircraft airborne: keep every pair
         i, j = np.triu_indices(n, 1)
         return np.stack([i, j], axis=1)
     radius = max(within_m, least) + 2.0 * half * step_m + _TOL_M
-    found = [np.empty((0, 2), dtype=np.int_)]
-    for t in slices:
-        # airborne now, or soon enough to be near someone by a sample this slice stands for
-        # (held where it takes off: it moves no further than flying would take it)
-        members = np.flatnonzero(first <= t + half)
-        if len(members) < 2:
-            continue
-        at = np.maximum(first[members], t)
-        pairs = cKDTree(tracks[members, at]).query_pairs(radius, output_type="ndarray")
-        found.append(members[pairs])
-    return np.unique(np.concatenate(found), axis=0)
-
-
-def _least_m(points: FloatArray) -> float:
-    """The least distance between any two of the points (inf for fewer than two)."""
-    if len(points) < 2:
-        return float("inf")
-    d, _ = cKDTree(points).query(points, k=2)
-    return float(d[:, 1].min())
+    keys = [np.empty(0, dtype=np.int64)]
+    for members, tree in trees:
+        pairs = members[tree.query_pairs(radius, output_type="ndarray")]
+        keys.append(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
+    unique = np.unique(np.concatenate(keys))
+    return np.stack([unique // n, unique % n], axis=1)
