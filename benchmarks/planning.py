@@ -8,9 +8,12 @@
    reckoning) and relayed first-round states, against classical consensus control (Table 6),
    with the wall time of planning the whole switch (ours: plan_formation for the swarm; the
    baseline: its whole control run), as in Table 6's "total running time". The integrator
-   reference is eq. 2 without the fixed-wing constraints (any speed, any turn).
+   reference is eq. 2 without the fixed-wing constraints (any speed, any turn);
+3. how planning grows with the swarm (benchmarks/planning_scale.py): `swarm plan` of a
+   line-abreast -> V switch at 12 / 100 / 250 aircraft (planning time, time per aircraft, the
+   targets met or missed) and the planner alone at 250 and 1000 aircraft.
 
-Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20]
+Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20] [--scale-only]
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+from planning_scale import bench_cli, bench_planner  # beside this script
 
 from companion.planning.baselines.consensus_control import consensus_correction, run_consensus_control
 from companion.planning.consensus import Fill, formation_waypoint, link_mask, simulate_consensus
@@ -143,10 +147,15 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=100)
     ap.add_argument("--baseline-seeds", type=int, default=20)
+    ap.add_argument("--scale-only", action="store_true", help="only part 3, how planning grows with N")
+    ap.add_argument("--repeat", type=int, default=3, help="part 3: runs per size (the median is printed)")
     args = ap.parse_args()
-    print(json.dumps(bench_time()), flush=True)
-    for n in (12, 6):
-        print(json.dumps(bench_rounds(n, args.seeds, args.baseline_seeds)), flush=True)
+    if not args.scale_only:
+        print(json.dumps(bench_time()), flush=True)
+        for n in (12, 6):
+            print(json.dumps(bench_rounds(n, args.seeds, args.baseline_seeds)), flush=True)
+    for row in [*bench_cli(repeat=args.repeat), *bench_planner(repeat=args.repeat)]:
+        print(json.dumps(row), flush=True)
 
 
 if __name__ == "__main__":
