@@ -150,14 +150,17 @@ class FlownPath:
         s = np.atleast_1d(np.asarray(s_m, dtype=float))
         idx = np.clip(np.searchsorted(self._start, s, side="right") - 1, 0, len(self._start) - 1)
         ds = np.clip(s - self._start[idx], 0.0, None)
-        straight = self._p0[idx] + ds[:, None] * self._d[idx]
-        radial = self._p0[idx] - self._c[idx]
-        ang = self._sign[idx] * ds / max(self.radius_m, 1e-12)
-        cos, sin = np.cos(ang), np.sin(ang)
-        rot = np.stack(
-            [cos * radial[:, 0] - sin * radial[:, 1], sin * radial[:, 0] + cos * radial[:, 1]], axis=1
-        )
-        out = np.where((self._kind[idx] == 1)[:, None], self._c[idx] + rot, straight)
+        out = self._p0[idx] + ds[:, None] * self._d[idx]
+        arc = np.flatnonzero(self._kind[idx] == 1)  # most samples are on legs: rotate only the rest
+        if len(arc):
+            piece, da = idx[arc], ds[arc]
+            radial = self._p0[piece] - self._c[piece]
+            ang = self._sign[piece] * da / max(self.radius_m, 1e-12)
+            cos, sin = np.cos(ang), np.sin(ang)
+            rot = np.stack(
+                [cos * radial[:, 0] - sin * radial[:, 1], sin * radial[:, 0] + cos * radial[:, 1]], axis=1
+            )
+            out[arc] = self._c[piece] + rot
         beyond = s > self.length_m
         if np.any(beyond):
             out[beyond] = self.end_xy + (s[beyond] - self.length_m)[:, None] * self.end_dir

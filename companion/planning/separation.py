@@ -62,7 +62,10 @@ def positions_over_time(
         path = FlownPath(r.waypoints, turn_radius_m)
         s = speed_mps * (times_s - start_s[i])
         live = s >= 0
-        out[i, live] = path.at(s[live])
+        if live.all():  # airborne throughout (every switch): no masked copies
+            out[i] = path.at(s)
+        else:
+            out[i, live] = path.at(s[live])
     return out
 
 
