@@ -54,6 +54,7 @@ def signed_turns_deg(waypoints: FloatArray) -> FloatArray:
 
 
 def _signed_turns(vec: FloatArray) -> FloatArray:
+    """signed_turns_deg from the legs' vectors (a flown path has them already)."""
     a, b = vec[:-1], vec[1:]
     cross = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]  # > 0: counter-clockwise (left)
     dot = np.einsum("ij,ij->i", a, b)
@@ -79,6 +80,7 @@ def check_flyable(waypoints: FloatArray, turn_radius_m: float) -> None:
 
 
 def _check_tangents(length: FloatArray, t: FloatArray, turn_radius_m: float) -> None:
+    """check_flyable from the legs' lengths and the corners' tangents (a flown path has them)."""
     need = np.zeros_like(length)
     need[:-1] += t
     need[1:] += t

@@ -1,7 +1,7 @@
 """Which pairs of sampled tracks can come near each other, without comparing every pair at every sample.
 
 Comparing all n (n - 1) / 2 pairs at all T samples grows with n^2 T: 250 aircraft over a
-12 km switch are 31 000 pairs at 1 400 samples. Aircraft fly at a bounded speed, so a pair far
+12 km switch are 31 000 pairs at 1 000 samples. Aircraft fly at a bounded speed, so a pair far
 apart at one sample stays apart for a while: a KD-tree of the positions every k-th sample (a
 slice), queried with the distance wanted plus what two aircraft can close in half a slice,
 finds every pair that can be that close at any sample. The caller computes the exact
@@ -48,10 +48,9 @@ def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntAr
         trees.append((members, tree))
         airborne = first[members] <= t
         if airborne.all():
-            least = min(least, float(tree.query(tree.data, k=2)[0][:, 1].min()))
+            least = min(least, _least_m(tree))
         elif airborne.sum() >= 2:
-            points = tracks[members[airborne], t]
-            least = min(least, float(cKDTree(points).query(points, k=2)[0][:, 1].min()))
+            least = min(least, _least_m(cKDTree(tracks[members[airborne], t])))
     if not np.isfinite(least):  # no slice has two aircraft airborne: keep every pair
         i, j = np.triu_indices(n, 1)
         return np.stack([i, j], axis=1)
@@ -62,3 +61,8 @@ def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntAr
         keys.append(pairs[:, 0].astype(np.int64) * n + pairs[:, 1])
     unique = np.unique(np.concatenate(keys))
     return np.stack([unique // n, unique % n], axis=1)
+
+
+def _least_m(tree: cKDTree) -> float:
+    """The least distance between two of the tree's points: an upper bound of the separation."""
+    return float(tree.query(tree.data, k=2)[0][:, 1].min())
