@@ -91,6 +91,30 @@ def run(
     raise typer.Exit(code)
 
 
+@app.command("sweep")
+def sweep(
+    spec: Annotated[str, typer.Argument(help="sweep SPEC (YAML; docs/sweep.md)")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="output directory")] = Path("sweep-out"),
+    workers: Annotated[
+        int | None, typer.Option("--workers", "-w", help="runs in parallel (default: every CPU)", min=1)
+    ] = None,
+    address: Annotated[
+        str | None, typer.Option("--address", help="join a Ray cluster: auto or ray://HOST:PORT")
+    ] = None,
+    resume: Annotated[bool, typer.Option("--resume", help="keep DIR's rows and fly only the rest")] = False,
+    keep_runs: Annotated[
+        bool, typer.Option("--keep-runs", help="keep each run's report.json, trajectories.png, tlogs/")
+    ] = False,
+) -> None:
+    """Monte Carlo study on Ray: every point of SPEC flown as `swarm run` does; DIR/runs.parquet, summary."""
+    from rich.console import Console
+
+    from swarm.sweep_run import SweepOptions, run_sweep
+
+    options = SweepOptions(out, workers, address, resume, keep_runs)
+    raise typer.Exit(run_sweep(spec, options, Console()))
+
+
 @app.command("up")
 def up(
     count: CountOption = None,
