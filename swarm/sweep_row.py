@@ -20,6 +20,7 @@ State = Literal["done", "failed", "error", "timeout", "crashed"]
 # run raised; timeout: it ran past the SPEC's timeout_s and was cancelled; crashed: its worker died.
 LAST_LINES = 6  # traceback lines kept in a row
 UNMEASURED = ("wall_time_s",)  # report keys not copied: the row has its own wall time
+WALL_CLOCK = ("planning_ms",)  # figures measured on the wall clock: they differ run to run
 
 
 class Frozen(BaseModel):
@@ -61,6 +62,15 @@ class RunRow(Frozen):
     figures: dict[str, Scalar] = {}
     exception: ExceptionInfo | None = None
     wall_s: float
+
+    def comparable(self) -> tuple[Point, State, Outcome | None, dict[str, Scalar]]:
+        """The row without what the wall clock measured: equal for the same point, whatever
+        the worker, the worker count or the order (the sweep's determinism)."""
+        return self.point, self.state, self.outcome, without_wall_clock(self.figures)
+
+
+def without_wall_clock(figures: dict[str, Scalar]) -> dict[str, Scalar]:
+    return {k: v for k, v in figures.items() if not k.endswith(WALL_CLOCK + UNMEASURED)}
 
 
 def _max(values: list[Any]) -> Any:

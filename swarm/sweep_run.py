@@ -74,7 +74,7 @@ def _runtime_env(address: str | None, out_dir: Path) -> dict[str, Any]:
     return {"working_dir": str(PROJECT_ROOT), "excludes": excludes}
 
 
-def _start_ray(options: SweepOptions) -> bool:
+def start_ray(options: SweepOptions) -> bool:
     """Start or join Ray quietly; False when this process already had Ray (then left running)."""
     import ray
 
@@ -176,7 +176,7 @@ def sweep(plan: SweepPlan, options: SweepOptions, console: Console) -> SweepResu
         import ray
 
         t0 = time.perf_counter()
-        started = _start_ray(options)
+        started = start_ray(options)
         ray_start_s = time.perf_counter() - t0
         try:
             with _progress(console) as bar:

@@ -151,10 +151,10 @@ def _set_path(data: Any, path: str, value: JsonValue) -> None:
     node = data
     for k, part in enumerate(parts):
         last = k == len(parts) - 1
-        where = ".".join(parts[: k + 1])
+        above = ".".join(parts[:k])
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
-                raise SweepError(f"{where}: no entry {part} (the list has {len(node)})")
+                raise SweepError(f"{above} has no entry {part} (it has {len(node)})")
             if last:
                 node[int(part)] = copy.deepcopy(value)
             else:
@@ -165,7 +165,7 @@ def _set_path(data: Any, path: str, value: JsonValue) -> None:
             else:
                 node = node.setdefault(part, {})
         else:
-            raise SweepError(f"{where}: {'.'.join(parts[:k])} is a value, not a mapping or list")
+            raise SweepError(f"{above} is a value, not a mapping or list")
 
 
 def apply_overrides(data: dict[str, Any], overrides: tuple[Override, ...], source: str) -> Scenario:
@@ -224,29 +224,30 @@ def plan_points(spec: SweepSpec, source: Path) -> list[PlannedPoint]:
         for values in itertools.product(*(v for _, v in axes))
     ]
     seeds = spec.seed_list()
-    grid = [(name, combo, seed) for name in spec.scenarios for combo in combos for seed in seeds]
+    grid = [(name, k, seed) for name in spec.scenarios for k in range(len(combos)) for seed in seeds]
     if spec.samples is not None:
         if spec.samples > len(grid):
             raise SweepError(f"{source}: samples: {spec.samples} is more than the {len(grid)} grid points")
         chosen = sorted(random.Random(spec.sample_seed).sample(range(len(grid)), spec.samples))
         grid = [grid[i] for i in chosen]
     raw = {name: _read_yaml(source.parent / name, "scenario") for name in spec.scenarios}
-    built: dict[tuple[str, tuple[Override, ...]], tuple[Scenario, RunSettings]] = {}
+    built: dict[tuple[str, int], tuple[Scenario, RunSettings]] = {}  # one per scenario and combination
     out = []
-    for name, combo, seed in grid:
-        if (name, combo) not in built:
+    for name, k, seed in grid:
+        combo = combos[k]
+        if (name, k) not in built:
             data = raw[name]
             if not isinstance(data, dict):
                 raise SweepError(f"{source.parent / name}: expected a mapping at the top level")
             try:
-                built[name, combo] = (
+                built[name, k] = (
                     apply_overrides(data, combo, name),
                     apply_run_overrides(spec.run, combo),
                 )
             except SweepError as exc:
                 given = ", ".join(f"{p}={json.dumps(v)}" for p, v in combo)
                 raise SweepError(f"{source}: {exc}{f' (with {given})' if given else ''}") from None
-        scenario, settings = built[name, combo]
+        scenario, settings = built[name, k]
         out.append(PlannedPoint(Point(scenario=name, seed=seed, overrides=combo), scenario, settings))
     return out
 
