@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Literal
 
 import yaml
-from pydantic import Field, ValidationError, model_validator
+from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from companion.net.commands import (
     Assemble,
@@ -179,12 +179,17 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(data, str(p))
 
 
+def published_schema(model: type[BaseModel], title: str) -> str:
+    """A model's JSON Schema as the project publishes it in docs/ (stable text, for the tests)."""
+    schema = model.model_json_schema()
+    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
+    schema["title"] = title
+    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+
+
 def schema_json() -> str:
     """The JSON Schema of the scenario file, as published in docs/scenario.schema.json."""
-    schema = Scenario.model_json_schema()
-    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["title"] = "fixedwing-swarm scenario"
-    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+    return published_schema(Scenario, "fixedwing-swarm scenario")
 
 
 if __name__ == "__main__":

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import (
     BarColumn,
     MofNCompleteColumn,
@@ -209,9 +210,13 @@ def run_sweep(spec_path: str, options: SweepOptions, console: Console) -> int:
         plan = load_sweep(spec_path)
         options.out_dir.mkdir(parents=True, exist_ok=True)
         return sweep(plan, options, console).code
-    except (SweepError, OSError) as exc:
-        console.print(f"[red]error:[/red] {exc}", highlight=False)
-        return 2
     except ConnectionError as exc:
-        console.print(f"[red]error:[/red] cannot reach Ray at {options.address}: {exc}", highlight=False)
-        return 2
+        return _error(f"cannot reach Ray at {options.address}: {exc}")
+    except (SweepError, OSError) as exc:
+        return _error(str(exc))
+
+
+def _error(message: str) -> int:
+    """Bad input: one line on stderr, never wrapped, exit code 2."""
+    Console(stderr=True).print(f"[red]error:[/red] {escape(message)}", highlight=False, soft_wrap=True)
+    return 2

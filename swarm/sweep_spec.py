@@ -23,7 +23,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
 
 from companion.net.commands import Model, describe
-from swarm.scenario import Scenario, ScenarioError, parse_scenario
+from swarm.scenario import Scenario, ScenarioError, parse_scenario, published_schema
 
 RUN_PREFIX = "run."  # axes under this prefix set run options, the others scenario fields
 
@@ -261,10 +261,7 @@ def load_sweep(path: str | Path) -> SweepPlan:
 
 def schema_json() -> str:
     """The JSON Schema of the SPEC file, as published in docs/sweep.schema.json."""
-    schema = SweepSpec.model_json_schema()
-    schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
-    schema["title"] = "fixedwing-swarm sweep SPEC"
-    return json.dumps(schema, indent=2, sort_keys=True) + "\n"
+    return published_schema(SweepSpec, "fixedwing-swarm sweep SPEC")
 
 
 if __name__ == "__main__":

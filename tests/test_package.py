@@ -20,3 +20,14 @@ def test_swarm_cli_help_runs_from_any_directory(tmp_path: os.PathLike[str]) -> N
     )
     assert out.returncode == 0, out.stderr
     assert "swarm" in out.stdout
+
+
+def test_the_test_extra_brings_the_sweep_extra() -> None:
+    """`scripts/test` installs `.[test]`: the sweep tests need Ray and pyarrow from it."""
+    import tomllib
+    from pathlib import Path
+
+    project = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())["project"]
+    extras = project["optional-dependencies"]
+    assert f"{project['name']}[sweep]" in extras["test"]
+    assert {d.split(">")[0].split("[")[0] for d in extras["sweep"]} == {"ray", "pyarrow"}
