@@ -23,17 +23,18 @@ def _slug(text: str) -> str:
 
 
 def _label(key: tuple[Scalar, ...], names: list[str]) -> str:
-    return ", ".join(f"{n}={v}" for n, v in zip(names, key, strict=True))
+    return ", ".join(f"{n}={v}" if n else str(v) for n, v in zip(names, key, strict=True))
 
 
 def _lines(rows: list[RunRow], axis: str) -> dict[str, dict[Scalar, list[RunRow]]]:
     """label -> axis value -> rows."""
-    others = ["scenario", *(p for p, _ in rows[0].point.overrides if p != axis)]
+    others = ["", *(p for p, _ in rows[0].point.overrides if p != axis)]
 
     def key(row: RunRow, pooled: bool) -> str:
         vals = dict(row.point.overrides)
-        full = (row.point.scenario, *(axis_value(vals[p]) for p in others[1:]))
-        return row.point.scenario if pooled else _label(full, others)
+        stem = Path(row.point.scenario).stem
+        full = (stem, *(axis_value(vals[p]) for p in others[1:]))
+        return stem if pooled else _label(full, others)
 
     pooled = len({key(r, False) for r in rows}) > MAX_LINES
     out: dict[str, dict[Scalar, list[RunRow]]] = {}
@@ -50,16 +51,19 @@ def _axis_figure(rows: list[RunRow], axis: str, path: Path) -> None:
     numeric = all(isinstance(v, int | float) and not isinstance(v, bool) for v in values)
     where = {v: (float(v) if numeric else float(i)) for i, v in enumerate(values)}  # type: ignore[arg-type]
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6.5), dpi=90, sharex=True)
-    for label, by_x in _lines(rows, axis).items():
-        xs = [where[v] for v in by_x]
+    lines = _lines(rows, axis)
+    span = (max(where.values()) - min(where.values())) or 1.0
+    for k, (label, by_x) in enumerate(lines.items()):
+        dodge = (k - (len(lines) - 1) / 2) * 0.012 * span  # lines that coincide stay visible
+        xs = [where[v] + dodge for v in by_x]
         rates, los, his, meds, p95s = [], [], [], [], []
         for members in by_x.values():
             ok = sum(r.outcome is not None and r.outcome.success for r in members)
             lo, hi = wilson(ok, len(members))
             rate = ok / len(members)
             rates.append(rate)
-            los.append(rate - lo)
-            his.append(hi - rate)
+            los.append(max(0.0, rate - lo))  # rounding may put the bound a hair past the rate
+            his.append(max(0.0, hi - rate))
             errs = [e for r in members if r.outcome and (e := r.outcome.formation_error_m) is not None]
             meds.append(float(np.median(errs)) if errs else np.nan)
             p95s.append(float(np.percentile(errs, 95)) if errs else np.nan)

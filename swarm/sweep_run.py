@@ -144,6 +144,11 @@ def _progress(console: Console) -> Progress:
     )
 
 
+def _say(console: Console, line: str) -> None:
+    """One line of news, never wrapped (a path stays whole)."""
+    console.print(escape(line), highlight=False, soft_wrap=True)
+
+
 def finish(plan: SweepPlan, rows: list[RunRow], out_dir: Path, console: Console) -> None:
     """runs.parquet, summary.csv, figures/, and the table with the success rule."""
     write_parquet(rows, out_dir / PARQUET)
@@ -154,12 +159,13 @@ def finish(plan: SweepPlan, rows: list[RunRow], out_dir: Path, console: Console)
     wide = console if console.is_terminal else Console(file=console.file, width=200)
     wide.print(summary_table(groups, plan.axes))
     wide.print(success_rule(plan.spec.success), highlight=False)
-    console.print(f"wrote {out_dir / PARQUET}, {out_dir / SUMMARY}, {out_dir / 'figures'}/", highlight=False)
+    _say(console, f"wrote {out_dir / PARQUET}, {out_dir / SUMMARY}, {out_dir / 'figures'}/")
 
 
 def sweep(plan: SweepPlan, options: SweepOptions, console: Console) -> SweepResult:
     """Fly the points of `plan` not yet in the journal, then rebuild the tables from it."""
     out_dir = options.out_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
     journal = Journal(out_dir / JOURNAL)
     earlier = journal.read()
     if earlier and not options.resume:
@@ -167,10 +173,7 @@ def sweep(plan: SweepPlan, options: SweepOptions, console: Console) -> SweepResu
     order = {pp.point.key: k for k, pp in enumerate(plan.points)}
     kept = {r.point.key: r for r in earlier if r.point.key in order}
     todo = [pp for pp in plan.points if pp.point.key not in kept]
-    console.print(
-        f"{len(plan.points)} points, {len(kept)} already in {journal.path}, {len(todo)} to fly",
-        highlight=False,
-    )
+    _say(console, f"{len(plan.points)} points, {len(kept)} already in {journal.path}, {len(todo)} to fly")
     new: list[RunRow] = []
     code, ray_start_s, dispatch_s = 0, 0.0, 0.0
     if todo:
@@ -193,8 +196,8 @@ def sweep(plan: SweepPlan, options: SweepOptions, console: Console) -> SweepResu
                 dispatch_s = time.perf_counter() - t1
         except KeyboardInterrupt:
             code = INTERRUPTED
-            console.print(
-                f"interrupted: {len(kept) + len(new)} rows kept in {journal.path}; --resume goes on"
+            _say(
+                console, f"interrupted: {len(kept) + len(new)} rows kept in {journal.path}; --resume goes on"
             )
         finally:
             if started:
@@ -208,7 +211,6 @@ def run_sweep(spec_path: str, options: SweepOptions, console: Console) -> int:
     """The command: 0 the sweep ran (whatever its runs did), 2 bad input, 130 interrupted."""
     try:
         plan = load_sweep(spec_path)
-        options.out_dir.mkdir(parents=True, exist_ok=True)
         return sweep(plan, options, console).code
     except ConnectionError as exc:
         return _error(f"cannot reach Ray at {options.address}: {exc}")
