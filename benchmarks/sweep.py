@@ -1,7 +1,7 @@
 """`swarm sweep` on Ray against a plain loop: speed-up of 2 workers over 1, Ray's overhead per run.
 
 One 16-run SPEC (the fault campaign's switch scene, seeds 1..8 x loss 0 and 20 %, real JSBSim,
-25 s hold) is flown three times in this process: in a plain loop calling the sweep's own
+swarm run's 60 s hold) is flown three times in this process: in a plain loop calling the sweep's own
 point function (no Ray), then by `sweep` on a fresh local Ray of 1 worker, then of 2. Prints
 one JSON line per way and one with the ratios and their targets (speed-up >= 1.7 on 2 cores;
 overhead < 5 % of a run's own time); it does not assert. The overhead is the 1-worker
@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import tempfile
 import time
 from io import StringIO
@@ -41,7 +42,7 @@ def _plan(folder: Path, seeds: int) -> SweepPlan:
         "scenarios": [str(SCENE)],
         "seeds": seeds,
         "axes": {"network.loss": [0.0, 0.2]},
-        "run": {"hold_s": 25, "max_time_s": 1800},
+        "run": {"hold_s": 60, "max_time_s": 1800},
         "timeout_s": 600,
     }
     path = folder / "bench.yaml"
@@ -65,9 +66,15 @@ def main() -> None:
         loop = [run_point(PointTask(p.point, p.scenario, p.settings, plan.spec.success)) for p in plan.points]
         loop_s = time.perf_counter() - t0
         run_s = sum(r.wall_s for r in loop)
-        print(json.dumps({"bench": "sweep", "way": "loop", "runs": n, "wall_s": round(loop_s, 2)}))
+        mean = round(run_s / n, 2)
+        print(
+            json.dumps(
+                {"bench": "sweep", "way": "loop", "runs": n, "wall_s": round(loop_s, 2), "mean_run_s": mean}
+            )
+        )
         results = {}
         for workers in (1, 2):
+            load_before = os.getloadavg()[0]
             options = SweepOptions(folder / f"ray{workers}", workers=workers)
             res = sweep(plan, options, Console(file=StringIO()))
             results[workers] = res
@@ -79,6 +86,9 @@ def main() -> None:
                         "runs": res.flown,
                         "ray_start_s": round(res.ray_start_s, 2),
                         "dispatch_s": round(res.dispatch_s, 2),
+                        "mean_run_s": round(sum(r.wall_s for r in res.rows) / n, 2),  # contention shows here
+                        # the machine's load, others' processes included: they slow the runs down
+                        "load_avg_1min": [round(load_before, 2), round(os.getloadavg()[0], 2)],
                     }
                 )
             )
@@ -88,7 +98,6 @@ def main() -> None:
     summary = {
         "bench": "sweep",
         "runs": n,
-        "mean_run_s": round(run_s / n, 2),
         "speedup_2_over_1": round(one.dispatch_s / two.dispatch_s, 2),
         "speedup_with_ray_start": round(
             (one.ray_start_s + one.dispatch_s) / (two.ray_start_s + two.dispatch_s), 2
@@ -97,7 +106,6 @@ def main() -> None:
         "overhead_per_run_s": round(overhead, 3),
         "overhead_share": round(overhead / (loop_s / n), 4),
         "outside_runs_per_run_s": round(outside_runs, 3),
-        "mean_run_in_ray_s": round(sum(r.wall_s for r in one.rows) / n, 2),
         "target_overhead_share": TARGET_OVERHEAD,
         "rows_equal": _same(loop) == _same(one.rows) == _same(two.rows),
     }
