@@ -99,7 +99,7 @@ def sweep(
         int | None, typer.Option("--workers", "-w", help="runs in parallel (default: every CPU)", min=1)
     ] = None,
     address: Annotated[
-        str | None, typer.Option("--address", help="join a Ray cluster: auto or ray://HOST:PORT")
+        str | None, typer.Option("--address", help="join a Ray cluster: auto, HOST:PORT or ray://HOST:PORT")
     ] = None,
     resume: Annotated[bool, typer.Option("--resume", help="keep DIR's rows and fly only the rest")] = False,
     keep_runs: Annotated[

@@ -85,7 +85,13 @@ def start_ray(options: SweepOptions) -> bool:
     quiet: dict[str, Any] = {"log_to_driver": False, "logging_level": logging.WARNING}
     if options.address is None:
         ray.init(
-            num_cpus=options.workers or os.cpu_count(), include_dashboard=False, runtime_env=env, **quiet
+            num_cpus=options.workers or os.cpu_count(),
+            include_dashboard=False,
+            runtime_env=env,
+            # Ray nices its workers to 15; here the runs are the work, and at 15 any other
+            # process on a shared machine takes their CPU first
+            _system_config={"worker_niceness": 0},
+            **quiet,
         )
     else:
         ray.init(address=options.address, runtime_env=env, **quiet)
