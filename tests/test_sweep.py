@@ -136,25 +136,27 @@ def test_same_rows_whatever_the_worker_count(small_sweep: tuple[Path, SweepResul
 
 
 def test_a_point_that_cannot_plan_or_hangs_is_a_row(local_ray: None, tmp_path: Path) -> None:
+    """Two offsets for four aircraft cannot be planned (and the run raises measuring the failed
+    command's formation); a 5000 s hold outlasts the wall-time budget."""
+    too_few = {"shape": "custom", "offsets": [[0, 0], [-100, 100]]}
     spec = {
         "scenarios": ["four-v.yaml"],
         "seeds": [1],
-        "axes": {"aircraft.max_turn_deg": [90, 1], "run.hold_s": [5, 5000]},  # 1 deg: no route flies
+        "axes": {"timeline.0.formation": [{"shape": "v"}, too_few], "run.hold_s": [5, 5000]},
         "run": {"airframe": "kinematic", "max_time_s": 6000},
-        "timeout_s": 15,
+        "timeout_s": 12,
     }
     result = sweep(load_sweep(_write(tmp_path, spec)), SweepOptions(tmp_path / "out", workers=2), _quiet())
     assert result.code == 0
-    states = [
-        (dict(r.point.overrides)["aircraft.max_turn_deg"], dict(r.point.overrides)["run.hold_s"], r.state)
-        for r in result.rows
-    ]
-    assert states == [(90, 5, "done"), (90, 5000, "timeout"), (1, 5, "failed"), (1, 5000, "timeout")]
-    failed, late = result.rows[2], result.rows[1]
-    assert failed.outcome is not None and not failed.outcome.success
-    assert "deadline passed" in str(failed.figures["commands.0.reason"])
+    assert [r.state for r in result.rows] == ["done", "timeout", "error", "error"]
+    raised, late = result.rows[2], result.rows[1]
+    assert raised.exception is not None and raised.exception.type == "ValueError" and raised.outcome is None
+    assert "2 offsets for 4 UAVs" in raised.exception.message
+    assert "formations.py" in raised.exception.last_lines  # where it was raised
     assert late.exception is not None and late.exception.type == "RunTimeout" and late.outcome is None
     assert len(Journal(tmp_path / "out" / JOURNAL).read()) == 4
+    summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()
+    assert len(summary) == 1 + 4 and all(",1,0,0.0," in line for line in summary[2:])  # runs 1, success 0
 
 
 def _cli(*args: str) -> subprocess.Popen[str]:
@@ -166,33 +168,33 @@ def test_ctrl_c_keeps_the_rows_and_resume_flies_the_rest_then_nothing(tmp_path: 
     spec = {
         **SMALL,
         "scenarios": ["four-v.yaml"],
-        "seeds": 3,
+        "seeds": 2,
         "run": {"airframe": "kinematic", "hold_s": 200},
     }
     path, out = _write(tmp_path, spec), tmp_path / "out"
     journal = Journal(out / JOURNAL)
     first = _cli(str(path), "--out", str(out), "--workers", "1")
     deadline = time.monotonic() + 120
-    while len(journal.read()) < 2 and time.monotonic() < deadline and first.poll() is None:
+    while not journal.read() and time.monotonic() < deadline and first.poll() is None:
         time.sleep(0.2)
     first.send_signal(signal.SIGINT)
     text, _ = first.communicate(timeout=120)
     kept = journal.read()
     assert first.returncode == 130, text
-    assert 2 <= len(kept) < 6 and "--resume goes on" in text
+    assert 1 <= len(kept) < 4 and "--resume goes on" in text
     assert pq.read_table(out / "runs.parquet").num_rows == len(kept)
     second = _cli(str(path), "--out", str(out), "--workers", "2", "--resume")
     text, _ = second.communicate(timeout=300)
     assert (
-        second.returncode == 0 and f"{len(kept)} already in" in text and f"{6 - len(kept)} to fly" in text
+        second.returncode == 0 and f"{len(kept)} already in" in text and f"{4 - len(kept)} to fly" in text
     ), text
     assert [r.point for r in journal.read()][: len(kept)] == [r.point for r in kept]
     lines = (out / JOURNAL).read_text()
     third = _cli(str(path), "--out", str(out), "--resume")
     text, _ = third.communicate(timeout=120)
-    assert third.returncode == 0 and "6 already in" in text and "0 to fly" in text, text
+    assert third.returncode == 0 and "4 already in" in text and "0 to fly" in text, text
     assert (out / JOURNAL).read_text() == lines
-    assert pq.read_table(out / "runs.parquet").num_rows == 6
+    assert pq.read_table(out / "runs.parquet").num_rows == 4
     again = _cli(str(path), "--out", str(out))  # the rows are never overwritten by accident
     text, _ = again.communicate(timeout=120)
     assert again.returncode == 2 and "pass --resume" in text

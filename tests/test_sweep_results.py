@@ -80,6 +80,8 @@ def test_rows_group_by_scenario_and_axes_pooling_seeds() -> None:
     )
     rows = [row(1, 0.0, 1.0), row(2, 0.0, 3.0), row(1, 0.2, 2.0), row(2, 0.2, 12.0), crashed]
     assert rows[0].state == "done" and "wall_time_s" not in rows[0].figures
+    unfinished = report_row(rows[0].point, _report(_command(), _command("executing")), rule, 1.0)
+    assert unfinished.state == "failed" and unfinished.outcome is not None and not unfinished.outcome.success
     assert crashed.exception is not None and crashed.exception.type == "RuntimeError"
     groups = summarise(rows)
     assert [(g.axes, g.runs, g.successes, g.errors) for g in groups] == [
