@@ -39,6 +39,7 @@ def run_options(settings: RunSettings, seed: int, out_dir: Path | None) -> RunOp
         toa_loop=settings.toa_loop,
         hold_s=settings.hold_s,
         max_time_s=settings.max_time_s,
+        mavlink_signing=settings.mavlink_signing,
         airframe=settings.airframe,
     )
 

@@ -40,6 +40,10 @@ class RunSettings(Model):
     toa_loop: bool = Field(default=True, description="time-of-arrival airspeed loop (false: --no-toa)")
     hold_s: float = Field(default=60.0, ge=0, description="formation hold measured after each command")
     max_time_s: float = Field(default=3600.0, gt=0, description="stop after this much simulated time")
+    mavlink_signing: bool = Field(
+        default=False,
+        description="every vehicle requires signed MAVLink, companions sign (--mavlink-signing)",
+    )
     airframe: Literal["jsbsim", "kinematic"] = Field(
         default="jsbsim", description="kinematic: the fast point-mass stand-in (not what `swarm run` flies)"
     )
