@@ -136,8 +136,8 @@ def test_same_rows_whatever_the_worker_count(small_sweep: tuple[Path, SweepResul
 
 
 def test_a_point_that_cannot_plan_or_hangs_is_a_row(local_ray: None, tmp_path: Path) -> None:
-    """Two offsets for four aircraft cannot be planned (and the run raises measuring the failed
-    command's formation); a 5000 s hold outlasts the wall-time budget."""
+    """Two offsets for four aircraft cannot be planned: the command fails with the reason and
+    the run ends; a 5000 s hold outlasts the wall-time budget."""
     too_few = {"shape": "custom", "offsets": [[0, 0], [-100, 100]]}
     spec = {
         "scenarios": ["four-v.yaml"],
@@ -148,11 +148,10 @@ def test_a_point_that_cannot_plan_or_hangs_is_a_row(local_ray: None, tmp_path: P
     }
     result = sweep(load_sweep(_write(tmp_path, spec)), SweepOptions(tmp_path / "out", workers=2), _quiet())
     assert result.code == 0
-    assert [r.state for r in result.rows] == ["done", "timeout", "error", "error"]
-    raised, late = result.rows[2], result.rows[1]
-    assert raised.exception is not None and raised.exception.type == "ValueError" and raised.outcome is None
-    assert "2 offsets for 4 UAVs" in raised.exception.message
-    assert "formations.py" in raised.exception.last_lines  # where it was raised
+    assert [r.state for r in result.rows] == ["done", "timeout", "failed", "timeout"]
+    failed, late = result.rows[2], result.rows[1]
+    assert failed.exception is None and failed.outcome is not None and not failed.outcome.success
+    assert any("2 offsets for 4 UAVs" in str(v) for v in failed.figures.values()), failed.figures
     assert late.exception is not None and late.exception.type == "RunTimeout" and late.outcome is None
     assert len(Journal(tmp_path / "out" / JOURNAL).read()) == 4
     summary = (tmp_path / "out" / "summary.csv").read_text().splitlines()
