@@ -28,7 +28,7 @@ from companion.net.liveness import Liveness
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan
 from companion.net.wire import Envelope
 from companion.pilot import Pilot
-from companion.plan_runs import PlanExecutor
+from companion.plan_runs import PlanExecutor, launching
 from companion.planning.separation import altitude_profile, snap_altitude_m
 from companion.planning.types import Pose
 from companion.reporter import Reporter
@@ -262,6 +262,7 @@ class CompanionAgent:
             or last is None
             or last.estimate is None
             or now_s < agreement.reform_not_before_s
+            or launching(last, now_s)  # the swarm alive is compared again once every aircraft is up
         ):
             return
         live = self.live_members(now_s)

@@ -54,6 +54,15 @@ def launch_at_s(run: PlanRun, aircraft_id: int) -> float | None:
     return run.plan_at_s + launch_order(run).index(aircraft_id) * _launch(run).interval_s
 
 
+def launching(run: PlanRun, now_s: float) -> bool:
+    """Whether an assembly still has aircraft on the catapult (the last launch, plus one interval
+    to climb away): a re-plan then would route them as if airborne and they would never launch."""
+    if run.kind != "assemble":
+        return False
+    launch = _launch(run)
+    return now_s < run.plan_at_s + len(launch.order) * launch.interval_s
+
+
 @dataclass(frozen=True, slots=True)
 class PlanOutcome:
     """This aircraft's part of an agreed plan: its route, when it arrives, its slot, how to fly it."""

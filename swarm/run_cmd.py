@@ -78,7 +78,12 @@ def run_scenario(
         f"{scenario.name}: {run.now_s:.0f} s simulated in {wall:.1f} s "
         f"({run.now_s / max(wall, 1e-9):.1f}x); commands "
         + ", ".join(f"{c['command']} {c['status']}" for c in report["commands"])
-        + f"; min separation {report['min_separation_m']:.1f} m; wrote {out_dir}",
+        + f"; min separation {_metres(report['min_separation_m'])}; wrote {out_dir}",
         highlight=False,
     )
     return 0 if ok else 1
+
+
+def _metres(value: float | None) -> str:
+    """A distance of the report; None when fewer than two aircraft ever flew together."""
+    return "n/a (fewer than two aircraft flew)" if value is None else f"{value:.1f} m"

@@ -5,11 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from conftest import PAPER
 
 from companion.planning.formations import FormationSpec
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.metrics import formation_errors
-from swarm.scenario import parse_scenario
+from swarm.scenario import load_scenario, parse_scenario
 
 
 def _four_in_line_abreast() -> LockstepRun:
@@ -58,3 +59,19 @@ def test_a_restarted_companion_rejoins_with_a_slot() -> None:
     assert all(set(a.last_run.estimate.slots) == {1, 2, 3, 4} for a in agents)  # type: ignore[union-attr]
     assert all(a.status.status == "done" for a in agents)
     assert float(_v_errors(run, [1, 2, 3, 4]).max()) <= 10.0
+
+
+@pytest.mark.parametrize("seed", [1, 4])
+def test_a_catapult_assembly_on_a_lossy_radio_launches_every_aircraft(seed: int) -> None:
+    """At 30 % loss a peer briefly given up while most aircraft wait on the catapult must not
+    re-plan the assembly as a switch: routes from the catapult without a launch time leave them
+    there for good (the command then fails at its deadline with aircraft 2-12 not done)."""
+    paper = load_scenario(PAPER / "paper-6.1-scene1.yaml")
+    body = paper.model_dump(mode="json")
+    body["network"] = {"topology": "full", "loss": 0.3}
+    body["timeline"] = body["timeline"][:1]
+    run = LockstepRun(parse_scenario(body), RunOptions(seed=seed, airframe="kinematic", hold_s=5.0))
+    run.run()
+    (assembly,) = run.director.commands.values()
+    assert assembly.state == "done", assembly.reason
+    assert all(node.aircraft.state().armed for node in run.nodes)
