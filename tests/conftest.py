@@ -11,6 +11,7 @@ independent pymavlink connections to the vehicles (support modules: `gcs_support
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import subprocess
@@ -34,7 +35,7 @@ from vehicle.ports import tcp_port
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"
 PaperRun = Callable[[str], tuple[dict[str, Any], Path]]
-SPEEDUP = 10.0  # the live tests' swarm clock rate
+SPEEDUP = float(os.environ.get("SWARM_TEST_SPEEDUP", "10"))  # the live tests' swarm clock rate
 FRAME = LocalFrame(47.0, 8.0)  # the default scenario's origin
 
 

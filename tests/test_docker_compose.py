@@ -52,7 +52,7 @@ BASE_TAG = "fixedwing-swarm-test-base:bookworm"
 IMAGE_TAG = "fixedwing-swarm:compose-test"
 GCS_URL = "http://127.0.0.1:8000"
 N = int(os.environ.get("SWARM_COMPOSE_TEST_AIRCRAFT", "4"))  # 12: the default swarm (docs/docker.md)
-SLOWER = max(1.0, N / 4)  # waits grow with the swarm on the same two cores
+SLOWER = max(1.0, N / 4) * max(1.0, 10.0 / SPEEDUP)  # waits grow with the swarm, and at a slower clock
 MAVLINK_PASSPHRASE = "compose-test-mavlink-passphrase"
 
 
