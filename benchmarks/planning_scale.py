@@ -5,7 +5,7 @@ Every scene is N aircraft line abreast 100 m apart flying east at 30 m/s (R 300 
 50 m safety distance), switching to a V (100 m, 45 deg). `swarm plan` is measured as its plan
 JSON reports it (planning_ms: wall time around the command alone, plan JSON included) and in
 CPU time of this process (steadier on a shared machine); each figure is the median of
-`repeat` runs after one warm-up. Targets (issue 14): 250 aircraft under 1000 ms, and the time
+`repeat` runs after one warm-up. Targets: 250 aircraft under 1000 ms, and the time
 per aircraft flat or falling with N (here: at 250 no more than 1.2 times that at 12, the noise
 this machine shows). The CLI keeps its limit of 254 aircraft (MAVLink system ids); 1000
 aircraft are planned by the planner alone, as four swarms of 250 would each be.

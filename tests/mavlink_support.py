@@ -3,7 +3,8 @@
 `KinematicAircraft` is a STAND-IN, not the real vehicle: a point mass that turns toward its target
 at a fixed rate, used only by the fast unit tests of the protocol core (they check bytes and state
 machines, not flight). Tests that must show real flight use `vehicle.aircraft.Aircraft` (JSBSim).
-`Client` is a real pymavlink encoder/decoder on the other end of an in-memory link.
+`Client` is a real pymavlink encoder/decoder on the other end of an in-memory link; live tests
+drive real vehicle processes, MAVProxy (`mavproxy`) and a QGroundControl-like UDP link.
 """
 
 from __future__ import annotations
@@ -297,8 +298,7 @@ def vehicle_process(
 
 
 class UdpConsole:
-    """The receiving and answering side of one UDP link, as QGroundControl runs it; with `key`,
-    what it sends is signed (pymavlink's own signing, on link 0, its clock on Unix time)."""
+    """One UDP link's receiving and answering side, as QGroundControl runs it (`key`: signed)."""
 
     def __init__(self, sock: socket.socket, system_id: int = 255, key: bytes | None = None) -> None:
         self.sock = sock
@@ -368,11 +368,10 @@ class MavproxyConsole:
 
     def printed(self, pattern: str, timeout_s: float) -> bool:
         """Whether a line matching `pattern` comes within `timeout_s` (lines before it are consumed)."""
-        try:
+        with contextlib.suppress(AssertionError):
             self.expect(pattern, timeout_s)
-        except AssertionError:
-            return False
-        return True
+            return True
+        return False
 
     def close(self) -> None:
         if self.proc.poll() is None:
