@@ -3,8 +3,7 @@
 `KinematicAircraft` is a STAND-IN, not the real vehicle: a point mass that turns toward its target
 at a fixed rate, used only by the fast unit tests of the protocol core (they check bytes and state
 machines, not flight). Tests that must show real flight use `vehicle.aircraft.Aircraft` (JSBSim).
-`Client` is a real pymavlink encoder/decoder on the other end of an in-memory link; live tests
-drive real vehicle processes, MAVProxy (`mavproxy`) and a QGroundControl-like UDP link.
+`Client`: real pymavlink on an in-memory link; live: vehicle processes, MAVProxy, a UDP console.
 """
 
 from __future__ import annotations
