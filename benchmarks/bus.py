@@ -13,7 +13,11 @@ import random
 import time
 from collections.abc import Callable
 
-from companion.net import Beacon, BusNode, FaultConfig, FaultModel, MemoryMedium, SwarmBus
+from companion.net.bus import SwarmBus
+from companion.net.faults import FaultConfig, FaultModel
+from companion.net.memory import MemoryMedium
+from companion.net.messages import Beacon
+from companion.net.node import BusNode
 
 KEY = b"benchmark-swarm-key-0123456789"
 

@@ -15,7 +15,7 @@ from typing import Any
 import uvicorn
 from pydantic import ValidationError
 
-from companion.net import MissingKeyError, resolve_key
+from companion.net.keys import MissingKeyError, resolve_key
 from gcs.app import create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from swarm.scenario import ScenarioError

@@ -21,9 +21,12 @@ from fastapi.openapi.utils import get_openapi
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from companion.net import GCS_ID, SwarmBus, UdpBusConfig, resolve_key
+from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
+from companion.net.keys import resolve_key
+from companion.net.messages import GCS_ID
 from companion.net.schedule import Schedule
+from companion.net.udp import UdpBusConfig
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
 from gcs.api.routes.page import WEB_DIR

@@ -12,8 +12,9 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
-from companion.net import MessageError, SwarmBus
+from companion.net.bus import SwarmBus
 from companion.net.commands import Order
+from companion.net.messages import MessageError
 from companion.net.wire import Envelope
 
 

@@ -17,8 +17,10 @@ from conftest import free_udp_port
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.live import LiveCompanion
-from companion.net import Ack, Beacon, Command, Progress, SwarmBus, UdpBusConfig
+from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
+from companion.net.messages import Ack, Beacon, Command, Progress
+from companion.net.udp import UdpBusConfig
 
 KEY = b"live-faults-test-key-0123456789"
 ME, PEER, GCS = 5, 6, 255

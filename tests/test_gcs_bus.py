@@ -16,8 +16,10 @@ import pytest
 from conftest import free_udp_port
 from gcs_support import ServedApp
 
-from companion.net import Ack, Command, Progress, SwarmBus, UdpBusConfig
+from companion.net.bus import SwarmBus
 from companion.net.commands import Drop, order_of
+from companion.net.messages import Ack, Command, Progress
+from companion.net.udp import UdpBusConfig
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
 

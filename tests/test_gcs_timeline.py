@@ -21,9 +21,12 @@ import pytest
 from conftest import free_udp_port
 from gcs_support import ServedApp, wait_until
 
-from companion.net import Ack, Beacon, Command, FaultConfig, Progress, SwarmBus, UdpBusConfig
+from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
 from companion.net.commands import Faults, order_of
+from companion.net.faults import FaultConfig
+from companion.net.messages import Ack, Beacon, Command, Progress
+from companion.net.udp import UdpBusConfig
 from gcs.app import create_app
 from gcs.runner import timeline_entries
 from gcs.settings import AircraftEndpoint, GcsSettings

@@ -98,3 +98,14 @@ def test_the_ground_station_is_healthy_while_served(
     assert "gcs: healthy" in capsys.readouterr().out
     assert main(["--timeout", "1", "gcs", "--port", str(port)]) == 1
     assert "Connection refused" in capsys.readouterr().out
+
+
+def test_the_check_imports_nothing_heavy() -> None:
+    """Every container runs it every interval, 25 of them at 12 aircraft: a check that imports
+    pydantic or the planner costs half a second of CPU each time."""
+    heavy = "{'pydantic', 'numpy', 'scipy', 'jsbsim'}"
+    probe = f"import sys, swarm.healthcheck; print(sorted({heavy} & set(sys.modules)))"
+    done = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, timeout=60, check=True
+    )
+    assert done.stdout.strip() == "[]"

@@ -12,9 +12,8 @@ from typing import Any
 import pytest
 from pydantic import ValidationError
 
-from companion.net import FaultConfig, FaultModel, Partition
 from companion.net.commands import Faults, Network
-from companion.net.faults import Bursts
+from companion.net.faults import Bursts, FaultConfig, FaultModel, Partition
 
 BASE = FaultConfig(
     loss=0.1,

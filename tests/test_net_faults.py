@@ -14,9 +14,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.net import Beacon, BusNode, FaultConfig, FaultModel, Partition, UdpBroadcastTransport
 from companion.net.commands import Faults, Network
-from companion.net.faults import Bursts
+from companion.net.faults import Bursts, FaultConfig, FaultModel, Partition
+from companion.net.messages import Beacon
+from companion.net.node import BusNode
+from companion.net.udp import UdpBroadcastTransport
 
 N = 20_000
 KEY = b"fault-model-test-key-0123456"

@@ -6,9 +6,8 @@ from pathlib import Path
 
 import pytest
 
-from companion.net import MissingKeyError, resolve_key
 from companion.net.__main__ import main
-from companion.net.keys import INSECURE_DEMO_KEY, MIN_KEY_BYTES
+from companion.net.keys import INSECURE_DEMO_KEY, MIN_KEY_BYTES, MissingKeyError, resolve_key
 
 SECRET = "s3cret-swarm-key-for-tests"
 

@@ -13,20 +13,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.net import (
-    Ack,
-    Beacon,
-    BusStats,
-    Command,
-    FaultConfig,
-    FaultModel,
-    MemoryMedium,
-    Partition,
-    Progress,
-    SwarmBus,
-)
+from companion.net.bus import SwarmBus
 from companion.net.commands import Network
-from companion.net.faults import Bursts, Verdict
+from companion.net.faults import Bursts, FaultConfig, FaultModel, Partition, Verdict
+from companion.net.memory import MemoryMedium
+from companion.net.messages import Ack, Beacon, Command, Progress
+from companion.net.stats import BusStats
 from companion.net.wire import VERSION
 
 KEY = b"memory-medium-test-key-0123"

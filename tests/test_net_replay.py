@@ -8,7 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.net import Beacon, BusNode
+from companion.net.messages import Beacon
+from companion.net.node import BusNode
 from companion.net.replay import REORDER_WINDOW, ReplayGuard, epoch_at
 
 KEY = b"replay-test-key-0123456789"

@@ -15,8 +15,10 @@ from typing import Any
 
 import pytest
 
-from companion.net import Ack, Beacon, Command, FaultConfig, FaultModel, Partition, SwarmBus, UdpBusConfig
-from companion.net.udp import LOOPBACK_BROADCAST, open_broadcast_socket
+from companion.net.bus import SwarmBus
+from companion.net.faults import FaultConfig, FaultModel, Partition
+from companion.net.messages import Ack, Beacon, Command
+from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig, open_broadcast_socket
 from companion.net.wire import VERSION
 
 KEY = b"udp-loopback-test-key-0123456789"

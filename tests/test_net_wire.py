@@ -11,19 +11,18 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.net import (
+from companion.net.messages import (
+    COMMAND_KINDS,
+    PROGRESS_STATUSES,
     Ack,
     Beacon,
-    BusNode,
     Command,
+    Message,
     MessageError,
     Plan,
     Progress,
-    WireError,
-    decode,
-    encode,
 )
-from companion.net.messages import COMMAND_KINDS, PROGRESS_STATUSES, Message
+from companion.net.node import BusNode
 from companion.net.wire import (
     HEADER,
     HEADER_BYTES,
@@ -31,6 +30,9 @@ from companion.net.wire import (
     MIN_FRAME_BYTES,
     TAG_BYTES,
     VERSION,
+    WireError,
+    decode,
+    encode,
     peek_position,
     sign,
 )

@@ -14,56 +14,8 @@ Pieces, each one concern (pure unless noted):
 - stats: BusStats counters, report() -> {"sent", "delivered", "dropped", "rejected"}.
 - __main__: `python -m companion.net listen | send`, a bus monitor and a one-message sender.
 
+Import from the modules themselves: this package imports nothing, so a light user (the
+container health check) does not pay for pydantic and the planner's models.
+
 See docs/swarm-bus.md.
 """
-
-from __future__ import annotations
-
-from companion.net.bus import SwarmBus, Transport
-from companion.net.faults import FaultConfig, FaultModel, Partition, Verdict
-from companion.net.keys import MissingKeyError, resolve_key
-from companion.net.memory import MemoryMedium, MemoryPort
-from companion.net.messages import (
-    GCS_ID,
-    Ack,
-    Beacon,
-    Command,
-    Message,
-    MessageError,
-    Plan,
-    Progress,
-)
-from companion.net.node import BusNode
-from companion.net.stats import BusStats
-from companion.net.udp import DEFAULT_PORT, UdpBroadcastTransport, UdpBusConfig
-from companion.net.wire import Envelope, WireError, decode, encode
-
-__all__ = [
-    "DEFAULT_PORT",
-    "GCS_ID",
-    "Ack",
-    "Beacon",
-    "BusNode",
-    "BusStats",
-    "Command",
-    "Envelope",
-    "FaultConfig",
-    "FaultModel",
-    "MemoryMedium",
-    "MemoryPort",
-    "Message",
-    "MessageError",
-    "MissingKeyError",
-    "Partition",
-    "Plan",
-    "Progress",
-    "SwarmBus",
-    "Transport",
-    "UdpBroadcastTransport",
-    "UdpBusConfig",
-    "Verdict",
-    "WireError",
-    "decode",
-    "encode",
-    "resolve_key",
-]

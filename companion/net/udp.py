@@ -28,11 +28,13 @@ import time
 from collections import ChainMap
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any, cast
+from typing import TYPE_CHECKING, Any, cast
 
-from companion.net.faults import FaultModel
 from companion.net.stats import BusStats
 from companion.net.wire import WireError, peek, peek_position
+
+if TYPE_CHECKING:  # the fault models pull in pydantic; the container health check needs none of it
+    from companion.net.faults import FaultModel
 
 DEFAULT_PORT = 47474  # clear of MAVLink's 5760 + 10 (id - 1) TCP and 14600 + id UDP ports
 LOOPBACK_BROADCAST = "127.255.255.255"
