@@ -1,6 +1,6 @@
 """The real command sink: orders go onto the swarm bus, every verified message comes back.
 
-`BusSink.send` seals the director's order as a `companion.net.Command` (sender 255, the ground
+`BusSink.send` seals the director's order as a `companion.net.messages.Command` (sender 255, the ground
 station) and broadcasts it; `BusSink.run(handler)` receives verified envelopes and hands each
 to `handler` (the command runner, which folds progress, refusals and beacons). The clock must
 be the companions' swarm clock (`companion.net.clock.SwarmClock`), else every frame falls
