@@ -63,6 +63,34 @@ class Engine:
         return done.stdout
 
 
+ADDRESS_POOL = "10.213.0.0/16"  # the private engine's networks: clear of another engine's 172.17.0.0/16
+FORWARD_RULE = ["FORWARD", "-s", ADDRESS_POOL, "-d", ADDRESS_POOL, "-j", "ACCEPT"]
+
+
+def bridged_traffic_filtered() -> bool:
+    """Whether frames between two containers on one bridge meet a FORWARD policy of DROP: a
+    Docker engine of the host's own (with its iptables rules) sets that policy and loads
+    br_netfilter, and then the private engine's containers cannot reach each other."""
+    knob = Path("/proc/sys/net/bridge/bridge-nf-call-iptables")
+    if not knob.exists() or knob.read_text().strip() != "1" or shutil.which("iptables") is None:
+        return False
+    rules = subprocess.run(["iptables", "-S", "FORWARD"], capture_output=True, text=True, check=False)
+    return "-P FORWARD DROP" in rules.stdout.splitlines()
+
+
+@contextlib.contextmanager
+def bridged_traffic_accepted() -> Iterator[None]:
+    """Accept forwarding inside ADDRESS_POOL while the private engine runs, when the host drops it."""
+    if not bridged_traffic_filtered():
+        yield
+        return
+    subprocess.run(["iptables", "-I", *FORWARD_RULE], check=True)
+    try:
+        yield
+    finally:
+        subprocess.run(["iptables", "-D", *FORWARD_RULE], check=False)
+
+
 def host_address() -> str:
     """The host's address on its default route: what containers reach the host at without docker0."""
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -87,16 +115,18 @@ def private_engine(root: Path) -> Iterator[Engine]:
         # host.docker.internal (the compose file's MAVLink push to the host's UDP 14550) is the
         # default bridge's gateway, and there is no docker0 here: name the host's own address
         f"--host-gateway-ip={host_address()}",
+        f"--default-address-pool=base={ADDRESS_POOL},size=24",
     ]
     proc = subprocess.Popen(args, stdout=log, stderr=subprocess.STDOUT)
     engine = Engine(root, {**os.environ, "DOCKER_HOST": f"unix://{socket_path}"})
     try:
-        deadline = time.monotonic() + 60.0
-        while not engine.answers():
-            assert proc.poll() is None, f"dockerd exited: {(root / 'dockerd.log').read_text()[-2000:]}"
-            assert time.monotonic() < deadline, "dockerd did not answer within 60 s"
-            time.sleep(0.5)
-        yield engine
+        with bridged_traffic_accepted():
+            deadline = time.monotonic() + 60.0
+            while not engine.answers():
+                assert proc.poll() is None, f"dockerd exited: {(root / 'dockerd.log').read_text()[-2000:]}"
+                assert time.monotonic() < deadline, "dockerd did not answer within 60 s"
+                time.sleep(0.5)
+            yield engine
     finally:
         stop_process(proc)
         log.close()
