@@ -2,14 +2,17 @@
 
 Runs `python -m gcs` as a subprocess (its CPU is measured from /proc), N pymavlink peers
 (real TCP, real MAVLink 2 frames: HEARTBEAT, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD at
---rate-hz each) and M WebSocket clients in this process, all on loopback, for --seconds.
+--rate-hz each) in this process and M WebSocket clients in a child process (so the clients'
+JSON parsing does not delay the peers, nor the peers the clients), all on loopback, for
+--seconds.
 
-Latency is "MAVLink arrival -> WS frame": for every aircraft row of every frame a client
-receives, receive time minus the row's `last_seen_unix_s` (the ground station's wall-clock
-stamp of the newest message it parsed from that aircraft). It includes the age of that
-message when the frame was built (uniform over one peer period) and the wait for the
-broadcast tick, so its floor is about half a period. "frame_built_to_received_ms" is the
-ground station's own share: frame build time (`unix_s`) to receipt. Prints JSON lines.
+"arrival_to_ws_frame_ms" is the latency of new telemetry: for every aircraft row that a client
+sees with a newer `last_seen_unix_s` (the ground station's wall-clock stamp of the newest
+message it parsed from that aircraft) than in its previous frame, receive time minus that
+stamp. Target: p99 < 100 ms. "row_age_ms" is the age of every row of every frame, new or not:
+it includes how old the newest message was (up to one peer period), whatever the ground
+station does. "frame_built_to_received_ms" is the ground station's own share: frame build
+time (`unix_s`) to receipt. Prints JSON lines.
 
     .venv/bin/python benchmarks/gcs_load.py --aircraft 50 --rate-hz 10 --clients 20 --seconds 20
 """
@@ -21,6 +24,7 @@ import asyncio
 import contextlib
 import json
 import math
+import multiprocessing
 import os
 import socket
 import statistics
@@ -28,14 +32,20 @@ import subprocess
 import sys
 import tempfile
 import time
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 import httpx
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from websockets.asyncio.client import connect
 
+from gcs.settings import GcsSettings
+
 ROOT = Path(__file__).resolve().parents[1]
 CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK")
+LATENCIES = ("arrival_to_ws_frame_ms", "row_age_ms", "frame_built_to_received_ms")
+TARGET_P99_MS = 100.0
+DEFAULT_FRAME_RATE_HZ = float(GcsSettings.model_fields["telemetry_rate_hz"].default)
 
 
 def free_port() -> int:
@@ -87,11 +97,10 @@ async def serve_peer(
     return server, port
 
 
-async def ws_client(
-    url: str, deadline: float, latencies_ms: list[float], frame_ms: list[float], counts: list[int]
-) -> None:
+async def ws_client(url: str, deadline: float, samples: dict[str, list[float]], counts: list[int]) -> None:
     frames = 0
-    async with connect(url, max_size=None) as ws:
+    seen: dict[int, float] = {}  # aircraft id -> newest last_seen_unix_s this client has had
+    async with connect(url, max_size=None, compression=None) as ws:
         while time.time() < deadline:
             try:
                 async with asyncio.timeout(max(0.1, deadline - time.time())):
@@ -101,11 +110,29 @@ async def ws_client(
             now = time.time()
             frames += 1
             frame = json.loads(raw)
-            frame_ms.append((now - frame["unix_s"]) * 1000.0)
+            samples["frame_built_to_received_ms"].append((now - frame["unix_s"]) * 1000.0)
             for row in frame["aircraft"]:
-                if row["last_seen_unix_s"] is not None:
-                    latencies_ms.append((now - row["last_seen_unix_s"]) * 1000.0)
+                stamp = row["last_seen_unix_s"]
+                if stamp is None:
+                    continue
+                samples["row_age_ms"].append((now - stamp) * 1000.0)
+                if stamp != seen.get(row["id"]):
+                    seen[row["id"]] = stamp
+                    samples["arrival_to_ws_frame_ms"].append((now - stamp) * 1000.0)
     counts.append(frames)
+
+
+async def all_clients(url: str, clients: int, deadline: float) -> tuple[dict[str, list[float]], list[int]]:
+    samples: dict[str, list[float]] = {name: [] for name in LATENCIES}
+    counts: list[int] = []
+    await asyncio.gather(*(ws_client(url, deadline, samples, counts) for _ in range(clients)))
+    return samples, counts
+
+
+def clients_process(url: str, clients: int, deadline: float, out: Connection) -> None:
+    """The child process: every WebSocket client, their samples sent back through `out`."""
+    out.send(asyncio.run(all_clients(url, clients, deadline)))
+    out.close()
 
 
 def percentile(values: list[float], q: float) -> float:
@@ -139,18 +166,16 @@ async def run(args: argparse.Namespace) -> None:
                             pass
                         await asyncio.sleep(0.2)
                 await asyncio.sleep(1.0)  # let every link deliver
-                latencies_ms: list[float] = []
-                frame_ms: list[float] = []
-                counts: list[int] = []
                 cpu0, wall0 = cpu_seconds(gcs.pid), time.monotonic()
                 deadline = time.time() + args.seconds
                 ws_url = f"ws://127.0.0.1:{http_port}/api/telemetry"
-                await asyncio.gather(
-                    *(
-                        ws_client(ws_url, deadline, latencies_ms, frame_ms, counts)
-                        for _ in range(args.clients)
-                    )
+                receive, send = multiprocessing.Pipe(duplex=False)
+                child = multiprocessing.get_context("spawn").Process(
+                    target=clients_process, args=(ws_url, args.clients, deadline, send)
                 )
+                child.start()
+                samples, counts = await asyncio.to_thread(receive.recv)
+                child.join(10)
                 cpu_s, wall_s = cpu_seconds(gcs.pid) - cpu0, time.monotonic() - wall0
                 metrics = (await client.get("/metrics")).text
         finally:
@@ -170,13 +195,16 @@ async def run(args: argparse.Namespace) -> None:
     )
     setup = {"aircraft": args.aircraft, "rate_hz": args.rate_hz, "clients": args.clients,
              "telemetry_rate_hz": args.telemetry_rate_hz, "seconds": args.seconds}  # fmt: skip
-    for name, values in (("arrival_to_ws_frame_ms", latencies_ms), ("frame_built_to_received_ms", frame_ms)):
+    for name in LATENCIES:
+        values = samples[name]
         summary = {"p50": round(percentile(values, 0.5), 2), "p99": round(percentile(values, 0.99), 2),
                    "mean": round(statistics.fmean(values), 2), "samples": len(values)}  # fmt: skip
+        if name == "arrival_to_ws_frame_ms":
+            summary |= {"target_p99": TARGET_P99_MS, "met": summary["p99"] < TARGET_P99_MS}
         print(json.dumps({"metric": name, **setup, **summary}))
     expected = args.telemetry_rate_hz * wall_s
     print(json.dumps({"metric": "ws_frames_per_client", **setup, "min": min(counts), "max": max(counts),
-                      "expected": round(expected, 1), "clients_dropped": dropped}))  # fmt: skip
+                      "at_most": round(expected, 1), "clients_dropped": dropped}))  # fmt: skip
     print(json.dumps({"metric": "gcs_cpu_percent", **setup, "value": round(100.0 * cpu_s / wall_s, 1),
                       "mavlink_messages_total": messages, "cores": os.cpu_count()}))  # fmt: skip
 
@@ -188,7 +216,10 @@ def main() -> None:
     parser.add_argument("--aircraft", type=int, default=50)
     parser.add_argument("--rate-hz", type=float, default=10.0, help="telemetry sets per aircraft per second")
     parser.add_argument("--clients", type=int, default=20)
-    parser.add_argument("--telemetry-rate-hz", type=float, default=10.0, help="WS frames per second")
+    parser.add_argument(
+        "--telemetry-rate-hz", type=float, default=DEFAULT_FRAME_RATE_HZ,
+        help=f"the most WS frames a second (the ground station's default: {DEFAULT_FRAME_RATE_HZ:g})",
+    )  # fmt: skip
     parser.add_argument("--seconds", type=float, default=20.0)
     asyncio.run(run(parser.parse_args()))
 

@@ -16,7 +16,7 @@ import uvicorn
 from pydantic import ValidationError
 
 from companion.net.keys import MissingKeyError, resolve_key
-from gcs.app import create_app
+from gcs.app import SERVER_OPTIONS, create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from swarm.scenario import ScenarioError
 from vehicle.mavlink.signing import SigningKeyError, read_key_file
@@ -43,7 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="aircraft to connect to: ids, or id:host:port entries, comma separated (e.g. 1,2,3)",
     )
     parser.add_argument("--origin", help="local-plane origin LAT,LON[,ALT_M] (default: first aircraft home)")
-    parser.add_argument("--telemetry-rate-hz", type=float, help="WebSocket frame rate (default 5)")
+    parser.add_argument(
+        "--telemetry-rate-hz",
+        type=float,
+        help="most WebSocket frames a second (default 20)",
+    )
     parser.add_argument("--max-body-bytes", type=int, help="request body limit (default 262144)")
     parser.add_argument("--tlog-max-bytes", type=int, help="size at which a tlog rotates")
     parser.add_argument("--tlog-keep-files", type=int, help="rotated tlogs kept per aircraft")
@@ -120,7 +124,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
     logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", ws="websockets-sansio")
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", **SERVER_OPTIONS)
     return 0
 
 

@@ -47,6 +47,10 @@ from swarm.tlog import RotatingTlog
 from vehicle.mavlink.signing import read_key_file
 
 DB_NAME = "gcs.sqlite3"
+# How uvicorn serves the app (python -m gcs and the tests alike). No per-message deflate: it
+# compressed every telemetry frame once per client (half the ground station's CPU with 20
+# clients); a 50-aircraft frame is about 26 kB, a few hundred kB/s per client uncompressed.
+SERVER_OPTIONS: dict[str, Any] = {"ws": "websockets-sansio", "ws_per_message_deflate": False}
 SWARM_WAIT_WALL_S = 120.0  # a started scenario fails when its swarm is not all heard by then
 
 
@@ -130,8 +134,19 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
             for a in settings.aircraft
         ]
+
+        def arrived(_aircraft: int, _count: int) -> None:
+            state.telemetry_arrived.set()
+
         links = [
-            MavlinkLink(a, fleet.aircraft[a.id], tlog, settings.reconnect_min_s, settings.reconnect_max_s)
+            MavlinkLink(
+                a,
+                fleet.aircraft[a.id],
+                tlog,
+                settings.reconnect_min_s,
+                settings.reconnect_max_s,
+                on_messages=arrived,
+            )
             for a, tlog in zip(settings.aircraft, tlogs, strict=True)
         ]
         try:

@@ -94,7 +94,7 @@ class MavlinkLink:
                     for message in messages:
                         if message.get_type() != "BAD_DATA":
                             self.tlog.write(bytes(message.get_msgbuf()), unix_s)
-                if self.on_messages is not None:
+                if messages and self.on_messages is not None:
                     self.on_messages(self.endpoint.id, len(messages))
         finally:
             heartbeat.cancel()

@@ -58,7 +58,7 @@ class GcsSettings(BaseSettings):
     data_dir: Path = Path("gcs-data")
     aircraft: Annotated[list[AircraftEndpoint], NoDecode] = Field(default_factory=list)
     origin: Origin | None = None
-    telemetry_rate_hz: float = Field(default=5.0, gt=0, le=100)
+    telemetry_rate_hz: float = Field(default=20.0, gt=0, le=100)  # the most frames a second
     max_body_bytes: int = Field(default=256 * 1024, ge=1024)
     ws_queue_frames: int = Field(default=8, ge=1, description="frames buffered per WS client before drop")
     link_timeout_s: float = Field(default=3.0, gt=0, description="no message for this long = link down")

@@ -6,6 +6,7 @@ so two apps in one process (tests) never share anything.
 
 from __future__ import annotations
 
+import asyncio
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -30,6 +31,7 @@ class GcsState:
     fanout: FanOut
     sink: CommandSink
     started_monotonic_s: float = field(default_factory=time.monotonic)
+    telemetry_arrived: asyncio.Event = field(default_factory=asyncio.Event)  # set by every link's read
     http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})

@@ -20,6 +20,8 @@ import uvicorn
 from fastapi import FastAPI
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from gcs.app import SERVER_OPTIONS
+
 ORIGIN_LAT, ORIGIN_LON = 47.0, 8.0
 METRES_PER_DEG_LAT = 111_132.0
 
@@ -51,7 +53,7 @@ class ServedApp:
         self.port = self._socket.getsockname()[1]
         self.url = f"http://127.0.0.1:{self.port}"
         self.ws_url = f"ws://127.0.0.1:{self.port}"
-        config = uvicorn.Config(app, log_level="warning", ws="websockets-sansio", lifespan="on")
+        config = uvicorn.Config(app, log_level="warning", lifespan="on", **SERVER_OPTIONS)
         self.server = uvicorn.Server(config)
         self._thread = threading.Thread(
             target=self.server.run, kwargs={"sockets": [self._socket]}, daemon=True

@@ -7,8 +7,10 @@ paths; scenarios and commands survive a restart; the link reconnects; tlogs are 
 
 from __future__ import annotations
 
+import itertools
 import json
 import socket
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -101,6 +103,46 @@ def test_websocket_frames_follow_the_aircraft(served: ServedApp) -> None:
     assert first["type"] == "telemetry" and second["seq"] > first["seq"]
     assert second["aircraft"][0]["x_m"] > first["aircraft"][0]["x_m"]
     assert first["origin"] == {"lat": ORIGIN_LAT, "lon": ORIGIN_LON, "alt_m": 0.0}
+
+
+def frames_in(ws_url: str, seconds: float) -> list[dict[str, object]]:
+    """Every telemetry frame one client receives in `seconds` after its first."""
+    with connect(f"{ws_url}/api/telemetry", open_timeout=5, max_size=None) as ws:
+        frames = [json.loads(ws.recv(timeout=5))]
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            try:
+                frames.append(json.loads(ws.recv(timeout=left)))
+            except TimeoutError:
+                break
+    return frames[1:]
+
+
+def test_frames_follow_arrivals_capped_at_the_rate(tmp_path: Path, peers: list[MavlinkPeer]) -> None:
+    """Frames go out when telemetry arrives, at most telemetry_rate_hz a second: two peers at
+    20 Hz make 40 arrivals a second, a cap of 5 Hz lets at most 5 frames a second through,
+    each with the newer positions."""
+    with ServedApp(create_app(make_settings(tmp_path, peers, telemetry_rate_hz=5.0), token=TOKEN)) as served:
+        wait_until(lambda: aircraft(served, 2)["x_m"] is not None, what="a position")
+        frames = frames_in(served.ws_url, 3.0)
+    assert 10 <= len(frames) <= 16  # 5 Hz for 3 s, give or take the first gap
+    gaps = [b["unix_s"] - a["unix_s"] for a, b in itertools.pairwise(frames)]  # type: ignore[operator]
+    assert min(gaps) >= 0.19  # 1/5 s, less the clock's jitter
+    xs = [f["aircraft"][0]["x_m"] for f in frames]  # type: ignore[index]
+    assert xs == sorted(xs) and xs[-1] > xs[0]
+
+
+def test_without_telemetry_frames_still_come_once_a_second(tmp_path: Path) -> None:
+    """No aircraft answers (nothing listens on its port): nothing arrives, yet a frame comes
+    every second so a client sees the links go unhealthy and the ages grow."""
+    closed = free_socket()  # bound, never listening: every connect is refused
+    settings = make_settings(tmp_path, [], telemetry_rate_hz=50.0)
+    settings.aircraft = [AircraftEndpoint(id=1, port=closed.getsockname()[1])]
+    with ServedApp(create_app(settings, token=TOKEN)) as served:
+        frames = frames_in(served.ws_url, 3.5)
+    closed.close()
+    assert 2 <= len(frames) <= 4  # 1 Hz, not the 50 Hz cap
+    assert all(not f["aircraft"][0]["link"]["connected"] for f in frames)  # type: ignore[index]
 
 
 def test_mutating_routes_need_the_token(served: ServedApp) -> None:

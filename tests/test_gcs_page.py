@@ -112,8 +112,10 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
                 lambda: float(marker.get_attribute("data-x") or "nan") > first_x + 5, 10, "the marker to move"
             )
             assert page.locator('#aircraft g.aircraft[data-id="2"]').count() == 1
-            trail = page.locator("#trails polyline").first.get_attribute("points") or ""
-            assert len(trail.split()) >= 2  # the track flown so far
+            trail = page.locator("#trails polyline").first
+            wait_until(  # the track flown so far: a point every 0.2 s
+                lambda: len((trail.get_attribute("points") or "").split()) >= 2, 5, "a trail of two points"
+            )
             assert page.locator("#aircraft-table tbody tr").count() == 2
             assert page.locator("#link-status").inner_text() == "telemetry: live"
             assert "GUIDED" in page.locator('#aircraft-table tr[data-id="1"]').inner_text()

@@ -5,6 +5,7 @@
 
 const SVG_NS = "http://www.w3.org/2000/svg";
 const TRAIL_POINTS = 300;
+const TRAIL_EVERY_S = 0.2; // one trail point per aircraft at most this often: 60 s of trail at any frame rate
 const trails = new Map(); // aircraft id -> [[x, y], ...]
 const commandRows = new Map(); // command id -> { row, key }: a row is rebuilt only when it changes
 const ENDED_WITH_REASON = new Set(["failed", "superseded", "cancelled"]);
@@ -201,7 +202,8 @@ function render(frame) {
     if (a.x_m === null || a.y_m === null) continue;
     const trail = trails.get(a.id) || [];
     const last = trail[trail.length - 1];
-    if (!last || last[0] !== a.x_m || last[1] !== a.y_m) trail.push([a.x_m, a.y_m]);
+    const moved = !last || last[0] !== a.x_m || last[1] !== a.y_m;
+    if (moved && (!last || frame.unix_s - last[2] >= TRAIL_EVERY_S)) trail.push([a.x_m, a.y_m, frame.unix_s]);
     if (trail.length > TRAIL_POINTS) trail.shift();
     trails.set(a.id, trail);
   }
@@ -220,7 +222,13 @@ function connect() {
   const status = document.getElementById("link-status");
   const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/telemetry`);
   ws.onopen = () => { status.textContent = "telemetry: live"; status.className = "good"; };
-  ws.onmessage = (event) => render(JSON.parse(event.data));
+  // frames come as telemetry arrives (up to the ground station's rate): draw the newest once
+  // per screen refresh, and none while the tab is hidden
+  let pending = null;
+  ws.onmessage = (event) => {
+    if (pending === null) requestAnimationFrame(() => { const data = pending; pending = null; render(JSON.parse(data)); });
+    pending = event.data;
+  };
   ws.onclose = () => {
     status.textContent = "telemetry: reconnecting"; status.className = "bad";
     setTimeout(connect, 1000);

@@ -1,4 +1,4 @@
-"""Telemetry WebSocket: every client gets the fleet frame at the configured rate, or is dropped.
+"""Telemetry WebSocket: every client gets the fleet frame when telemetry arrives, or is dropped.
 
 One task (`broadcast_frames`, owned by the app lifespan) builds and serialises each frame
 once and publishes it to the fan-out; each client's sender only forwards its queue, so a
@@ -34,6 +34,7 @@ router = APIRouter(tags=["telemetry"])
 CLOSE_TRY_AGAIN_LATER = 1013
 RECENT_COMMANDS = 20  # command rows in a frame, newest first
 COMMANDS_REFRESH_S = 0.5  # the rows are read from the store at most this often (event-loop seconds)
+IDLE_FRAME_S = 1.0  # with no telemetry arriving, a frame still goes out this often
 
 
 def command_row(record: CommandRecord) -> dict[str, Any]:
@@ -74,27 +75,36 @@ def build_frame(
 
 
 async def broadcast_frames(gcs: GcsState) -> None:
-    """Publish a frame every 1/telemetry_rate_hz seconds, on a drift-free schedule; the command
-    rows are re-read every COMMANDS_REFRESH_S."""
-    period_s = 1.0 / gcs.settings.telemetry_rate_hz
+    """Publish a frame as soon as new telemetry has arrived, but at most telemetry_rate_hz frames a
+    second (what arrives meanwhile shares the next frame), and at least every IDLE_FRAME_S so
+    ages and link health move on a silent link; the command rows are re-read every
+    COMMANDS_REFRESH_S. Pushing on arrival keeps the wait for a frame under one period instead
+    of adding a whole tick to the age of what arrived."""
+    min_gap_s = 1.0 / gcs.settings.telemetry_rate_hz
     loop = asyncio.get_running_loop()
-    next_s = loop.time()
+    last_s = -math.inf
     seq = 0
     commands: list[dict[str, Any]] = []
     commands_read_s = -math.inf
     while True:
-        if gcs.fanout.subscribers:
-            if loop.time() >= commands_read_s + COMMANDS_REFRESH_S:
-                commands_read_s = loop.time()
-                try:
-                    commands = await run_in_threadpool(recent_commands, gcs.store)
-                except sqlite3.Error:  # the frames go on with the rows read last
-                    log.exception("reading the recent commands for the telemetry frame failed")
-            frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands)
-            gcs.fanout.publish(json.dumps(frame, separators=(",", ":")))
-            seq += 1
-        next_s = max(next_s + period_s, loop.time())
-        await asyncio.sleep(next_s - loop.time())
+        with contextlib.suppress(TimeoutError):
+            async with asyncio.timeout_at(max(loop.time(), last_s + IDLE_FRAME_S)):
+                await gcs.telemetry_arrived.wait()
+        if (wait_s := last_s + min_gap_s - loop.time()) > 0:
+            await asyncio.sleep(wait_s)
+        gcs.telemetry_arrived.clear()
+        last_s = loop.time()
+        if not gcs.fanout.subscribers:
+            continue
+        if last_s >= commands_read_s + COMMANDS_REFRESH_S:
+            commands_read_s = last_s
+            try:
+                commands = await run_in_threadpool(recent_commands, gcs.store)
+            except sqlite3.Error:  # the frames go on with the rows read last
+                log.exception("reading the recent commands for the telemetry frame failed")
+        frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands)
+        gcs.fanout.publish(json.dumps(frame, separators=(",", ":")))
+        seq += 1
 
 
 async def _forward(websocket: WebSocket, subscriber: Subscriber) -> None:
