@@ -64,7 +64,10 @@ class Engine:
 
 
 ADDRESS_POOL = "10.213.0.0/16"  # the private engine's networks: clear of another engine's 172.17.0.0/16
-FORWARD_RULE = ["FORWARD", "-s", ADDRESS_POOL, "-d", ADDRESS_POOL, "-j", "ACCEPT"]
+# frames between its containers, unicast and the swarm bus's 255.255.255.255 broadcast
+FORWARD_RULES = [
+    ["FORWARD", "-s", ADDRESS_POOL, "-d", to, "-j", "ACCEPT"] for to in (ADDRESS_POOL, "255.255.255.255")
+]
 
 
 def bridged_traffic_filtered() -> bool:
@@ -84,11 +87,13 @@ def bridged_traffic_accepted() -> Iterator[None]:
     if not bridged_traffic_filtered():
         yield
         return
-    subprocess.run(["iptables", "-I", *FORWARD_RULE], check=True)
+    for rule in FORWARD_RULES:
+        subprocess.run(["iptables", "-I", *rule], check=True)
     try:
         yield
     finally:
-        subprocess.run(["iptables", "-D", *FORWARD_RULE], check=False)
+        for rule in FORWARD_RULES:
+            subprocess.run(["iptables", "-D", *rule], check=False)
 
 
 def host_address() -> str:

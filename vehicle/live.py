@@ -180,6 +180,8 @@ class LiveVehicle:
         for link_id, data in self._endpoint.poll(self._endpoint_now_s()):
             writer = tcp.get(link_id)
             if writer is not None:
+                if writer.transport.is_closing():
+                    continue  # the client went away; its reader ends the link (writing would only warn)
                 if writer.transport.get_write_buffer_size() > TCP_MAX_BUFFER_B:
                     writer.close()  # a client that does not read is dropped, not buffered forever
                     continue
