@@ -19,7 +19,7 @@ from companion.net.bus import SwarmBus
 from companion.net.faults import FaultConfig, FaultModel, Partition
 from companion.net.messages import Ack, Beacon, Command
 from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig, open_broadcast_socket
-from companion.net.wire import VERSION
+from companion.net.wire import MAX_FRAME_BYTES, VERSION
 
 KEY = b"udp-loopback-test-key-0123456789"
 REPO = Path(__file__).resolve().parents[1]
@@ -128,7 +128,8 @@ def test_garbage_datagrams_are_counted_not_fatal_and_a_restart_rejoins() -> None
         buses = {i: await open_bus(stack, config, i) for i in (1, 2)}
         with open_broadcast_socket(config) as raw:
             other_version = bytes([VERSION + 1]) + bytes(100)
-            for junk in (b"", bytes([VERSION]), other_version, b"\xff" * 600, b"\x01" + bytes(9000)):
+            oversized = b"\x01" + bytes(MAX_FRAME_BYTES)
+            for junk in (b"", bytes([VERSION]), other_version, b"\xff" * 600, oversized):
                 raw.sendto(junk, (config.broadcast_addr, config.port))
         buses[1].send(beacon(1), time.time())
         assert (await buses[2].recv()).counter == 1

@@ -36,6 +36,8 @@ from companion.net.wire import (
     peek_position,
     sign,
 )
+from companion.planning.types import Pose
+from companion.rounds import Estimate, poses_body
 
 KEY = b"0123456789abcdef-test-key"
 ids = st.integers(1, 254)
@@ -132,6 +134,23 @@ def test_oversized_frames_are_rejected_unread_and_never_built() -> None:
     assert reason_of(bytes([VERSION]) + bytes(MAX_FRAME_BYTES)) == "oversized"
     with pytest.raises(ValueError, match="bytes >"):
         seal(Command(1, "avoid", {"blob": "x" * MAX_FRAME_BYTES}))
+
+
+def test_a_plan_of_the_largest_swarm_fits_one_frame() -> None:
+    """254 aircraft (every MAVLink system id): the round-0 poses, members, slots and sides a
+    Plan carries, at full float precision, in one frame with room to spare."""
+    ids = range(1, 255)
+    poses = {
+        i: Pose(-12345.678901 + 97.3 * i, 23456.789012 - 51.7 * i, 89.987654 + 0.01 * i, 12.5) for i in ids
+    }
+    estimate = Estimate(
+        np.array([1234.5678, -9876.5432]), 90.0, 812.3456, 5432.1098,
+        {i: i - 1 for i in ids}, True, {i: i % 5 - 2 for i in ids}, {i: (-1.0) ** i for i in ids},
+    )  # fmt: skip
+    body = {"t0": 1234.5, "members": list(ids), "poses": poses_body(poses), "est": estimate.to_body()}
+    frame = seal(Plan(7, 42, 3, 0, body))
+    assert len(frame) < MAX_FRAME_BYTES / 1.5
+    assert decode(frame, KEY).message == Plan(7, 42, 3, 0, body)
 
 
 def test_unknown_version_is_rejected_even_when_signed() -> None:

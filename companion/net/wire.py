@@ -42,7 +42,9 @@ HEADER = struct.Struct(">BBBIQId")
 HEADER_BYTES = HEADER.size
 TAG_BYTES = 32
 MIN_FRAME_BYTES = HEADER_BYTES + 1 + TAG_BYTES
-MAX_FRAME_BYTES = 8192  # fits one UDP datagram everywhere we run (loopback, container bridges)
+# One UDP datagram (IP fragments it on a 1500-byte MTU and the kernel reassembles it): a Plan
+# of 254 aircraft (their round-0 poses, slots and sides) is about 16 kB.
+MAX_FRAME_BYTES = 32768
 
 
 class WireError(ValueError):
