@@ -29,18 +29,23 @@ class Liveness:
     alive_s: dict[int, float] = field(default_factory=dict)  # latest time anyone heard it
 
     def on_beacon(self, beacon: Beacon, now_s: float) -> None:
-        """A beacon heard directly (its sender is `beacon.aircraft_id`, checked by the bus)."""
+        """A beacon heard directly (its sender is `beacon.aircraft_id`, checked by the bus).
+
+        Every beacon lists up to every peer, and each node hears every beacon: one loop here
+        runs n^2 times per beacon period for the swarm (n^3 in lockstep, which runs them all),
+        so it is written flat."""
         i = beacon.aircraft_id
         self.beacons[i] = beacon
         self.heard_s[i] = now_s
-        self._alive(i, now_s)
+        alive = self.alive_s
+        latest = alive.get
+        if now_s > latest(i, -math.inf):
+            alive[i] = now_s
+        own = self.own_id
         for peer, age_s in beacon.heard:
-            if peer != self.own_id:
-                self._alive(peer, now_s - age_s)
-
-    def _alive(self, peer: int, at_s: float) -> None:
-        if at_s > self.alive_s.get(peer, -math.inf):
-            self.alive_s[peer] = at_s
+            at_s = now_s - age_s
+            if at_s > latest(peer, -math.inf) and peer != own:
+                alive[peer] = at_s
 
     def relay(self, now_s: float) -> list[tuple[int, float]]:
         """What to put in our next beacon: the peers we heard ourselves within the timeout."""
