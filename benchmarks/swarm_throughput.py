@@ -7,7 +7,9 @@ Measured in one run, in CPU time of this process (steadier than wall time on a s
    ratio = bare CPU / full CPU (target >= 0.5);
 3. the paper's 12-UAV assembly-and-switch scenario flown through: simulated s per wall s and per
    CPU s, planning included;
-4. 100 aircraft in lockstep cruise with their companions: times real time (target >= 2).
+4. 100 aircraft in lockstep cruise with their companions: times real time (target >= 2);
+5. 250 aircraft, airborne line abreast, switched to a V and flown until every member is done:
+   simulated s per CPU s, planning by every companion included (target >= 1; `--no-250` skips it).
 
 Run: .venv/bin/python benchmarks/swarm_throughput.py [--quick]
 """
@@ -61,9 +63,20 @@ def lockstep_cruise_cpu_s(n: int, sim_s: float) -> float:
     return time.process_time() - t0
 
 
+def line_abreast_switch(n: int) -> dict[str, object]:
+    """n aircraft 100 m apart line abreast flying east, switched to a V (the planning-scale scene)."""
+    initial = {"positions": [[0.0, 100.0 * k] for k in range(n)], "heading_deg": 90}
+    return {
+        "name": f"switch-{n}",
+        "aircraft": {"count": n, "initial": initial},
+        "timeline": [{"command": "switch", "formation": {"shape": "v", "spacing_m": 100}}],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter runs (noisier)")
+    parser.add_argument("--no-250", action="store_true", help="skip the 250-aircraft switch (minutes)")
     args = parser.parse_args()
     sim_s = 30.0 if args.quick else 120.0
 
@@ -92,6 +105,18 @@ def main() -> None:
         "metric": "lockstep_100_aircraft_cruise", "aircraft": n, "sim_s": sim100,
         "cpu_s": round(cpu100, 2), "times_real_time": round(sim100 / cpu100, 2), "target": 2.0,
         "met": sim100 / cpu100 >= 2.0,
+    }), flush=True)  # fmt: skip
+
+    if args.no_250:
+        return
+    run = LockstepRun(parse_scenario(line_abreast_switch(250)), RunOptions(hold_s=0.0))
+    w0, c0 = time.perf_counter(), time.process_time()
+    run.run()
+    wall, cpu = time.perf_counter() - w0, time.process_time() - c0
+    print(json.dumps({
+        "metric": "lockstep_250_aircraft_switch", "aircraft": 250, "sim_s": round(run.now_s, 1),
+        "commands": [r.status for r in run.records], "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
+        "times_real_time": round(run.now_s / cpu, 2), "target": 1.0, "met": run.now_s / cpu >= 1.0,
     }), flush=True)  # fmt: skip
 
 
