@@ -1,8 +1,8 @@
 """Aircraft state from MAVLink bytes: a pure state machine per aircraft, no sockets, no clock reads.
 
-`AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own pymavlink parser
-(system 255, component 190, as docs/architecture.md gives the ground station) and folds HEARTBEAT,
-GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the latest state.
+`AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own `FrameReader`
+(vehicle.mavlink.reader: pymavlink messages, several times cheaper than its parser) and folds
+HEARTBEAT, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the state.
 `now_s` is the caller's monotonic clock; `unix_s` its wall clock, so ages and log stamps
 are both available without this module reading a clock. With MAVLink signing, messages that do
 not verify (unsigned, badly signed, replayed) are dropped and counted in `signing.stats`.
@@ -18,6 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import Origin
 from vehicle.geo import LocalFrame
+from vehicle.mavlink.reader import FrameReader
 from vehicle.mavlink.signing import LinkSigning, SigningMode
 from vehicle.model import Mode
 
@@ -100,14 +101,12 @@ class AircraftTelemetry:
         self.signing = signing
         self.state = AircraftState()
         self.link = LinkHealth()
-        self._parser = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
-        self._parser.robust_parsing = True
+        self._reader = FrameReader()
 
     def link_up(self) -> None:
         self.link.connected = True
         self.link.connects += 1
-        self._parser = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
-        self._parser.robust_parsing = True
+        self._reader = FrameReader()
 
     def link_down(self) -> None:
         if self.link.connected:
@@ -117,7 +116,7 @@ class AircraftTelemetry:
     def feed(self, data: bytes, now_s: float, unix_s: float) -> list[Any]:
         """Parse `data`, fold every message of this aircraft into the state, return them all."""
         self.link.bytes_in += len(data)
-        messages = self._parser.parse_buffer(data) or []
+        messages = self._reader.feed(data)
         if self.signing is not None:
             admit = self.signing.verifier.admit
             messages = [
