@@ -97,10 +97,12 @@ async def serve_peer(
     return server, port
 
 
-async def ws_client(url: str, deadline: float, samples: dict[str, list[float]], counts: list[int]) -> None:
+async def ws_client(
+    url: str, deflate: bool, deadline: float, samples: dict[str, list[float]], counts: list[int]
+) -> None:
     frames = 0
     seen: dict[int, float] = {}  # aircraft id -> newest last_seen_unix_s this client has had
-    async with connect(url, max_size=None, compression=None) as ws:
+    async with connect(url, max_size=None, compression="deflate" if deflate else None) as ws:
         while time.time() < deadline:
             try:
                 async with asyncio.timeout(max(0.1, deadline - time.time())):
@@ -122,16 +124,18 @@ async def ws_client(url: str, deadline: float, samples: dict[str, list[float]], 
     counts.append(frames)
 
 
-async def all_clients(url: str, clients: int, deadline: float) -> tuple[dict[str, list[float]], list[int]]:
+async def all_clients(
+    url: str, clients: int, deflate: bool, deadline: float
+) -> tuple[dict[str, list[float]], list[int]]:
     samples: dict[str, list[float]] = {name: [] for name in LATENCIES}
     counts: list[int] = []
-    await asyncio.gather(*(ws_client(url, deadline, samples, counts) for _ in range(clients)))
+    await asyncio.gather(*(ws_client(url, deflate, deadline, samples, counts) for _ in range(clients)))
     return samples, counts
 
 
-def clients_process(url: str, clients: int, deadline: float, out: Connection) -> None:
+def clients_process(url: str, clients: int, deflate: bool, deadline: float, out: Connection) -> None:
     """The child process: every WebSocket client, their samples sent back through `out`."""
-    out.send(asyncio.run(all_clients(url, clients, deadline)))
+    out.send(asyncio.run(all_clients(url, clients, deflate, deadline)))
     out.close()
 
 
@@ -171,7 +175,7 @@ async def run(args: argparse.Namespace) -> None:
                 ws_url = f"ws://127.0.0.1:{http_port}/api/telemetry"
                 receive, send = multiprocessing.Pipe(duplex=False)
                 child = multiprocessing.get_context("spawn").Process(
-                    target=clients_process, args=(ws_url, args.clients, deadline, send)
+                    target=clients_process, args=(ws_url, args.clients, args.deflate, deadline, send)
                 )
                 child.start()
                 samples, counts = await asyncio.to_thread(receive.recv)
@@ -194,6 +198,7 @@ async def run(args: argparse.Namespace) -> None:
         if line.startswith("gcs_mavlink_messages_total{")
     )
     setup = {"aircraft": args.aircraft, "rate_hz": args.rate_hz, "clients": args.clients,
+             "deflate": args.deflate,
              "telemetry_rate_hz": args.telemetry_rate_hz, "seconds": args.seconds}  # fmt: skip
     for name in LATENCIES:
         values = samples[name]
@@ -221,6 +226,10 @@ def main() -> None:
         help=f"the most WS frames a second (the ground station's default: {DEFAULT_FRAME_RATE_HZ:g})",
     )  # fmt: skip
     parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument(
+        "--deflate", action="store_true",
+        help="clients offer permessage-deflate, as browsers do (the ground station declines it)",
+    )  # fmt: skip
     asyncio.run(run(parser.parse_args()))
 
 
