@@ -95,10 +95,10 @@ def poses_from_body(body: Any) -> dict[int, Pose] | None:
             if len(entry) not in (4, 5):
                 return None
             i, *values = entry
-            pose = Pose(*(float(v) for v in values))
-            if not np.isfinite([*pose.xy, pose.heading_deg, pose.alt_offset_m]).all():
+            numbers = [float(v) for v in values]
+            if not all(map(math.isfinite, numbers)):  # per pose, every member, every round: no numpy
                 return None
-            out[int(i)] = pose
+            out[int(i)] = Pose(*numbers)
         return out
     except (TypeError, ValueError):
         return None
