@@ -6,15 +6,17 @@ east at 30 m/s, 300 m) whose timeline switches them to a V, and listens where ev
 pushes its MAVLink (`--gcs-udp`, one UDP socket here, as QGroundControl would). It measures:
 
 - each vehicle's clock: simulated seconds (GLOBAL_POSITION_INT.time_boot_ms, 5 Hz) per wall
-  second from the moment every vehicle has been heard to the end of the window; N holds when
-  every vehicle keeps at least 0.99 (within 1 % of wall) and the switch ends `done`;
+  second from SETTLE_S after every vehicle has been heard (the start-up of 2N + 1 processes is
+  over) until the switch ends or the window closes; N holds when no vehicle falls behind by
+  more than 1 % (ratio >= 0.99; a vehicle catching up after the start-up runs above 1) and the
+  switch ends `done`;
 - the CPU of every process of the swarm (utime + stime from /proc), per vehicle, per companion
   and the ground station, as a share of one core;
 - the switch: its state over REST and the wall seconds from its start to its end.
 
 Prints one JSON line per N and a last line with the largest N that held (target >= 50).
 
-    .venv/bin/python benchmarks/live_scale.py [--counts 12,24,36,50] [--window-s 90]
+    .venv/bin/python benchmarks/live_scale.py [--counts 12,24,36,50] [--window-s 420]
 """
 
 from __future__ import annotations
@@ -42,6 +44,7 @@ TOKEN = "live-scale-benchmark"
 TARGET_N = 50
 HOLDS_RATIO = 0.99
 ROLES = ("vehicle", "companion", "gcs")
+SETTLE_S = 10.0
 
 
 def free_port(kind: int) -> int:
@@ -144,6 +147,9 @@ def fly(count: int, window_s: float, work: Path) -> dict[str, object]:
                 raise RuntimeError(f"swarm up exited {up.returncode}: see {log.name}")
         result["startup_wall_s"] = round(time.monotonic() - started, 1)
         result["heard"] = len(clocks.heard)
+        settled = time.monotonic() + SETTLE_S
+        while time.monotonic() < settled:
+            receive(udp, clocks)
         roles = swarm_processes(up.pid)
         cpu0 = {pid: cpu_seconds(pid) for pid in roles}
         clocks.measuring = True
@@ -226,13 +232,16 @@ def main() -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument("--counts", default="12,24,36,50", help="aircraft counts, ascending (at most 254)")
-    parser.add_argument("--window-s", type=float, default=90.0, help="wall seconds measured per count")
+    parser.add_argument("--window-s", type=float, default=420.0, help="most wall seconds measured per count")
+    parser.add_argument("--keep", type=Path, help="keep every swarm's data directory and log here")
     args = parser.parse_args()
     counts = sorted(int(c) for c in args.counts.split(","))
     largest = 0
     with tempfile.TemporaryDirectory() as tmp:
+        work = args.keep if args.keep is not None else Path(tmp)
+        work.mkdir(parents=True, exist_ok=True)
         for count in counts:
-            result = fly(count, args.window_s, Path(tmp))
+            result = fly(count, args.window_s, work)
             print(json.dumps({"metric": "live_scale", **result}), flush=True)
             if not result.get("holds"):
                 break
