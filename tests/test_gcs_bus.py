@@ -20,6 +20,7 @@ from companion.net.bus import SwarmBus
 from companion.net.commands import Drop, order_of
 from companion.net.messages import Ack, Command, Progress
 from companion.net.udp import UdpBusConfig
+from companion.net.wire import MAX_FRAME_BYTES
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings
 
@@ -102,7 +103,7 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             await wait_status(client, faults["id"], "executing")
             assert (await client.get("/healthz")).json()["sink"] == "swarm-bus"
             # a command too large for one bus frame is stored and marked failed, with the reason
-            many = [{"center": [i * 10.0, 0.0], "radius_m": 5.0} for i in range(400)]
+            many = [{"center": [i * 10.0, 0.0], "radius_m": 5.0} for i in range(MAX_FRAME_BYTES // 16)]
             area = {"center": [0, 0], "length_m": 9000, "width_m": 100}
             body = {"area": area, "obstacles": many, "reform": {"shape": "v"}}
             too_big = await client.post("/api/commands/avoid", json=body)
