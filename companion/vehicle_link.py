@@ -20,7 +20,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from vehicle.mavlink.reader import FrameReader
+from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.signing import LinkSigning, Signer
 from vehicle.model import MissionItem, Mode
 
@@ -110,7 +110,7 @@ class VehicleLink:
         self._out = _Outbox(None if signing is None else signing.signer)
         self._mav = mavlink.MAVLink(self._out, system_id, COMPANION_COMPONENT_ID)
         self._mav.robust_parsing = True
-        self._reader = FrameReader()
+        self._parser = FrameParser(system_id, COMPANION_COMPONENT_ID)
         self.state = OwnState()
         self._next_heartbeat_s = 0.0
         self._next_stream_request_s = 0.0
@@ -124,7 +124,7 @@ class VehicleLink:
 
     # -- bytes in -------------------------------------------------------------------------
     def receive(self, data: bytes, now_s: float) -> None:
-        messages = self._reader.feed(data)
+        messages = self._parser.feed(data)
         verifier = None if self.signing is None else self.signing.verifier
         for msg in messages:
             if msg.get_srcSystem() != self.system_id or msg.get_srcComponent() != AUTOPILOT_COMPONENT_ID:

@@ -92,8 +92,7 @@ class MavlinkLink:
                 if self.tlog is not None:
                     unix_s = time.time()
                     for message in messages:
-                        if message.get_type() != "BAD_DATA":
-                            self.tlog.write(bytes(message.get_msgbuf()), unix_s)
+                        self.tlog.write(bytes(message.get_msgbuf()), unix_s)
                 if messages and self.on_messages is not None:
                     self.on_messages(self.endpoint.id, len(messages))
         finally:

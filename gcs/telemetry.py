@@ -1,7 +1,7 @@
 """Aircraft state from MAVLink bytes: a pure state machine per aircraft, no sockets, no clock reads.
 
-`AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own `FrameReader`
-(vehicle.mavlink.reader: pymavlink messages, several times cheaper than its parser) and folds
+`AircraftTelemetry.feed(data, now_s)` parses bytes with the aircraft's own `FrameParser`
+(vehicle.mavlink.framing: resynchronising on garbage, counting what it drops) and folds
 HEARTBEAT, GLOBAL_POSITION_INT, ATTITUDE, VFR_HUD, SYS_STATUS and HOME_POSITION into the state.
 `now_s` is the caller's monotonic clock; `unix_s` its wall clock, so ages and log stamps
 are both available without this module reading a clock. With MAVLink signing, messages that do
@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import Origin
 from vehicle.geo import LocalFrame
-from vehicle.mavlink.reader import FrameReader
+from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.signing import LinkSigning, SigningMode
 from vehicle.model import Mode
 
@@ -101,12 +101,12 @@ class AircraftTelemetry:
         self.signing = signing
         self.state = AircraftState()
         self.link = LinkHealth()
-        self._reader = FrameReader()
+        self._parser = FrameParser(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
 
     def link_up(self) -> None:
         self.link.connected = True
         self.link.connects += 1
-        self._reader = FrameReader()
+        self._parser = FrameParser(GCS_SYSTEM_ID, GCS_COMPONENT_ID)
 
     def link_down(self) -> None:
         if self.link.connected:
@@ -116,12 +116,12 @@ class AircraftTelemetry:
     def feed(self, data: bytes, now_s: float, unix_s: float) -> list[Any]:
         """Parse `data`, fold every message of this aircraft into the state, return them all."""
         self.link.bytes_in += len(data)
-        messages = self._reader.feed(data)
+        bad_before = self._parser.frames_bad
+        messages = self._parser.feed(data)
+        self.link.bad_frames += self._parser.frames_bad - bad_before
         if self.signing is not None:
             admit = self.signing.verifier.admit
-            messages = [
-                m for m in messages if m.get_type() == "BAD_DATA" or admit(m.get_msgbuf(), m.get_msgId())
-            ]
+            messages = [m for m in messages if admit(m.get_msgbuf(), m.get_msgId())]
         for message in messages:
             self.handle(message, now_s, unix_s)
         return messages
@@ -129,9 +129,6 @@ class AircraftTelemetry:
     def handle(self, message: Any, now_s: float, unix_s: float) -> None:
         """Fold one decoded message into the state (ignores other systems' messages)."""
         kind = message.get_type()
-        if kind == "BAD_DATA":
-            self.link.bad_frames += 1
-            return
         if message.get_srcSystem() != self.aircraft_id:
             self.link.foreign_messages += 1
             return

@@ -8,9 +8,18 @@ Messages whose id is unknown cannot have their CRC checked and are treated the s
 marker whose claimed frame runs past the bytes received so far is given up on as soon as a
 complete valid frame is found after it (junk followed by a real command and then silence must not
 leave the command waiting for bytes that never come).
+
+Decoding is pymavlink's own except for MAVLink 2 messages of numbers only (all the telemetry),
+which are built here: the CRC checked with pymavlink's C `mcrf4xx`, the fields unpacked once and
+set on the same message class pymavlink builds, at about a third of `MAVLink.decode`'s cost.
+The ground station reads 2000 messages a second from 50 aircraft, and lockstep runs every
+companion's telemetry in one process.
 """
 
 from __future__ import annotations
+
+import struct
+from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -22,6 +31,47 @@ _CRC_LEN = 2
 _SIGNATURE_LEN = 13
 _MAX_BUFFER = 4096  # a frame is at most 280 bytes; more unparsed bytes than this is junk
 _MARKERS = (_STX_V2, _STX_V1)
+_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, hi8
+_crc = mavlink2.mcrf4xx
+
+
+def _plain(cls: Any) -> bool:
+    """Whether a message type has only scalar number fields (built here, not by pymavlink)."""
+    return sum(cls.lengths) == len(cls.lengths) and "char" not in cls.fieldtypes
+
+
+def _template(cls: Any) -> dict[str, Any]:
+    """What a message object's __init__ sets besides its fields (pymavlink's own, unchanged)."""
+    return {
+        "_fieldnames": cls.fieldnames, "_type": cls.msgname, "_signed": False, "_link_id": None,
+        "_instances": None, "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset,
+    }  # fmt: skip
+
+
+# message id -> (class, the attributes every instance starts with)
+_PLAIN = {i: (cls, _template(cls)) for i, cls in mavlink2.mavlink_map.items() if _plain(cls)}
+
+
+def _decode_plain(frame: bytearray, cls: Any, template: dict[str, Any]) -> Any:
+    """The message of a MAVLink 2 frame of a numbers-only type, or None when its CRC fails:
+    what pymavlink's decode gives (fields, header, msgbuf) without its per-field Python."""
+    _, length, incompat, compat, seq, system, component, low, high = _HEADER.unpack_from(frame)
+    body_end = _HEADER_V2 + length
+    crc = frame[body_end] | frame[body_end + 1] << 8
+    if _crc(bytes(frame[1:body_end]) + bytes((cls.crc_extra,)), 0xFFFF) != crc:
+        return None
+    unpacker = cls.unpacker
+    wire = unpacker.unpack(bytes(frame[_HEADER_V2:body_end]).ljust(unpacker.size, b"\0")[: unpacker.size])
+    message = cls.__new__(cls)
+    attributes = message.__dict__
+    attributes.update(template)
+    attributes.update(zip(cls.ordered_fieldnames, wire, strict=True))  # the wire order
+    attributes["_msgbuf"] = frame
+    attributes["_payload"] = frame[6:body_end]
+    attributes["_crc"] = crc
+    msg_id = low | high << 16
+    attributes["_header"] = mavlink2.MAVLink_header(msg_id, incompat, compat, length, seq, system, component)
+    return message
 
 
 def _next_marker(buf: bytearray, start: int, end: int) -> int:
@@ -110,8 +160,12 @@ class FrameParser:
 
     def _decode(self, frame: bytearray) -> mavlink2.MAVLink_message | None:
         """Decode one candidate frame; None when it is not a valid, known, CRC-checked message."""
-        if frame[0] == _STX_V2 and frame[2] & ~mavlink2.MAVLINK_IFLAG_SIGNED:
-            return None  # incompatibility flags we do not understand: drop per spec
+        if frame[0] == _STX_V2:
+            if frame[2] & ~mavlink2.MAVLINK_IFLAG_SIGNED:
+                return None  # incompatibility flags we do not understand: drop per spec
+            plain = _PLAIN.get(frame[7] | frame[8] << 8 | frame[9] << 16)
+            if plain is not None:
+                return _decode_plain(frame, *plain)
         try:
             msg = self._mav.decode(frame)
         except Exception:  # pymavlink raises MAVError, struct.error or worse on junk

@@ -1,5 +1,7 @@
-"""FrameReader gives what pymavlink's parser gives: the same messages from the same bytes, cut
-anywhere, with garbage between frames, signed frames, MAVLink 1 frames and text fields."""
+"""FrameParser decodes what pymavlink's parser decodes: the same message objects (type, header,
+bytes, fields) from the same bytes cut anywhere, with garbage between frames (no start
+markers in it: on those the framer resynchronises better than pymavlink, tests/test_mavlink_framing.py),
+signed frames, MAVLink 1 frames and text and array fields."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from vehicle.mavlink.reader import FrameReader
+from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.signing import key_from_passphrase
 
 M = mavlink2
@@ -63,6 +65,10 @@ def summary(found: list[Any]) -> list[tuple[Any, ...]]:
     ]
 
 
+def without_markers(junk: bytes) -> bytes:
+    return junk.replace(b"\xfd", b"").replace(b"\xfe", b"")
+
+
 def pymavlink_parse(data: bytes) -> list[Any]:
     parser = mavlink2.MAVLink(None, 255, 190)
     parser.robust_parsing = True
@@ -72,7 +78,9 @@ def pymavlink_parse(data: bytes) -> list[Any]:
 @settings(max_examples=150, deadline=None, derandomize=True)
 @given(
     picks=st.lists(st.integers(0, 100), min_size=1, max_size=25),
-    junk=st.lists(st.binary(max_size=12), max_size=4),
+    junk=st.lists(
+        st.binary(max_size=12).map(lambda b: b.replace(b"\xfd", b"").replace(b"\xfe", b"")), max_size=4
+    ),
     cuts=st.lists(st.integers(1, 60), max_size=20),
     signed=st.booleans(),
     v1=st.booleans(),
@@ -81,7 +89,7 @@ def test_the_same_messages_as_pymavlink(
     picks: list[int], junk: list[bytes], cuts: list[int], signed: bool, v1: bool
 ) -> None:
     data = stream(picks, junk, signed and not v1, v1)
-    reader, found, at = FrameReader(), [], 0
+    reader, found, at = FrameParser(255, 190), [], 0
     for cut in [*cuts, len(data)]:
         found += reader.feed(data[at : at + cut])
         at += cut
@@ -91,21 +99,21 @@ def test_the_same_messages_as_pymavlink(
         assert len(summary(found)) == len(picks)
 
 
-def test_garbage_is_one_bad_data_per_run_and_a_bad_crc_frame_is_skipped() -> None:
+def test_a_bad_crc_frame_is_dropped_and_counted() -> None:
     mav = mavlink2.MAVLink(None, 7, 1)
     good = mav.heartbeat_encode(1, 3, 217, 10, 4).pack(mav)
     broken = bytearray(mav.vfr_hud_encode(1.0, 2.0, 3, 4, 5.0, 6.0).pack(mav))
     broken[12] ^= 0xFF  # a payload byte: the CRC no longer matches
-    found = FrameReader().feed(b"\x00junk" + good + bytes(broken) + good)
-    kinds = [m.get_type() for m in found]
-    assert kinds == ["BAD_DATA", "HEARTBEAT", "BAD_DATA", "HEARTBEAT"]
-    assert bytes(found[2].get_msgbuf()) == bytes(broken)
+    parser = FrameParser(255, 190)
+    found = parser.feed(b"\x00junk" + good + bytes(broken) + good)
+    assert [m.get_type() for m in found] == ["HEARTBEAT", "HEARTBEAT"]
+    assert parser.frames_bad >= 2
 
 
 def test_fields_of_a_plain_message_come_out_as_pymavlink_gives_them() -> None:
     mav = mavlink2.MAVLink(None, 9, 1)
     frame = mav.global_position_int_encode(5, -470000001, 80000002, 3, 4, -5, 6, -7, 65535).pack(mav)
-    (message,) = FrameReader().feed(frame)
+    (message,) = FrameParser(255, 190).feed(frame)
     assert (message.lat, message.lon, message.vx, message.vz, message.hdg) == (
         -470000001,
         80000002,
