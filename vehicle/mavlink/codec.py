@@ -23,7 +23,7 @@ if TYPE_CHECKING:
     from vehicle.mavlink.signing import Signer
 
 Message: TypeAlias = mavlink2.MAVLink_message
-_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
+HEADER_V2 = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, msgid lo16, hi8
 _CRC = struct.Struct("<H")
 _crc16: Callable[[bytes, int], int] | None = getattr(mavlink2, "mcrf4xx", None)
 
@@ -82,7 +82,7 @@ class Encoder:
         mav.seq = (seq + 1) & 0xFF
         self.packed += 1
         msg_id = layout.msg_id
-        header = _HEADER.pack(
+        header = HEADER_V2.pack(
             0xFD, len(payload), self._incompat, 0, seq, self.system_id, self.component_id,
             msg_id & 0xFFFF, msg_id >> 16,
         )  # fmt: skip

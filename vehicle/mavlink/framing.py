@@ -10,18 +10,19 @@ complete valid frame is found after it (junk followed by a real command and then
 leave the command waiting for bytes that never come).
 
 Decoding is pymavlink's own except for MAVLink 2 messages of numbers only (all the telemetry),
-which are built here: the CRC checked with pymavlink's C `mcrf4xx`, the fields unpacked once and
-set on the same message class pymavlink builds, at about a third of `MAVLink.decode`'s cost.
+which are built here: the CRC checked with `codec.checksum`, the fields unpacked once and set
+on the same message class pymavlink builds, at less than half of `MAVLink.decode`'s cost.
 The ground station reads 2000 messages a second from 50 aircraft, and lockstep runs every
 companion's telemetry in one process.
 """
 
 from __future__ import annotations
 
-import struct
 from typing import Any
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
+from vehicle.mavlink.codec import HEADER_V2, checksum
 
 _STX_V1 = 0xFE
 _STX_V2 = 0xFD
@@ -31,8 +32,6 @@ _CRC_LEN = 2
 _SIGNATURE_LEN = 13
 _MAX_BUFFER = 4096  # a frame is at most 280 bytes; more unparsed bytes than this is junk
 _MARKERS = (_STX_V2, _STX_V1)
-_HEADER = struct.Struct("<BBBBBBBHB")  # magic, len, incompat, compat, seq, sys, comp, id lo16, hi8
-_crc = mavlink2.mcrf4xx
 
 
 def _plain(cls: Any) -> bool:
@@ -55,10 +54,10 @@ _PLAIN = {i: (cls, _template(cls)) for i, cls in mavlink2.mavlink_map.items() if
 def _decode_plain(frame: bytearray, cls: Any, template: dict[str, Any]) -> Any:
     """The message of a MAVLink 2 frame of a numbers-only type, or None when its CRC fails:
     what pymavlink's decode gives (fields, header, msgbuf) without its per-field Python."""
-    _, length, incompat, compat, seq, system, component, low, high = _HEADER.unpack_from(frame)
+    _, length, incompat, compat, seq, system, component, low, high = HEADER_V2.unpack_from(frame)
     body_end = _HEADER_V2 + length
     crc = frame[body_end] | frame[body_end + 1] << 8
-    if _crc(bytes(frame[1:body_end]) + bytes((cls.crc_extra,)), 0xFFFF) != crc:
+    if checksum(bytes(frame[1:body_end]) + bytes((cls.crc_extra,))) != crc:
         return None
     unpacker = cls.unpacker
     wire = unpacker.unpack(bytes(frame[_HEADER_V2:body_end]).ljust(unpacker.size, b"\0")[: unpacker.size])
