@@ -35,11 +35,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import httpx
+from gcs_load import cpu_seconds
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from swarm_throughput import line_abreast_switch
 
 ROOT = Path(__file__).resolve().parents[1]
-CLOCK_TICKS_S = os.sysconf("SC_CLK_TCK")
 TOKEN = "live-scale-benchmark"
 TARGET_N = 50
 HOLDS_RATIO = 0.99
@@ -51,14 +51,6 @@ def free_port(kind: int) -> int:
     with socket.socket(socket.AF_INET, kind) as sock:
         sock.bind(("127.0.0.1", 0))
         return int(sock.getsockname()[1])
-
-
-def cpu_seconds(pid: int) -> float:
-    try:
-        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    except OSError:
-        return 0.0
-    return (int(fields[11]) + int(fields[12])) / CLOCK_TICKS_S
 
 
 def swarm_processes(root_pid: int) -> dict[int, str]:
@@ -81,9 +73,9 @@ def swarm_processes(root_pid: int) -> dict[int, str]:
             ancestor = parents.get(ancestor)
         if ancestor != root_pid:
             continue
-        for role in ROLES:
-            if "-m" in argv and role in argv[argv.index("-m") + 1 :][:1]:
-                roles[pid] = role
+        module = argv[argv.index("-m") + 1] if "-m" in argv[:-1] else None
+        if module in ROLES:
+            roles[pid] = module
     return roles
 
 
