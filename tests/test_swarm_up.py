@@ -145,7 +145,8 @@ def fly(ctx: dict[str, Any]) -> None:
         # a preempting line abreast supersedes the V while it flies
         body = {"formation": {"shape": "line_abreast", "spacing_m": 100}, "preempt": True}
         line = client.post("/api/commands/formation", json=body).json()
-        assert line["status"] == "sent", line
+        # issued at once; on loopback the members may have answered before the reply is built
+        assert line["status"] in ("sent", "planning", "executing"), line
         superseded = client.get(f"/api/commands/{v['id']}").json()
         assert (superseded["status"], superseded["reason"]) == (
             "superseded",
