@@ -182,9 +182,9 @@ class Director:
         """Members silent for everyone for a peer timeout (they are not waited for): since last
         heard, or, for one never heard, since the bus was first heard at all (an aircraft lost
         before its first beacon would otherwise be waited for until the deadline)."""
-        alive = self.liveness.alive_s
-        since = math.inf if self._bus_heard_s is None else self._bus_heard_s
-        return {i for i in self.members if now_s - alive.get(i, since) > self.liveness.timeout_s}
+        liveness = self.liveness
+        unheard_too_long = self._bus_heard_s is not None and now_s - self._bus_heard_s > liveness.timeout_s
+        return {i for i in self.members - liveness.alive(now_s) if unheard_too_long or liveness.ever_heard(i)}
 
     def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
         """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""
@@ -302,8 +302,7 @@ class Director:
         if timeline.start_s is not None:
             return True
         if timeline.wait_for_swarm:
-            heard = self.liveness.alive_s
-            silent = sorted(i for i in self.members if heard.get(i, -math.inf) < timeline.created_s)
+            silent = sorted(i for i in self.members if not self.liveness.heard_since(i, timeline.created_s))
             if silent:
                 if now_s > timeline.created_s + self.timing.swarm_timeout_s:
                     why = f"not started: aircraft {silent} not heard on the swarm bus"

@@ -217,6 +217,16 @@ def _fit_ids(name: str, value: Any) -> list[int]:
 def _fit_heard(name: str, value: Any) -> list[tuple[int, float]]:
     if not isinstance(value, list | tuple):
         raise MessageError(f"{name} must be a list of (aircraft id, age) pairs")
+    if all(  # the common case, inlined: every beacon lists up to every peer
+        (type(pair) is tuple or type(pair) is list)
+        and len(pair) == 2
+        and type(pair[0]) is int
+        and MIN_AIRCRAFT_ID <= pair[0] <= MAX_AIRCRAFT_ID
+        and type(pair[1]) is float
+        and 0.0 <= pair[1] < math.inf
+        for pair in value
+    ):
+        return list(map(tuple, value))
     pairs = []
     for k, pair in enumerate(value):
         if not isinstance(pair, list | tuple) or len(pair) != 2:
