@@ -18,7 +18,7 @@ from pathlib import Path
 
 from swarm.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from vehicle.geo import LocalFrame
-from vehicle.ports import tcp_port, udp_port
+from vehicle.ports import MAX_VEHICLE_ID, tcp_port, udp_port
 
 HOST = "127.0.0.1"
 MAX_PORT = 65535
@@ -86,6 +86,11 @@ def resolve_scenario(options: UpOptions) -> Scenario:
         scenario = load_scenario(options.scenario_path)
     except ScenarioError as exc:
         raise UpError(str(exc)) from None
+    if scenario.aircraft.count > MAX_VEHICLE_ID:
+        raise UpError(
+            f"{options.scenario_path}: {scenario.aircraft.count} aircraft; a live swarm has at most "
+            f"{MAX_VEHICLE_ID} (MAVLink system ids above are ground stations'; `swarm run` flies more)"
+        )
     if options.count is not None and options.count != scenario.aircraft.count:
         raise UpError(
             f"-n {options.count} does not match the {scenario.aircraft.count} aircraft of "

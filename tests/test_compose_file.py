@@ -6,6 +6,7 @@ installed, by `docker-compose config` itself (no engine needed for that).
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -111,6 +112,16 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], message: str) -> N
     assert done.returncode == 2, done
     assert message in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
     assert "Traceback" not in done.stderr
+
+
+def test_a_scenario_bigger_than_the_vehicle_id_range_is_refused_in_one_line(tmp_path: Path) -> None:
+    big = tmp_path / "big.json"  # the bus and `swarm run` take 254; a live vehicle's id stops at 250
+    initial = {"positions": [[0.0, 100.0 * k] for k in range(251)]}
+    big.write_text(json.dumps({"name": "big", "aircraft": {"count": 251, "initial": initial}, "timeline": []}))
+    done = swarm_compose("--scenario", str(big), "-o", str(tmp_path / "compose.yml"))
+    assert done.returncode == 2, done
+    assert f"{big}: 251 aircraft; a live swarm has at most 250" in done.stderr, done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "compose.yml").exists()
 
 
 def test_no_gcs_udp_leaves_the_push_out(tmp_path: Path) -> None:

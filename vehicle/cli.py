@@ -21,9 +21,7 @@ from typing import cast
 from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers
 from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.model import InitialState
-from vehicle.ports import tcp_port, udp_port
-
-MAX_VEHICLE_ID = 250  # MAVLink system ids 251..255 are ground stations by convention
+from vehicle.ports import MAX_VEHICLE_ID, tcp_port, udp_port
 
 
 class ArgumentError(ValueError):
@@ -52,7 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
             "TCP 5760+10*(id-1) and UDP 14600+id."
         ),
     )
-    parser.add_argument("--id", type=int, required=True, help="aircraft id = MAVLink system id (1..250)")
+    parser.add_argument(
+        "--id", type=int, required=True, help=f"aircraft id = MAVLink system id (1..{MAX_VEHICLE_ID})"
+    )
     parser.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     parser.add_argument("--bind", default="127.0.0.1", help="address to serve on (0.0.0.0 in containers)")
     parser.add_argument("--lat", type=float, default=47.0, help="home latitude, degrees")

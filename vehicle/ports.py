@@ -8,6 +8,7 @@ from __future__ import annotations
 
 TCP_BASE_PORT = 5760
 UDP_BASE_PORT = 14600  # clear of 14550/14551, where QGroundControl and MAVProxy listen
+MAX_VEHICLE_ID = 250  # MAVLink system ids 251..255 are ground stations by convention
 
 
 def tcp_port(vehicle_id: int) -> int:
