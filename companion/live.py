@@ -28,7 +28,12 @@ from companion.net.faults import FaultModel
 from companion.net.messages import Progress
 from companion.net.udp import UdpBusConfig
 
-TICK_S = 0.02  # wall seconds between agent steps
+# The agent steps every TICK_SWARM_S swarm seconds, as in the lockstep runtime, but never more
+# often than every MIN_TICK_WALL_S nor less often than every MAX_TICK_WALL_S wall seconds (a
+# wake-up costs about 0.1 ms of CPU here: at 1x a 50 Hz tick was a third of a companion's CPU).
+TICK_SWARM_S = 0.1
+MIN_TICK_WALL_S = 0.02
+MAX_TICK_WALL_S = 0.1
 RECONNECT_MAX_S = 2.0
 
 
@@ -123,6 +128,7 @@ class LiveCompanion:
             self.log(f"companion {self.agent.id}: vehicle link lost, reconnecting")
 
     async def _tick(self, bus: SwarmBus) -> None:
+        tick_wall_s = min(MAX_TICK_WALL_S, max(MIN_TICK_WALL_S, TICK_SWARM_S / self.clock.speedup))
         while True:
             now = self._now()
             for env in bus.receive(now):
@@ -142,7 +148,7 @@ class LiveCompanion:
                         + (f": {message.detail}" if message.detail else "")
                     )
                 bus.send(message, now)
-            await asyncio.sleep(TICK_S)
+            await asyncio.sleep(tick_wall_s)
 
 
 def install_signal_handlers(companion: LiveCompanion) -> None:

@@ -117,7 +117,8 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], message: str) -> N
 def test_a_scenario_bigger_than_the_vehicle_id_range_is_refused_in_one_line(tmp_path: Path) -> None:
     big = tmp_path / "big.json"  # the bus and `swarm run` take 254; a live vehicle's id stops at 250
     initial = {"positions": [[0.0, 100.0 * k] for k in range(251)]}
-    big.write_text(json.dumps({"name": "big", "aircraft": {"count": 251, "initial": initial}, "timeline": []}))
+    scenario = {"name": "big", "aircraft": {"count": 251, "initial": initial}, "timeline": []}
+    big.write_text(json.dumps(scenario))
     done = swarm_compose("--scenario", str(big), "-o", str(tmp_path / "compose.yml"))
     assert done.returncode == 2, done
     assert f"{big}: 251 aircraft; a live swarm has at most 250" in done.stderr, done.stderr

@@ -23,7 +23,13 @@ from vehicle.mavlink import MavlinkEndpoint
 from vehicle.model import AircraftControl
 from vehicle.ports import tcp_port, udp_port
 
-TICK_S = 0.02  # wall seconds between simulation ticks
+# Wall seconds between simulation ticks: until the next telemetry is due, but at least
+# MIN_TICK_S and at most MAX_TICK_SIM_S simulated (MAX_TICK_S wall): commands that arrive meanwhile
+# act at the next tick, so a tick longer in simulated time would delay the companion's guidance.
+# A wake-up costs about 0.1 ms of CPU here: at 1x a fixed 50 Hz tick was half a vehicle's CPU.
+MIN_TICK_S = 0.02
+MAX_TICK_S = 0.1
+MAX_TICK_SIM_S = 0.1
 CHUNK_S = 0.1  # most simulated seconds stepped before yielding to the sockets
 MAX_LAG_S = 2.0  # simulated seconds of backlog before the clock is rebased instead of catching up
 UDP_PEER_IDLE_S = 60.0  # forget a UDP peer that has sent nothing for this long
@@ -145,9 +151,12 @@ class LiveVehicle:
                 await asyncio.sleep(0)
             self.flush()
             self._expire_udp_peers()
-            with contextlib.suppress(TimeoutError):
-                async with asyncio.timeout(TICK_S):
-                    await stop.wait()
+            await asyncio.sleep(self._tick_s())
+
+    def _tick_s(self) -> float:
+        """Wall seconds to the next telemetry slot (or a reply or transfer waiting), bounded."""
+        longest = max(MIN_TICK_S, min(MAX_TICK_S, MAX_TICK_SIM_S / self._config.speedup))
+        return min(longest, max(MIN_TICK_S, self._endpoint.next_due_s() - self.now_s()))
 
     async def _report(self, stop: asyncio.Event) -> None:
         every = self._config.status_every_s

@@ -195,6 +195,13 @@ class MavlinkEndpoint:
         self.stats.messages_out += len(out)
         return out
 
+    def next_due_s(self) -> float:
+        """When `poll` next has something to send without new input: -inf while replies wait or
+        a protocol is mid-transfer, else the next telemetry slot (inf with no links)."""
+        if self._replies or self._mission.busy or self._params.busy or self._ftp.busy:
+            return -math.inf
+        return self._next_stream_due_s if self._links else math.inf
+
     def _broadcast_events(self, events: list[Event], out: list[tuple[LinkId, bytes]]) -> None:
         for event in events:
             if isinstance(event, MissionItemReached):
