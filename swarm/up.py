@@ -45,6 +45,7 @@ from swarm.up_procs import Children, Stopped, check_ports
 
 READY_TIMEOUT_S = 180.0  # wall seconds for the vehicles to load and the ground station to see them
 POLL_S = 0.2
+POST_TIMEOUT_S = 60.0  # a ground station starting beside 2N processes on 2 cores can take a while
 PROGRESS_EVERY_S = 2.0  # wall seconds between looks at the command statuses
 
 
@@ -55,18 +56,28 @@ class GcsApi:
         self.url = url
         self.token = token
 
-    def call(self, method: str, path: str, body: Any = None) -> Any:
+    def call(self, method: str, path: str, body: Any = None, timeout_s: float = 5.0) -> Any:
         data = None if body is None else json.dumps(body).encode()
         request = urllib.request.Request(self.url + path, data=data, method=method)
         request.add_header("Content-Type", "application/json")
         if method == "POST":
             request.add_header("Authorization", f"Bearer {self.token}")
         try:
-            with urllib.request.urlopen(request, timeout=5) as response:
+            with urllib.request.urlopen(request, timeout=timeout_s) as response:
                 return json.loads(response.read())
         except urllib.error.HTTPError as exc:
             detail = exc.read().decode(errors="replace")[:300]
             raise UpError(f"ground station answered {exc.code} to {method} {path}: {detail}") from None
+
+    def post(self, path: str, body: Any = None) -> Any:
+        """A POST the launch cannot go on without; UpError when it is not answered in time."""
+        try:
+            return self.call("POST", path, body, timeout_s=POST_TIMEOUT_S)
+        except (OSError, ValueError) as exc:
+            raise UpError(
+                f"the ground station did not answer POST {path} within {POST_TIMEOUT_S:g} s ({exc}); "
+                "see logs/gcs.log"
+            ) from None
 
     def reachable(self) -> bool:
         try:
@@ -200,8 +211,8 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         print(f"swarm up: starting {n} vehicles, {n} companions and the ground station", file=out, flush=True)
         _wait(api.reachable, "the ground station", children, stop)
         _wait(lambda: api.aircraft_with_fix() >= n, "telemetry from every aircraft", children, stop)
-        created = api.call("POST", "/api/scenarios", scenario.model_dump(mode="json"))
-        started = api.call("POST", f"/api/scenarios/{created['id']}/start")
+        created = api.post("/api/scenarios", scenario.model_dump(mode="json"))
+        started = api.post(f"/api/scenarios/{created['id']}/start")
         info = _summary(scenario, options, url, token, out)
         pids = {name: p.pid for name, p in children.procs.items()}
         clock = {"epoch_s": epoch_s, "speedup": options.speedup}

@@ -20,8 +20,9 @@ from conftest import free_udp_port
 from gcs_support import free_socket, wait_until
 
 from companion.net.udp import LOOPBACK_BROADCAST
+from swarm import up
 from swarm.scenario import load_scenario
-from swarm.up_plan import UpOptions, default_scenario, process_specs, vehicle_ports
+from swarm.up_plan import UpError, UpOptions, default_scenario, process_specs, vehicle_ports
 
 KEY_ENV = {"SWARM_KEY": "swarm-up-args-test-key-0123"}
 PAPER = Path(__file__).parent.parent / "scenarios" / "paper"
@@ -240,3 +241,15 @@ def test_mavlink_signing_hands_one_key_file_to_every_child() -> None:
             assert args[args.index("--mavlink-signing-key-file") + 1] == key
     unsigned = process_specs(default_scenario(2), UpOptions(insecure=True), epoch_s=0.0)
     assert not any("signing" in arg for spec in unsigned for arg in spec.args)
+
+
+def test_a_ground_station_that_does_not_answer_a_launch_post_is_one_error_line(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(up, "POST_TIMEOUT_S", 0.3)
+    with socket.socket() as silent:  # accepts the connection (the backlog), never answers
+        silent.bind(("127.0.0.1", 0))
+        silent.listen()
+        api = up.GcsApi(f"http://127.0.0.1:{silent.getsockname()[1]}", "token")
+        with pytest.raises(UpError, match=r"did not answer POST /api/scenarios within 0.3 s"):
+            api.post("/api/scenarios", {"name": "x"})
