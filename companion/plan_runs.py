@@ -9,6 +9,8 @@ another's estimate plans its own route for it.
 
 from __future__ import annotations
 
+import copy
+import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -27,6 +29,31 @@ from companion.swarm_plan import (
     member_routes,
     plan_swarm,
 )
+
+_SHARED_MAX = 8
+_shared: dict[bytes, tuple[SwarmPlan, float]] = {}  # pickled inputs -> (plan, seconds it took)
+
+
+def plan_swarm_shared(
+    task: Task, poses: dict[int, Pose], complete: bool, timer: Callable[[], float]
+) -> tuple[SwarmPlan, float]:
+    """`plan_swarm`, computed once per distinct input in this process, and the seconds that took.
+
+    In lockstep every companion runs in one process and, on a good radio, plans the same swarm
+    from the same poses: n plans of the whole swarm where one does. The planner is pure, so the
+    first result serves them all; each caller gets its own deep copy (15x cheaper than planning
+    100 aircraft) and the computing time, which is what it reports as planning_ms. Inputs that
+    differ in any bit are a miss, never a wrong plan; failures are not kept."""
+    key = pickle.dumps((task, sorted(poses.items()), complete))
+    hit = _shared.get(key)
+    if hit is None:
+        t = timer()
+        plan = plan_swarm(task, poses, complete)
+        hit = (plan, timer() - t)
+        if len(_shared) >= _SHARED_MAX:
+            _shared.pop(next(iter(_shared)))
+        _shared[key] = hit
+    return copy.deepcopy(hit[0]), hit[1]
 
 
 def _launch(run: PlanRun) -> LaunchOrder:
@@ -126,13 +153,13 @@ class PlanExecutor:
         """Plan the swarm from these round-0 poses; returns an error text, or "" on success."""
         t = self.timer()
         try:
-            plan = plan_swarm(task_of(run), poses, complete)
-            run.estimate = plan.estimate
-            self._plans[run.plan_id] = (dict(poses), plan)
+            plan, planning_s = plan_swarm_shared(task_of(run), poses, complete, self.timer)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
-            return str(exc)
-        finally:
             run.planning_ms += (self.timer() - t) * 1e3
+            return str(exc)
+        run.planning_ms += planning_s * 1e3
+        run.estimate = plan.estimate
+        self._plans[run.plan_id] = (dict(poses), plan)
         return ""
 
     def own_route(self, run: PlanRun, own: Pose, own_id: int) -> PlanOutcome | str:
