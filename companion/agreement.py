@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from companion.net.commands import Formation, Order, Switch
 from companion.net.messages import Message, Plan
+from companion.net.once import Once
 from companion.net.schedule import Schedule
 from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor, launch_at_s, launch_pose
@@ -24,6 +25,9 @@ from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
 
 REQUEST_ROUND = 65534  # a plan message asking the members for a run's agreed plan
 REFORM_BACKOFF_ROUNDS = 5  # round periods before a failed re-plan is tried again
+
+# Every member's Plan carries the round-0 poses it holds; in lockstep all nodes read the same one.
+_poses_in: Once[dict[int, Pose] | None] = Once(poses_from_body)
 
 
 class Agreement:
@@ -114,7 +118,7 @@ class Agreement:
         if run is None:
             return
         body = msg.body
-        poses = poses_from_body(body.get("poses", []))
+        poses = _poses_in(body.get("poses", []))
         if poses is None:
             self.reporter.count("plan: malformed poses")
         elif not run.final:

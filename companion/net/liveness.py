@@ -23,21 +23,9 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from companion.net.messages import Beacon
+from companion.net.once import Once
 
-_AGES_MEMO_MAX = 4096
-_ages_memo: dict[int, tuple[list[tuple[int, float]], dict[int, float]]] = {}
-
-
-def _ages(heard: list[tuple[int, float]]) -> dict[int, float]:
-    """dict(heard), built once per list object (shared by every Liveness: read it, never change it)."""
-    hit = _ages_memo.get(id(heard))
-    if hit is not None and hit[0] is heard:  # the list is held, so its id is not reused meanwhile
-        return hit[1]
-    if len(_ages_memo) >= _AGES_MEMO_MAX:
-        _ages_memo.clear()
-    ages = dict(heard)
-    _ages_memo[id(heard)] = (heard, ages)
-    return ages
+_ages: Once[dict[int, float]] = Once(dict)  # a heard list as peer -> age, shared by every node
 
 
 class _Relayed(NamedTuple):
@@ -45,7 +33,7 @@ class _Relayed(NamedTuple):
 
     sent_s: float  # the beacon's time_s, on the sender's clock: a late older beacon is not newer
     received_s: float
-    ages: dict[int, float]  # shared: see _ages
+    ages: dict[int, float]  # shared by the nodes that heard the same beacon: never changed
     seq: int  # which beacon it came in, counted by the receiving Liveness (see `forget`)
 
 
