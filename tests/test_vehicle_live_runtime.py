@@ -140,3 +140,24 @@ async def _scenario(live: tuple[KinematicAircraft, LiveVehicle, int]) -> None:
     assert 3.0 < rate < 4.5
     for _, w in conns:
         w.close()
+
+
+def test_the_simulation_sleeps_until_telemetry_is_due_within_its_bounds() -> None:
+    """An idle vehicle does not wake 50 times a second, yet never steps more than 0.1 simulated s
+    without looking at its sockets (a command waits at most that long to act)."""
+    wall = [1000.0]
+    for speedup, longest in ((1.0, 0.1), (2.0, 0.05), (10.0, 0.02)):
+        aircraft = KinematicAircraft()
+        endpoint = MavlinkEndpoint(aircraft, VEHICLE_ID)
+        config = LiveConfig(VEHICLE_ID, speedup=speedup)
+        vehicle = LiveVehicle(aircraft, endpoint, config, clock=lambda: wall[0])
+        assert vehicle._tick_s() == longest  # no link: nothing is ever due
+        endpoint.open_link("console")
+        assert vehicle._tick_s() == 0.02  # a new link's telemetry is due at once
+        endpoint.poll(vehicle.now_s())  # the default streams sent; the next slot is up to 0.2 s away
+        due_in_s = endpoint.next_due_s() - vehicle.now_s()
+        assert 0.0 < due_in_s <= 0.2
+        assert vehicle._tick_s() == min(longest, max(0.02, due_in_s))
+        ping = M.MAVLink(None, 255, 190).command_long_encode(VEHICLE_ID, 1, 520, 0, 1, 0, 0, 0, 0, 0, 0)
+        endpoint.receive("console", bytes(ping.pack(M.MAVLink(None, 255, 190))), vehicle.now_s())
+        assert vehicle._tick_s() == 0.02  # a reply waits: answered at the shortest tick
