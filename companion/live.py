@@ -37,6 +37,11 @@ MAX_TICK_WALL_S = 0.1
 RECONNECT_MAX_S = 2.0
 
 
+def tick_wall_s_at(speedup: float) -> float:
+    """Wall seconds between agent steps at `speedup`: TICK_SWARM_S of swarm time, bounded."""
+    return min(MAX_TICK_WALL_S, max(MIN_TICK_WALL_S, TICK_SWARM_S / speedup))
+
+
 class LiveCompanion:
     """Runs `agent` against its vehicle at `vehicle_host:vehicle_port` and the UDP bus."""
 
@@ -128,7 +133,7 @@ class LiveCompanion:
             self.log(f"companion {self.agent.id}: vehicle link lost, reconnecting")
 
     async def _tick(self, bus: SwarmBus) -> None:
-        tick_wall_s = min(MAX_TICK_WALL_S, max(MIN_TICK_WALL_S, TICK_SWARM_S / self.clock.speedup))
+        tick_wall_s = tick_wall_s_at(self.clock.speedup)
         while True:
             now = self._now()
             for env in bus.receive(now):

@@ -19,6 +19,7 @@ from pathlib import Path
 import pytest
 from conftest import SPEEDUP, positions_over_mavlink
 
+from companion.live import tick_wall_s_at
 from companion.net.bus import SwarmBus
 from companion.net.clock import SwarmClock
 from companion.net.messages import Beacon, Command, Progress
@@ -182,3 +183,12 @@ def test_live_swarm_switches_and_reforms_after_a_companion_is_killed(swarm: dict
     # the companions rejected the attacker too, and kept running
     for i in survivors:
         assert swarm["procs"][f"companion-{i}"].poll() is None
+
+
+@pytest.mark.parametrize(
+    ("speedup", "tick_s"), [(0.5, 0.1), (1.0, 0.1), (2.0, 0.05), (5.0, 0.02), (10.0, 0.02)]
+)
+def test_the_agent_steps_every_tenth_of_a_swarm_second_within_20_to_100_ms_of_wall_time(
+    speedup: float, tick_s: float
+) -> None:
+    assert tick_wall_s_at(speedup) == pytest.approx(tick_s)
