@@ -328,9 +328,38 @@ class UdpConsole:
         for addr in set(self.peers.values()):
             self.sock.sendto(data, addr)
 
+    def command(
+        self,
+        msg: M.MAVLink_command_long_message,
+        tries: int = 4,
+        ack_wait_s: float = 1.5,
+        settle_s: float = 1.0,
+    ) -> list[M.MAVLink_message]:
+        """Send a COMMAND_LONG as the MAVLink command protocol has a console do it: again, with
+        `confirmation` counting the resends, while its target has not acked it within
+        `ack_wait_s`; then `settle_s` more for what follows the ack. Everything received is returned."""
+        received: list[M.MAVLink_message] = []
+        for confirmation in range(tries):
+            msg.confirmation = confirmation
+            self.send(msg)
+            window = self.receive(ack_wait_s)
+            received += window
+            if any(acks_of(window, msg.target_system, msg.command)):
+                return received + self.receive(settle_s)
+        return received
+
 
 def answers(messages: list[M.MAVLink_message], kind: str) -> set[int]:
     return {m.get_srcSystem() for m in messages if m.get_type() == kind}
+
+
+def acks_of(messages: list[M.MAVLink_message], system_id: int, command: int) -> list[M.MAVLink_message]:
+    """The COMMAND_ACKs of `command` that came from `system_id`."""
+    return [
+        m
+        for m in messages
+        if m.get_type() == "COMMAND_ACK" and m.get_srcSystem() == system_id and m.command == command
+    ]
 
 
 class MavproxyConsole:

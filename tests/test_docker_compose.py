@@ -256,5 +256,4 @@ def console_on_the_host(sock: socket.socket) -> None:
     assert answers(unsigned.receive(3.0), "AUTOPILOT_VERSION") == set(), "served without the key"
     signed = UdpConsole(sock, system_id=254, key=key_from_passphrase(MAVLINK_PASSPHRASE))
     signed.peers = unsigned.peers
-    signed.send(request)
-    assert answers(signed.receive(3.0), "AUTOPILOT_VERSION") == {3}
+    assert answers(signed.command(request), "AUTOPILOT_VERSION") == {3}

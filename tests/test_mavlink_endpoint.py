@@ -313,3 +313,18 @@ def test_endpoint_serves_ftp_on_the_asking_link_only(setup) -> None:
     asking.send(request(4, M.MAV_FTP_OPCODE_CREATEFILE, path), 3.0)
     assert [r[2] for r in replies(asking, list(endpoint.poll(3.0)))] == [nak]  # refused at once
     assert endpoint.stats.handler_errors == 0
+
+
+def test_a_handler_that_raises_is_counted_and_named_and_the_aircraft_still_serves(setup, monkeypatch) -> None:
+    aircraft, endpoint, client = setup
+
+    def broken(mode: Mode) -> None:
+        raise RuntimeError("mode table corrupt")
+
+    monkeypatch.setattr(aircraft, "set_mode", broken)
+    client.send(_command(client, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5), 1.0)
+    assert not of_type(client.exchange(None, 1.0), "COMMAND_ACK")
+    assert endpoint.stats.handler_errors == 1
+    assert endpoint.stats.last_handler_error == "COMMAND_LONG: RuntimeError('mode table corrupt')"
+    client.send(_command(client, M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION), 2.0)
+    assert _ack(client.exchange(None, 2.0), M.MAV_CMD_REQUEST_MESSAGE) == M.MAV_RESULT_ACCEPTED

@@ -3,8 +3,9 @@
 The test binds 127.0.0.1:14550 before the swarm starts, as a QGroundControl already running
 would, and starts `swarm up -n 12 --speedup 5` with no push option: every system id must
 arrive on that one socket. Then, over the same socket and the way QGroundControl answers a
-UDP link (every frame to every address heard on it), it asks aircraft 7 for AUTOPILOT_VERSION
-and sets aircraft 3's mode: the addressed aircraft, and only it, answers.
+UDP link (every frame to every address heard on it, a command sent again while unacked), it
+asks aircraft 7 for AUTOPILOT_VERSION and sets aircraft 3's mode: the addressed aircraft, and
+only it, answers.
 """
 
 from __future__ import annotations
@@ -60,9 +61,18 @@ def swarm(tmp_path: Path, qgc_socket: socket.socket) -> Iterator[subprocess.Pope
             stop_process(up)
 
 
+def answers_by(messages: list[mavlink2.MAVLink_message], system_id: int) -> set[str]:
+    return {m.get_type() for m in messages if m.get_srcSystem() == system_id}
+
+
+def log_tail(tmp_path: Path, aircraft_id: int) -> str:
+    log = tmp_path / "data" / "logs" / f"vehicle-{aircraft_id}.log"
+    return "\n".join(log.read_text().splitlines()[-10:]) if log.exists() else f"{log}: none"
+
+
 @pytest.mark.slow
 def test_a_console_on_udp_14550_sees_and_commands_every_aircraft(
-    qgc_socket: socket.socket, swarm: subprocess.Popen[bytes]
+    qgc_socket: socket.socket, swarm: subprocess.Popen[bytes], tmp_path: Path
 ) -> None:
     console = UdpConsole(qgc_socket)
     deadline = time.monotonic() + 60.0
@@ -78,8 +88,7 @@ def test_a_console_on_udp_14550_sees_and_commands_every_aircraft(
     request = mavlink2.MAVLink_command_long_message(
         7, 1, mavlink2.MAV_CMD_REQUEST_MESSAGE, 0, mavlink2.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
     )
-    console.send(request)
-    replies = console.receive(3.0)
+    replies = console.command(request)
     assert answers(replies, "AUTOPILOT_VERSION") == {7}
     acks = [m for m in replies if m.get_type() == "COMMAND_ACK" and m.target_system == QGC_SYSTEM_ID]
     assert {(m.get_srcSystem(), m.command, m.result) for m in acks} == {
@@ -91,11 +100,10 @@ def test_a_console_on_udp_14550_sees_and_commands_every_aircraft(
         3, 1, mavlink2.MAV_CMD_DO_SET_MODE, 0,
         mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_fbwa, 0, 0, 0, 0, 0,
     )  # fmt: skip
-    console.send(set_mode)
-    replies = console.receive(3.0)
+    replies = console.command(set_mode)
     acks = [m for m in replies if m.get_type() == "COMMAND_ACK" and m.target_system == QGC_SYSTEM_ID]
     assert {(m.get_srcSystem(), m.command, m.result) for m in acks} == {
         (3, mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_RESULT_ACCEPTED)
-    }
+    }, f"from aircraft 3: {sorted(answers_by(replies, 3))}\n{log_tail(tmp_path, 3)}"
     said = {(m.get_srcSystem(), m.text) for m in replies if m.get_type() == "STATUSTEXT"}
     assert (3, "Mode FBWA") in said and not {s for s, text in said if text == "Mode FBWA"} - {3}

@@ -176,9 +176,15 @@ class LiveVehicle:
                 if signing is None
                 else f" signing {signing.verifier.mode.value}: {signing.stats.summary()}"
             )
+            stats = self._endpoint.stats
+            errors = (
+                ""
+                if not stats.handler_errors
+                else f" handler errors {stats.handler_errors} (last {stats.last_handler_error})"
+            )
             self._log(
                 f"vehicle {self._config.vehicle_id}: t={sim:.1f}s ({rate:.1f}x) {state} "
-                f"links={len(self._endpoint.links)}{counts}"
+                f"links={len(self._endpoint.links)}{counts}{errors}"
             )
 
     # I/O ----------------------------------------------------------------------------------------

@@ -9,6 +9,7 @@ live process on a shared machine needs a floor in wall seconds (see `LIVE_FLOORS
 from __future__ import annotations
 
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 # The least wall time a live process is given for each step, whatever the speedup. The values
 # are what the live tests showed to be needed with 25 processes on 2 cores: the event loop of a
@@ -45,7 +46,9 @@ class Schedule:
 
     def live(self, speedup: float) -> Schedule:
         """The schedule for a live swarm at `speedup`: these swarm seconds, with wall floors."""
-        floors = {name: max(getattr(self, name), wall * speedup) for name, wall in LIVE_FLOORS_WALL_S.items()}
+        floors: dict[str, Any] = {  # names of float fields only, which a type checker cannot see
+            name: max(getattr(self, name), wall * speedup) for name, wall in LIVE_FLOORS_WALL_S.items()
+        }
         live = replace(self, **floors)
         # the planning instant stays behind the round most plans are decided in (round 1)
         return replace(live, plan_lead_s=max(live.plan_lead_s, 2.0 * live.round_period_s))

@@ -65,6 +65,7 @@ class EndpointStats:
     frames_bad: int = 0
     messages_out: int = 0
     handler_errors: int = 0
+    last_handler_error: str = ""  # message type and exception of the newest handler error
     setup_signing_ignored: int = 0
 
 
@@ -156,8 +157,9 @@ class MavlinkEndpoint:
             if handler is not None:
                 try:
                     handler(link_id, msg, now_s)
-                except Exception:  # a handler bug must not take the aircraft down; tests assert 0
+                except Exception as exc:  # a handler bug must not take the aircraft down; tests assert 0
                     self.stats.handler_errors += 1
+                    self.stats.last_handler_error = f"{msg.get_type()}: {exc!r}"
 
     def _addressed_to_us(self, msg: Message) -> bool:
         """Targeted at us (or broadcast), and not our own frames echoed back by a loop."""
