@@ -196,9 +196,11 @@ def _vertex(tpl: Template, disp: FloatArray, first: int) -> FloatArray | None:
 
 def spread_for(tpl: Template, legs: FloatArray, extra_m: float) -> FloatArray | None:
     """What each leg gains to make the route extra_m longer with the same end, or None when the
-    legs that must shorten (bent templates) have too little slack above their bounds."""
+    legs that must shorten (bent templates) have too little slack above their bounds. The
+    tolerance absorbs rounding only (1e-9 m; legs are kilometres, rounding 1e-12 m): one that
+    grew with extra_m let a leg end a micrometre below d_s on a route kilometres long."""
     slack = legs - tpl.lower_m
-    tol = 1e-9 * (1.0 + abs(extra_m))
+    tol = 1e-9
     for v in tpl.spreads:
         add = extra_m * np.asarray(v)
         if np.all(slack + add >= -tol):
