@@ -24,6 +24,7 @@ from typing import Any
 import httpx
 import numpy as np
 import pytest
+from hypothesis import settings
 from pymavlink import mavutil
 
 from companion.net.udp import LOOPBACK_BROADCAST
@@ -37,6 +38,12 @@ PAPER = ROOT / "scenarios" / "paper"
 PaperRun = Callable[[str], tuple[dict[str, Any], Path]]
 SPEEDUP = float(os.environ.get("SWARM_TEST_SPEEDUP", "10"))  # the live tests' swarm clock rate
 FRAME = LocalFrame(47.0, 8.0)  # the default scenario's origin
+
+# Property tests draw the same examples on every run, so a failure in the suite replays from the
+# code alone; `HYPOTHESIS_PROFILE=explore` draws fresh random ones, for searching offline.
+settings.register_profile("suite", derandomize=True, database=None)
+settings.register_profile("explore", derandomize=False, database=None)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 
 
 def free_udp_port() -> int:

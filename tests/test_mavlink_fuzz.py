@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 import random
 
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -280,6 +280,7 @@ def test_any_handled_message_with_any_field_values_never_breaks_a_handler() -> N
 
     @settings(max_examples=400, deadline=None)
     @given(batch=_BATCHES)
+    @example(batch=[(M.MAVLink_timesync_message, (0, 123))])  # a request (tc1 0): one draw in ten
     def run(batch: list) -> None:
         for cls, values in batch:
             clock[0] += 0.05
