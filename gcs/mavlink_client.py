@@ -2,9 +2,9 @@
 
 A thin shell: bytes from the socket go to `AircraftTelemetry.feed` (the pure state machine)
 and, stamped, to the aircraft's rotating tlog. It sends a 1 Hz GCS HEARTBEAT (system 255,
-component 190) so the vehicle sees a ground station, and asks once per connect for streams.
-With MAVLink signing (the telemetry's `signing`), what it sends is signed and the signing clock
-is kept on the Unix time.
+component 190) so the vehicle sees a ground station, and asks once per connect for the streams
+it uses (`STREAM_RATES_HZ`). With MAVLink signing (the telemetry's `signing`), what it sends
+is signed and the signing clock is kept on the Unix time.
 """
 
 from __future__ import annotations
@@ -24,6 +24,17 @@ from swarm.tlog import RotatingTlog
 log = logging.getLogger(__name__)
 
 HEARTBEAT_PERIOD_S = 1.0
+# What the ground station asks each vehicle for, per ArduPilot stream group: the position the
+# map shows at its refresh rate, attitude and speeds at half of it, the rest at 1-2 Hz so the
+# tlog still holds every message type. Asking for every group at 10 Hz made each aircraft send
+# 111 messages a second, of which the state uses a third.
+STREAM_RATES_HZ = {
+    mavlink2.MAV_DATA_STREAM_POSITION: 10,
+    mavlink2.MAV_DATA_STREAM_EXTRA1: 5,  # ATTITUDE
+    mavlink2.MAV_DATA_STREAM_EXTRA2: 5,  # VFR_HUD
+    mavlink2.MAV_DATA_STREAM_EXTENDED_STATUS: 2,  # SYS_STATUS, GPS_RAW_INT, mission, navigation
+    mavlink2.MAV_DATA_STREAM_EXTRA3: 1,  # home, battery, system time, extended state
+}
 CONNECT_TIMEOUT_S = 2.0
 READ_CHUNK_BYTES = 65536
 
@@ -43,7 +54,6 @@ class MavlinkLink:
         tlog: RotatingTlog | None,
         reconnect_min_s: float,
         reconnect_max_s: float,
-        stream_rate_hz: int = 10,
         on_messages: Callable[[int, int], None] | None = None,
     ) -> None:
         self.endpoint = endpoint
@@ -51,7 +61,6 @@ class MavlinkLink:
         self.tlog = tlog
         self.reconnect_min_s = reconnect_min_s
         self.reconnect_max_s = reconnect_max_s
-        self.stream_rate_hz = stream_rate_hz
         self.on_messages = on_messages
         self._encoder = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
 
@@ -83,7 +92,7 @@ class MavlinkLink:
             await asyncio.sleep(self.reconnect_min_s)
 
     async def _session(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
-        writer.write(self._request_streams())
+        writer.write(self.stream_requests())
         heartbeat = asyncio.create_task(self._heartbeats(writer))
         try:
             while data := await reader.read(READ_CHUNK_BYTES):
@@ -109,11 +118,12 @@ class MavlinkLink:
             await writer.drain()
             await asyncio.sleep(HEARTBEAT_PERIOD_S)
 
-    def _request_streams(self) -> bytes:
-        message = self._encoder.request_data_stream_encode(
-            self.endpoint.id, 1, mavlink2.MAV_DATA_STREAM_ALL, self.stream_rate_hz, 1
+    def stream_requests(self) -> bytes:
+        """REQUEST_DATA_STREAM of each group the ground station uses, at its rate (wire bytes)."""
+        return b"".join(
+            self._pack(self._encoder.request_data_stream_encode(self.endpoint.id, 1, group, rate_hz, 1))
+            for group, rate_hz in STREAM_RATES_HZ.items()
         )
-        return self._pack(message)
 
     def _pack(self, message: mavlink2.MAVLink_message) -> bytes:
         """Wire bytes of one message, signed when the link signs."""

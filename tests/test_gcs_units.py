@@ -24,7 +24,7 @@ from gcs.api.models import CommandOut
 from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_commands
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
-from gcs.mavlink_client import next_backoff_s
+from gcs.mavlink_client import MavlinkLink, next_backoff_s
 from gcs.progress import ORDER, Report, summarise
 from gcs.settings import AircraftEndpoint, GcsSettings, Origin, parse_aircraft_list, resolve_token
 from gcs.sink import UnwiredSink
@@ -32,7 +32,9 @@ from gcs.state import GcsState
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
 from swarm.tlog import RotatingTlog
+from tests.mavlink_support import KinematicAircraft
 from vehicle.geo import LocalFrame
+from vehicle.mavlink import MavlinkEndpoint
 from vehicle.ports import tcp_port as vehicle_tcp_port
 
 
@@ -314,3 +316,25 @@ def test_health_probes_stay_out_of_the_access_log() -> None:
     probe_filter = NotHealthProbes()
     assert not probe_filter.filter(record("/healthz"))
     assert probe_filter.filter(record("/api/aircraft")) and probe_filter.filter(record("/healthz?x=1"))
+
+
+def test_the_streams_the_ground_station_asks_for_feed_its_state_at_a_third_of_every_group_at_10_hz() -> None:
+    aircraft = KinematicAircraft()
+    endpoint = MavlinkEndpoint(aircraft, 4)
+    telemetry = AircraftTelemetry(4)
+    link = MavlinkLink(AircraftEndpoint(id=4, host="127.0.0.1"), telemetry, None, 0.5, 4.0)
+    endpoint.receive("gcs", link.stream_requests(), 0.0)
+    parser = mavlink2.MAVLink(None)
+    counts: dict[str, int] = {}
+    for step in range(1, 501):  # 10 s
+        now = step * 0.02
+        aircraft.step(now)
+        for _, data in endpoint.poll(now):
+            for message in parser.parse_buffer(data) or []:
+                counts[message.get_type()] = counts.get(message.get_type(), 0) + 1
+                telemetry.handle(message, now, now)
+    assert 99 <= counts["GLOBAL_POSITION_INT"] <= 101  # the map's rate
+    assert 49 <= counts["ATTITUDE"] <= 51 and 49 <= counts["VFR_HUD"] <= 51
+    assert {"HEARTBEAT", "SYS_STATUS", "HOME_POSITION", "GPS_RAW_INT", "BATTERY_STATUS"} <= set(counts)
+    assert sum(counts.values()) / 10.0 < 40.0, counts  # every group at 10 Hz was 111 a second
+    assert telemetry.state.home is not None and telemetry.state.battery_remaining_pct is not None
