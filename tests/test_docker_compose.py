@@ -27,6 +27,7 @@ from typing import Any
 import httpx
 import pytest
 from conftest import FRAME, SPEEDUP, check_formation
+from consoles import UdpConsole, answers, mavproxy
 from docker_engine import (
     REPO,
     Engine,
@@ -36,7 +37,6 @@ from docker_engine import (
     private_engine,
     served,
 )
-from mavlink_support import UdpConsole, answers, mavproxy
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 

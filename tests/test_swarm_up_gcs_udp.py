@@ -20,8 +20,8 @@ from pathlib import Path
 
 import pytest
 from conftest import free_udp_port, stop_process
+from consoles import UdpConsole, answers
 from gcs_support import free_socket
-from mavlink_support import UdpConsole, answers
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from swarm.up_plan import GCS_UDP, vehicle_ports

@@ -23,7 +23,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import ROOT, mavproxy, tcp_port, udp_port, vehicle_process
+from tests.consoles import mavproxy
+from tests.mavlink_support import ROOT, tcp_port, udp_port, vehicle_process
 from vehicle.params import PARAM_SPECS
 
 M = mavlink2

@@ -13,7 +13,8 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from tests.mavlink_support import ROOT, mavproxy, never_prints, vehicle_process
+from tests.consoles import mavproxy, never_prints
+from tests.mavlink_support import ROOT, vehicle_process
 from vehicle.mavlink.signing import key_from_passphrase
 from vehicle.params import PARAM_SPECS
 
