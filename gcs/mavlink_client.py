@@ -26,8 +26,8 @@ log = logging.getLogger(__name__)
 HEARTBEAT_PERIOD_S = 1.0
 # What the ground station asks each vehicle for, per ArduPilot stream group: the position the
 # map shows at its refresh rate, attitude and speeds at half of it, the rest at 1-2 Hz so the
-# tlog still holds every message type. Asking for every group at 10 Hz made each aircraft send
-# 111 messages a second, of which the state uses a third.
+# tlog still holds every message type: 33 messages a second per aircraft, where every group
+# at 10 Hz would be 111, two thirds of them unread by the state.
 STREAM_RATES_HZ = {
     mavlink2.MAV_DATA_STREAM_POSITION: 10,
     mavlink2.MAV_DATA_STREAM_EXTRA1: 5,  # ATTITUDE

@@ -197,8 +197,8 @@ def _vertex(tpl: Template, disp: FloatArray, first: int) -> FloatArray | None:
 def spread_for(tpl: Template, legs: FloatArray, extra_m: float) -> FloatArray | None:
     """What each leg gains to make the route extra_m longer with the same end, or None when the
     legs that must shorten (bent templates) have too little slack above their bounds. The
-    tolerance absorbs rounding only (1e-9 m; legs are kilometres, rounding 1e-12 m): one that
-    grew with extra_m let a leg end a micrometre below d_s on a route kilometres long."""
+    tolerance absorbs rounding only (1e-9 m, where rounding at kilometre lengths is 1e-12 m),
+    so no leg ends below its bound by more than route_violations allows."""
     slack = legs - tpl.lower_m
     tol = 1e-9
     for v in tpl.spreads:
