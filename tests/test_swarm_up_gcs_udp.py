@@ -61,7 +61,7 @@ def swarm(tmp_path: Path, qgc_socket: socket.socket) -> Iterator[subprocess.Pope
             stop_process(up)
 
 
-def answers_by(messages: list[mavlink2.MAVLink_message], system_id: int) -> set[str]:
+def kinds_from(messages: list[mavlink2.MAVLink_message], system_id: int) -> set[str]:
     return {m.get_type() for m in messages if m.get_srcSystem() == system_id}
 
 
@@ -104,6 +104,6 @@ def test_a_console_on_udp_14550_sees_and_commands_every_aircraft(
     acks = [m for m in replies if m.get_type() == "COMMAND_ACK" and m.target_system == QGC_SYSTEM_ID]
     assert {(m.get_srcSystem(), m.command, m.result) for m in acks} == {
         (3, mavlink2.MAV_CMD_DO_SET_MODE, mavlink2.MAV_RESULT_ACCEPTED)
-    }, f"from aircraft 3: {sorted(answers_by(replies, 3))}\n{log_tail(tmp_path, 3)}"
+    }, f"from aircraft 3: {sorted(kinds_from(replies, 3))}\n{log_tail(tmp_path, 3)}"
     said = {(m.get_srcSystem(), m.text) for m in replies if m.get_type() == "STATUSTEXT"}
     assert (3, "Mode FBWA") in said and not {s for s, text in said if text == "Mode FBWA"} - {3}
