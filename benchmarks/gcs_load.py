@@ -157,11 +157,26 @@ async def run(args: argparse.Namespace) -> None:
     base = f"http://127.0.0.1:{http_port}"
     with tempfile.TemporaryDirectory() as data_dir:
         gcs = subprocess.Popen(
-            [sys.executable, "-m", "gcs", "--port", str(http_port), "--data-dir", data_dir,
-             "--aircraft", aircraft, "--telemetry-rate-hz", str(args.telemetry_rate_hz), "--origin", "47,8"],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            [
+                sys.executable,
+                "-m",
+                "gcs",
+                "--port",
+                str(http_port),
+                "--data-dir",
+                data_dir,
+                "--aircraft",
+                aircraft,
+                "--telemetry-rate-hz",
+                str(args.telemetry_rate_hz),
+                "--origin",
+                "47,8",
+            ],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
             env={**os.environ, "SWARM_GCS_TOKEN": "bench"},
-        )  # fmt: skip
+        )
         try:
             async with httpx.AsyncClient(base_url=base) as client:
                 async with asyncio.timeout(20):
@@ -201,21 +216,49 @@ async def run(args: argparse.Namespace) -> None:
         for line in metrics.splitlines()
         if line.startswith("gcs_mavlink_messages_total{")
     )
-    setup = {"aircraft": args.aircraft, "rate_hz": args.rate_hz, "clients": args.clients,
-             "deflate": args.deflate,
-             "telemetry_rate_hz": args.telemetry_rate_hz, "seconds": args.seconds}  # fmt: skip
+    setup = {
+        "aircraft": args.aircraft,
+        "rate_hz": args.rate_hz,
+        "clients": args.clients,
+        "deflate": args.deflate,
+        "telemetry_rate_hz": args.telemetry_rate_hz,
+        "seconds": args.seconds,
+    }
     for name in LATENCIES:
         values = samples[name]
-        summary = {"p50": round(percentile(values, 0.5), 2), "p99": round(percentile(values, 0.99), 2),
-                   "mean": round(statistics.fmean(values), 2), "samples": len(values)}  # fmt: skip
+        summary = {
+            "p50": round(percentile(values, 0.5), 2),
+            "p99": round(percentile(values, 0.99), 2),
+            "mean": round(statistics.fmean(values), 2),
+            "samples": len(values),
+        }
         if name == "arrival_to_ws_frame_ms":
             summary |= {"target_p99": TARGET_P99_MS, "met": summary["p99"] < TARGET_P99_MS}
         print(json.dumps({"metric": name, **setup, **summary}))
     expected = args.telemetry_rate_hz * wall_s
-    print(json.dumps({"metric": "ws_frames_per_client", **setup, "min": min(counts), "max": max(counts),
-                      "at_most": round(expected, 1), "clients_dropped": dropped}))  # fmt: skip
-    print(json.dumps({"metric": "gcs_cpu_percent", **setup, "value": round(100.0 * cpu_s / wall_s, 1),
-                      "mavlink_messages_total": messages, "cores": os.cpu_count()}))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "ws_frames_per_client",
+                **setup,
+                "min": min(counts),
+                "max": max(counts),
+                "at_most": round(expected, 1),
+                "clients_dropped": dropped,
+            }
+        )
+    )
+    print(
+        json.dumps(
+            {
+                "metric": "gcs_cpu_percent",
+                **setup,
+                "value": round(100.0 * cpu_s / wall_s, 1),
+                "mavlink_messages_total": messages,
+                "cores": os.cpu_count(),
+            }
+        )
+    )
 
 
 def main() -> None:
@@ -226,14 +269,17 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=10.0, help="telemetry sets per aircraft per second")
     parser.add_argument("--clients", type=int, default=20)
     parser.add_argument(
-        "--telemetry-rate-hz", type=float, default=DEFAULT_FRAME_RATE_HZ,
+        "--telemetry-rate-hz",
+        type=float,
+        default=DEFAULT_FRAME_RATE_HZ,
         help=f"the most WS frames a second (the ground station's default: {DEFAULT_FRAME_RATE_HZ:g})",
-    )  # fmt: skip
+    )
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument(
-        "--deflate", action="store_true",
+        "--deflate",
+        action="store_true",
         help="clients offer permessage-deflate, as browsers do (the ground station declines it)",
-    )  # fmt: skip
+    )
     asyncio.run(run(parser.parse_args()))
 
 

@@ -122,10 +122,23 @@ def fly(count: int, window_s: float, work: Path) -> dict[str, object]:
     udp.settimeout(0.05)
     gcs_port = free_port(socket.SOCK_STREAM)
     args = [
-        sys.executable, "-m", "swarm", "up", "--scenario", str(scenario_file), "--speedup", "1",
-        "--gcs-port", str(gcs_port), "--bus-port", str(free_port(socket.SOCK_DGRAM)),
-        "--data-dir", str(work / f"data-{count}"), "--gcs-udp", f"127.0.0.1:{udp.getsockname()[1]}",
-    ]  # fmt: skip
+        sys.executable,
+        "-m",
+        "swarm",
+        "up",
+        "--scenario",
+        str(scenario_file),
+        "--speedup",
+        "1",
+        "--gcs-port",
+        str(gcs_port),
+        "--bus-port",
+        str(free_port(socket.SOCK_DGRAM)),
+        "--data-dir",
+        str(work / f"data-{count}"),
+        "--gcs-udp",
+        f"127.0.0.1:{udp.getsockname()[1]}",
+    ]
     env = {**os.environ, "SWARM_KEY": "live-scale-benchmark-key-0123456789", "SWARM_GCS_TOKEN": TOKEN}
     log = (work / f"up-{count}.log").open("wb")
     up = subprocess.Popen(args, cwd=ROOT, stdout=log, stderr=subprocess.STDOUT, env=env)
@@ -156,8 +169,10 @@ def fly(count: int, window_s: float, work: Path) -> dict[str, object]:
                 if switch.get("status") in ("done", "failed"):
                     break
         wall_s = time.monotonic() - t0
-        cpu = {role: [100.0 * (cpu_seconds(p) - cpu0[p]) / wall_s for p, r in roles.items() if r == role]
-               for role in ROLES}  # fmt: skip
+        cpu = {
+            role: [100.0 * (cpu_seconds(p) - cpu0[p]) / wall_s for p, r in roles.items() if r == role]
+            for role in ROLES
+        }
         ratios = clocks.ratios()
         result |= {
             "window_wall_s": round(wall_s, 1),
@@ -238,8 +253,17 @@ def main() -> None:
             if not result.get("holds"):
                 break
             largest = count
-    print(json.dumps({"metric": "live_scale_largest", "largest_holding": largest, "target": TARGET_N,
-                      "met": largest >= TARGET_N, "cores": os.cpu_count()}))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "live_scale_largest",
+                "largest_holding": largest,
+                "target": TARGET_N,
+                "met": largest >= TARGET_N,
+                "cores": os.cpu_count(),
+            }
+        )
+    )
 
 
 if __name__ == "__main__":

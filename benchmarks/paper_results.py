@@ -20,8 +20,17 @@ from swarm.report import build_report
 from swarm.scenario import load_scenario
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
-KEYS = ("command", "status", "comm_rounds", "planning_ms", "arrival_spread_s", "formation_error_rms_m",
-        "formation_error_max_m", "hold_formation_error_rms_m", "hold_formation_error_max_m")  # fmt: skip
+KEYS = (
+    "command",
+    "status",
+    "comm_rounds",
+    "planning_ms",
+    "arrival_spread_s",
+    "formation_error_rms_m",
+    "formation_error_max_m",
+    "hold_formation_error_rms_m",
+    "hold_formation_error_max_m",
+)
 
 
 def fly(path: Path, options: RunOptions, label: str) -> None:
@@ -58,8 +67,11 @@ def main() -> None:
     wind = PAPER / "paper-6.1-scene1.yaml"
     if args.only is None or args.only in "wind":
         for toa in (True, False):
-            fly(wind, RunOptions(seed=args.seed, wind_ned_mps=(5.0, 0.0, 0.0), toa_loop=toa),
-                f"{wind.stem} wind 5 m/s from the south, toa_loop={toa}")  # fmt: skip
+            fly(
+                wind,
+                RunOptions(seed=args.seed, wind_ned_mps=(5.0, 0.0, 0.0), toa_loop=toa),
+                f"{wind.stem} wind 5 m/s from the south, toa_loop={toa}",
+            )
 
 
 if __name__ == "__main__":

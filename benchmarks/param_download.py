@@ -140,8 +140,12 @@ def main() -> None:
     args = parser.parse_args()
     proc = start_vehicle(args.id)
     try:
-        conn = mavutil.mavlink_connection(f"tcp:127.0.0.1:{tcp_port(args.id)}", source_system=255,
-                                          source_component=190, dialect="ardupilotmega")  # fmt: skip
+        conn = mavutil.mavlink_connection(
+            f"tcp:127.0.0.1:{tcp_port(args.id)}",
+            source_system=255,
+            source_component=190,
+            dialect="ardupilotmega",
+        )
         if conn.wait_heartbeat(timeout=15) is None:
             raise TimeoutError("no heartbeat")
         ways: dict[str, Callable[[mavutil.mavfile, int], int]] = {

@@ -82,30 +82,57 @@ def main() -> None:
 
     bare = bare_cpu_s(12, sim_s)
     full = lockstep_cruise_cpu_s(12, sim_s)
-    print(json.dumps({
-        "metric": "lockstep_full_stack_over_bare_jsbsim", "aircraft": 12, "sim_s": sim_s,
-        "bare_cpu_s": round(bare, 3), "full_cpu_s": round(full, 3), "ratio": round(bare / full, 3),
-        "target": 0.5, "met": bare / full >= 0.5,
-    }), flush=True)  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "lockstep_full_stack_over_bare_jsbsim",
+                "aircraft": 12,
+                "sim_s": sim_s,
+                "bare_cpu_s": round(bare, 3),
+                "full_cpu_s": round(full, 3),
+                "ratio": round(bare / full, 3),
+                "target": 0.5,
+                "met": bare / full >= 0.5,
+            }
+        ),
+        flush=True,
+    )
 
     scenario = load_scenario(ROOT / "scenarios" / "paper" / "paper-6.1-scene1.yaml")
     run = LockstepRun(scenario, RunOptions(hold_s=0.0))
     w0, c0 = time.perf_counter(), time.process_time()
     run.run()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    print(json.dumps({
-        "metric": "paper_6_1_scene1_rate", "aircraft": 12, "sim_s": round(run.now_s, 1),
-        "commands": [r.status for r in run.records],
-        "sim_s_per_wall_s": round(run.now_s / wall, 2), "sim_s_per_cpu_s": round(run.now_s / cpu, 2),
-    }), flush=True)  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "paper_6_1_scene1_rate",
+                "aircraft": 12,
+                "sim_s": round(run.now_s, 1),
+                "commands": [r.status for r in run.records],
+                "sim_s_per_wall_s": round(run.now_s / wall, 2),
+                "sim_s_per_cpu_s": round(run.now_s / cpu, 2),
+            }
+        ),
+        flush=True,
+    )
 
     n, sim100 = 100, (20.0 if args.quick else 60.0)
     cpu100 = lockstep_cruise_cpu_s(n, sim100)
-    print(json.dumps({
-        "metric": "lockstep_100_aircraft_cruise", "aircraft": n, "sim_s": sim100,
-        "cpu_s": round(cpu100, 2), "times_real_time": round(sim100 / cpu100, 2), "target": 2.0,
-        "met": sim100 / cpu100 >= 2.0,
-    }), flush=True)  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "lockstep_100_aircraft_cruise",
+                "aircraft": n,
+                "sim_s": sim100,
+                "cpu_s": round(cpu100, 2),
+                "times_real_time": round(sim100 / cpu100, 2),
+                "target": 2.0,
+                "met": sim100 / cpu100 >= 2.0,
+            }
+        ),
+        flush=True,
+    )
 
     if args.no_250:
         return
@@ -113,11 +140,22 @@ def main() -> None:
     w0, c0 = time.perf_counter(), time.process_time()
     run.run()
     wall, cpu = time.perf_counter() - w0, time.process_time() - c0
-    print(json.dumps({
-        "metric": "lockstep_250_aircraft_switch", "aircraft": 250, "sim_s": round(run.now_s, 1),
-        "commands": [r.status for r in run.records], "wall_s": round(wall, 1), "cpu_s": round(cpu, 1),
-        "times_real_time": round(run.now_s / cpu, 2), "target": 1.0, "met": run.now_s / cpu >= 1.0,
-    }), flush=True)  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "lockstep_250_aircraft_switch",
+                "aircraft": 250,
+                "sim_s": round(run.now_s, 1),
+                "commands": [r.status for r in run.records],
+                "wall_s": round(wall, 1),
+                "cpu_s": round(cpu, 1),
+                "times_real_time": round(run.now_s / cpu, 2),
+                "target": 1.0,
+                "met": run.now_s / cpu >= 1.0,
+            }
+        ),
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -127,14 +127,24 @@ def main() -> None:
         print(json.dumps(line), flush=True)
     ratio = median["full"] / median["bare"]
     ratio_wall, ratio_cpu = wall["bare"] / wall["full"], cpu["bare"] / cpu["full"]
-    print(json.dumps({
-        "metric": "full_vehicle_over_bare_jsbsim", "ratio": round(ratio, 3),
-        "ratio_summed_wall": round(ratio_wall, 3), "ratio_cpu": round(ratio_cpu, 3), "target": 0.5,
-        "met": min(ratio, ratio_wall, ratio_cpu) >= 0.5,  # conservative: every estimate must pass
-        "aircraft_over_bare": round(median["aircraft"] / median["bare"], 3),
-        "endpoint_share_of_full": round(1.0 - median["full"] / median["aircraft"], 3),
-        "model": MODEL_NAME, "fdm_rate_hz": FDM_RATE_HZ, "sim_s": sim_s,
-    }), flush=True)  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "metric": "full_vehicle_over_bare_jsbsim",
+                "ratio": round(ratio, 3),
+                "ratio_summed_wall": round(ratio_wall, 3),
+                "ratio_cpu": round(ratio_cpu, 3),
+                "target": 0.5,
+                "met": min(ratio, ratio_wall, ratio_cpu) >= 0.5,  # conservative: every estimate must pass
+                "aircraft_over_bare": round(median["aircraft"] / median["bare"], 3),
+                "endpoint_share_of_full": round(1.0 - median["full"] / median["aircraft"], 3),
+                "model": MODEL_NAME,
+                "fdm_rate_hz": FDM_RATE_HZ,
+                "sim_s": sim_s,
+            }
+        ),
+        flush=True,
+    )
 
 
 if __name__ == "__main__":

@@ -52,9 +52,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--no-toa", action="store_true", help="no time-of-arrival airspeed loop")
     p.add_argument(
-        "--mavlink-signing-key-file", type=Path, default=None, metavar="FILE",
+        "--mavlink-signing-key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
         help="MAVLink 2 signing passphrase file: sign to the vehicle, drop what it sends unsigned",
-    )  # fmt: skip
+    )
     return p
 
 

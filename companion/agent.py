@@ -150,8 +150,11 @@ class CompanionAgent:
             agreement.reform(order, t0, spec.formation, self._members_of(order, now_s), now_s)
         elif isinstance(spec, Faults):
             error = self.apply_faults(spec, order.issued_s) if self.apply_faults is not None else None
-            self._outbox.append(self.reporter.report(cmd.command_id, "failed" if error else "done", 0, now_s,
-                                                     detail=error or ""))  # fmt: skip
+            self._outbox.append(
+                self.reporter.report(
+                    cmd.command_id, "failed" if error else "done", 0, now_s, detail=error or ""
+                )
+            )
         else:
             members = self._members_of(order, now_s)
             if self.id in members:  # a command for a swarm we are not in is not ours to fly
@@ -247,9 +250,20 @@ class CompanionAgent:
         plan_id = flying.plan_id if flying else 0
         heard = self.liveness.relay(now_s)
         self._outbox.append(
-            Beacon(self.id, now_s, pose.x_m, pose.y_m, s.alt_rel_m, s.ve_mps, s.vn_mps, pose.heading_deg,
-                   plan_id, PERIODIC_ROUND, heard)
-        )  # fmt: skip
+            Beacon(
+                self.id,
+                now_s,
+                pose.x_m,
+                pose.y_m,
+                s.alt_rel_m,
+                s.ve_mps,
+                s.vn_mps,
+                pose.heading_deg,
+                plan_id,
+                PERIODIC_ROUND,
+                heard,
+            )
+        )
 
     def _check_members(self, now_s: float) -> None:
         """Re-plan when the swarm alive is not the formation flown (a peer lost, back, or left out)."""

@@ -71,9 +71,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="upload and start this scenario once every aircraft has a fix ('default': swarm up's)",
     )
     parser.add_argument(
-        "--insecure", dest="insecure_demo_key", action="store_true", default=None,
+        "--insecure",
+        dest="insecure_demo_key",
+        action="store_true",
+        default=None,
         help="demo only: use the public swarm key anyone can forge",
-    )  # fmt: skip
+    )
     return parser
 
 

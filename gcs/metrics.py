@@ -28,17 +28,23 @@ def render(state: GcsState) -> str:
         out.extend(_line(name, value, labels) for value, labels in samples)
 
     family(
-        "gcs_uptime_seconds", "gauge", "Seconds since the app started.",
+        "gcs_uptime_seconds",
+        "gauge",
+        "Seconds since the app started.",
         [(round(time.monotonic() - state.started_monotonic_s, 3), None)],
-    )  # fmt: skip
+    )
     family(
-        "gcs_http_requests_total", "counter", "HTTP requests by method and status.",
+        "gcs_http_requests_total",
+        "counter",
+        "HTTP requests by method and status.",
         [(n, {"method": m, "status": str(s)}) for (m, s), n in sorted(state.http_requests.items())],
-    )  # fmt: skip
+    )
     family(
-        "gcs_commands_accepted_total", "counter", "Commands accepted by kind.",
+        "gcs_commands_accepted_total",
+        "counter",
+        "Commands accepted by kind.",
         [(n, {"kind": k}) for k, n in sorted(state.commands_accepted.items())],
-    )  # fmt: skip
+    )
     fan = state.fanout
     family(
         "gcs_ws_clients", "gauge", "Connected telemetry WebSocket clients.", [(len(fan.subscribers), None)]
@@ -48,24 +54,34 @@ def render(state: GcsState) -> str:
     )
     family("gcs_ws_frames_queued_total", "counter", "Frames queued to clients.", [(fan.frames_queued, None)])
     family(
-        "gcs_ws_clients_dropped_total", "counter", "Clients dropped for falling behind.",
+        "gcs_ws_clients_dropped_total",
+        "counter",
+        "Clients dropped for falling behind.",
         [(fan.clients_dropped, None)],
-    )  # fmt: skip
+    )
     links = state.fleet.aircraft.values()
     family(
-        "gcs_mavlink_messages_total", "counter", "MAVLink messages received per aircraft.",
+        "gcs_mavlink_messages_total",
+        "counter",
+        "MAVLink messages received per aircraft.",
         [(t.link.messages, {"aircraft": str(t.aircraft_id)}) for t in links],
-    )  # fmt: skip
+    )
     family(
-        "gcs_mavlink_link_up", "gauge", "1 when the TCP link to the aircraft is connected.",
+        "gcs_mavlink_link_up",
+        "gauge",
+        "1 when the TCP link to the aircraft is connected.",
         [(int(t.link.connected), {"aircraft": str(t.aircraft_id)}) for t in links],
-    )  # fmt: skip
+    )
     family(
-        "gcs_mavlink_reconnects_total", "counter", "TCP connects after the first, per aircraft.",
+        "gcs_mavlink_reconnects_total",
+        "counter",
+        "TCP connects after the first, per aircraft.",
         [(max(0, t.link.connects - 1), {"aircraft": str(t.aircraft_id)}) for t in links],
-    )  # fmt: skip
+    )
     family(
-        "gcs_companion_errors", "gauge", "Cases a companion could not handle, by reason (its latest report).",
+        "gcs_companion_errors",
+        "gauge",
+        "Cases a companion could not handle, by reason (its latest report).",
         [(n, {"aircraft": str(a), "reason": r}) for (a, r), n in sorted(state.companion_errors.items())],
-    )  # fmt: skip
+    )
     return "\n".join(out) + "\n"

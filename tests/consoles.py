@@ -133,10 +133,16 @@ def mavproxy(master: str, state_dir: Path, modules: str) -> MavproxyConsole:
     """MAVProxy headless on `master`, its state and tlog in `state_dir`, with only `modules`."""
     mavproxy = str(Path(sys.executable).with_name("mavproxy.py"))
     return MavproxyConsole(
-        [sys.executable, mavproxy, f"--master={master}", f"--state-basedir={state_dir}",
-         f"--logfile={state_dir / 'mav.tlog'}", f"--default-modules={modules}"],
+        [
+            sys.executable,
+            mavproxy,
+            f"--master={master}",
+            f"--state-basedir={state_dir}",
+            f"--logfile={state_dir / 'mav.tlog'}",
+            f"--default-modules={modules}",
+        ],
         state_dir,
-    )  # fmt: skip
+    )
 
 
 def never_prints(console: MavproxyConsole, pattern: str, seconds: float) -> None:

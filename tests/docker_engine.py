@@ -30,8 +30,20 @@ from conftest import stop_process
 REPO = Path(__file__).resolve().parents[1]
 DEBIAN_MIRROR = "http://deb.debian.org/debian"
 NEEDED = ("dockerd", "docker", "docker-compose", "debootstrap")
-NOT_SOURCES = (".git", ".venv", "build", "*.egg-info", "__pycache__", ".*_cache", ".hypothesis", ".swarm",
-               "artifacts", "out", "swarm-data", "gcs-data")  # fmt: skip
+NOT_SOURCES = (
+    ".git",
+    ".venv",
+    "build",
+    "*.egg-info",
+    "__pycache__",
+    ".*_cache",
+    ".hypothesis",
+    ".swarm",
+    "artifacts",
+    "out",
+    "swarm-data",
+    "gcs-data",
+)
 
 
 def missing_tools() -> list[str]:
@@ -159,10 +171,18 @@ def debootstrap_base(engine: Engine, tag: str, work: Path) -> None:
     if not tarball.exists():
         tree = work / "bookworm"
         subprocess.run(
-            ["debootstrap", "--variant=minbase", "--include=python3,python3-venv", "bookworm", str(tree),
-             DEBIAN_MIRROR],
-            check=True, capture_output=True, timeout=900,
-        )  # fmt: skip
+            [
+                "debootstrap",
+                "--variant=minbase",
+                "--include=python3,python3-venv",
+                "bookworm",
+                str(tree),
+                DEBIAN_MIRROR,
+            ],
+            check=True,
+            capture_output=True,
+            timeout=900,
+        )
         for cached_file in [*tree.glob("var/cache/apt/archives/*.deb"), *tree.glob("var/lib/apt/lists/*_*")]:
             cached_file.unlink()  # the downloaded packages and indexes: a third of the tree
         with tarfile.open(tarball, "w") as tar:
@@ -181,10 +201,22 @@ def build_wheels(python: str, target: Path) -> None:
     source = target.parent / "source"
     shutil.copytree(REPO, source, ignore=shutil.ignore_patterns(*NOT_SOURCES))
     subprocess.run(
-        [python, "-m", "pip", "wheel", "-q", "--disable-pip-version-check", "-w", str(target), str(source),
-         "setuptools>=68"],
-        check=True, capture_output=True, timeout=900,
-    )  # fmt: skip
+        [
+            python,
+            "-m",
+            "pip",
+            "wheel",
+            "-q",
+            "--disable-pip-version-check",
+            "-w",
+            str(target),
+            str(source),
+            "setuptools>=68",
+        ],
+        check=True,
+        capture_output=True,
+        timeout=900,
+    )
     shutil.rmtree(source)
 
 

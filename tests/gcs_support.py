@@ -130,17 +130,26 @@ class MavlinkPeer:
             lat, lon = self.position(elapsed_s)
             frames = [
                 mav.heartbeat_encode(
-                    mavlink2.MAV_TYPE_FIXED_WING, mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                    mavlink2.MAV_TYPE_FIXED_WING,
+                    mavlink2.MAV_AUTOPILOT_ARDUPILOTMEGA,
                     mavlink2.MAV_MODE_FLAG_SAFETY_ARMED | mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                    15, mavlink2.MAV_STATE_ACTIVE,
+                    15,
+                    mavlink2.MAV_STATE_ACTIVE,
                 ),
                 mav.global_position_int_encode(
-                    int(elapsed_s * 1000), int(lat * 1e7), int(lon * 1e7), 300_000, 300_000,
-                    0, int(self.speed_mps * 100), 0, 9000,
+                    int(elapsed_s * 1000),
+                    int(lat * 1e7),
+                    int(lon * 1e7),
+                    300_000,
+                    300_000,
+                    0,
+                    int(self.speed_mps * 100),
+                    0,
+                    9000,
                 ),
                 mav.attitude_encode(int(elapsed_s * 1000), 0.0, 0.05, math.radians(90), 0.0, 0.0, 0.0),
                 mav.vfr_hud_encode(self.speed_mps, self.speed_mps, 90, 55, 300.0, 0.0),
-            ]  # fmt: skip
+            ]
             try:
                 conn.sendall(b"".join(bytes(f.pack(mav)) for f in frames))
                 data = conn.recv(4096)

@@ -275,8 +275,20 @@ def vehicle_process(
     vehicle_id: int, *extra: str, speedup: float = 8.0, stop_signal: int = signal.SIGTERM
 ) -> Iterator[VehicleProcess]:
     """Start `python -m vehicle` airborne at 300 m; signal (then kill) it on exit, never orphaned."""
-    cmd = [sys.executable, "-m", "vehicle", "--id", str(vehicle_id), "--speedup", str(speedup),
-           "--airborne-alt", "300", "--status-every", "0", *extra]  # fmt: skip
+    cmd = [
+        sys.executable,
+        "-m",
+        "vehicle",
+        "--id",
+        str(vehicle_id),
+        "--speedup",
+        str(speedup),
+        "--airborne-alt",
+        "300",
+        "--status-every",
+        "0",
+        *extra,
+    ]
     proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     vp = VehicleProcess(vehicle_id, proc)
     try:

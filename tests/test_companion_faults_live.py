@@ -31,8 +31,13 @@ async def _exchange(port: int) -> dict[str, Any]:
     config = UdpBusConfig(port=port)
     companion = LiveCompanion(
         CompanionAgent(AgentConfig(aircraft_id=ME, origin_lat_deg=47.0, origin_lon_deg=8.0)),
-        KEY, clock, vehicle_host="127.0.0.1", vehicle_port=1, bus_config=config, log=lambda _text: None,
-    )  # fmt: skip
+        KEY,
+        clock,
+        vehicle_host="127.0.0.1",
+        vehicle_port=1,
+        bus_config=config,
+        log=lambda _text: None,
+    )
     gcs = await SwarmBus.udp(node_id=GCS, key=KEY, config=config, clock=clock)
     peer = await SwarmBus.udp(node_id=PEER, key=KEY, config=config, clock=clock)
     running = asyncio.create_task(companion.run())
@@ -64,9 +69,12 @@ async def _exchange(port: int) -> dict[str, Any]:
         gcs.send(Command(3, "faults", {"delay_ms": 0}), clock())  # its report carries the drop count
         await until(lambda: final(3) is not None, "a later progress")
         return {
-            "cut": final(1), "bad": heard[2], "later": final(3), "config": companion.faults.config,
+            "cut": final(1),
+            "bad": heard[2],
+            "later": final(3),
+            "config": companion.faults.config,
             "peer_silent": companion.agent.liveness.heard_s[PEER] == last_heard,
-        }  # fmt: skip
+        }
     finally:
         companion.stop()
         await running

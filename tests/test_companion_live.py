@@ -91,8 +91,9 @@ async def _fly(ctx: dict) -> dict:
     gcs = await SwarmBus.udp(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
     attacker = subprocess.Popen(
         [sys.executable, str(Path(__file__).with_name("bus_attacker.py")), str(ctx["port"]), "25"],
-        stdout=subprocess.PIPE, env={k: v for k, v in os.environ.items() if k != "SWARM_KEY"},
-    )  # fmt: skip
+        stdout=subprocess.PIPE,
+        env={k: v for k, v in os.environ.items() if k != "SWARM_KEY"},
+    )
     seen: set[int] = ctx.setdefault("seen", set())
     status: dict[int, Progress] = ctx.setdefault("status", {})
     accepted: list[tuple[int, int, int]] = []  # (sender, epoch, counter) of every frame accepted
@@ -145,9 +146,13 @@ async def _fly(ctx: dict) -> dict:
         stats = gcs.stats.detail()
         gcs.close()
     return {
-        "status": status, "attack_frames": attack_frames, "stats": stats, "replanned": replanned,
-        "accepted": accepted, "forged_seen": forged_seen,
-    }  # fmt: skip
+        "status": status,
+        "attack_frames": attack_frames,
+        "stats": stats,
+        "replanned": replanned,
+        "accepted": accepted,
+        "forged_seen": forged_seen,
+    }
 
 
 @pytest.mark.slow

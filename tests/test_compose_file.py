@@ -50,8 +50,9 @@ def test_every_aircraft_gets_its_vehicle_companion_ports_and_the_gcs_knows_them(
     text = compose_text(default_scenario(n), ComposeOptions(), "swarm compose")
     data = yaml.safe_load(text)
     svc = data["services"]
-    assert sorted(svc) == sorted([f"vehicle-{i}" for i in range(1, n + 1)] +
-                                 [f"companion-{i}" for i in range(1, n + 1)] + ["gcs"])  # fmt: skip
+    assert sorted(svc) == sorted(
+        [f"vehicle-{i}" for i in range(1, n + 1)] + [f"companion-{i}" for i in range(1, n + 1)] + ["gcs"]
+    )
     assert {s["image"] for s in svc.values()} == {"${SWARM_IMAGE:-fixedwing-swarm:latest}"}
     assert all(
         s["restart"] == "unless-stopped" and s["healthcheck"]["test"][0] == "CMD" for s in svc.values()
@@ -176,8 +177,11 @@ def test_docker_compose_itself_accepts_the_committed_file(tmp_path: Path) -> Non
     key.write_text("a-key-of-at-least-16-bytes\n")
     done = subprocess.run(
         ["docker-compose", "-f", str(REPO / "docker-compose.yml"), "config"],
-        capture_output=True, text=True, timeout=60, env={"PATH": "/usr/bin:/bin", "SWARM_KEY_FILE": str(key)},
-    )  # fmt: skip
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env={"PATH": "/usr/bin:/bin", "SWARM_KEY_FILE": str(key)},
+    )
     assert done.returncode == 0, done.stderr
     resolved = yaml.safe_load(done.stdout)
     assert len(resolved["services"]) == 25

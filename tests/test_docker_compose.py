@@ -81,11 +81,24 @@ def image(engine: Engine, tmp_path_factory: pytest.TempPathFactory) -> Iterator[
     build_wheels(sys.executable, wheels)
     with served(wheels) as url:
         engine.run(
-            ["docker", "build", "-q", "--network", "host", "--build-arg", f"BASE_IMAGE={BASE_TAG}",
-             "--build-arg", "PIP_NO_INDEX=1", "--build-arg", f"PIP_FIND_LINKS={url}", "-t", IMAGE_TAG,
-             str(REPO)],
+            [
+                "docker",
+                "build",
+                "-q",
+                "--network",
+                "host",
+                "--build-arg",
+                f"BASE_IMAGE={BASE_TAG}",
+                "--build-arg",
+                "PIP_NO_INDEX=1",
+                "--build-arg",
+                f"PIP_FIND_LINKS={url}",
+                "-t",
+                IMAGE_TAG,
+                str(REPO),
+            ],
             timeout_s=900,
-        )  # fmt: skip
+        )
     yield IMAGE_TAG
     engine.run(["docker", "rmi", "-f", IMAGE_TAG, BASE_TAG])
     engine.run(["docker", "image", "prune", "-f"])
@@ -181,8 +194,11 @@ def fly(ctx: dict[str, Any]) -> None:
     def mark(what: str) -> None:
         timings[what] = round(time.monotonic() - ctx["t0"], 1)
 
-    statuses = wait_for(lambda: (h := health(ctx)) and all(s == "healthy" for s in h.values()) and h,
-                        240 * SLOWER, "every container healthy")  # fmt: skip
+    statuses = wait_for(
+        lambda: (h := health(ctx)) and all(s == "healthy" for s in h.values()) and h,
+        240 * SLOWER,
+        "every container healthy",
+    )
     assert len(statuses) == 2 * N + 1, statuses
     mark("healthy")
     console_on_the_host(ctx["qgc"])

@@ -154,8 +154,9 @@ def test_preempt_cancel_and_a_restart_leave_every_command_in_a_final_state(tmp_p
         assert now.status == "sent"
         superseded = store.get_command(first.id)
         assert superseded is not None and (superseded.status, superseded.reason) == (
-            "superseded", f"superseded by command {now.id}",
-        )  # fmt: skip
+            "superseded",
+            f"superseded by command {now.id}",
+        )
         assert store.get_command(third.id).queued_behind == now.id  # type: ignore[union-attr]
 
     with_runner(tmp_path, body)

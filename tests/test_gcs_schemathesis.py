@@ -44,11 +44,20 @@ def served(tmp_path_factory: pytest.TempPathFactory) -> Iterator[ServedApp]:
 def test_every_route_is_in_the_schema() -> None:
     paths = set(SPEC["paths"])
     assert {
-        "/api/scenarios", "/api/scenarios/{scenario_id}", "/api/scenarios/{scenario_id}/start",
-        "/api/aircraft", "/api/aircraft/{aircraft_id}", "/api/commands/formation", "/api/commands/avoid",
-        "/api/commands/drop", "/api/commands/faults", "/api/commands/{command_id}",
-        "/healthz", "/metrics", "/",
-    } <= paths  # fmt: skip
+        "/api/scenarios",
+        "/api/scenarios/{scenario_id}",
+        "/api/scenarios/{scenario_id}/start",
+        "/api/aircraft",
+        "/api/aircraft/{aircraft_id}",
+        "/api/commands/formation",
+        "/api/commands/avoid",
+        "/api/commands/drop",
+        "/api/commands/faults",
+        "/api/commands/{command_id}",
+        "/healthz",
+        "/metrics",
+        "/",
+    } <= paths
 
 
 @schema.parametrize()

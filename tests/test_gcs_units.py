@@ -175,8 +175,10 @@ def test_store_persists_and_uses_wal(tmp_path: Path) -> None:
     assert again.fail_unfinished("ground station restarted") == 1  # the done one stays done
     failed = again.get_command(waiting.id)
     assert failed is not None and (failed.status, failed.reason, failed.queued_behind) == (
-        "failed", "ground station restarted", None,
-    )  # fmt: skip
+        "failed",
+        "ground station restarted",
+        None,
+    )
     again.close()
 
 
@@ -213,21 +215,49 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
     newest_first = [waiting.id, running.id, *(c.id for c in reversed(older))]
     assert [r["id"] for r in rows] == newest_first[:RECENT_COMMANDS]
     assert rows[:3] == [
-        {"id": waiting.id, "kind": "avoid", "status": "queued", "reason": "", "queued_behind": running.id,
-         "comm_rounds": None, "reporting_aircraft": None, "scenario_id": None},
-        {"id": running.id, "kind": "switch", "status": "planning", "reason": "", "queued_behind": None,
-         "comm_rounds": 3, "reporting_aircraft": 2, "scenario_id": "scenario-1"},
-        {"id": older[-1].id, "kind": "formation", "status": "failed", "reason": "not delivered: no bus",
-         "queued_behind": None, "comm_rounds": 0, "reporting_aircraft": None, "scenario_id": None},
-    ]  # fmt: skip
+        {
+            "id": waiting.id,
+            "kind": "avoid",
+            "status": "queued",
+            "reason": "",
+            "queued_behind": running.id,
+            "comm_rounds": None,
+            "reporting_aircraft": None,
+            "scenario_id": None,
+        },
+        {
+            "id": running.id,
+            "kind": "switch",
+            "status": "planning",
+            "reason": "",
+            "queued_behind": None,
+            "comm_rounds": 3,
+            "reporting_aircraft": 2,
+            "scenario_id": "scenario-1",
+        },
+        {
+            "id": older[-1].id,
+            "kind": "formation",
+            "status": "failed",
+            "reason": "not delivered: no bus",
+            "queued_behind": None,
+            "comm_rounds": 0,
+            "reporting_aircraft": None,
+            "scenario_id": None,
+        },
+    ]
     for record, row in zip(store.list_commands(RECENT_COMMANDS), rows, strict=True):  # as GET shows them
         shown = CommandOut.model_validate(record, from_attributes=True).model_dump()
         same = row.keys() - {"reporting_aircraft"}  # that one comes from metrics
         assert {k: shown[k] for k in same} == {k: row[k] for k in same}
     state = GcsState(
         settings=GcsSettings(data_dir=tmp_path, aircraft=[AircraftEndpoint(id=1)]),
-        token="t", store=store, fleet=Fleet([1], None, 3.0), fanout=FanOut(8), sink=UnwiredSink(),
-    )  # fmt: skip
+        token="t",
+        store=store,
+        fleet=Fleet([1], None, 3.0),
+        fanout=FanOut(8),
+        sink=UnwiredSink(),
+    )
     frame = build_frame(state, 7, 0.0, 100.0, rows)
     assert list(frame) == ["type", "seq", "unix_s", "origin", "aircraft", "overlay", "commands"]
     assert json.loads(json.dumps(frame))["commands"] == rows
@@ -253,8 +283,10 @@ def test_progress_folds_per_aircraft_reports() -> None:
 def test_settings_and_aircraft_lists(monkeypatch: pytest.MonkeyPatch) -> None:
     endpoints = parse_aircraft_list("1, 2:10.0.0.9:7000,3:localhost")
     assert [(e.id, e.host, e.tcp_port()) for e in endpoints] == [
-        (1, "127.0.0.1", 5760), (2, "10.0.0.9", 7000), (3, "localhost", vehicle_tcp_port(3)),
-    ]  # fmt: skip
+        (1, "127.0.0.1", 5760),
+        (2, "10.0.0.9", 7000),
+        (3, "localhost", vehicle_tcp_port(3)),
+    ]
     with pytest.raises(ValueError, match="id and port must be integers"):
         parse_aircraft_list("x")
     monkeypatch.setenv("SWARM_GCS_AIRCRAFT", "4,5")

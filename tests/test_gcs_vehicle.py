@@ -48,11 +48,28 @@ def vehicle(tmp_path: Path) -> Iterator[int]:
     ident = free_aircraft_id()
     log = (tmp_path / "vehicle.log").open("wb")
     process = subprocess.Popen(
-        [sys.executable, "-m", "vehicle", "--id", str(ident), "--airborne-alt", "300", "--heading", "90",
-         "--lat", "47.0", "--lon", "8.0", "--params-file", str(tmp_path / "params.json"),
-         "--status-every", "0"],
-        stdout=log, stderr=subprocess.STDOUT,
-    )  # fmt: skip
+        [
+            sys.executable,
+            "-m",
+            "vehicle",
+            "--id",
+            str(ident),
+            "--airborne-alt",
+            "300",
+            "--heading",
+            "90",
+            "--lat",
+            "47.0",
+            "--lon",
+            "8.0",
+            "--params-file",
+            str(tmp_path / "params.json"),
+            "--status-every",
+            "0",
+        ],
+        stdout=log,
+        stderr=subprocess.STDOUT,
+    )
     try:
         yield ident
     finally:

@@ -36,8 +36,10 @@ def test_a_running_vehicle_is_healthy_and_a_missing_one_is_not() -> None:
         assert vehicle_healthy(VEHICLE_ID, "127.0.0.1", 5.0) is None
         done = subprocess.run(
             [sys.executable, "-m", "swarm.healthcheck", "vehicle", str(VEHICLE_ID)],
-            capture_output=True, text=True, timeout=30,
-        )  # fmt: skip
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
         assert (done.returncode, done.stdout.strip()) == (0, "vehicle: healthy")
     problem = vehicle_healthy(VEHICLE_ID, "127.0.0.1", 1.0)
     assert problem is not None and f"127.0.0.1:{vehicle_ports(VEHICLE_ID)[0]}" in problem

@@ -231,16 +231,25 @@ def _mission_then_rtl(ac: Aircraft | KinematicAircraft) -> Script:
     items = [MissionItem(0, 16, 0, lat_deg=lat, lon_deg=lon, alt_m=alt), MissionItem(1, 22, 3, alt_m=100.0)]
     for seq, (a, b) in enumerate([(lat + 0.015, lon), (lat + 0.015, lon + 0.02)], start=2):
         items.append(MissionItem(seq, 16, 3, lat_deg=a, lon_deg=b, alt_m=150.0))
-    return {0: lambda: ac.set_mission(items), 1: lambda: ac.arm(True), 2: lambda: ac.set_mode(Mode.AUTO),
-            1500: lambda: ac.set_mode(Mode.RTL)}  # fmt: skip
+    return {
+        0: lambda: ac.set_mission(items),
+        1: lambda: ac.arm(True),
+        2: lambda: ac.set_mode(Mode.AUTO),
+        1500: lambda: ac.set_mode(Mode.RTL),
+    }
 
 
 def _modes(ac: Aircraft | KinematicAircraft) -> Script:
     """TAKEOFF selected on the catapult, then arming launches; goto, CRUISE, LOITER, FBWA later."""
-    return {0: lambda: ac.set_mode(Mode.TAKEOFF), 1: lambda: ac.arm(True),
-            600: lambda: ac.goto(*ac.frame.to_geodetic(1500.0, 500.0), 140.0),
-            1000: lambda: ac.set_mode(Mode.CRUISE), 1200: lambda: ac.set_mode(Mode.LOITER),
-            1500: lambda: ac.set_airspeed(25.0), 1800: lambda: ac.set_mode(Mode.FBWA)}  # fmt: skip
+    return {
+        0: lambda: ac.set_mode(Mode.TAKEOFF),
+        1: lambda: ac.arm(True),
+        600: lambda: ac.goto(*ac.frame.to_geodetic(1500.0, 500.0), 140.0),
+        1000: lambda: ac.set_mode(Mode.CRUISE),
+        1200: lambda: ac.set_mode(Mode.LOITER),
+        1500: lambda: ac.set_airspeed(25.0),
+        1800: lambda: ac.set_mode(Mode.FBWA),
+    }
 
 
 @pytest.mark.parametrize("script", [_mission_then_rtl, _modes])

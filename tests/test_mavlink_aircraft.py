@@ -70,9 +70,20 @@ def test_catapult_takeoff_guided_commands_and_rtl() -> None:
     target = (HOME[0] + 0.01, HOME[1] + 0.05)  # ~3.8 km east
     x, y = round(target[0] * 1e7), round(target[1] * 1e7)
     reposition = f.client.mav.command_int_encode(
-        VID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
-        -1, M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, 0, 0, x, y, 150.0,
-    )  # fmt: skip
+        VID,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        M.MAV_CMD_DO_REPOSITION,
+        0,
+        0,
+        -1,
+        M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+        0,
+        0,
+        x,
+        y,
+        150.0,
+    )
     assert of_type(f.send(reposition), "COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED
     assert f.aircraft.state().mode == Mode.GUIDED
     s = f.aircraft.state()
@@ -86,9 +97,23 @@ def test_catapult_takeoff_guided_commands_and_rtl() -> None:
 
     second = (HOME[0] - 0.01, HOME[1] - 0.01)
     position_target = f.client.mav.set_position_target_global_int_encode(
-        0, VID, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000,
-        round(second[0] * 1e7), round(second[1] * 1e7), 150.0, 0, 0, 0, 0, 0, 0, 0, 0,
-    )  # fmt: skip
+        0,
+        VID,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        0b110111111000,
+        round(second[0] * 1e7),
+        round(second[1] * 1e7),
+        150.0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     f.send(position_target)
     got = f.fly(2.0)
     s = f.aircraft.state()

@@ -55,13 +55,25 @@ def test_default_telemetry_rates(setup) -> None:
     assert 9 <= counts["HEARTBEAT"] <= 11
     assert 48 <= counts["ATTITUDE"] <= 51
     assert 48 <= counts["GLOBAL_POSITION_INT"] <= 51
-    for name in ("SYS_STATUS", "GPS_RAW_INT", "VFR_HUD", "HOME_POSITION", "EXTENDED_SYS_STATE",
-                 "NAV_CONTROLLER_OUTPUT", "MISSION_CURRENT", "BATTERY_STATUS", "SYSTEM_TIME"):  # fmt: skip
+    for name in (
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "VFR_HUD",
+        "HOME_POSITION",
+        "EXTENDED_SYS_STATE",
+        "NAV_CONTROLLER_OUTPUT",
+        "MISSION_CURRENT",
+        "BATTERY_STATUS",
+        "SYSTEM_TIME",
+    ):
         assert of_type(got, name), name
     hb = of_type(got, "HEARTBEAT")[-1]
     assert (hb.type, hb.autopilot, hb.get_srcSystem(), hb.get_srcComponent()) == (
-        M.MAV_TYPE_FIXED_WING, M.MAV_AUTOPILOT_ARDUPILOTMEGA, 7, 1,
-    )  # fmt: skip
+        M.MAV_TYPE_FIXED_WING,
+        M.MAV_AUTOPILOT_ARDUPILOTMEGA,
+        7,
+        1,
+    )
     nav = of_type(got, "NAV_CONTROLLER_OUTPUT")[-1]
     assert nav.xtrack_error == pytest.approx(1.5)
     pos = of_type(got, "GLOBAL_POSITION_INT")[-1]
@@ -119,8 +131,10 @@ def test_request_data_stream(setup) -> None:
 
 def test_autopilot_version_both_ways(setup) -> None:
     _, _, client = setup
-    for cmd, p1 in ((M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
-                    (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)):  # fmt: skip
+    for cmd, p1 in (
+        (M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION),
+        (M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1),
+    ):
         got = client.exchange(_command(client, cmd, p1), 0.5)
         assert _ack(got, cmd) == M.MAV_RESULT_ACCEPTED
         version = of_type(got, "AUTOPILOT_VERSION")
@@ -183,22 +197,58 @@ def test_own_frames_echoed_back_are_ignored(setup) -> None:
 def test_reposition_and_position_target(setup) -> None:
     aircraft, _, client = setup
     reposition = client.mav.command_int_encode(
-        7, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0,
-        int(47.01e7), int(8.01e7), 250.0,
-    )  # fmt: skip
+        7,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        M.MAV_CMD_DO_REPOSITION,
+        0,
+        0,
+        -1,
+        0,
+        0,
+        0,
+        int(47.01e7),
+        int(8.01e7),
+        250.0,
+    )
     assert _ack(client.exchange(reposition, 0), M.MAV_CMD_DO_REPOSITION) == M.MAV_RESULT_FAILED  # not GUIDED
     reposition.param2 = M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
     assert _ack(client.exchange(reposition, 0), M.MAV_CMD_DO_REPOSITION) == M.MAV_RESULT_ACCEPTED
     assert aircraft.state().mode == Mode.GUIDED and aircraft._target == pytest.approx((47.01, 8.01))
     bad = client.mav.command_int_encode(
-        7, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0, -1, 0, 0, 0,
-        int(95e7), int(8e7), 250.0,
-    )  # fmt: skip
+        7,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        M.MAV_CMD_DO_REPOSITION,
+        0,
+        0,
+        -1,
+        0,
+        0,
+        0,
+        int(95e7),
+        int(8e7),
+        250.0,
+    )
     assert _ack(client.exchange(bad, 0), M.MAV_CMD_DO_REPOSITION) == M.MAV_RESULT_DENIED
     target = client.mav.set_position_target_global_int_encode(
-        0, 7, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 0b110111111000, int(47.02e7), int(8.02e7), 200.0,
-        0, 0, 0, 0, 0, 0, 0, 0,
-    )  # fmt: skip
+        0,
+        7,
+        1,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        0b110111111000,
+        int(47.02e7),
+        int(8.02e7),
+        200.0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     client.exchange(target, 0)
     assert aircraft._target == pytest.approx((47.02, 8.02))
     speed = _command(client, M.MAV_CMD_DO_CHANGE_SPEED, 0, 25.0, -1)

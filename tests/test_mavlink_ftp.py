@@ -71,9 +71,17 @@ class Peer:
         self.ids = (system, component)
 
     def send(
-        self, seq: int, opcode: int, data: bytes = b"", *, session: int = 0, size: int | None = None,
-        offset: int = 0, now: float = 0.0, target: tuple[int, int] = (VID, 1),
-    ) -> list[Reply]:  # fmt: skip
+        self,
+        seq: int,
+        opcode: int,
+        data: bytes = b"",
+        *,
+        session: int = 0,
+        size: int | None = None,
+        offset: int = 0,
+        now: float = 0.0,
+        target: tuple[int, int] = (VID, 1),
+    ) -> list[Reply]:
         header = HEADER.pack(seq, session, opcode, len(data) if size is None else size, 0, 0, offset)
         return self.send_raw(header + data, now=now, target=target)
 

@@ -34,9 +34,21 @@ def _upload(client: Client, now: float) -> None:
         seq = of_type(got, "MISSION_REQUEST_INT")[0].seq
         lat, lon = points[seq]
         item = client.mav.mission_item_int_encode(
-            VID, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-            round(lat * 1e7), round(lon * 1e7), 300.0,
-        )  # fmt: skip
+            VID,
+            1,
+            seq,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_NAV_WAYPOINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            0,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            300.0,
+        )
         got = client.exchange(item, now)
     assert of_type(got, "MISSION_ACK")[0].type == M.MAV_MISSION_ACCEPTED
 
@@ -223,19 +235,36 @@ def test_signed_garbage_and_replays_while_flying_a_mission_with_signing_required
 
 
 _HANDLED = [
-    M.MAVLink_command_long_message, M.MAVLink_command_int_message, M.MAVLink_set_mode_message,
-    M.MAVLink_set_position_target_global_int_message, M.MAVLink_request_data_stream_message,
-    M.MAVLink_timesync_message, M.MAVLink_mission_count_message, M.MAVLink_mission_item_int_message,
-    M.MAVLink_mission_item_message, M.MAVLink_mission_request_list_message,
-    M.MAVLink_mission_request_int_message, M.MAVLink_mission_request_message, M.MAVLink_mission_ack_message,
-    M.MAVLink_mission_clear_all_message, M.MAVLink_mission_set_current_message,
-    M.MAVLink_param_request_list_message, M.MAVLink_param_request_read_message, M.MAVLink_param_set_message,
+    M.MAVLink_command_long_message,
+    M.MAVLink_command_int_message,
+    M.MAVLink_set_mode_message,
+    M.MAVLink_set_position_target_global_int_message,
+    M.MAVLink_request_data_stream_message,
+    M.MAVLink_timesync_message,
+    M.MAVLink_mission_count_message,
+    M.MAVLink_mission_item_int_message,
+    M.MAVLink_mission_item_message,
+    M.MAVLink_mission_request_list_message,
+    M.MAVLink_mission_request_int_message,
+    M.MAVLink_mission_request_message,
+    M.MAVLink_mission_ack_message,
+    M.MAVLink_mission_clear_all_message,
+    M.MAVLink_mission_set_current_message,
+    M.MAVLink_param_request_list_message,
+    M.MAVLink_param_request_read_message,
+    M.MAVLink_param_set_message,
     M.MAVLink_file_transfer_protocol_message,
-]  # fmt: skip
+]
 _INT_BITS = {
-    "uint8_t": (8, False), "int8_t": (8, True), "uint16_t": (16, False), "int16_t": (16, True),
-    "uint32_t": (32, False), "int32_t": (32, True), "uint64_t": (64, False), "int64_t": (64, True),
-}  # fmt: skip
+    "uint8_t": (8, False),
+    "int8_t": (8, True),
+    "uint16_t": (16, False),
+    "int16_t": (16, True),
+    "uint32_t": (32, False),
+    "int32_t": (32, True),
+    "uint64_t": (64, False),
+    "int64_t": (64, True),
+}
 
 
 def _field(ftype: str, length: int) -> st.SearchStrategy:

@@ -25,9 +25,22 @@ def _item(
     client: Client, seq: int, lat: float, lon: float, cmd: int = M.MAV_CMD_NAV_WAYPOINT, mtype: int = 0
 ):
     return client.mav.mission_item_int_encode(
-        3, 1, seq, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, cmd, 0, 1, 0, 0, 0, 0,
-        int(lat * 1e7), int(lon * 1e7), 300.0, 0,
-    )  # fmt: skip
+        3,
+        1,
+        seq,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        cmd,
+        0,
+        1,
+        0,
+        0,
+        0,
+        0,
+        int(lat * 1e7),
+        int(lon * 1e7),
+        300.0,
+        0,
+    )
 
 
 def _upload(client: Client, points=WAYPOINTS, now: float = 0.0) -> list:

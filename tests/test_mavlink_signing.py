@@ -67,9 +67,15 @@ def test_key_is_what_mavproxy_derives_from_the_passphrase(tmp_path: Path) -> Non
 
 @pytest.mark.parametrize(
     ("content", "needle"),
-    [(None, "does not exist"), ("", "is empty"), ("  \n \n", "is empty"), ("two words", "without spaces"),
-     ("a\nb", "one passphrase"), ("pässword".encode(), "not ASCII")],
-)  # fmt: skip
+    [
+        (None, "does not exist"),
+        ("", "is empty"),
+        ("  \n \n", "is empty"),
+        ("two words", "without spaces"),
+        ("a\nb", "one passphrase"),
+        ("pässword".encode(), "not ASCII"),
+    ],
+)
 def test_unusable_key_files_are_one_line_errors(
     tmp_path: Path, content: str | bytes | None, needle: str
 ) -> None:

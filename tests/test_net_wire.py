@@ -144,9 +144,15 @@ def test_a_plan_of_the_largest_swarm_fits_one_frame() -> None:
         i: Pose(-12345.678901 + 97.3 * i, 23456.789012 - 51.7 * i, 89.987654 + 0.01 * i, 12.5) for i in ids
     }
     estimate = Estimate(
-        np.array([1234.5678, -9876.5432]), 90.0, 812.3456, 5432.1098,
-        {i: i - 1 for i in ids}, True, {i: i % 5 - 2 for i in ids}, {i: (-1.0) ** i for i in ids},
-    )  # fmt: skip
+        np.array([1234.5678, -9876.5432]),
+        90.0,
+        812.3456,
+        5432.1098,
+        {i: i - 1 for i in ids},
+        True,
+        {i: i % 5 - 2 for i in ids},
+        {i: (-1.0) ** i for i in ids},
+    )
     body = {"t0": 1234.5, "members": list(ids), "poses": poses_body(poses), "est": estimate.to_body()}
     frame = seal(Plan(7, 42, 3, 0, body))
     assert len(frame) < MAX_FRAME_BYTES / 1.5

@@ -55,8 +55,11 @@ def test_the_preview_of_every_command_is_the_mission_flown(name: str, paper_run:
     scenario = load_scenario(PAPER / f"{name}.yaml")
     frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
     epoch = report["epoch_unix_s"]
-    flown = {i: uploaded_missions(str(out / "tlogs" / f"aircraft-{i}.tlog"), frame) for i in range(1, 13)
-             if (out / "tlogs" / f"aircraft-{i}.tlog").exists()}  # fmt: skip
+    flown = {
+        i: uploaded_missions(str(out / "tlogs" / f"aircraft-{i}.tlog"), frame)
+        for i in range(1, 13)
+        if (out / "tlogs" / f"aircraft-{i}.tlog").exists()
+    }
     for k, command in enumerate(report["commands"], start=1):
         assert command["status"] == "done", command
         preview = plan_command(scenario, k)

@@ -59,8 +59,10 @@ def swarm_up(tmp_path: Path) -> Iterator[dict[str, Any]]:
     args = ["-n", "4", "--speedup", str(SPEEDUP), "--gcs-port", str(gcs_port), "--bus-port", str(bus_port)]
     up = subprocess.Popen(
         [sys.executable, "-m", "swarm", "up", *args, "--data-dir", str(tmp_path / "data")],
-        stdout=out, stderr=subprocess.STDOUT, env=env,
-    )  # fmt: skip
+        stdout=out,
+        stderr=subprocess.STDOUT,
+        env=env,
+    )
     ctx = {
         "up": up,
         "url": f"http://127.0.0.1:{gcs_port}",
@@ -139,8 +141,10 @@ def fly(ctx: dict[str, Any]) -> None:
         wait_for(lambda: command_done(client, launching["id"]), 120, "the startup assembly", up)
         running = wait_for(
             lambda: (r := client.get(f"/api/commands/{v['id']}").json())["status"] == "executing" and r,
-            60, "the queued V to be flown", up,
-        )  # fmt: skip
+            60,
+            "the queued V to be flown",
+            up,
+        )
         assert running["queued_behind"] is None
         # a preempting line abreast supersedes the V while it flies
         body = {"formation": {"shape": "line_abreast", "spacing_m": 100}, "preempt": True}

@@ -149,8 +149,10 @@ def test_default_scenario_is_the_papers_catapult_assembly() -> None:
     (assemble,) = scenario.timeline
     assert assemble.command == "assemble" and assemble.point == (0.0, 2000.0)
     assert (assemble.formation.shape, assemble.formation.spacing_m, assemble.formation.half_angle_deg) == (
-        "inverted_v", 100.0, 45.0,
-    )  # fmt: skip
+        "inverted_v",
+        100.0,
+        45.0,
+    )
 
 
 def test_processes_share_one_clock_and_start_where_the_scenario_says() -> None:
@@ -160,8 +162,10 @@ def test_processes_share_one_clock_and_start_where_the_scenario_says() -> None:
     specs = process_specs(scenario, options, epoch_s=1234.5)
     n = scenario.aircraft.count
     assert [s.name for s in specs] == [
-        *(f"vehicle-{i}" for i in range(1, n + 1)), *(f"companion-{i}" for i in range(1, n + 1)), "gcs",
-    ]  # fmt: skip
+        *(f"vehicle-{i}" for i in range(1, n + 1)),
+        *(f"companion-{i}" for i in range(1, n + 1)),
+        "gcs",
+    ]
     for spec in specs:
         args = list(spec.args)
         assert args[args.index("--speedup") + 1] == "5.0"

@@ -53,8 +53,10 @@ def swarm(tmp_path: Path, qgc_socket: socket.socket) -> Iterator[subprocess.Pope
     with (tmp_path / "up.out").open("wb") as out:
         up = subprocess.Popen(
             [sys.executable, "-m", "swarm", "up", *args, "--data-dir", str(tmp_path / "data")],
-            stdout=out, stderr=subprocess.STDOUT, env=env,
-        )  # fmt: skip
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+        )
         try:
             yield up
         finally:
@@ -97,9 +99,18 @@ def test_a_console_on_udp_14550_sees_and_commands_every_aircraft(
 
     custom_fbwa = 5
     set_mode = mavlink2.MAVLink_command_long_message(
-        3, 1, mavlink2.MAV_CMD_DO_SET_MODE, 0,
-        mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom_fbwa, 0, 0, 0, 0, 0,
-    )  # fmt: skip
+        3,
+        1,
+        mavlink2.MAV_CMD_DO_SET_MODE,
+        0,
+        mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+        custom_fbwa,
+        0,
+        0,
+        0,
+        0,
+        0,
+    )
     replies = console.command(set_mode)
     acks = [m for m in replies if m.get_type() == "COMMAND_ACK" and m.target_system == QGC_SYSTEM_ID]
     assert {(m.get_srcSystem(), m.command, m.result) for m in acks} == {

@@ -20,8 +20,19 @@ def _run(*args: str) -> subprocess.CompletedProcess[str]:
 def test_help_lists_the_options() -> None:
     done = _run("--help")
     assert done.returncode == 0
-    for option in ("--id", "--speedup", "--bind", "--lat", "--lon", "--alt", "--heading", "--speed",
-                   "--airborne-alt", "--params-file", "--out"):  # fmt: skip
+    for option in (
+        "--id",
+        "--speedup",
+        "--bind",
+        "--lat",
+        "--lon",
+        "--alt",
+        "--heading",
+        "--speed",
+        "--airborne-alt",
+        "--params-file",
+        "--out",
+    ):
         assert option in done.stdout
 
 

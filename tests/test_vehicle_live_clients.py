@@ -109,8 +109,11 @@ def test_port_in_use_one_line_error_and_sigint_stops() -> None:
     with vehicle_process(36, stop_signal=signal.SIGINT) as vp:
         done = subprocess.run(
             [sys.executable, "-m", "vehicle", "--id", "36", "--airborne-alt", "300"],
-            cwd=ROOT, capture_output=True, text=True, timeout=60,
-        )  # fmt: skip
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     assert vp.returncode == 0 and "Traceback" not in vp.stderr, "SIGINT must stop the vehicle cleanly"
     assert done.returncode == 1
     assert "Traceback" not in done.stderr

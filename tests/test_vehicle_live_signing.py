@@ -66,8 +66,11 @@ def test_unusable_key_file_is_one_line_exit_2(tmp_path: Path, content: str | Non
         path.write_text(content)
     done = subprocess.run(
         [sys.executable, "-m", "vehicle", "--id", "211", "--signing-key-file", str(path)],
-        cwd=ROOT, capture_output=True, text=True, timeout=60,
-    )  # fmt: skip
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert done.returncode == 2 and "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
     assert (

@@ -88,9 +88,16 @@ class Aircraft(AutopilotShell):
         self._n_trig = n.node(Prop.AP_INTEGRATOR_TRIGGER)
         self._attitude_getters = tuple(
             n.node(p).get_double_value
-            for p in (Prop.PHI_RAD, Prop.THETA_RAD, Prop.PSI_RAD, Prop.P_RADPS, Prop.Q_RADPS, Prop.R_RADPS,
-                      Prop.THROTTLE_POS)
-        )  # fmt: skip
+            for p in (
+                Prop.PHI_RAD,
+                Prop.THETA_RAD,
+                Prop.PSI_RAD,
+                Prop.P_RADPS,
+                Prop.Q_RADPS,
+                Prop.R_RADPS,
+                Prop.THROTTLE_POS,
+            )
+        )
         self._state: VehicleState | None = None
         self._state_key: tuple[float, int, bool, bool, Mode] | None = None
         if initial.airborne_alt_rel_m is not None:

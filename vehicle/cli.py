@@ -61,24 +61,41 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--heading", type=float, default=90.0, help="initial heading, degrees (0 = north)")
     parser.add_argument("--speed", type=float, default=30.0, help="initial airspeed when airborne, m/s")
     parser.add_argument(
-        "--airborne-alt", type=float, default=None, metavar="M",
+        "--airborne-alt",
+        type=float,
+        default=None,
+        metavar="M",
         help="start in flight this many metres above home (default: on the catapult, disarmed)",
-    )  # fmt: skip
+    )
     parser.add_argument("--params-file", type=Path, default=None, help="JSON file the parameters persist in")
     parser.add_argument(
-        "--out", type=_out_address, action="append", default=[], metavar="udp:HOST:PORT",
+        "--out",
+        type=_out_address,
+        action="append",
+        default=[],
+        metavar="udp:HOST:PORT",
         help="also push MAVLink to this UDP address (repeatable)",
-    )  # fmt: skip
-    parser.add_argument("--status-every", type=float, default=10.0, metavar="S",
-                        help="wall seconds between progress lines (0: none)")  # fmt: skip
+    )
     parser.add_argument(
-        "--signing-key-file", type=Path, default=None, metavar="FILE",
+        "--status-every",
+        type=float,
+        default=10.0,
+        metavar="S",
+        help="wall seconds between progress lines (0: none)",
+    )
+    parser.add_argument(
+        "--signing-key-file",
+        type=Path,
+        default=None,
+        metavar="FILE",
         help="MAVLink 2 signing: the passphrase file (one line); sign everything sent",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--signing", choices=[m.value for m in SigningMode], default=None,
+        "--signing",
+        choices=[m.value for m in SigningMode],
+        default=None,
         help="with --signing-key-file: drop unsigned input (required, the default) or serve it too",
-    )  # fmt: skip
+    )
     return parser
 
 

@@ -79,8 +79,14 @@ class Fdm:
         n.set(Prop.IC_ALT_MSL_FT, ic.alt_msl_m * FT_PER_M)
         n.set(Prop.IC_PSI_DEG, ic.heading_deg % 360.0)
         n.set(Prop.IC_VT_KTS, ic.airspeed_mps * KTS_PER_MPS)
-        for prop in (Prop.IC_PHI_DEG, Prop.IC_THETA_DEG, Prop.IC_GAMMA_DEG, Prop.IC_P_RADPS, Prop.IC_Q_RADPS,
-                     Prop.IC_R_RADPS):  # fmt: skip
+        for prop in (
+            Prop.IC_PHI_DEG,
+            Prop.IC_THETA_DEG,
+            Prop.IC_GAMMA_DEG,
+            Prop.IC_P_RADPS,
+            Prop.IC_Q_RADPS,
+            Prop.IC_R_RADPS,
+        ):
             n.set(prop, 0.0)
 
     def start(

@@ -88,10 +88,26 @@ class PointMass:
     """
 
     __slots__ = (
-        "_k_pitch", "_k_roll", "_k_thr", "alt_home_msl_m", "alt_rel_m", "climb_mps", "dt_s",
-        "euler_rates_radps", "gamma_rad", "heading_rad", "pitch_rad", "roll_rad", "throttle", "ve_mps",
-        "vn_mps", "vt_mps", "wind_ned_mps", "x_m", "y_m",
-    )  # fmt: skip
+        "_k_pitch",
+        "_k_roll",
+        "_k_thr",
+        "alt_home_msl_m",
+        "alt_rel_m",
+        "climb_mps",
+        "dt_s",
+        "euler_rates_radps",
+        "gamma_rad",
+        "heading_rad",
+        "pitch_rad",
+        "roll_rad",
+        "throttle",
+        "ve_mps",
+        "vn_mps",
+        "vt_mps",
+        "wind_ned_mps",
+        "x_m",
+        "y_m",
+    )
 
     def __init__(self, dt_s: float, alt_home_msl_m: float) -> None:
         self.dt_s = dt_s

@@ -83,9 +83,16 @@ class Encoder:
         self.packed += 1
         msg_id = layout.msg_id
         header = HEADER_V2.pack(
-            0xFD, len(payload), self._incompat, 0, seq, self.system_id, self.component_id,
-            msg_id & 0xFFFF, msg_id >> 16,
-        )  # fmt: skip
+            0xFD,
+            len(payload),
+            self._incompat,
+            0,
+            seq,
+            self.system_id,
+            self.component_id,
+            msg_id & 0xFFFF,
+            msg_id >> 16,
+        )
         body = header[1:] + payload
         frame = header[:1] + body + _CRC.pack(checksum(body + layout.crc_extra))
         return frame if self.signer is None else self.signer.append_signature(frame)

@@ -243,8 +243,13 @@ class MavlinkEndpoint:
         self._replies.append((link_id, data))
 
     # handlers ---------------------------------------------------------------------------------
-    def _relay(self, handle: Callable[[LinkId, Message, float], list[Message]], link_id: LinkId,
-               msg: Message, now_s: float) -> None:  # fmt: skip
+    def _relay(
+        self,
+        handle: Callable[[LinkId, Message, float], list[Message]],
+        link_id: LinkId,
+        msg: Message,
+        now_s: float,
+    ) -> None:
         """A protocol's replies go back on the link the request came from."""
         for reply in handle(link_id, msg, now_s):
             self._reply(link_id, reply)

@@ -42,9 +42,14 @@ def _plain(cls: Any) -> bool:
 def _template(cls: Any) -> dict[str, Any]:
     """What a message object's __init__ sets besides its fields (pymavlink's own, unchanged)."""
     return {
-        "_fieldnames": cls.fieldnames, "_type": cls.msgname, "_signed": False, "_link_id": None,
-        "_instances": None, "_instance_field": cls.instance_field, "_instance_offset": cls.instance_offset,
-    }  # fmt: skip
+        "_fieldnames": cls.fieldnames,
+        "_type": cls.msgname,
+        "_signed": False,
+        "_link_id": None,
+        "_instances": None,
+        "_instance_field": cls.instance_field,
+        "_instance_offset": cls.instance_offset,
+    }
 
 
 # message id -> (class, the attributes every instance starts with)

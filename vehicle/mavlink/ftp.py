@@ -80,9 +80,14 @@ class FtpPayload:
     def encode(self) -> list[int]:
         """The 251 payload bytes, as pymavlink's `file_transfer_protocol_encode` wants them."""
         header = _HEADER.pack(
-            self.seq & 0xFFFF, self.session, self.opcode, self.size, self.req_opcode,
-            int(self.burst_complete), self.offset & 0xFFFFFFFF,
-        )  # fmt: skip
+            self.seq & 0xFFFF,
+            self.session,
+            self.opcode,
+            self.size,
+            self.req_opcode,
+            int(self.burst_complete),
+            self.offset & 0xFFFFFFFF,
+        )
         return list((header + self.data[:DATA_MAX]).ljust(PAYLOAD_LEN, b"\x00"))
 
     @property

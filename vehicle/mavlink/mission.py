@@ -216,9 +216,13 @@ class MissionProtocol:
         """The stored mission with the current home as seq 0 (MSL altitude, as ArduPilot reports)."""
         home = self._aircraft.home
         home_item = MissionItem(
-            0, M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_GLOBAL, lat_deg=home.lat_deg, lon_deg=home.lon_deg,
+            0,
+            M.MAV_CMD_NAV_WAYPOINT,
+            M.MAV_FRAME_GLOBAL,
+            lat_deg=home.lat_deg,
+            lon_deg=home.lon_deg,
             alt_m=home.alt_msl_m,
-        )  # fmt: skip
+        )
         return [home_item, *self._aircraft.mission()[1:]]
 
     def _on_request(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
@@ -244,9 +248,22 @@ class MissionProtocol:
             x, y = item.lat_deg, item.lon_deg
         encode = self._mav.mission_item_int_encode if as_int else self._mav.mission_item_encode
         return encode(
-            peer[0], peer[1], item.seq, item.frame, item.command, current, int(item.autocontinue),
-            item.param1, item.param2, item.param3, item.param4, x, y, item.alt_m, mtype,
-        )  # fmt: skip
+            peer[0],
+            peer[1],
+            item.seq,
+            item.frame,
+            item.command,
+            current,
+            int(item.autocontinue),
+            item.param1,
+            item.param2,
+            item.param3,
+            item.param4,
+            x,
+            y,
+            item.alt_m,
+            mtype,
+        )
 
     def _on_ack(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         self._downloads.pop(link, None)

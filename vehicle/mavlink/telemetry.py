@@ -125,78 +125,98 @@ class TelemetrySource:
 
     def _sys_status(self) -> bytes:
         s = self.state
-        return self._pack_fields(_SYS_STATUS, (
-            _SENSORS,
-            _SENSORS,
-            _HEALTH,
-            100,  # load, per mille
-            int(s.battery_voltage_v * 1000.0),
-            int(s.battery_current_a * 100.0),
-            int(_clamp(s.battery_remaining, 0.0, 1.0) * 100.0),
-            int(_clamp(self.comm_drop_rate, 0.0, 1.0) * 10000.0),
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-            0,
-        ))  # fmt: skip
+        return self._pack_fields(
+            _SYS_STATUS,
+            (
+                _SENSORS,
+                _SENSORS,
+                _HEALTH,
+                100,  # load, per mille
+                int(s.battery_voltage_v * 1000.0),
+                int(s.battery_current_a * 100.0),
+                int(_clamp(s.battery_remaining, 0.0, 1.0) * 100.0),
+                int(_clamp(self.comm_drop_rate, 0.0, 1.0) * 10000.0),
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            ),
+        )
 
     def _gps_raw_int(self) -> bytes:
         s = self.state
         cog_deg = math.degrees(math.atan2(s.ve_mps, s.vn_mps))
-        return self._pack_fields(_GPS_RAW_INT, (
-            int(s.time_s * 1e6),
-            mavlink2.GPS_FIX_TYPE_3D_FIX,
-            _e7(s.lat_deg),
-            _e7(s.lon_deg),
-            int(s.alt_msl_m * 1000.0),
-            100,  # HDOP 1.0
-            100,
-            int(_clamp(s.groundspeed_mps * 100.0, 0.0, 65534.0)),
-            _cdeg(cog_deg),
-            12,
-            0, 0, 0, 0, 0, 0,
-        ))  # fmt: skip
+        return self._pack_fields(
+            _GPS_RAW_INT,
+            (
+                int(s.time_s * 1e6),
+                mavlink2.GPS_FIX_TYPE_3D_FIX,
+                _e7(s.lat_deg),
+                _e7(s.lon_deg),
+                int(s.alt_msl_m * 1000.0),
+                100,  # HDOP 1.0
+                100,
+                int(_clamp(s.groundspeed_mps * 100.0, 0.0, 65534.0)),
+                _cdeg(cog_deg),
+                12,
+                0,
+                0,
+                0,
+                0,
+                0,
+                0,
+            ),
+        )
 
     def _global_position_int(self) -> bytes:
         s = self.state
-        return self._pack_fields(_GLOBAL_POSITION_INT, (
-            int(s.time_s * 1000.0),
-            _e7(s.lat_deg),
-            _e7(s.lon_deg),
-            int(s.alt_msl_m * 1000.0),
-            int(s.alt_rel_m * 1000.0),
-            int(_clamp(s.vn_mps * 100.0, -32767.0, 32767.0)),
-            int(_clamp(s.ve_mps * 100.0, -32767.0, 32767.0)),
-            int(_clamp(s.vd_mps * 100.0, -32767.0, 32767.0)),
-            _cdeg(s.heading_deg),
-        ))  # fmt: skip
+        return self._pack_fields(
+            _GLOBAL_POSITION_INT,
+            (
+                int(s.time_s * 1000.0),
+                _e7(s.lat_deg),
+                _e7(s.lon_deg),
+                int(s.alt_msl_m * 1000.0),
+                int(s.alt_rel_m * 1000.0),
+                int(_clamp(s.vn_mps * 100.0, -32767.0, 32767.0)),
+                int(_clamp(s.ve_mps * 100.0, -32767.0, 32767.0)),
+                int(_clamp(s.vd_mps * 100.0, -32767.0, 32767.0)),
+                _cdeg(s.heading_deg),
+            ),
+        )
 
     def _attitude(self) -> bytes:
         s = self.state
-        return self._pack_fields(_ATTITUDE, (
-            int(s.time_s * 1000.0),
-            s.roll_rad,
-            s.pitch_rad,
-            s.yaw_rad,
-            s.rollspeed_radps,
-            s.pitchspeed_radps,
-            s.yawspeed_radps,
-        ))  # fmt: skip
+        return self._pack_fields(
+            _ATTITUDE,
+            (
+                int(s.time_s * 1000.0),
+                s.roll_rad,
+                s.pitch_rad,
+                s.yaw_rad,
+                s.rollspeed_radps,
+                s.pitchspeed_radps,
+                s.yawspeed_radps,
+            ),
+        )
 
     def _vfr_hud(self) -> bytes:
         s = self.state
-        return self._pack_fields(_VFR_HUD, (
-            s.airspeed_mps,
-            s.groundspeed_mps,
-            int(s.heading_deg % 360.0),
-            int(_clamp(s.throttle, 0.0, 1.0) * 100.0),
-            s.alt_msl_m,
-            s.climb_mps,
-        ))  # fmt: skip
+        return self._pack_fields(
+            _VFR_HUD,
+            (
+                s.airspeed_mps,
+                s.groundspeed_mps,
+                int(s.heading_deg % 360.0),
+                int(_clamp(s.throttle, 0.0, 1.0) * 100.0),
+                s.alt_msl_m,
+                s.climb_mps,
+            ),
+        )
 
     def _home_position(self) -> bytes:
         home = self._aircraft.home
@@ -224,16 +244,19 @@ class TelemetrySource:
         if self._nav is None:
             self._nav = self._aircraft.nav_status()
         n = self._nav
-        return self._pack_fields(_NAV_CONTROLLER_OUTPUT, (
-            n.nav_roll_deg,
-            n.nav_pitch_deg,
-            round(n.nav_bearing_deg),
-            round(n.target_bearing_deg),
-            int(_clamp(n.wp_dist_m, 0.0, 65535.0)),
-            n.alt_error_m,
-            n.airspeed_error_mps,
-            n.xtrack_error_m,
-        ))  # fmt: skip
+        return self._pack_fields(
+            _NAV_CONTROLLER_OUTPUT,
+            (
+                n.nav_roll_deg,
+                n.nav_pitch_deg,
+                round(n.nav_bearing_deg),
+                round(n.target_bearing_deg),
+                int(_clamp(n.wp_dist_m, 0.0, 65535.0)),
+                n.alt_error_m,
+                n.airspeed_error_mps,
+                n.xtrack_error_m,
+            ),
+        )
 
     def _mission_current(self) -> bytes:
         return self._encoder.pack(self.mission_current())
