@@ -31,6 +31,7 @@ RUN python3 -m venv /opt/swarm \
 COPY README.md /tmp/src/
 COPY vehicle /tmp/src/vehicle
 COPY companion /tmp/src/companion
+COPY station /tmp/src/station
 COPY gcs /tmp/src/gcs
 COPY swarm /tmp/src/swarm
 COPY jsbsim_models /tmp/src/jsbsim_models

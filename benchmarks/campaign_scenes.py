@@ -18,9 +18,9 @@ from types import FrameType
 from typing import Any, Literal
 
 from companion.net.commands import Switch
+from station.scenario import Scenario, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import build_report
-from swarm.scenario import Scenario, parse_scenario
 
 START = [[0, 2000], [100, 1900], [100, 2100], [200, 1800], [200, 2200], [300, 1700]]
 V = {"shape": "v", "spacing_m": 100, "half_angle_deg": 45}

@@ -70,7 +70,7 @@ def _context() -> multiprocessing.context.BaseContext:
     interpreter per run would import it again: about 2 s a run). Installed packages only: the
     server of Python 3.11 does not get this script's sys.path."""
     ctx = multiprocessing.get_context("forkserver")
-    ctx.set_forkserver_preload(["swarm.lockstep", "swarm.report", "swarm.scenario"])
+    ctx.set_forkserver_preload(["swarm.lockstep", "swarm.report", "station.scenario"])
     return ctx
 
 

@@ -15,9 +15,9 @@ import json
 import time
 from pathlib import Path
 
+from station.scenario import load_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import build_report
-from swarm.scenario import load_scenario
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"
 KEYS = (

@@ -23,8 +23,8 @@ from companion.net.commands import Formation
 from companion.planning.formations import FormationSpec, slot_positions
 from companion.planning.types import Kinematics, Pose
 from companion.swarm_plan import Task, plan_swarm
+from station.scenario import Scenario
 from swarm.plan_cmd import plan_command
-from swarm.scenario import Scenario
 
 SIZES = (12, 100, 250)
 TARGET_250_MS = 1000.0

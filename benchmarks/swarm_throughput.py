@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from jsbsim_models import FDM_RATE_HZ
+from station.scenario import load_scenario, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.scenario import load_scenario, parse_scenario
 from vehicle.fdm import Fdm
 
 ROOT = Path(__file__).resolve().parents[1]

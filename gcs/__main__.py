@@ -18,7 +18,7 @@ from pydantic import ValidationError
 from companion.net.keys import MissingKeyError, resolve_key
 from gcs.app import SERVER_OPTIONS, create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
-from swarm.scenario import ScenarioError
+from station.scenario import ScenarioError
 from vehicle.mavlink.signing import SigningKeyError, read_key_file
 
 

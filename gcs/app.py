@@ -32,7 +32,6 @@ from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetr
 from gcs.api.routes.page import WEB_DIR
 from gcs.autostart import autostart_scenario, run_autostart
 from gcs.bus_sink import BusSink
-from gcs.director import Timing
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink
@@ -42,9 +41,10 @@ from gcs.settings import GcsSettings, resolve_token
 from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
-from swarm.scenario import Scenario
-from swarm.tlog import RotatingTlog
+from station.director import Timing
+from station.scenario import Scenario
 from vehicle.mavlink.signing import read_key_file
+from vehicle.mavlink.tlog import RotatingTlog
 
 DB_NAME = "gcs.sqlite3"
 # How uvicorn serves the app (python -m gcs and the tests alike). No per-message deflate: it

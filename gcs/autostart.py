@@ -18,7 +18,7 @@ from fastapi.concurrency import run_in_threadpool
 
 from gcs.runner import CommandRunner
 from gcs.state import GcsState
-from swarm.scenario import Scenario, ScenarioError, default_scenario, load_scenario
+from station.scenario import Scenario, ScenarioError, default_scenario, load_scenario
 
 log = logging.getLogger(__name__)
 DEFAULT = "default"

@@ -19,7 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import AircraftEndpoint
 from gcs.telemetry import GCS_COMPONENT_ID, GCS_SYSTEM_ID, AircraftTelemetry
-from swarm.tlog import RotatingTlog
+from vehicle.mavlink.tlog import RotatingTlog
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,4 @@
-"""The director on the ground station: one lifespan task around `gcs.director.Director`.
+"""The director on the ground station: one lifespan task around `station.director.Director`.
 
 `CommandRunner` is the I/O shell of the pure director: REST routes and scenario starts submit
 commands through it (stored first, so each has its id and is visible at once), the bus receiver
@@ -29,11 +29,11 @@ from fastapi.concurrency import run_in_threadpool
 from companion.net.commands import CommandSpec, Drop, Faults
 from companion.net.messages import Ack, Beacon, Progress
 from companion.net.wire import Envelope
-from gcs.director import Director, Timing, Tracked
 from gcs.scenario_input import validate_scenario
 from gcs.state import GcsState
 from gcs.store import CommandRecord, ScenarioRecord
-from swarm.scenario import Scenario
+from station.director import Director, Timing, Tracked
+from station.scenario import Scenario
 
 log = logging.getLogger(__name__)
 TICK_S = 0.1  # wall seconds between director steps when nothing arrives

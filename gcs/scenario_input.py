@@ -14,7 +14,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from swarm.scenario import Origin, Scenario, ScenarioError, parse_scenario
+from station.scenario import Origin, Scenario, ScenarioError, parse_scenario
 
 JSON_TYPES = ("application/json",)
 YAML_TYPES = ("application/yaml", "application/x-yaml", "text/yaml", "text/x-yaml", "text/plain")

@@ -13,7 +13,7 @@ from typing import Annotated
 from pydantic import BaseModel, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
-from swarm.scenario import Origin
+from station.scenario import Origin
 from vehicle.ports import tcp_port
 
 __all__ = ["AircraftEndpoint", "GcsSettings", "Origin", "parse_aircraft_list", "resolve_token"]

@@ -25,7 +25,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.scenario import Scenario
+from station.scenario import Scenario
 from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
 
 BUS_BROADCAST = "255.255.255.255"

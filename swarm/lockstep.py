@@ -3,7 +3,7 @@
 Real vehicles (JSBSim + autopilot + MAVLink endpoint) and real companions exchange real
 encoded bytes: MAVLink frames over in-memory links, signed swarm-bus frames over the in-memory
 medium with the scenario's seeded faults. The runtime also plays the ground station with the
-ground station's own director (`gcs.director`): the scenario's timeline is its queue, every
+ground station's own director (`station.director`): the scenario's timeline is its queue, every
 tick it folds the bus's progress and sends what is due, holding each formation `hold_s`
 before the next command while the formation error is measured. Deterministic for a given
 scenario and seed (no wall clock enters the simulation). With `mavlink_signing` every vehicle
@@ -32,16 +32,16 @@ from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID, Ack, Beacon, Progress
 from companion.planning.types import Kinematics
 from companion.swarm_plan import formation_spec
-from gcs.director import Director, Timing, Tracked
+from station.director import Director, Timing, Tracked
+from station.scenario import ProcessFault, Scenario
 from swarm.metrics import formation_errors, mean_track_deg
-from swarm.scenario import ProcessFault, Scenario
-from swarm.tlog import RotatingTlog
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
 from vehicle.kinematic import KinematicAircraft
 from vehicle.mavlink.endpoint import MavlinkEndpoint
 from vehicle.mavlink.framing import split_frames
 from vehicle.mavlink.signing import LinkSigning, SigningMode, key_from_passphrase
+from vehicle.mavlink.tlog import RotatingTlog
 from vehicle.model import InitialState
 
 COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts as a collision

@@ -35,7 +35,7 @@ from companion.planning.separation import layer_offset_m
 from companion.planning.types import Kinematics, Pose
 from companion.rounds import flood_rounds
 from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, plan_swarm
-from swarm.scenario import Scenario, ScenarioError, load_scenario
+from station.scenario import Scenario, ScenarioError, load_scenario
 
 HOLD_S = 60.0  # swarm run's default hold of each formation before the next command
 SCHEDULE = Schedule()

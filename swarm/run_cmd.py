@@ -13,9 +13,9 @@ from pathlib import Path
 from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+from station.scenario import ScenarioError, load_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import build_report, plot_trajectories, write_report
-from swarm.scenario import ScenarioError, load_scenario
 
 
 def run_scenario(

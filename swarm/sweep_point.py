@@ -12,9 +12,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from station.scenario import Scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import build_report, plot_trajectories, write_report
-from swarm.scenario import Scenario
 from swarm.sweep_row import RunRow, exception_row, report_row
 from swarm.sweep_spec import Point, RunSettings, Success
 

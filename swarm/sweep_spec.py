@@ -23,7 +23,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
 
 from companion.net.commands import Model, describe
-from swarm.scenario import Scenario, ScenarioError, parse_scenario, published_schema
+from station.scenario import Scenario, ScenarioError, parse_scenario, published_schema
 
 RUN_PREFIX = "run."  # axes under this prefix set run options, the others scenario fields
 

@@ -29,7 +29,7 @@ from types import FrameType
 from typing import Any, TextIO
 
 from companion.net.keys import MissingKeyError, resolve_key
-from swarm.scenario import Scenario
+from station.scenario import Scenario
 from swarm.up_plan import (
     HOST,
     UpError,

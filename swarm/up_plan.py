@@ -16,7 +16,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
+from station.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from vehicle.geo import LocalFrame
 from vehicle.ports import MAX_VEHICLE_ID, tcp_port, udp_port
 

@@ -1,4 +1,4 @@
-"""The director (gcs/director.py) on a fake clock: queue, lifecycle, deadlines, timelines.
+"""The director (station/director.py) on a fake clock: queue, lifecycle, deadlines, timelines.
 
 Pure: every call takes `now_s`, nothing sleeps, so each rule is checked at the exact swarm
 second it must fire (and one tick before, where it must not).
@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 from companion.net.commands import TERMINAL_STATES, Drop, Faults, Formation, Switch
 from companion.net.messages import Beacon
 from companion.net.schedule import Schedule
-from gcs.director import Director, Timing
+from station.director import Director, Timing
 
 V = Switch(formation=Formation(shape="v"))
 LINE = Switch(formation=Formation(shape="line_abreast"))

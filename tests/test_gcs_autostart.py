@@ -17,7 +17,7 @@ from mavlink_support import vehicle_process
 from gcs.app import create_app
 from gcs.autostart import autostart_scenario
 from gcs.settings import AircraftEndpoint, GcsSettings
-from swarm.scenario import ScenarioError
+from station.scenario import ScenarioError
 
 VEHICLE_ID = 39
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper"

@@ -16,7 +16,6 @@ from pathlib import Path
 from companion.net.commands import Order
 from companion.net.messages import Beacon, Message, Progress
 from companion.net.wire import Envelope
-from gcs.director import Timing
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.metrics import render
@@ -24,7 +23,8 @@ from gcs.runner import CommandRunner
 from gcs.settings import AircraftEndpoint, GcsSettings
 from gcs.state import GcsState
 from gcs.store import Store
-from swarm.scenario import parse_scenario
+from station.director import Timing
+from station.scenario import parse_scenario
 
 SCENARIO = {
     "name": "runner-test",

@@ -26,7 +26,7 @@ schema = schemathesis.openapi.from_dict(SPEC)
 # - positive_data_acceptance: scenario rules JSON Schema cannot state (drop ids within the
 #   count, assemble needs a launch, custom shapes need offsets) and YAML bodies typed as text
 #   make "schema-valid" uploads that are rightly refused with 422;
-# - negative_data_rejection: swarm.scenario's models validate in pydantic's lax mode, so e.g.
+# - negative_data_rejection: station.scenario's models validate in pydantic's lax mode, so e.g.
 #   `false` for a float is coerced to 0.0 and accepted where the JSON Schema says number.
 # Every response check stays on: no 500s, documented status codes, response schemas,
 # content types and headers.

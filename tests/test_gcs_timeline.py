@@ -30,8 +30,8 @@ from companion.net.udp import UdpBusConfig
 from gcs.app import create_app
 from gcs.runner import timeline_entries
 from gcs.settings import AircraftEndpoint, GcsSettings
+from station.scenario import load_scenario, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.scenario import load_scenario, parse_scenario
 
 TOKEN = "timeline-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}

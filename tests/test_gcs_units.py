@@ -25,16 +25,16 @@ from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_comman
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink, next_backoff_s
-from gcs.progress import ORDER, Report, summarise
 from gcs.settings import AircraftEndpoint, GcsSettings, Origin, parse_aircraft_list, resolve_token
 from gcs.sink import UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
-from swarm.tlog import RotatingTlog
+from station.progress import ORDER, Report, summarise
 from tests.mavlink_support import KinematicAircraft
 from vehicle.geo import LocalFrame
 from vehicle.mavlink import MavlinkEndpoint
+from vehicle.mavlink.tlog import RotatingTlog
 from vehicle.ports import tcp_port as vehicle_tcp_port
 
 

@@ -11,9 +11,9 @@ import pytest
 from pymavlink import mavutil
 
 from companion.agent import CompanionAgent
+from station.scenario import parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import mavlink_signing_report
-from swarm.scenario import parse_scenario
 
 SCENARIO = {
     "name": "signed-three",

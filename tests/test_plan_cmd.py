@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from companion.planning.geometry import flown_length, turn_angles_deg
+from station.scenario import load_scenario
 from swarm.plan_cmd import PlanError, initial_state, plan_command, planning_instant_s
-from swarm.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = sorted((ROOT / "scenarios" / "paper").glob("*.yaml"))

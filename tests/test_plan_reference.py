@@ -14,8 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from station.scenario import load_scenario
 from swarm.plan_cmd import plan_command
-from swarm.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 PLANS = ROOT / "tests" / "data" / "plans"

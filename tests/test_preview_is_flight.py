@@ -19,8 +19,8 @@ import pytest
 from conftest import PAPER, PaperRun
 from pymavlink import mavutil
 
+from station.scenario import load_scenario
 from swarm.plan_cmd import plan_command
-from swarm.scenario import load_scenario
 from vehicle.geo import LocalFrame
 
 COMPANION = 191

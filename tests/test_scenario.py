@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from swarm.scenario import Scenario, ScenarioError, load_scenario, parse_scenario, schema_json
+from station.scenario import Scenario, ScenarioError, load_scenario, parse_scenario, schema_json
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -103,7 +103,7 @@ def test_unreadable_and_malformed_files_give_one_line(tmp_path: Path) -> None:
 
 def test_published_schema_is_current() -> None:
     published = (ROOT / "docs" / "scenario.schema.json").read_text()
-    assert published == schema_json(), "regenerate: python -m swarm.scenario > docs/scenario.schema.json"
+    assert published == schema_json(), "regenerate: python -m station.scenario > docs/scenario.schema.json"
     assert set(json.loads(published)["properties"]) == set(Scenario.model_fields)
 
 

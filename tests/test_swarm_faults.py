@@ -18,10 +18,10 @@ from hypothesis import strategies as st
 
 from companion.net.commands import TERMINAL_STATES, Formation, Switch
 from companion.net.schedule import Schedule
-from gcs.director import Timing, Tracked
+from station.director import Timing, Tracked
+from station.scenario import parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 from swarm.report import build_report
-from swarm.scenario import parse_scenario
 
 SPACING_M = 250.0  # the line abreast the swarm starts in, flying east
 MIN_SEPARATION_M = 30.0

@@ -89,7 +89,7 @@ def test_tlogs_reproduce_the_report(tmp_path: Path) -> None:
     """Recompute formation error at completion and separation from the tlogs alone."""
     scenario = PAPER / "paper-6.3.2-link-loss.yaml"
     report = swarm_run(scenario, tmp_path)
-    from swarm.scenario import load_scenario
+    from station.scenario import load_scenario
 
     scn = load_scenario(scenario)
     frame = LocalFrame(scn.origin.lat, scn.origin.lon)

@@ -20,8 +20,8 @@ from conftest import free_udp_port
 from gcs_support import free_socket, wait_until
 
 from companion.net.udp import LOOPBACK_BROADCAST
+from station.scenario import load_scenario
 from swarm import up
-from swarm.scenario import load_scenario
 from swarm.up_plan import UpError, UpOptions, default_scenario, process_specs, vehicle_ports
 
 KEY_ENV = {"SWARM_KEY": "swarm-up-args-test-key-0123"}

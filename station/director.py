@@ -26,7 +26,7 @@ from companion.net.commands import TERMINAL_STATES, CommandSpec, CommandState, D
 from companion.net.liveness import Liveness
 from companion.net.messages import GCS_ID, Beacon
 from companion.net.schedule import Schedule
-from gcs.progress import Report, summarise
+from station.progress import Report, summarise
 
 
 @dataclass(frozen=True, slots=True)
