@@ -46,5 +46,5 @@ USER swarm
 WORKDIR /data
 # Ground station data (SQLite store, tlogs) lives here: mount a volume on it.
 VOLUME ["/data"]
-EXPOSE 8000
+EXPOSE 8400
 CMD ["swarm", "--help"]

@@ -3,7 +3,7 @@
 #   swarm compose
 # Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).
 # Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14600+I; ground station
-# http://127.0.0.1:8000/ (token: SWARM_GCS_TOKEN, else printed in its log).
+# http://127.0.0.1:8400/ (token: SWARM_GCS_TOKEN, else printed in its log).
 
 x-swarm: &swarm
   image: ${SWARM_IMAGE:-fixedwing-swarm:latest}
@@ -291,8 +291,8 @@ services:
       start_period: 60s
   gcs:
     <<: *swarm
-    command: ["python", "-m", "gcs", "--port", "8000", "--aircraft", "1:vehicle-1:5760,2:vehicle-2:5770,3:vehicle-3:5780,4:vehicle-4:5790,5:vehicle-5:5800,6:vehicle-6:5810,7:vehicle-7:5820,8:vehicle-8:5830,9:vehicle-9:5840,10:vehicle-10:5850,11:vehicle-11:5860,12:vehicle-12:5870", "--data-dir", "/data", "--origin", "47.0,8.0,0.0", "--swarm-bus-port", "47474", "--host", "0.0.0.0", "--swarm-bus-broadcast", "255.255.255.255", "--speedup", "${SWARM_SPEEDUP:-1}", "--epoch", "${SWARM_EPOCH:-0}", "--key-file", "/run/secrets/swarm_key", "--autostart", "default"]
-    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:8000:8000"]
+    command: ["python", "-m", "gcs", "--port", "8400", "--aircraft", "1:vehicle-1:5760,2:vehicle-2:5770,3:vehicle-3:5780,4:vehicle-4:5790,5:vehicle-5:5800,6:vehicle-6:5810,7:vehicle-7:5820,8:vehicle-8:5830,9:vehicle-9:5840,10:vehicle-10:5850,11:vehicle-11:5860,12:vehicle-12:5870", "--data-dir", "/data", "--origin", "47.0,8.0,0.0", "--swarm-bus-port", "47474", "--host", "0.0.0.0", "--swarm-bus-broadcast", "255.255.255.255", "--speedup", "${SWARM_SPEEDUP:-1}", "--epoch", "${SWARM_EPOCH:-0}", "--key-file", "/run/secrets/swarm_key", "--autostart", "default"]
+    ports: ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:8400:8400"]
     environment: {SWARM_GCS_TOKEN: "${SWARM_GCS_TOKEN:-}"}
     volumes: ["gcs-data:/data"]
     secrets: [swarm_key]
@@ -310,7 +310,7 @@ services:
       companion-11: {condition: service_healthy}
       companion-12: {condition: service_healthy}
     healthcheck:
-      test: ["CMD", "python", "-m", "swarm.healthcheck", "gcs", "--port", "8000"]
+      test: ["CMD", "python", "-m", "swarm.healthcheck", "gcs", "--port", "8400"]
       interval: 15s
       timeout: 10s
       retries: 3

@@ -39,6 +39,8 @@ from gcs_load import cpu_seconds
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from swarm_throughput import line_abreast_switch
 
+from vehicle.ports import MAX_AIRCRAFT_ID
+
 ROOT = Path(__file__).resolve().parents[1]
 TOKEN = "live-scale-benchmark"
 TARGET_N = 50
@@ -238,7 +240,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("--counts", default="12,24,36,50", help="aircraft counts, ascending (at most 254)")
+    parser.add_argument(
+        "--counts", default="12,24,36,50", help=f"aircraft counts, ascending (at most {MAX_AIRCRAFT_ID})"
+    )
     parser.add_argument("--window-s", type=float, default=420.0, help="most wall seconds measured per count")
     parser.add_argument("--keep", type=Path, help="keep every swarm's data directory and log here")
     args = parser.parse_args()

@@ -7,7 +7,7 @@ JSON reports it (planning_ms: wall time around the command alone, plan JSON incl
 CPU time of this process (steadier on a shared machine); each figure is the median of
 `repeat` runs after one warm-up. Targets: 250 aircraft under 1000 ms, and the time
 per aircraft flat or falling with N (here: at 250 no more than 1.2 times that at 12, the noise
-this machine shows). The CLI keeps its limit of 254 aircraft (MAVLink system ids); 1000
+this machine shows). The CLI keeps its limit of 250 aircraft (MAX_AIRCRAFT_ID, MAVLink system ids); 1000
 aircraft are planned by the planner alone, as four swarms of 250 would each be.
 """
 
@@ -25,6 +25,7 @@ from companion.planning.types import Kinematics, Pose
 from companion.swarm_plan import Task, plan_swarm
 from station.scenario import Scenario
 from swarm.plan_cmd import plan_command
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 SIZES = (12, 100, 250)
 TARGET_250_MS = 1000.0
@@ -120,6 +121,6 @@ def bench_planner(sizes: tuple[int, ...] = (250, 1000), repeat: int = 3) -> list
             return (time.perf_counter() - t0) * 1e3
 
         wall, cpu, runs = _median_runs(run, repeat)
-        target = "none (one swarm is at most 254 aircraft: docs/performance.md)"
+        target = f"none (one swarm is at most {MAX_AIRCRAFT_ID} aircraft: docs/performance.md)"
         rows.append({"metric": "plan_swarm_ms", **_figures(n, "wall_ms", wall, cpu, runs), "target": target})
     return rows

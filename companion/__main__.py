@@ -16,10 +16,10 @@ from companion.live import LiveCompanion, install_signal_handlers
 from companion.net.clock import SwarmClock
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.schedule import Schedule
-from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
+from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig
 from companion.planning.types import Kinematics
 from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
-from vehicle.ports import tcp_port
+from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID, tcp_port
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, default=30.0, help="formation speed V, m/s")
     p.add_argument("--turn-radius", type=float, default=300.0, help="turn radius R, m")
     p.add_argument("--max-turn", type=float, default=90.0, help="largest turn per waypoint, degrees")
-    p.add_argument("--bus-port", type=int, default=DEFAULT_PORT, help="swarm bus UDP port")
+    p.add_argument("--bus-port", type=int, default=BUS_PORT, help="swarm bus UDP port")
     p.add_argument("--broadcast", default=LOOPBACK_BROADCAST, help="swarm bus broadcast address")
     p.add_argument("--bind", default=None, help="swarm bus bind address (default: the broadcast address)")
     p.add_argument("--key-file", default=None, help="file holding the swarm key (else SWARM_KEY)")
@@ -64,8 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if not 1 <= args.id <= 254:
-            raise ValueError(f"--id {args.id}: aircraft ids are 1..254")
+        if not 1 <= args.id <= MAX_AIRCRAFT_ID:
+            raise ValueError(f"--id {args.id}: aircraft ids are 1..{MAX_AIRCRAFT_ID}")
         lat, lon = (float(v) for v in args.origin.split(","))
         host, _, port = (args.vehicle or f"127.0.0.1:{tcp_port(args.id)}").rpartition(":")
         vehicle_port = int(port)

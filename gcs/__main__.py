@@ -20,6 +20,7 @@ from gcs.app import SERVER_OPTIONS, create_app
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from station.scenario import ScenarioError
 from vehicle.mavlink.signing import SigningKeyError, read_key_file
+from vehicle.ports import GCS_HTTP_PORT
 
 
 class NotHealthProbes(logging.Filter):
@@ -36,7 +37,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="fixedwing-swarm ground station: REST API, telemetry WebSocket and live map.",
     )
     parser.add_argument("--host", help="bind address (default 127.0.0.1)")
-    parser.add_argument("--port", type=int, help="HTTP port (default 8000)")
+    parser.add_argument("--port", type=int, help=f"HTTP port (default {GCS_HTTP_PORT})")
     parser.add_argument("--data-dir", type=Path, help="SQLite store and tlogs (default ./gcs-data)")
     parser.add_argument(
         "--aircraft",

@@ -19,6 +19,7 @@ from fastapi.concurrency import run_in_threadpool
 from gcs.runner import CommandRunner
 from gcs.state import GcsState
 from station.scenario import Scenario, ScenarioError, default_scenario, load_scenario
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 log = logging.getLogger(__name__)
 DEFAULT = "default"
@@ -28,7 +29,7 @@ POLL_S = 0.5  # wall seconds between looks at the fleet
 def autostart_scenario(value: str, aircraft_count: int) -> Scenario:
     """The scenario `--autostart VALUE` names; ScenarioError (one line) when it cannot be used."""
     if value == DEFAULT:
-        if not 1 <= aircraft_count <= 254:
+        if not 1 <= aircraft_count <= MAX_AIRCRAFT_ID:
             raise ScenarioError("--autostart default needs the aircraft list (--aircraft)")
         return default_scenario(aircraft_count)
     scenario = load_scenario(Path(value))

@@ -14,7 +14,7 @@ from pydantic import BaseModel, Field, SecretStr, field_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from station.scenario import Origin
-from vehicle.ports import tcp_port
+from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID, tcp_port
 
 __all__ = ["AircraftEndpoint", "GcsSettings", "Origin", "parse_aircraft_list", "resolve_token"]
 
@@ -22,7 +22,7 @@ __all__ = ["AircraftEndpoint", "GcsSettings", "Origin", "parse_aircraft_list", "
 class AircraftEndpoint(BaseModel):
     """Where the ground station reaches one vehicle's MAVLink TCP server."""
 
-    id: int = Field(ge=1, le=254, description="Aircraft id = MAVLink system id")
+    id: int = Field(ge=1, le=MAX_AIRCRAFT_ID, description="Aircraft id = MAVLink system id")
     host: str = "127.0.0.1"
     port: int = Field(default=0, ge=0, le=65535, description="0 = the docs/architecture.md port for this id")
 
@@ -53,7 +53,7 @@ class GcsSettings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="SWARM_GCS_", extra="ignore")
 
     host: str = "127.0.0.1"
-    port: int = Field(default=8000, ge=0, le=65535)
+    port: int = Field(default=GCS_HTTP_PORT, ge=0, le=65535)
     token: SecretStr | None = None
     data_dir: Path = Path("gcs-data")
     aircraft: Annotated[list[AircraftEndpoint], NoDecode] = Field(default_factory=list)

@@ -17,6 +17,7 @@ import yaml
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from companion.net.commands import (
+    AircraftId,
     Assemble,
     Drop,
     Formation,
@@ -29,6 +30,7 @@ from companion.net.commands import (
     TimelineEntry,
     describe,
 )
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 DEFAULT_COUNT = 12  # aircraft of the default scenario
 
@@ -55,7 +57,11 @@ class Initial(Model):
 class Aircraft(Model):
     """The swarm's airframes and their constant-speed turn constraints."""
 
-    count: int = Field(ge=1, le=254, description="aircraft ids 1..count; the bus carries ids up to 254")
+    count: int = Field(
+        ge=1,
+        le=MAX_AIRCRAFT_ID,
+        description=f"aircraft ids 1..count (MAVLink system ids), at most {MAX_AIRCRAFT_ID}",
+    )
     speed_mps: float = Field(default=30.0, gt=0)
     turn_radius_m: float = Field(default=300.0, gt=0)
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)
@@ -88,7 +94,7 @@ class ProcessFault(Model):
     (no memory, a new bus identity) `restart_after_s` later; its vehicle flies on meanwhile."""
 
     at_s: float = Field(ge=0)
-    aircraft: int = Field(ge=1, le=254)
+    aircraft: AircraftId
     fault: Literal["aircraft_lost", "vehicle_silent", "companion_restart"]
     restart_after_s: float = Field(default=0.0, ge=0, description="companion_restart: how long it is down")
 

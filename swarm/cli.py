@@ -7,6 +7,8 @@ from typing import Annotated
 
 import typer
 
+from vehicle.ports import BUS_PORT, GCS_HTTP_PORT
+
 app = typer.Typer(
     name="swarm",
     help="Fixed-wing UAV swarm formation flight: plan, run and fly swarms.",
@@ -122,8 +124,8 @@ def up(
         Path | None, typer.Option("--scenario", help="scenario file to fly (YAML or JSON)")
     ] = None,
     speedup: Annotated[float, typer.Option("--speedup", help="simulated seconds per wall second")] = 1.0,
-    gcs_port: GcsPortOption = 8000,
-    bus_port: BusPortOption = 47474,
+    gcs_port: GcsPortOption = GCS_HTTP_PORT,
+    bus_port: BusPortOption = BUS_PORT,
     data_dir: Annotated[
         Path, typer.Option("--data-dir", help="logs/, the ground station's store, swarm.json")
     ] = Path("swarm-data"),
@@ -185,8 +187,8 @@ def compose(
     out: Annotated[
         str, typer.Option("--out", "-o", help="file to write, '-' for stdout")
     ] = "docker-compose.yml",
-    gcs_port: GcsPortOption = 8000,
-    bus_port: BusPortOption = 47474,
+    gcs_port: GcsPortOption = GCS_HTTP_PORT,
+    bus_port: BusPortOption = BUS_PORT,
     no_gcs_udp: Annotated[
         bool, typer.Option("--no-gcs-udp", help="vehicles push no MAVLink to the host's UDP 14550")
     ] = False,

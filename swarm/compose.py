@@ -27,6 +27,7 @@ from pathlib import Path
 
 from station.scenario import Scenario
 from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
+from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT
 
 BUS_BROADCAST = "255.255.255.255"
 KEY_PATH = "/run/secrets/swarm_key"
@@ -38,13 +39,13 @@ EPOCH = "${SWARM_EPOCH:-0}"
 CLOCK_AND_KEY = ("--speedup", SPEEDUP, "--epoch", EPOCH, "--key-file", KEY_PATH)  # companions and gcs
 PUBLISH_ADDR = "${SWARM_PUBLISH_ADDR:-127.0.0.1}"
 HOST_ALIAS = "host.docker.internal"  # the host, seen from a container (extra_hosts: host-gateway)
-GCS_UDP = "${SWARM_GCS_UDP:-" + HOST_ALIAS + ":14550}"
+GCS_UDP = "${SWARM_GCS_UDP:-" + HOST_ALIAS + f":{CONSOLE_PORTS[0]}}}"
 
 
 @dataclass(frozen=True, slots=True)
 class ComposeOptions:
-    gcs_port: int = 8000
-    bus_port: int = 47474
+    gcs_port: int = GCS_HTTP_PORT
+    bus_port: int = BUS_PORT
     scenario_mount: str | None = None  # host path of the scenario file (relative to the compose file)
     gcs_udp: bool = True  # vehicles push MAVLink to SWARM_GCS_UDP
     mavlink_signing: bool = False  # vehicles require MAVLink signing with SWARM_MAVLINK_KEY_FILE

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from swarm.compose import ComposeOptions, compose_text, scenario_mount
 from swarm.up_plan import UpError, UpOptions, check_options, ports_in_use_plan, resolve_scenario
+from vehicle.ports import BUS_PORT, GCS_HTTP_PORT
 
 
 def generated_by(count: int | None, scenario: Path | None, out: str, options: ComposeOptions) -> str:
@@ -19,9 +20,9 @@ def generated_by(count: int | None, scenario: Path | None, out: str, options: Co
         args += ["--scenario", str(scenario)]
     if count is not None:
         args += ["-n", str(count)]
-    if options.gcs_port != 8000:
+    if options.gcs_port != GCS_HTTP_PORT:
         args += ["--gcs-port", str(options.gcs_port)]
-    if options.bus_port != 47474:
+    if options.bus_port != BUS_PORT:
         args += ["--bus-port", str(options.bus_port)]
     if not options.gcs_udp:
         args.append("--no-gcs-udp")

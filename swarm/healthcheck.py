@@ -20,9 +20,9 @@ import urllib.request
 from pathlib import Path
 
 from companion.net.keys import MissingKeyError, resolve_key
-from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig, open_broadcast_socket
+from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig, open_broadcast_socket
 from companion.net.wire import WireError, decode, peek
-from vehicle.ports import tcp_port
+from vehicle.ports import BUS_PORT, GCS_HTTP_PORT, tcp_port
 
 HEARTBEAT_ID = 0  # MAVLink message id of HEARTBEAT
 
@@ -93,11 +93,11 @@ def build_parser() -> argparse.ArgumentParser:
     vehicle.add_argument("--host", default="127.0.0.1")
     companion = kinds.add_parser("companion", help="a verified frame from the companion on the bus")
     companion.add_argument("id", type=int)
-    companion.add_argument("--bus-port", type=int, default=DEFAULT_PORT)
+    companion.add_argument("--bus-port", type=int, default=BUS_PORT)
     companion.add_argument("--broadcast", default=LOOPBACK_BROADCAST)
     companion.add_argument("--key-file", type=Path, help="swarm key file (else SWARM_KEY)")
     gcs = kinds.add_parser("gcs", help="GET /healthz on the ground station")
-    gcs.add_argument("--port", type=int, default=8000)
+    gcs.add_argument("--port", type=int, default=GCS_HTTP_PORT)
     return parser
 
 

@@ -18,11 +18,11 @@ from pathlib import Path
 
 from station.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from vehicle.geo import LocalFrame
-from vehicle.ports import MAX_VEHICLE_ID, tcp_port, udp_port
+from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT, tcp_port, udp_port
 
 HOST = "127.0.0.1"
 MAX_PORT = 65535
-GCS_UDP = ("127.0.0.1", 14550)  # where QGroundControl listens by default (ArduPilot SITL's push)
+GCS_UDP = ("127.0.0.1", CONSOLE_PORTS[0])  # where QGroundControl listens (ArduPilot SITL's push)
 
 
 class UpError(RuntimeError):
@@ -34,8 +34,8 @@ class UpOptions:
     count: int | None = None
     scenario_path: Path | None = None
     speedup: float = 1.0
-    gcs_port: int = 8000
-    bus_port: int = 47474
+    gcs_port: int = GCS_HTTP_PORT
+    bus_port: int = BUS_PORT
     data_dir: Path = Path("swarm-data")
     key_file: Path | None = None
     insecure: bool = False
@@ -86,11 +86,6 @@ def resolve_scenario(options: UpOptions) -> Scenario:
         scenario = load_scenario(options.scenario_path)
     except ScenarioError as exc:
         raise UpError(str(exc)) from None
-    if scenario.aircraft.count > MAX_VEHICLE_ID:
-        raise UpError(
-            f"{options.scenario_path}: {scenario.aircraft.count} aircraft; a live swarm has at most "
-            f"{MAX_VEHICLE_ID} (MAVLink system ids above are ground stations'; `swarm run` flies more)"
-        )
     if options.count is not None and options.count != scenario.aircraft.count:
         raise UpError(
             f"-n {options.count} does not match the {scenario.aircraft.count} aircraft of "

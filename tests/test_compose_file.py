@@ -19,6 +19,7 @@ import yaml
 from swarm.compose import ComposeOptions, compose_text, scenario_mount
 from swarm.compose_cmd import write_compose
 from swarm.up_plan import default_scenario, vehicle_ports
+from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper"
@@ -74,7 +75,7 @@ def test_every_aircraft_gets_its_vehicle_companion_ports_and_the_gcs_knows_them(
     aircraft = arg(gcs, "--aircraft").split(",")
     assert aircraft == [f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1)]
     assert arg(gcs, "--autostart") == "default" and arg(gcs, "--host") == "0.0.0.0"
-    assert svc["gcs"]["ports"] == ["${SWARM_PUBLISH_ADDR:-127.0.0.1}:8000:8000"]
+    assert svc["gcs"]["ports"] == [f"${{SWARM_PUBLISH_ADDR:-127.0.0.1}}:{GCS_HTTP_PORT}:{GCS_HTTP_PORT}"]
     assert svc["gcs"]["volumes"] == ["gcs-data:/data"]
     assert arg(gcs, "--swarm-bus-broadcast") == "255.255.255.255"
     every_clock = [arg(svc[name]["command"], "--speedup") for name in svc]
@@ -116,13 +117,14 @@ def test_bad_options_are_one_line_and_exit_2(args: list[str], message: str) -> N
 
 
 def test_a_scenario_bigger_than_the_vehicle_id_range_is_refused_in_one_line(tmp_path: Path) -> None:
-    big = tmp_path / "big.json"  # the bus and `swarm run` take 254; a live vehicle's id stops at 250
-    initial = {"positions": [[0.0, 100.0 * k] for k in range(251)]}
-    scenario = {"name": "big", "aircraft": {"count": 251, "initial": initial}, "timeline": []}
+    big = tmp_path / "big.json"
+    count = MAX_AIRCRAFT_ID + 1
+    initial = {"positions": [[0.0, 100.0 * k] for k in range(count)]}
+    scenario = {"name": "big", "aircraft": {"count": count, "initial": initial}, "timeline": []}
     big.write_text(json.dumps(scenario))
     done = swarm_compose("--scenario", str(big), "-o", str(tmp_path / "compose.yml"))
     assert done.returncode == 2, done
-    assert f"{big}: 251 aircraft; a live swarm has at most 250" in done.stderr, done.stderr
+    assert f"{big}: aircraft.count: Input should be less than or equal to {MAX_AIRCRAFT_ID}" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1 and not (tmp_path / "compose.yml").exists()
 
 

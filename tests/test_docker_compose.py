@@ -43,6 +43,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from swarm.up_plan import vehicle_ports
 from vehicle.mavlink.signing import key_from_passphrase
 from vehicle.params import PARAM_SPECS
+from vehicle.ports import GCS_HTTP_PORT
 
 pytestmark = pytest.mark.docker
 TOKEN = "compose-test-token"
@@ -50,7 +51,7 @@ AUTH = {"Authorization": f"Bearer {TOKEN}"}
 PROJECT = "fwswarmtest"
 BASE_TAG = "fixedwing-swarm-test-base:bookworm"
 IMAGE_TAG = "fixedwing-swarm:compose-test"
-GCS_URL = "http://127.0.0.1:8000"
+GCS_URL = f"http://127.0.0.1:{GCS_HTTP_PORT}"
 N = int(os.environ.get("SWARM_COMPOSE_TEST_AIRCRAFT", "4"))  # 12: the default swarm (docs/docker.md)
 SLOWER = max(1.0, N / 4) * max(1.0, 10.0 / SPEEDUP)  # waits grow with the swarm, and at a slower clock
 MAVLINK_PASSPHRASE = "compose-test-mavlink-passphrase"

@@ -35,6 +35,7 @@ from tests.mavlink_support import KinematicAircraft
 from vehicle.geo import LocalFrame
 from vehicle.mavlink import MavlinkEndpoint
 from vehicle.mavlink.tlog import RotatingTlog
+from vehicle.ports import GCS_HTTP_PORT
 from vehicle.ports import tcp_port as vehicle_tcp_port
 
 
@@ -292,9 +293,8 @@ def test_settings_and_aircraft_lists(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("SWARM_GCS_AIRCRAFT", "4,5")
     monkeypatch.setenv("SWARM_GCS_TOKEN", "from-env")
     settings = GcsSettings()
-    assert (
-        [a.id for a in settings.aircraft] == [4, 5] and settings.host == "127.0.0.1" and settings.port == 8000
-    )
+    assert [a.id for a in settings.aircraft] == [4, 5]
+    assert settings.host == "127.0.0.1" and settings.port == GCS_HTTP_PORT
     assert resolve_token(settings) == ("from-env", False)
     monkeypatch.delenv("SWARM_GCS_TOKEN")
     token, generated = resolve_token(GcsSettings())

@@ -38,9 +38,10 @@ from companion.net.wire import (
 )
 from companion.planning.types import Pose
 from companion.rounds import Estimate, poses_body
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 KEY = b"0123456789abcdef-test-key"
-ids = st.integers(1, 254)
+ids = st.integers(1, MAX_AIRCRAFT_ID)
 uints = st.integers(0, 2**32 - 2)
 floats = st.floats(allow_nan=False, allow_infinity=False)
 text = st.text(max_size=40)
@@ -137,9 +138,9 @@ def test_oversized_frames_are_rejected_unread_and_never_built() -> None:
 
 
 def test_a_plan_of_the_largest_swarm_fits_one_frame() -> None:
-    """254 aircraft (every MAVLink system id): the round-0 poses, members, slots and sides a
-    Plan carries, at full float precision, in one frame with room to spare."""
-    ids = range(1, 255)
+    """MAX_AIRCRAFT_ID aircraft: the round-0 poses, members, slots and sides a Plan carries, at
+    full float precision, in one frame with room to spare."""
+    ids = range(1, MAX_AIRCRAFT_ID + 1)
     poses = {
         i: Pose(-12345.678901 + 97.3 * i, 23456.789012 - 51.7 * i, 89.987654 + 0.01 * i, 12.5) for i in ids
     }

@@ -21,7 +21,7 @@ from typing import cast
 from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers
 from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.model import InitialState
-from vehicle.ports import MAX_VEHICLE_ID, tcp_port, udp_port
+from vehicle.ports import MAX_AIRCRAFT_ID, tcp_port, udp_port
 
 
 class ArgumentError(ValueError):
@@ -51,7 +51,7 @@ def build_parser() -> argparse.ArgumentParser:
         ),
     )
     parser.add_argument(
-        "--id", type=int, required=True, help=f"aircraft id = MAVLink system id (1..{MAX_VEHICLE_ID})"
+        "--id", type=int, required=True, help=f"aircraft id = MAVLink system id (1..{MAX_AIRCRAFT_ID})"
     )
     parser.add_argument("--speedup", type=float, default=1.0, help="simulated seconds per wall second")
     parser.add_argument("--bind", default="127.0.0.1", help="address to serve on (0.0.0.0 in containers)")
@@ -105,8 +105,8 @@ def check(args: argparse.Namespace) -> None:
     for name, value in finite.items():
         if not math.isfinite(value):
             raise ArgumentError(f"--{name.replace('_', '-')} must be a finite number")
-    if not 1 <= args.id <= MAX_VEHICLE_ID:
-        raise ArgumentError(f"--id must be 1..{MAX_VEHICLE_ID}, got {args.id}")
+    if not 1 <= args.id <= MAX_AIRCRAFT_ID:
+        raise ArgumentError(f"--id must be 1..{MAX_AIRCRAFT_ID}, got {args.id}")
     if not 0.0 < args.speedup <= 1000.0:
         raise ArgumentError(f"--speedup must be in (0, 1000], got {args.speedup:g}")
     if not -90.0 <= args.lat <= 90.0:

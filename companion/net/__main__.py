@@ -23,8 +23,9 @@ import time
 
 from companion.net.bus import SwarmBus
 from companion.net.keys import MissingKeyError, resolve_key
-from companion.net.messages import MESSAGE_TYPES, Message
-from companion.net.udp import DEFAULT_PORT, LOOPBACK_BROADCAST, UdpBusConfig
+from companion.net.messages import GCS_ID, MESSAGE_TYPES, Message
+from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig
+from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID
 
 TYPES_BY_NAME = {cls.__name__: cls for cls in MESSAGE_TYPES.values()}
 
@@ -39,14 +40,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     listen = sub.add_parser("listen", help="print verified bus messages as JSON lines")
     send = sub.add_parser("send", help="broadcast one message")
     for p in (listen, send):
-        p.add_argument("--port", type=int, default=DEFAULT_PORT)
+        p.add_argument("--port", type=int, default=BUS_PORT)
         p.add_argument("--broadcast", default=LOOPBACK_BROADCAST, help="broadcast address of the bus")
         p.add_argument("--bind", default=None, help="bind address (default: the broadcast address)")
         p.add_argument("--key-file", default=None, help="file holding the swarm key (else SWARM_KEY)")
         p.add_argument("--insecure", action="store_true", help="demo only: the public demo key")
     listen.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     listen.add_argument("--timeout", type=float, default=0.0, help="stop after this many seconds (0: never)")
-    send.add_argument("--id", type=int, required=True, help="sender id: 1..254 aircraft, 255 ground station")
+    send.add_argument(
+        "--id",
+        type=int,
+        required=True,
+        help=f"sender id: 1..{MAX_AIRCRAFT_ID} aircraft, {GCS_ID} ground station",
+    )
     send.add_argument("--type", choices=sorted(TYPES_BY_NAME), required=True)
     send.add_argument("--fields", required=True, help="the message's fields as a JSON object")
     send.add_argument("--repeat", type=int, default=1)

@@ -17,13 +17,41 @@ import math
 from dataclasses import dataclass, replace
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    ConfigDict,
+    Field,
+    TypeAdapter,
+    ValidationError,
+    model_validator,
+)
 
 from companion.net import fault_config
-from companion.net.messages import Command
+from companion.net.messages import GCS_ID, Command
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 Point = tuple[float, float]
-BusId = Annotated[int, Field(ge=1, le=255, description="an aircraft id, or 255 for the ground station")]
+
+
+def _bus_id(value: int) -> int:
+    if MAX_AIRCRAFT_ID < value < GCS_ID:
+        raise ValueError(
+            f"{value} is neither an aircraft id (1..{MAX_AIRCRAFT_ID}) nor the ground station ({GCS_ID})"
+        )
+    return value
+
+
+AircraftId = Annotated[int, Field(ge=1, le=MAX_AIRCRAFT_ID)]
+BusId = Annotated[
+    int,
+    Field(
+        ge=1,
+        le=GCS_ID,
+        description=f"an aircraft id (1..{MAX_AIRCRAFT_ID}), or {GCS_ID} for the ground station",
+    ),
+    AfterValidator(_bus_id),
+]
 Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
 CommandState = Literal["queued", "sent", "planning", "executing", "done", "failed", "superseded", "cancelled"]
 TERMINAL_STATES: frozenset[str] = frozenset({"done", "failed", "superseded", "cancelled"})
@@ -247,7 +275,7 @@ class Drop(Model):
     """Aircraft lost (ids, 1-based) at a scenario time; the rest re-plan the last formation."""
 
     command: Literal["drop"] = "drop"
-    aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)
+    aircraft: list[AircraftId] = Field(min_length=1)
     at_s: float = Field(default=0.0, ge=0)
     formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
 
@@ -279,7 +307,7 @@ KINDS = ("assemble", "switch", "avoid", "drop", "faults")
 class LaunchOrder(Launch):
     """The launch of an assembly: the scenario's launch and the aircraft ids in launch order."""
 
-    order: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)
+    order: list[AircraftId] = Field(min_length=1)
 
 
 class Setup(Model):

@@ -5,8 +5,9 @@ declaration order (no field names), so the field order of each class IS the wire
 the protocol version (`wire.VERSION`): append new fields only with a version bump (see `wire.VERSION`).
 
 Sender ids: the ground station is 255 (the MAVLink GCS system id), aircraft companions are
-their aircraft id 1..254. Messages that speak for one aircraft carry `aircraft_id`, and the
-receiver checks it against the authenticated sender id, so no one can speak for another.
+their aircraft id 1..MAX_AIRCRAFT_ID (vehicle/ports.py). Messages that speak for one aircraft
+carry `aircraft_id`, and the receiver checks it against the authenticated sender id, so no one
+can speak for another.
 
 Bodies (`Command.body`, `Plan.body`) are JSON-like: dicts with str keys, lists, str, int,
 float, bool, None. Tuples come back as lists.
@@ -21,9 +22,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from vehicle.ports import MAX_AIRCRAFT_ID
+
 GCS_ID = 255
 MIN_AIRCRAFT_ID = 1
-MAX_AIRCRAFT_ID = 254
 
 COMMAND_KINDS = ("assemble", "switch", "avoid", "drop", "faults")
 PROGRESS_STATUSES = frozenset({"accepted", "planning", "executing", "done", "failed"})

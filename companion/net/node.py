@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from companion.net.messages import Message
+from companion.net.messages import GCS_ID, Message
 from companion.net.replay import DEFAULT_WINDOW_S, ReplayGuard, epoch_at
 from companion.net.stats import BusStats
 from companion.net.wire import Envelope, WireError, decode, encode
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 
 class BusNode:
@@ -36,7 +37,9 @@ class BusNode:
         decoder: Callable[[bytes, bytes], Envelope] = decode,
     ) -> None:
         if not 0 <= node_id <= 255:
-            raise ValueError(f"node_id {node_id} outside 0..255 (aircraft 1..254, ground station 255)")
+            raise ValueError(
+                f"node_id {node_id} outside 0..255 (aircraft 1..{MAX_AIRCRAFT_ID}, ground station {GCS_ID})"
+            )
         if not key:
             raise ValueError("empty swarm key; see companion.net.keys.resolve_key")
         self.node_id = node_id

@@ -32,11 +32,11 @@ from typing import TYPE_CHECKING, Any, cast
 
 from companion.net.stats import BusStats
 from companion.net.wire import WireError, peek, peek_position
+from vehicle.ports import BUS_PORT
 
 if TYPE_CHECKING:  # the fault models pull in pydantic; the container health check needs none of it
     from companion.net.faults import FaultModel
 
-DEFAULT_PORT = 47474  # clear of MAVLink's 5760 + 10 (id - 1) TCP and 14600 + id UDP ports
 LOOPBACK_BROADCAST = "127.255.255.255"
 MAX_QUEUED_FRAMES = 4096
 
@@ -47,7 +47,7 @@ log = logging.getLogger(__name__)
 class UdpBusConfig:
     """Where the bus lives: one port, one broadcast address; bind defaults to that address."""
 
-    port: int = DEFAULT_PORT
+    port: int = BUS_PORT  # the port plan's (vehicle/ports.py)
     broadcast_addr: str = LOOPBACK_BROADCAST
     bind_addr: str | None = None
 

@@ -5,7 +5,7 @@ Layout of protocol version 2 (big-endian, 27-byte header, 32-byte tag):
     offset size  field
     0      1     version      VERSION (2); any other value is rejected unread
     1      1     kind         message type (messages.MESSAGE_TYPES)
-    2      1     sender       1..254 aircraft companion, 255 ground station
+    2      1     sender       1..250 aircraft companion (MAX_AIRCRAFT_ID), 255 ground station
     3      4     round        communication round, 0xFFFFFFFF for none (fault injection reads it)
     7      8     epoch        sender's boot epoch (ms of its clock at start), see replay.py
     15     4     counter      per-sender, per-epoch message counter, starts at 1
@@ -43,7 +43,7 @@ HEADER_BYTES = HEADER.size
 TAG_BYTES = 32
 MIN_FRAME_BYTES = HEADER_BYTES + 1 + TAG_BYTES
 # One UDP datagram (IP fragments it on a 1500-byte MTU and the kernel reassembles it): a Plan
-# of 254 aircraft (their round-0 poses, slots and sides) is about 16 kB.
+# of 250 aircraft (their round-0 poses, slots and sides) is about 16 kB.
 MAX_FRAME_BYTES = 32768
 
 

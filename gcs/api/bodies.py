@@ -9,11 +9,9 @@ field, never a silently stored value.
 
 from __future__ import annotations
 
-from typing import Annotated
-
 from pydantic import BaseModel, ConfigDict, Field
 
-from companion.net.commands import Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
+from companion.net.commands import AircraftId, Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
 
 
 class FiniteBody(BaseModel):
@@ -49,9 +47,9 @@ class AvoidCommand(Preemptable):
 
 
 class DropCommand(Preemptable):
-    """Aircraft lost (ids 1..254) at a scenario time; the rest re-plan (`drop`)."""
+    """Aircraft lost (ids 1..MAX_AIRCRAFT_ID) at a scenario time; the rest re-plan (`drop`)."""
 
-    aircraft: list[Annotated[int, Field(ge=1, le=254)]] = Field(min_length=1)
+    aircraft: list[AircraftId] = Field(min_length=1)
     at_s: float = Field(default=0.0, ge=0)
     formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
 
