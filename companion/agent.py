@@ -3,7 +3,9 @@
 A driven state machine (see docs/companion.md): `on_vehicle(data, now_s)` takes MAVLink bytes
 from its own vehicle, `on_bus(envelope, now_s)` a verified swarm-bus message, and
 `step(now_s)` returns what to send: MAVLink bytes for the vehicle and messages for the bus.
-No sockets, no clock reads (a timer is injected only to measure planning time).
+No sockets, no clock reads (a timer is injected only to measure planning time), and no state
+shared with other agents unless they are given one `SharedWork` (companion/shared_work.py: the
+lockstep runtime's, which saves time and changes no result).
 
 Phases: idle (no formation yet) -> planning (rounds of a PlanRun, `companion.agreement`) ->
 flying (route to the slot, time-of-arrival loop) -> holding (slot keeping) -> planning again
@@ -32,7 +34,8 @@ from companion.plan_runs import PlanExecutor, launching
 from companion.planning.separation import altitude_profile, snap_altitude_m
 from companion.planning.types import Pose
 from companion.reporter import Reporter
-from companion.rounds import PlanRun
+from companion.rounds import PlanRun, poses_from_body
+from companion.shared_work import SharedWork
 from companion.vehicle_link import VehicleLink
 from vehicle.geo import LocalFrame
 from vehicle.mavlink.signing import LinkSigning
@@ -52,6 +55,7 @@ class CompanionAgent:
         timer: Callable[[], float] = time.perf_counter,
         *,
         mavlink_signing: LinkSigning | None = None,
+        shared: SharedWork | None = None,
     ) -> None:
         self.config = config
         self.schedule = config.schedule
@@ -62,7 +66,8 @@ class CompanionAgent:
         self.id = config.aircraft_id
         self.frame = LocalFrame(config.origin_lat_deg, config.origin_lon_deg)
         self.link = VehicleLink(self.id, mavlink_signing)
-        self.liveness = Liveness(self.id, self.schedule.peer_timeout_s)
+        read_heard = dict if shared is None else shared.heard_ages
+        self.liveness = Liveness(self.id, self.schedule.peer_timeout_s, read_heard=read_heard)
         self.planless: set[int] = set()  # peers whose latest beacon says they fly no plan
         self.pilot = Pilot(config, self.link, self.frame)
         self.reporter = Reporter(self.id, PROGRESS_REPEAT_PERIODS * self.schedule.beacon_period_s)
@@ -70,12 +75,13 @@ class CompanionAgent:
         self.agreement = Agreement(
             self.id,
             self.schedule,
-            PlanExecutor(config.kin, timer),
+            PlanExecutor(config.kin, timer, shared),
             self.pilot,
             self.reporter,
             self._planning_pose,
             self._plan_members,
             self._outbox.append,
+            poses_from_body if shared is None else shared.poses_in,
         )
         self.left = False
         self._next_beacon_s = 0.0

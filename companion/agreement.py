@@ -15,7 +15,6 @@ from collections.abc import Callable
 
 from companion.net.commands import Formation, Order, Switch
 from companion.net.messages import Message, Plan
-from companion.net.once import Once
 from companion.net.schedule import Schedule
 from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor, launch_at_s, launch_pose
@@ -25,9 +24,6 @@ from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
 
 REQUEST_ROUND = 65534  # a plan message asking the members for a run's agreed plan
 REFORM_BACKOFF_ROUNDS = 5  # round periods before a failed re-plan is tried again
-
-# Every member's Plan carries the round-0 poses it holds; in lockstep all nodes read the same one.
-_poses_in: Once[dict[int, Pose] | None] = Once(poses_from_body)
 
 
 class Agreement:
@@ -43,6 +39,7 @@ class Agreement:
         planning_pose: Callable[[PlanRun, float], Pose | None],
         alive: Callable[[float], set[int]],
         send: Callable[[Message], None],
+        read_poses: Callable[[object], dict[int, Pose] | None] = poses_from_body,
     ) -> None:
         self.id = own_id
         self.schedule = schedule
@@ -52,6 +49,9 @@ class Agreement:
         self.planning_pose = planning_pose  # where this aircraft starts a run's plan
         self.alive = alive  # the swarm alive as this companion knows it (itself, if its vehicle answers)
         self.send = send
+        # The round-0 poses every member's Plan carries; the result is read, never changed (in
+        # lockstep all nodes read the same one, see companion/shared_work.py).
+        self.read_poses = read_poses
         self.run: PlanRun | None = None
         self.last_run: PlanRun | None = None  # the plan being flown
         self.dropped: set[int] = set()
@@ -118,7 +118,7 @@ class Agreement:
         if run is None:
             return
         body = msg.body
-        poses = _poses_in(body.get("poses", []))
+        poses = self.read_poses(body.get("poses", []))
         if poses is None:
             self.reporter.count("plan: malformed poses")
         elif not run.final:

@@ -9,8 +9,6 @@ another's estimate plans its own route for it.
 
 from __future__ import annotations
 
-import copy
-import pickle
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -21,6 +19,7 @@ from companion.planning.routes import RouteInfeasible
 from companion.planning.separation import layer_offset_m
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import PlanRun
+from companion.shared_work import SharedWork
 from companion.swarm_plan import (
     SwarmPlan,
     SwarmRoutes,
@@ -29,31 +28,6 @@ from companion.swarm_plan import (
     member_routes,
     plan_swarm,
 )
-
-_SHARED_MAX = 8
-_shared: dict[bytes, tuple[SwarmPlan, float]] = {}  # pickled inputs -> (plan, seconds it took)
-
-
-def plan_swarm_shared(
-    task: Task, poses: dict[int, Pose], complete: bool, timer: Callable[[], float]
-) -> tuple[SwarmPlan, float]:
-    """`plan_swarm`, computed once per distinct input in this process, and the seconds that took.
-
-    In lockstep every companion runs in one process and, on a good radio, plans the same swarm
-    from the same poses: n plans of the whole swarm where one does. The planner is pure, so the
-    first result serves them all; each caller gets its own deep copy (15x cheaper than planning
-    100 aircraft) and the computing time, which is what it reports as planning_ms. Inputs that
-    differ in any bit are a miss, never a wrong plan; failures are not kept."""
-    key = pickle.dumps((task, sorted(poses.items()), complete))
-    hit = _shared.get(key)
-    if hit is None:
-        t = timer()
-        plan = plan_swarm(task, poses, complete)
-        hit = (plan, timer() - t)
-        if len(_shared) >= _SHARED_MAX:
-            _shared.pop(next(iter(_shared)))
-        _shared[key] = hit
-    return copy.deepcopy(hit[0]), hit[1]
 
 
 def _launch(run: PlanRun) -> LaunchOrder:
@@ -131,11 +105,15 @@ def task_of(run: PlanRun) -> Task:
 
 
 class PlanExecutor:
-    """Creates plan runs and computes their estimates and routes for one companion."""
+    """Creates plan runs and computes their estimates and routes for one companion.
 
-    def __init__(self, kin: Kinematics, timer: Callable[[], float]) -> None:
+    With `shared` (lockstep: one per run, see companion/shared_work.py) the swarm's plan from
+    given inputs is computed once for every companion of the run; without, it is planned here."""
+
+    def __init__(self, kin: Kinematics, timer: Callable[[], float], shared: SharedWork | None = None) -> None:
         self.kin = kin
         self.timer = timer
+        self.shared = shared
         self._plans: dict[int, tuple[dict[int, Pose], SwarmPlan | None]] = {}  # plan id -> (poses, plan)
 
     def new_run(self, *, order: Order, formation: Formation, **kw: Any) -> PlanRun:
@@ -153,7 +131,12 @@ class PlanExecutor:
         """Plan the swarm from these round-0 poses; returns an error text, or "" on success."""
         t = self.timer()
         try:
-            plan, planning_s = plan_swarm_shared(task_of(run), poses, complete, self.timer)
+            task = task_of(run)
+            if self.shared is None:
+                plan = plan_swarm(task, poses, complete)
+                planning_s = self.timer() - t
+            else:
+                plan, planning_s = self.shared.plan_swarm(task, poses, complete, self.timer)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
             run.planning_ms += (self.timer() - t) * 1e3
             return str(exc)

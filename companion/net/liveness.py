@@ -11,21 +11,20 @@ does the ground station's director, so both agree on who is alive. Pure: times a
 
 Each beacon lists up to every peer and every node hears every beacon, so reading the lists as
 they arrive would cost n^2 per beacon period (n^3 in lockstep, which runs every node). Each
-sender's newest list is kept instead, as a dict built once per received list (in lockstep every
-node receives the same decoded beacon), and read only for the peers we have not heard ourselves
-within the timeout: none on a good radio.
+sender's newest list is kept instead, as a dict (`read_heard`: by default built here; in
+lockstep read once for every node that received the same decoded beacon, see
+companion/shared_work.py), and read only for the peers we have not heard ourselves within the
+timeout: none on a good radio.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 from companion.net.messages import Beacon
-from companion.net.once import Once
-
-_ages: Once[dict[int, float]] = Once(dict)  # a heard list as peer -> age, shared by every node
 
 
 class _Relayed(NamedTuple):
@@ -33,7 +32,7 @@ class _Relayed(NamedTuple):
 
     sent_s: float  # the beacon's time_s, on the sender's clock: a late older beacon is not newer
     received_s: float
-    ages: dict[int, float]  # shared by the nodes that heard the same beacon: never changed
+    ages: dict[int, float]  # may be shared by the nodes that heard the same beacon: never changed
     seq: int  # which beacon it came in, counted by the receiving Liveness (see `forget`)
 
 
@@ -49,6 +48,10 @@ class Liveness:
     told_of: set[int] = field(default_factory=set)  # every peer some sender listed
     beacons_in: int = 0  # beacons received so far
     forgotten: dict[int, int] = field(default_factory=dict)  # peer -> beacons_in when forgotten
+    # A beacon's heard list as peer -> age; the result is read, never changed.
+    read_heard: Callable[[Sequence[tuple[int, float]]], dict[int, float]] = field(
+        default=dict, repr=False, compare=False
+    )
 
     def on_beacon(self, beacon: Beacon, now_s: float) -> None:
         """A beacon heard directly (its sender is `beacon.aircraft_id`, checked by the bus)."""
@@ -58,7 +61,7 @@ class Liveness:
         self.beacons_in += 1
         newest = self.relayed.get(i)
         if newest is None or beacon.time_s >= newest.sent_s:
-            ages = _ages(beacon.heard)
+            ages = self.read_heard(beacon.heard)
             self.relayed[i] = _Relayed(beacon.time_s, now_s, ages, self.beacons_in)
             self.told_of.update(ages)
 
