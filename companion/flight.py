@@ -12,14 +12,13 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
 from companion.planning.geometry import unit
 from companion.planning.types import FloatArray, Kinematics, Route
 from vehicle.model import MissionItem
 
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
 CONTINUE_M = 30_000.0  # length of the slot line flown after arrival
 NEAR_END_M = 60.0  # arrival is judged only this close to the route's end
 
@@ -80,8 +79,8 @@ class RouteFlight:
             items.append(
                 MissionItem(
                     seq=seq,
-                    command=MAV_CMD_NAV_WAYPOINT,
-                    frame=MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                    command=mavlink2.MAV_CMD_NAV_WAYPOINT,
+                    frame=mavlink2.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                     lat_deg=lat,
                     lon_deg=lon,
                     alt_m=alt,

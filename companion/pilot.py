@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.agent_config import AgentConfig
 from companion.flight import RouteFlight
@@ -22,9 +23,6 @@ from companion.vehicle_link import TransferStatus, VehicleLink
 from vehicle.geo import LocalFrame
 from vehicle.model import MissionItem, Mode
 
-MAV_CMD_COMPONENT_ARM_DISARM = 400
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_CMD_NAV_WAYPOINT = 16
 TAKEOFF_ALT_M = 30.0  # catapult climb-out; AUTO then climbs to the route altitude
 HOLD_SNAP_M = 20.0  # an aircraft this close to its slot plans the next command from the slot
 HOLD_SNAP_DEG = 10.0  # and this close to the formation heading
@@ -63,7 +61,14 @@ class Pilot:
             outcome.route, outcome.arrival_s, outcome.slot_xy, outcome.heading_deg, outcome.kin, c.tuning
         )
         lat, lon = self.frame.to_geodetic(0.0, 0.0)
-        home = MissionItem(seq=0, command=MAV_CMD_NAV_WAYPOINT, frame=0, lat_deg=lat, lon_deg=lon, alt_m=0.0)
+        home = MissionItem(
+            seq=0,
+            command=mavlink2.MAV_CMD_NAV_WAYPOINT,
+            frame=mavlink2.MAV_FRAME_GLOBAL,
+            lat_deg=lat,
+            lon_deg=lon,
+            alt_m=0.0,
+        )
         mission = self.flight.mission(home, self.frame.to_geodetic, c.altitude_m, outcome.altitude_offset_m)
         self.link.upload_mission(mission, now_s)
         self._transit_offset_m = outcome.altitude_offset_m
@@ -145,7 +150,7 @@ class Pilot:
         if self._launch_at_s is not None:
             if now_s < self._launch_at_s:
                 return False
-            link.command(MAV_CMD_COMPONENT_ARM_DISARM, [1.0], now_s)
-            link.command(MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M], now_s)
+            link.command(mavlink2.MAV_CMD_COMPONENT_ARM_DISARM, [1.0], now_s)
+            link.command(mavlink2.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, 0, 0, 0, TAKEOFF_ALT_M], now_s)
         self._mission_started = True
         return True

@@ -12,19 +12,23 @@ from dataclasses import dataclass, field
 from enum import IntEnum
 from typing import Protocol
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 
 class Mode(IntEnum):
-    """Flight modes, numbered as ArduPlane's custom modes so MAVLink consoles name them."""
+    """Flight modes, numbered as ArduPlane's custom modes (pymavlink's PLANE_MODE_*) so MAVLink
+    consoles name them: MANUAL 0, CIRCLE 1, FBWA 5, CRUISE 7, AUTO 10, RTL 11, LOITER 12,
+    TAKEOFF 13, GUIDED 15."""
 
-    MANUAL = 0
-    CIRCLE = 1
-    FBWA = 5
-    CRUISE = 7
-    AUTO = 10
-    RTL = 11
-    LOITER = 12
-    TAKEOFF = 13
-    GUIDED = 15
+    MANUAL = mavlink2.PLANE_MODE_MANUAL
+    CIRCLE = mavlink2.PLANE_MODE_CIRCLE
+    FBWA = mavlink2.PLANE_MODE_FLY_BY_WIRE_A
+    CRUISE = mavlink2.PLANE_MODE_CRUISE
+    AUTO = mavlink2.PLANE_MODE_AUTO
+    RTL = mavlink2.PLANE_MODE_RTL
+    LOITER = mavlink2.PLANE_MODE_LOITER
+    TAKEOFF = mavlink2.PLANE_MODE_TAKEOFF
+    GUIDED = mavlink2.PLANE_MODE_GUIDED
 
 
 @dataclass(slots=True)
