@@ -40,7 +40,6 @@ AVOID = {
 }
 DROP = {"command": "drop", "aircraft": [4], "formation": LINE_ABREAST}
 PREEMPT_AT_S = 20.0  # scene "preempt": the second switch, this long after the first is sent (t = 0)
-PREEMPT_ID = 1000  # a command id no timeline entry has
 
 # scene -> (timeline, the terminal state expected of each command in the order they are sent)
 SCENES: dict[str, tuple[list[dict[str, Any]], tuple[str, ...]]] = {
@@ -132,7 +131,7 @@ def _alarm(signum: int, frame: FrameType | None) -> None:
 def _preempt(run: LockstepRun) -> None:
     """Post a line abreast over the running switch, as the REST API does with preempt=true."""
     spec = Switch.model_validate({"formation": LINE_ABREAST})
-    run.director.submit(PREEMPT_ID, spec, run.now_s, preempt=True)
+    run.station.submit(spec, run.now_s, preempt=True)
 
 
 def exception_info(exc: BaseException) -> dict[str, str]:

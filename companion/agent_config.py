@@ -36,3 +36,5 @@ class Status:
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
     detail: str = ""
+    planned_arrival_s: float | None = None  # when this aircraft's plan arrives (swarm time)
+    plan_complete: bool = False  # planned from every member's pose

@@ -19,7 +19,7 @@ from companion.net.schedule import Schedule
 from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor, launch_at_s, launch_pose
 from companion.planning.types import Pose
-from companion.reporter import Reporter
+from companion.reporter import PlanFacts, Reporter
 from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
 
 REQUEST_ROUND = 65534  # a plan message asking the members for a run's agreed plan
@@ -269,13 +269,9 @@ class Agreement:
             return
         self.pilot.fly(outcome, launch_at_s(run, self.id), now_s)
         self.last_run = run
-        metrics = {
-            "planning_ms": run.planning_ms,
-            "planned_arrival_s": outcome.arrival_s,
-            "plan_complete": float(run.estimate is not None and run.estimate.complete),
-            "plan_repairs": float(run.repairs),
-        }
-        self._report(run.command_id, "executing", run.rounds_used(), now_s, metrics)
+        metrics = {"planning_ms": run.planning_ms, "plan_repairs": float(run.repairs)}
+        plan = PlanFacts(outcome.arrival_s, run.estimate is not None and run.estimate.complete)
+        self._report(run.command_id, "executing", run.rounds_used(), now_s, metrics, plan=plan)
 
     def _fail(self, run: PlanRun, reason: str, now_s: float) -> None:
         """The run cannot give a plan: say why, and keep flying the last one."""
@@ -308,5 +304,6 @@ class Agreement:
         now_s: float,
         metrics: dict[str, float] | None = None,
         detail: str = "",
+        plan: PlanFacts | None = None,
     ) -> None:
-        self.send(self.reporter.report(command_id, status, rounds, now_s, metrics, detail))
+        self.send(self.reporter.report(command_id, status, rounds, now_s, metrics, detail, plan))

@@ -2,8 +2,8 @@
 
 `report` records a status change and returns the Progress to send; `repeat` gives the latest
 again every `repeat_s`, so a lossy link cannot hide a command's end; `guarded` runs a handler
-and counts anything it raises by where and what (`errors`, carried in every Progress as
-`errors.<where>: <exception>`), never letting it escape: the aircraft flies on.
+and counts anything it raises by where and what (`errors`, carried in every Progress's
+`errors` field as `<where>: <exception>` -> count), never letting it escape: the aircraft flies on.
 """
 
 from __future__ import annotations
@@ -11,9 +11,19 @@ from __future__ import annotations
 import math
 from collections import Counter
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from companion.agent_config import Status
-from companion.net.messages import Progress
+from companion.net.messages import MAX_COUNTED_REASONS, MAX_TEXT_CHARS, Progress
+
+
+@dataclass(frozen=True, slots=True)
+class PlanFacts:
+    """What the ground station's deadline rests on: when the plan arrives, and whether it was
+    planned from every member's pose."""
+
+    planned_arrival_s: float
+    complete: bool
 
 
 class Reporter:
@@ -35,8 +45,10 @@ class Reporter:
         now_s: float,
         metrics: dict[str, float] | None = None,
         detail: str = "",
+        plan: PlanFacts | None = None,
     ) -> Progress:
-        """Record a command's new status (metrics are added to what it reported before)."""
+        """Record a command's new status (metrics are added to what it reported before; the
+        plan's facts, once given, stay until the next command)."""
         if command_id != self.status.command_id:
             self.status = Status(command_id)
         self.status.status = status
@@ -44,14 +56,25 @@ class Reporter:
         self.status.detail = detail[:200]
         if metrics:
             self.status.metrics.update(metrics)
+        if plan is not None:
+            self.status.planned_arrival_s = plan.planned_arrival_s
+            self.status.plan_complete = plan.complete
         self._next_repeat_s = now_s + self.repeat_s
         return self.progress()
 
     def progress(self) -> Progress:
         s = self.status
-        errors = {f"errors.{reason}": float(n) for reason, n in sorted(self.errors.items())}
+        errors = dict(sorted(self.errors.items())[:MAX_COUNTED_REASONS])
         return Progress(
-            self.aircraft_id, s.command_id, s.status, s.comm_rounds, {**s.metrics, **errors}, s.detail
+            self.aircraft_id,
+            s.command_id,
+            s.status,
+            s.comm_rounds,
+            dict(s.metrics),
+            s.detail,
+            s.planned_arrival_s,
+            s.plan_complete,
+            errors,
         )
 
     def repeat(self, now_s: float) -> Progress | None:
@@ -62,7 +85,7 @@ class Reporter:
         return self.progress()
 
     def count(self, reason: str, exc: BaseException | None = None) -> None:
-        self.errors[reason] += 1
+        self.errors[reason[:MAX_TEXT_CHARS]] += 1
         self.last_error = reason if exc is None else f"{reason}: {exc!r}"
 
     def guarded(self, where: str, handler: Callable[..., None], *args: object) -> None:

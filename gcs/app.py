@@ -128,7 +128,6 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         )
         app.state.gcs = state
         runner = CommandRunner(state, clock, director_timing(clock.speedup))
-        runner.recover()
         app.state.runner = runner
         tlogs = [
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)

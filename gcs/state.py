@@ -36,7 +36,7 @@ class GcsState:
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
-    companion_errors: dict[tuple[int, str], float] = field(default_factory=dict)
+    companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

@@ -15,7 +15,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from companion.net.commands import TERMINAL_STATES
+from companion.net.kinds import TERMINAL_STATES
+from station.ground import CommandChange
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS scenarios (
@@ -41,12 +42,21 @@ CREATE TABLE IF NOT EXISTS commands (
     created_unix_s REAL NOT NULL,
     updated_unix_s REAL NOT NULL,
     reason TEXT NOT NULL DEFAULT '',
-    queued_behind INTEGER
+    queued_behind INTEGER,
+    deadline_s REAL,
+    planned_arrival_s REAL,
+    plan_complete INTEGER NOT NULL DEFAULT 0
 );
 """
 # Columns added since the first store format: a store written before them gains them at open.
-ADDED_COLUMNS = {"reason": "TEXT NOT NULL DEFAULT ''", "queued_behind": "INTEGER"}
-FINAL = tuple(sorted(TERMINAL_STATES))
+ADDED_COLUMNS = {
+    "reason": "TEXT NOT NULL DEFAULT ''",
+    "queued_behind": "INTEGER",
+    "deadline_s": "REAL",
+    "planned_arrival_s": "REAL",
+    "plan_complete": "INTEGER NOT NULL DEFAULT 0",
+}
+TERMINAL = tuple(sorted(TERMINAL_STATES))
 
 
 @dataclass(slots=True, frozen=True)
@@ -71,6 +81,9 @@ class CommandRecord:
     updated_unix_s: float
     reason: str = ""  # why it failed, was superseded or cancelled
     queued_behind: int | None = None  # while queued: the command it waits for
+    deadline_s: float | None = None  # swarm time by which it ends, once sent
+    planned_arrival_s: float | None = None  # the latest arrival its members planned
+    plan_complete: bool = False  # every member that planned did so from every pose
 
 
 def new_id() -> str:
@@ -94,6 +107,8 @@ class Store:
         for name, declaration in ADDED_COLUMNS.items():
             if name not in present:
                 self._db.execute(f"ALTER TABLE commands ADD COLUMN {name} {declaration}")
+        # One name per command kind: a store that called a switch "formation" is read as the rest are.
+        self._db.execute("UPDATE commands SET kind = 'switch' WHERE kind = 'formation'")
 
     def close(self) -> None:
         with self._lock:
@@ -186,14 +201,64 @@ class Store:
             )
         return self.get_command(command_id)
 
+    def next_command_id(self) -> int:
+        """The id after the highest stored (ids never repeat across restarts)."""
+        with self._lock:
+            row = self._db.execute("SELECT MAX(id) FROM commands").fetchone()
+        return int(row[0] or 0) + 1
+
+    def write(self, changes: list[CommandChange]) -> None:
+        """Write the ground station's change records in their order, in one transaction."""
+        now = time.time()
+        with self._lock:
+            self._db.execute("BEGIN")
+            try:
+                for c in changes:
+                    if c.new is not None:
+                        self._db.execute(
+                            "INSERT INTO commands (id, kind, body, status, comm_rounds, metrics, scenario_id,"
+                            " created_unix_s, updated_unix_s) VALUES (?, ?, ?, ?, NULL, '{}', ?, ?, ?)",
+                            (
+                                c.command_id,
+                                c.kind.value,
+                                json.dumps(c.new.body),
+                                c.state.value,
+                                c.new.scenario_id,
+                                now,
+                                now,
+                            ),
+                        )
+                        continue
+                    self._db.execute(
+                        "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds), metrics = ?,"
+                        " reason = ?, queued_behind = ?, deadline_s = ?, planned_arrival_s = ?,"
+                        " plan_complete = ?, updated_unix_s = ? WHERE id = ?",
+                        (
+                            c.state.value,
+                            c.comm_rounds,
+                            json.dumps(c.metrics),
+                            c.reason,
+                            c.queued_behind,
+                            c.deadline_s,
+                            c.planned_arrival_s,
+                            int(c.plan_complete),
+                            now,
+                            c.command_id,
+                        ),
+                    )
+                self._db.execute("COMMIT")
+            except BaseException:
+                self._db.execute("ROLLBACK")
+                raise
+
     def fail_unfinished(self, reason: str) -> int:
         """End every command not in a final state as `failed` with `reason`; how many there were."""
-        marks = ",".join("?" * len(FINAL))
+        marks = ",".join("?" * len(TERMINAL))
         with self._lock:
             cursor = self._db.execute(
                 f"UPDATE commands SET status = 'failed', reason = ?, queued_behind = NULL, updated_unix_s = ?"
                 f" WHERE status NOT IN ({marks})",
-                (reason, time.time(), *FINAL),
+                (reason, time.time(), *TERMINAL),
             )
         return cursor.rowcount
 
@@ -205,7 +270,7 @@ class Store:
     def list_commands(self, limit: int = 100) -> list[CommandRecord]:
         with self._lock:
             rows = self._db.execute(
-                "SELECT * FROM commands ORDER BY created_unix_s DESC LIMIT ?", (limit,)
+                "SELECT * FROM commands ORDER BY created_unix_s DESC, id DESC LIMIT ?", (limit,)
             ).fetchall()
         return [_command(row) for row in rows]
 
@@ -227,4 +292,7 @@ def _command(row: sqlite3.Row) -> CommandRecord:
         updated_unix_s=row["updated_unix_s"],
         reason=row["reason"],
         queued_behind=row["queued_behind"],
+        deadline_s=row["deadline_s"],
+        planned_arrival_s=row["planned_arrival_s"],
+        plan_complete=bool(row["plan_complete"]),
     )

@@ -11,9 +11,8 @@ alive, as the companions judge it: a member lost on the way is not waited for). 
 reason), superseded or cancelled, at the latest at its deadline, which the plan gives: the
 planned arrival the members report, plus settling and a margin.
 
-No I/O and no clock: the ground station (`gcs.runner`) and the lockstep runtime
-(`swarm.lockstep`) drive the same object, the first on the swarm clock and the bus, the second
-every simulated tick.
+No I/O and no clock: `station.ground.GroundStation` owns it, and both shells (the ground
+station's `gcs.runner` and the lockstep runtime `swarm.lockstep`) drive that one object.
 """
 
 from __future__ import annotations
@@ -22,11 +21,19 @@ import math
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
-from companion.net.commands import TERMINAL_STATES, CommandSpec, CommandState, Drop, Faults, Order, Setup
+from companion.net.commands import CommandSpec, Drop, Faults, Order, Setup
+from companion.net.kinds import TERMINAL_STATES, CommandState, ProgressStatus
 from companion.net.liveness import Liveness
-from companion.net.messages import GCS_ID, Beacon
+from companion.net.messages import GCS_ID, Beacon, Progress
 from companion.net.schedule import Schedule
-from station.progress import Report, summarise
+from station.progress import summarise
+
+# A running command's state for the least advanced status its members report.
+_ADVANCED = {
+    ProgressStatus.ACCEPTED: CommandState.SENT,
+    ProgressStatus.PLANNING: CommandState.PLANNING,
+    ProgressStatus.EXECUTING: CommandState.EXECUTING,
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -69,19 +76,21 @@ class Tracked:
     preempt: bool = False
     not_before_s: float | None = None  # not sent before this swarm time
     timeline: Timeline | None = None  # the scenario timeline it belongs to, if any
-    state: CommandState = "queued"
+    state: CommandState = CommandState.QUEUED
     reason: str = ""
     queued_behind: int | None = None  # the command it waits for, while queued
     issued_s: float | None = None
     members: frozenset[int] = frozenset()  # the aircraft it was sent to
     expected: frozenset[int] = frozenset()  # the aircraft that must report done: members not lost now
-    reports: dict[int, Report] = field(default_factory=dict)
+    reports: dict[int, Progress] = field(default_factory=dict)  # each member's latest
     acked: set[int] = field(default_factory=set)  # members that acknowledged it
     refusals: dict[int, str] = field(default_factory=dict)  # aircraft -> why it refused
     order: Order | None = None  # as sent (repeated unchanged until every member has acked it)
     sent_s: float | None = None  # when it last went out
     comm_rounds: int = 0
-    metrics: dict[str, float] = field(default_factory=dict)
+    metrics: dict[str, float] = field(default_factory=dict)  # shown, never decided on
+    planned_arrival_s: float | None = None  # the latest any member planned
+    plan_complete: bool = False  # every member that planned did so from every pose
     deadline_s: float | None = None
     deadline_cap_s: float | None = None  # set by the first planned arrival (`Timing.deadline_cap_s`)
     ended_s: float | None = None
@@ -165,10 +174,10 @@ class Director:
         tracked = self.commands.get(command_id)
         if tracked is None:
             return f"no command {command_id}"
-        if tracked.state != "queued":
+        if tracked.state != CommandState.QUEUED:
             return f"command {command_id} is {tracked.state}: only a queued command can be cancelled"
         self.queue.remove(command_id)
-        self._end(tracked, "cancelled", now_s, reason)
+        self._end(tracked, CommandState.CANCELLED, now_s, reason)
         self._requeue()
         return None
 
@@ -196,21 +205,12 @@ class Director:
             tracked.refusals[aircraft_id] = detail or "refused"
             self._fold(tracked, now_s)
 
-    def on_progress(
-        self,
-        aircraft_id: int,
-        command_id: int,
-        status: str,
-        comm_rounds: int,
-        metrics: dict[str, float],
-        now_s: float,
-        detail: str = "",
-    ) -> None:
+    def on_progress(self, progress: Progress, now_s: float) -> None:
         """A member's progress on a command; folded into the command's state at once."""
-        tracked = self.commands.get(command_id)
+        tracked = self.commands.get(progress.command_id)
         if tracked is None or tracked.issued_s is None:
             return
-        tracked.reports[aircraft_id] = Report(status, comm_rounds, dict(metrics), detail)
+        tracked.reports[progress.aircraft_id] = progress
         self._fold(tracked, now_s)
 
     # ------------------------------------------------------------------ step
@@ -226,10 +226,13 @@ class Director:
             if tracked.members - lost != tracked.expected:
                 self._fold(tracked, now_s)
             if not tracked.terminal and tracked.deadline_s is not None and now_s > tracked.deadline_s:
-                self._end(tracked, "failed", now_s, self._overdue_reason(tracked))
+                self._end(tracked, CommandState.FAILED, now_s, self._overdue_reason(tracked))
         if self.active is not None and self.queue and (head := self.commands[self.queue[0]]).preempt:
             self._end(
-                self.commands[self.active], "superseded", now_s, f"superseded by command {head.command_id}"
+                self.commands[self.active],
+                CommandState.SUPERSEDED,
+                now_s,
+                f"superseded by command {head.command_id}",
             )
         out = self._repeats(now_s)
         blocked = self.active is not None or now_s < self.last_end_s + self.timing.dwell_s
@@ -266,17 +269,26 @@ class Director:
         if not tracked.terminal:
             if command_id in self.queue:
                 self.queue.remove(command_id)
-            self._end(tracked, "failed", now_s, reason)
+            self._end(tracked, CommandState.FAILED, now_s, reason)
+
+    def settle(self, command_id: int, now_s: float, error: str | None) -> None:
+        """End a sent command that its runtime carried out itself (lockstep's network takes a
+        faults command on its medium): done, or failed with the error."""
+        tracked = self.commands[command_id]
+        if not tracked.terminal:
+            self._end(
+                tracked, CommandState.DONE if error is None else CommandState.FAILED, now_s, error or ""
+            )
 
     def supersede(self, command_ids: Iterable[int], now_s: float, reason: str) -> None:
         """End these commands: a queued one is cancelled, a running one superseded (a newer start)."""
         for command_id in command_ids:
             tracked = self.commands[command_id]
-            if tracked.state == "queued":
+            if tracked.state == CommandState.QUEUED:
                 self.queue.remove(command_id)
-                self._end(tracked, "cancelled", now_s, reason)
+                self._end(tracked, CommandState.CANCELLED, now_s, reason)
             elif not tracked.terminal:
-                self._end(tracked, "superseded", now_s, reason)
+                self._end(tracked, CommandState.SUPERSEDED, now_s, reason)
         self._requeue()
 
     def drain_changes(self) -> list[Tracked]:
@@ -320,7 +332,7 @@ class Director:
         self.queue.remove(tracked.command_id)
         if isinstance(tracked.spec, Drop):
             self.members -= set(tracked.spec.aircraft)
-        tracked.state = "sent"
+        tracked.state = CommandState.SENT
         tracked.issued_s = now_s
         tracked.members = frozenset(self.members - self.lost(now_s))
         tracked.expected = tracked.members
@@ -343,20 +355,22 @@ class Director:
         summary = summarise(tracked.reports, tracked.expected)
         tracked.comm_rounds = summary.comm_rounds
         tracked.metrics = summary.metrics
+        tracked.planned_arrival_s = summary.planned_arrival_s
+        tracked.plan_complete = summary.plan_complete
         self._changed.append(tracked.command_id)
         if tracked.terminal:
             return
         if tracked.refusals:
             who, why = min(tracked.refusals.items())
-            self._end(tracked, "failed", now_s, f"aircraft {who} refused the command: {why}")
-        elif summary.status == "failed":
-            self._end(tracked, "failed", now_s, summary.reason)
-        elif summary.status == "done":
-            self._end(tracked, "done", now_s)
+            self._end(tracked, CommandState.FAILED, now_s, f"aircraft {who} refused the command: {why}")
+        elif summary.status == ProgressStatus.FAILED:
+            self._end(tracked, CommandState.FAILED, now_s, summary.reason)
+        elif summary.status == ProgressStatus.DONE:
+            self._end(tracked, CommandState.DONE, now_s)
         else:
-            tracked.state = "sent" if summary.status == "accepted" else summary.status  # type: ignore[assignment]
-            if "planned_arrival_s" in tracked.metrics and tracked.issued_s is not None:
-                arrival = tracked.metrics["planned_arrival_s"]
+            tracked.state = _ADVANCED[summary.status]
+            arrival = summary.planned_arrival_s
+            if arrival is not None and tracked.issued_s is not None:
                 deadline = self.timing.flight_deadline_s(tracked.issued_s, arrival)
                 if tracked.deadline_cap_s is None:
                     tracked.deadline_cap_s = self.timing.deadline_cap_s(tracked.issued_s, deadline)
@@ -365,8 +379,12 @@ class Director:
     def _overdue_reason(self, tracked: Tracked) -> str:
         if not tracked.expected:
             return f"deadline passed: every aircraft it was sent to ({sorted(tracked.members)}) is lost"
-        missing = sorted(i for i in tracked.expected if tracked.reports.get(i, Report("")).status != "done")
-        phase = "planned" if tracked.state == "sent" else "done"
+        missing = sorted(
+            i
+            for i in tracked.expected
+            if (r := tracked.reports.get(i)) is None or r.status != ProgressStatus.DONE
+        )
+        phase = "planned" if tracked.state == CommandState.SENT else "done"
         why = f"deadline passed: aircraft {missing} not {phase} by t = {tracked.deadline_s:.1f} s"
         if tracked.deadline_s == tracked.deadline_cap_s:
             why += " (the latest deadline re-plans may move it to)"

@@ -2,10 +2,12 @@
 
 Real vehicles (JSBSim + autopilot + MAVLink endpoint) and real companions exchange real
 encoded bytes: MAVLink frames over in-memory links, signed swarm-bus frames over the in-memory
-medium with the scenario's seeded faults. The runtime also plays the ground station with the
-ground station's own director (`station.director`): the scenario's timeline is its queue, every
-tick it folds the bus's progress and sends what is due, holding each formation `hold_s`
-before the next command while the formation error is measured. Deterministic for a given
+medium with the scenario's seeded faults. The ground station is the ground station's own object
+(`station.ground.GroundStation`, the one `swarm up` runs): the scenario is started on it at
+time 0, every tick it takes what the bus brought and returns what is due, holding each
+formation `hold_s` before the next command while the formation error is measured. The
+network is this shell's medium, so a faults command is carried out there (from the tick it
+is issued), not by the companions. Deterministic for a given
 scenario and seed (no wall clock enters the simulation). With `mavlink_signing` every vehicle
 requires signed MAVLink and every companion signs, on signing clocks at epoch + simulated time.
 """
@@ -26,13 +28,16 @@ from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.net.bus import SwarmBus
-from companion.net.commands import Avoid, Drop, Formation, Order
+from companion.net.commands import Avoid, Drop, Faults, Formation, Order
 from companion.net.faults import FaultModel
+from companion.net.kinds import CommandState
 from companion.net.memory import MemoryMedium
-from companion.net.messages import GCS_ID, Ack, Beacon, Progress
+from companion.net.messages import GCS_ID
 from companion.planning.types import Kinematics
+from companion.shared_work import SharedWork
 from companion.swarm_plan import formation_spec
 from station.director import Director, Timing, Tracked
+from station.ground import GroundStation
 from station.scenario import ProcessFault, Scenario
 from swarm.metrics import formation_errors, mean_track_deg
 from vehicle.aircraft import Aircraft
@@ -105,7 +110,7 @@ class CommandRecord:
     @property
     def completed_at_s(self) -> float | None:
         t = self.tracked
-        return t.ended_s if t.state in ("done", "failed") else None
+        return t.ended_s if t.state in (CommandState.DONE, CommandState.FAILED) else None
 
 
 class LockstepRun:
@@ -117,18 +122,14 @@ class LockstepRun:
         ac = scenario.aircraft
         self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
-        faults = scenario.network.fault_config()
-        self.medium = MemoryMedium(FaultModel(faults, random.Random(options.seed)))
+        self.medium = MemoryMedium(FaultModel(rng=random.Random(options.seed)))  # faults: by command
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
         self.now_s = 0.0
+        self.shared_work = SharedWork()  # plans and message readings every companion would repeat
         self.nodes = [self._make_node(i + 1) for i in range(ac.count)]
         schedule = self.nodes[0].agent.schedule
-        self.director = Director((n.id for n in self.nodes), Timing(schedule, dwell_s=options.hold_s))
-        self.director.setup = scenario.setup()
-        timeline = [
-            (k + 1, c, c.at_s if isinstance(c, Drop) else 0.0) for k, c in enumerate(scenario.timeline)
-        ]
-        self.director.submit_timeline(timeline, 0.0, start_s=0.0)
+        self.station = GroundStation((n.id for n in self.nodes), Timing(schedule, dwell_s=options.hold_s))
+        self.station.start(scenario, 0.0, start_s=0.0)
         self.records: list[CommandRecord] = []
         self.samples: list[tuple[float, np.ndarray]] = []  # (time, n x 3 positions, NaN when gone)
         self.min_separation_m = float("inf")
@@ -181,17 +182,17 @@ class LockstepRun:
             altitude_m=ac.altitude_m,
             tuning=FlightTuning(toa_loop=self.options.toa_loop),
         )
-        agent = CompanionAgent(config, mavlink_signing=self._mavlink_signing())
+        agent = CompanionAgent(config, mavlink_signing=self._mavlink_signing(), shared=self.shared_work)
         bus = SwarmBus.memory(self.medium, node_id=aircraft_id, key=LOCKSTEP_KEY, boot_s=0.0)
         return Node(aircraft_id, aircraft, endpoint, agent, bus, tlog)
 
     # ------------------------------------------------------------------ loop
     def run(self, progress: Callable[[float, str], None] | None = None) -> None:
         opts = self.options
-        director = self.director
+        station, director = self.station, self.director
         tick = opts.tick_s
         step = 0
-        for order in director.step(0.0):  # the timeline's first command goes out at scenario time 0
+        for order in station.step(0.0):  # the timeline's first command goes out at scenario time 0
             self._issue(order, 0.0)
         while True:
             step += 1
@@ -209,7 +210,7 @@ class LockstepRun:
                 and step % round(1 / tick) == 0
             ):
                 last.hold_errors_m.extend(self._formation_errors(last))
-            for order in director.step(t):
+            for order in station.step(t):
                 self._issue(order, t)
             if (director.idle and t >= director.last_end_s + opts.hold_s) or t >= opts.max_time_s:
                 break
@@ -219,6 +220,10 @@ class LockstepRun:
         for node in self.nodes:
             if node.tlog is not None:
                 node.tlog.close()
+
+    @property
+    def director(self) -> Director:
+        return self.station.director
 
     def schedule(self, at_s: float, event: Callable[[LockstepRun], None]) -> None:
         """Run `event(self)` once the simulated clock reaches at_s (fault injection in tests)."""
@@ -256,7 +261,9 @@ class LockstepRun:
         if not node.alive:
             return
         node.bus.close()
-        node.agent = CompanionAgent(node.agent.config, mavlink_signing=self._mavlink_signing())
+        node.agent = CompanionAgent(
+            node.agent.config, mavlink_signing=self._mavlink_signing(), shared=self.shared_work
+        )
         node.bus = SwarmBus.memory(self.medium, node_id=node.id, key=LOCKSTEP_KEY, boot_s=self.now_s)
         node.companion_alive = True
 
@@ -324,21 +331,16 @@ class LockstepRun:
                 self.violations.add((int(live[a]) + 1, int(o)))
 
     def _collect_gcs(self, t: float) -> None:
-        """The ground station's bus node: what arrived goes to the director, which folds it."""
-        director = self.director
+        """The ground station's bus node: what arrived goes to the station."""
+        station = self.station
         for env in self.gcs.receive(t):
-            msg = env.message
-            if isinstance(msg, Progress):
-                director.on_progress(
-                    msg.aircraft_id, msg.command_id, msg.status, msg.comm_rounds, msg.metrics, t, msg.detail
-                )
-            elif isinstance(msg, Ack):
-                director.on_ack(msg.aircraft_id, msg.command_id, msg.ok, msg.detail, t)
-            elif isinstance(msg, Beacon):
-                director.on_beacon(msg, t)
-        for tracked in director.drain_changes():
+            station.on_message(env.message, t)
+        for change in station.drain_changes():
+            tracked = station.tracked(change.command_id)
+            if tracked is None:
+                continue  # a start's own record
             rec = self._record(tracked.command_id)
-            if rec is not None and tracked.state == "done" and not rec.at_completion_m:
+            if rec is not None and tracked.state == CommandState.DONE and not rec.at_completion_m:
                 rec.at_completion_m = self._formation_errors(rec)
             self.on_command_changed(tracked)
 
@@ -350,9 +352,13 @@ class LockstepRun:
         return next((r for r in self.records if r.tracked.command_id == command_id), None)
 
     def _issue(self, order: Order, t: float) -> None:
-        """A command the director sends: the first time, the simulated world changes with it (a
-        drop loses its aircraft, an avoid's obstacles become the ones checked); every time
-        (the director repeats it until every member has acked), it goes on the bus."""
+        """A command the station sends. A faults command changes this shell's medium. Any other:
+        the first time, the simulated world changes with it (a drop loses its aircraft, an
+        avoid's obstacles become the ones checked); every time (the station repeats it until
+        every member has acked), it goes on the bus."""
+        if isinstance(order.spec, Faults):
+            self.station.settle(order, self.medium.faults.apply_command(order.spec, order.issued_s), t)
+            return
         if self._record(order.command_id) is None:
             self._first_issue(order)
         self.gcs.send(order.to_message(), t)

@@ -10,8 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.net.commands import TERMINAL_STATES, Drop, Faults, Formation, Switch
-from companion.net.messages import Beacon
+from companion.net.commands import Drop, Faults, Formation, Switch
+from companion.net.kinds import TERMINAL_STATES
+from companion.net.messages import Beacon, Progress
 from companion.net.schedule import Schedule
 from station.director import Director, Timing
 
@@ -24,9 +25,16 @@ def beacon(aircraft_id: int, heard: list[tuple[int, float]] | None = None) -> Be
     return Beacon(aircraft_id, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 65535, heard or [])
 
 
-def report(d: Director, ids: list[int], command_id: int, status: str, now_s: float, **metrics: float) -> None:
+def report(
+    d: Director,
+    ids: list[int],
+    command_id: int,
+    status: str,
+    now_s: float,
+    planned_arrival_s: float | None = None,
+) -> None:
     for i in ids:
-        d.on_progress(i, command_id, status, 1, dict(metrics), now_s)
+        d.on_progress(Progress(i, command_id, status, 1, planned_arrival_s=planned_arrival_s), now_s)
 
 
 def test_commands_run_one_at_a_time_in_order_and_say_what_they_wait_for() -> None:
@@ -57,7 +65,7 @@ def test_state_follows_the_least_advanced_member_and_failure_carries_the_reason(
     report(d, [1, 2], 1, "planning", 1.0)
     report(d, [1], 1, "executing", 2.0, planned_arrival_s=100.0)
     assert d.commands[1].state == "planning"
-    d.on_progress(2, 1, "failed", 2, {}, 3.0, "no route: turn radius")
+    d.on_progress(Progress(2, 1, "failed", 2, detail="no route: turn radius"), 3.0)
     assert (d.commands[1].state, d.commands[1].reason) == ("failed", "aircraft 2: no route: turn radius")
     report(d, [1, 2], 1, "done", 4.0)  # a final state stays
     assert d.commands[1].state == "failed"
@@ -336,7 +344,7 @@ def test_any_sequence_of_inputs_ends_every_command_in_one_terminal_state(events:
             d.cancel(1 + (pick * 7) % len(d.commands), now)
         elif kind in ("progress", "fail") and d.commands:
             command_id = 1 + (pick * 5) % len(d.commands)
-            d.on_progress(pick, command_id, "failed" if kind == "fail" else status, 1, {}, now)
+            d.on_progress(Progress(pick, command_id, "failed" if kind == "fail" else status, 1), now)
         d.step(now)
         for t in d.commands.values():
             if t.terminal:

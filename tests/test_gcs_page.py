@@ -133,10 +133,10 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             page.fill("#spacing", "120")
             page.click("#send-formation")
             status = page.locator("#command-status")
-            wait_until(lambda: "formation command" in status.inner_text(), 10, "the formation reply")
+            wait_until(lambda: "switch command" in status.inner_text(), 10, "the switch reply")
             formation_id = int(status.get_attribute("data-command-id") or "0")
             recorded = httpx.get(f"{served.url}/api/commands/{formation_id}").json()
-            assert recorded["kind"] == "formation"
+            assert recorded["kind"] == "switch"
             assert recorded["body"]["formation"]["shape"] == "column"
             assert recorded["body"]["formation"]["spacing_m"] == 120.0
 

@@ -101,7 +101,7 @@ def test_a_scenario_plays_behind_its_start_and_a_rest_command_waits_behind_it(tm
         scenario = store.add_scenario("runner-test", parse_scenario(SCENARIO).model_dump(mode="json"))
         start = await runner.start_record(scenario)
         assert start.status == "executing"
-        posted = await runner.submit("formation", parse_switch(), FORMATION)
+        posted = await runner.submit(parse_switch(), FORMATION)
         assert posted.status == "queued" and posted.queued_behind == start.id + 3  # faults, assemble, drop
         await settled(runner)
         assert sink.sent == []  # nobody heard yet: the timeline waits for the swarm
@@ -139,9 +139,9 @@ def test_a_scenario_plays_behind_its_start_and_a_rest_command_waits_behind_it(tm
 def test_preempt_cancel_and_a_restart_leave_every_command_in_a_final_state(tmp_path: Path) -> None:
     async def body(runner: CommandRunner, sink: RecordingSink, clock: Clock) -> None:
         store = runner.state.store
-        first = await runner.submit("formation", parse_switch(), FORMATION)
-        second = await runner.submit("formation", parse_switch(), FORMATION)
-        third = await runner.submit("formation", parse_switch(), FORMATION)
+        first = await runner.submit(parse_switch(), FORMATION)
+        second = await runner.submit(parse_switch(), FORMATION)
+        third = await runner.submit(parse_switch(), FORMATION)
         assert (first.status, second.status, second.queued_behind) == ("sent", "queued", first.id)
         assert (
             await runner.cancel(first.id)
@@ -150,7 +150,7 @@ def test_preempt_cancel_and_a_restart_leave_every_command_in_a_final_state(tmp_p
         assert await runner.cancel(second.id) is None
         cancelled = store.get_command(second.id)
         assert cancelled is not None and cancelled.status == "cancelled"
-        now = await runner.submit("formation", parse_switch(), FORMATION, preempt=True)
+        now = await runner.submit(parse_switch(), FORMATION, preempt=True)
         assert now.status == "sent"
         superseded = store.get_command(first.id)
         assert superseded is not None and (superseded.status, superseded.reason) == (
@@ -178,10 +178,12 @@ def parse_switch():  # type: ignore[no-untyped-def]
 
 def test_what_a_companion_could_not_handle_reaches_the_metrics(tmp_path: Path) -> None:
     async def body(runner: CommandRunner, sink: RecordingSink, clock: Clock) -> None:
-        metrics = {"planning_ms": 3.0, "errors.bus.Plan: KeyError": 2.0}
-        runner.on_envelope(envelope(Progress(2, 7, "executing", 1, metrics), 2, clock.now_s))
-        assert runner.state.companion_errors == {(2, "bus.Plan: KeyError"): 2.0}
+        errors = {"bus.Plan: KeyError": 2}
+        runner.on_envelope(
+            envelope(Progress(2, 7, "executing", 1, {"planning_ms": 3.0}, errors=errors), 2, clock.now_s)
+        )
+        assert runner.state.companion_errors == {(2, "bus.Plan: KeyError"): 2}
         text = render(runner.state)
-        assert 'gcs_companion_errors{aircraft="2",reason="bus.Plan: KeyError"} 2.0' in text
+        assert 'gcs_companion_errors{aircraft="2",reason="bus.Plan: KeyError"} 2' in text
 
     with_runner(tmp_path, body)

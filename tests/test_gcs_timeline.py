@@ -28,8 +28,8 @@ from companion.net.faults import FaultConfig
 from companion.net.messages import Ack, Beacon, Command, Progress
 from companion.net.udp import UdpBusConfig
 from gcs.app import create_app
-from gcs.runner import timeline_entries
 from gcs.settings import AircraftEndpoint, GcsSettings
+from station.ground import timeline_of
 from station.scenario import load_scenario, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
 
@@ -53,15 +53,21 @@ SCENARIO: dict[str, Any] = {
 @pytest.mark.parametrize("path", sorted(PAPER.glob("*.yaml")), ids=lambda p: p.stem)
 def test_timeline_entries_are_the_scenario_entries_after_its_faults(path: Path) -> None:
     scenario = load_scenario(path)
-    steps = timeline_entries(scenario)
-    if scenario.network.faulty():  # the lockstep medium's faults, first
-        (first, _), *steps = steps
-        assert isinstance(first, Faults)
-        assert first.fault_config() == LockstepRun(scenario, RunOptions()).medium.faults.config
-        live = Faults.model_validate(first.changes()).fault_config(FaultConfig(loss=0.5))  # from the bus
+    steps = timeline_of(scenario)
+    run = LockstepRun(scenario, RunOptions())
+    assert run.medium.faults.perfect  # until the station's faults command reaches the medium
+    for order in run.station.step(0.0):
+        run._issue(order, 0.0)
+    if scenario.network.faulty():  # the scenario's faults, first
+        first, *steps = steps
+        assert isinstance(first.spec, Faults)
+        assert run.medium.faults.config == scenario.network.fault_config()  # lockstep: on its medium
+        live = Faults.model_validate(first.spec.changes()).fault_config(FaultConfig(loss=0.5))  # from the bus
         assert live == scenario.network.fault_config()  # every channel field: the old faults are gone
-    assert [spec for spec, _ in steps] == scenario.timeline
-    assert [at for _, at in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
+    else:
+        assert run.medium.faults.perfect
+    assert [e.spec for e in steps] == scenario.timeline
+    assert [e.at_s for e in steps] == [getattr(entry, "at_s", 0.0) for entry in scenario.timeline]
 
 
 class StandIns:
@@ -143,7 +149,7 @@ def test_start_plays_the_timeline_one_command_after_the_other(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     served, port, clock = served_timeline(tmp_path, monkeypatch)
-    expected = timeline_entries(parse_scenario(SCENARIO))
+    expected = timeline_of(parse_scenario(SCENARIO))
 
     async def play(swarm: StandIns) -> None:
         async with httpx.AsyncClient(base_url=served.url, headers=AUTH) as client:
@@ -158,7 +164,7 @@ def test_start_plays_the_timeline_one_command_after_the_other(
             assert swarm.commands == []
             swarm.beaconing.set()
             ids = []
-            for k, (spec, at_s) in enumerate(expected):
+            for k, (spec, at_s) in enumerate((e.spec, e.at_s) for e in expected):
                 command = await swarm.command(k + 1)
                 heard_s = swarm.commands[k][0]
                 order = order_of(command)

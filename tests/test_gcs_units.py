@@ -18,7 +18,8 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.net.commands import Avoid, Drop, Switch
-from companion.net.messages import PROGRESS_STATUSES
+from companion.net.kinds import PROGRESS_ORDER
+from companion.net.messages import PROGRESS_STATUSES, Progress
 from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand
 from gcs.api.models import CommandOut
 from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_commands
@@ -30,7 +31,7 @@ from gcs.sink import UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name
-from station.progress import ORDER, Report, summarise
+from station.progress import summarise
 from tests.mavlink_support import KinematicAircraft
 from vehicle.geo import LocalFrame
 from vehicle.mavlink import MavlinkEndpoint
@@ -156,13 +157,13 @@ def test_store_persists_and_uses_wal(tmp_path: Path) -> None:
     store = Store(tmp_path / "db.sqlite3")
     assert store.journal_mode() == "wal"
     scenario = store.add_scenario("s", {"name": "s"})
-    command = store.add_command("formation", {"formation": {"shape": "v"}}, scenario.id)
+    command = store.add_command("switch", {"formation": {"shape": "v"}}, scenario.id)
     assert command.status == "queued"
     store.record_start(scenario.id, command.id)
     assert store.update_command(command.id, "executing", 3, {"x": 1.0}) is not None
     done = store.update_command(command.id, "done", 4, None)
     assert done is not None and (done.status, done.comm_rounds, done.metrics) == ("done", 4, {"x": 1.0})
-    waiting = store.add_command("formation", {"formation": {"shape": "v"}})
+    waiting = store.add_command("switch", {"formation": {"shape": "v"}})
     store.update_command(waiting.id, "queued", queued_behind=command.id)
     store.close()
     again = Store(tmp_path / "db.sqlite3")
@@ -206,7 +207,7 @@ def test_a_store_of_the_first_format_gains_the_new_columns(tmp_path: Path) -> No
 
 def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
     store = Store(tmp_path / "db.sqlite3")
-    older = [store.add_command("formation", {}) for _ in range(RECENT_COMMANDS)]
+    older = [store.add_command("switch", {}) for _ in range(RECENT_COMMANDS)]
     store.update_command(older[-1].id, "failed", 0, {}, "not delivered: no bus")
     running = store.add_command("switch", {"formation": {"shape": "v"}}, "scenario-1")
     store.update_command(running.id, "planning", 3, {"reporting_aircraft": 2.0, "deadline_s": 9.0})
@@ -238,7 +239,7 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
         },
         {
             "id": older[-1].id,
-            "kind": "formation",
+            "kind": "switch",
             "status": "failed",
             "reason": "not delivered: no bus",
             "queued_behind": None,
@@ -268,17 +269,21 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
 
 def test_progress_folds_per_aircraft_reports() -> None:
     expected = frozenset({1, 2, 3})
-    reports = {1: Report("done", 4, {"err_m": 2.0})}
+    reports = {1: Progress(1, 9, "done", 4, {"err_m": 2.0}, planned_arrival_s=50.0, plan_complete=True)}
     assert summarise(reports, expected).status == "executing"  # 2 and 3 not heard
-    reports[2] = Report("planning", 2, {"err_m": 5.0})
+    reports[2] = Progress(2, 9, "planning", 2, {"err_m": 5.0})
     assert summarise(reports, expected).status == "planning"
-    reports[2] = Report("done", 6, {"err_m": 1.0})
-    reports[3] = Report("done", 5, {})
+    reports[2] = Progress(2, 9, "done", 6, {"err_m": 1.0}, planned_arrival_s=61.5, plan_complete=False)
+    reports[3] = Progress(3, 9, "done", 5)
     summary = summarise(reports, expected)
     assert (summary.status, summary.comm_rounds, summary.metrics["err_m"]) == ("done", 6, 2.0)
     assert summary.metrics["reporting_aircraft"] == 3.0
-    failed = summarise({1: Report("failed", 1, {}, "no route"), 2: Report("done")}, expected)
+    assert (summary.planned_arrival_s, summary.plan_complete) == (61.5, False)  # the latest; not all complete
+    failed = summarise(
+        {1: Progress(1, 9, "failed", 1, detail="no route"), 2: Progress(2, 9, "done")}, expected
+    )
     assert (failed.status, failed.reason) == ("failed", "aircraft 1: no route")
+    assert failed.planned_arrival_s is None and not failed.plan_complete
 
 
 def test_settings_and_aircraft_lists(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -313,7 +318,7 @@ def test_bodies_are_timeline_entries_without_command(body: type, entry: type) ->
 
 
 def test_progress_order_covers_the_bus_statuses() -> None:
-    assert {*ORDER, "failed"} == PROGRESS_STATUSES
+    assert {*PROGRESS_ORDER, "failed"} == PROGRESS_STATUSES
 
 
 def test_non_finite_numbers_are_refused_naming_the_field() -> None:

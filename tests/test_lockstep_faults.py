@@ -72,6 +72,7 @@ def test_a_catapult_assembly_on_a_lossy_radio_launches_every_aircraft(seed: int)
     body["timeline"] = body["timeline"][:1]
     run = LockstepRun(parse_scenario(body), RunOptions(seed=seed, airframe="kinematic", hold_s=5.0))
     run.run()
-    (assembly,) = run.director.commands.values()
+    faults, assembly = run.director.commands.values()  # the scenario's network first, as a command
+    assert faults.spec.command == "faults" and faults.state == "done"
     assert assembly.state == "done", assembly.reason
     assert all(node.aircraft.state().armed for node in run.nodes)

@@ -62,7 +62,7 @@ def test_formation_flown_with_signing_required_ends_done(tmp_path: Path, airfram
 def test_companions_that_do_not_sign_cannot_fly_their_vehicles() -> None:
     run = _run(max_time_s=120.0)
     for node in run.nodes:  # the same companions, without the key
-        node.agent = CompanionAgent(node.agent.config)
+        node.agent = CompanionAgent(node.agent.config, shared=run.shared_work)
     run.run()
     assert [r.status for r in run.records] != ["done"]
     report = mavlink_signing_report(run)

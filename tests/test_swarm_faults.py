@@ -16,7 +16,8 @@ import pytest
 from hypothesis import HealthCheck, Phase, given, settings
 from hypothesis import strategies as st
 
-from companion.net.commands import TERMINAL_STATES, Formation, Switch
+from companion.net.commands import Formation, Switch
+from companion.net.kinds import TERMINAL_STATES
 from companion.net.schedule import Schedule
 from station.director import Timing, Tracked
 from station.scenario import parse_scenario
@@ -26,7 +27,6 @@ from swarm.report import build_report
 SPACING_M = 250.0  # the line abreast the swarm starts in, flying east
 MIN_SEPARATION_M = 30.0
 FLIGHT_BOUND_S = 250.0  # planned arrival after a command's issue, generous (an avoid: about 205 s)
-PREEMPT_ID = 100  # the timeline's ids are 1..len(timeline): no clash
 V = {"shape": "v", "spacing_m": 100.0}
 LINE = {"shape": "line_abreast", "spacing_m": 120.0}
 
@@ -124,7 +124,7 @@ def fly(case: Case) -> tuple[ProbedRun, dict[str, Any]]:
         switch = Switch(formation=Formation.model_validate(LINE))
 
         def preempt(r: LockstepRun) -> None:
-            r.director.submit(PREEMPT_ID, switch, r.now_s, preempt=True)
+            r.station.submit(switch, r.now_s, preempt=True)
 
         run.schedule(case.preempt_at_s, preempt)
     run.run()
@@ -268,7 +268,8 @@ def test_a_radio_too_bad_to_keep_the_swarm_together_fails_the_command_at_its_lat
     latest deadline re-plans can move it to (`Timing.deadline_cap_s`)."""
     run, report = fly(Case(count=4, network={"bursts": {"mean_burst_frames": 5.0, "bad_share": 0.3}}))
     assert violations(run, report) == []
-    tracked = run.director.commands[1]
+    faults, tracked = run.director.commands.values()  # the scenario's network, then its one switch
+    assert faults.spec.command == "faults" and faults.state == "done"
     assert tracked.state == "failed" and "re-plans may move it to" in tracked.reason
     assert tracked.ended_s is not None and tracked.deadline_cap_s is not None
     assert tracked.ended_s <= tracked.deadline_cap_s + 0.2  # one tick
@@ -288,11 +289,13 @@ def test_a_member_out_of_the_ground_stations_reach_joins_the_next_command() -> N
     )
     run, report = fly(case)
     assert violations(run, report) == []
-    assert {cid: t.state for cid, t in run.director.commands.items()} == {
-        1: "superseded",
-        100: "done",
-        2: "done",
-    }
+    # ids in the order submitted: the network's faults, the timeline's two switches, then the
+    # preempting one, which is sent before the timeline's second
+    faults, first, second, preempting = sorted(run.director.commands.values(), key=lambda t: t.command_id)
+    assert [t.state for t in (faults, first, preempting, second)] == ["done", "superseded", "done", "done"]
+    assert preempting.issued_s is not None and second.issued_s is not None
+    assert preempting.issued_s < second.issued_s and preempting.command_id > second.command_id
     aircraft_4 = run.nodes[3].agent.last_run
-    assert aircraft_4 is not None and aircraft_4.command_id == 2 and aircraft_4.estimate is not None
+    assert aircraft_4 is not None and aircraft_4.command_id == second.command_id
+    assert aircraft_4.estimate is not None
     assert set(aircraft_4.estimate.slots) == {2, 3, 4}

@@ -7,8 +7,8 @@ members it is for, when it was issued (every member derives its round schedule f
 whichever copy of a retransmitted frame it heard) and the `Setup` every member plans it
 with (kinematics, safety distance, launch), so `swarm plan` and the companions plan alike.
 
-Kinds: assemble, switch, avoid, drop, faults. The REST route `/api/commands/formation` posts
-a `switch`.
+Kinds (`companion.net.kinds.CommandKind`): assemble, switch, avoid, drop, faults, one name
+each everywhere. The REST route `/api/commands/formation` posts a `switch`.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from pydantic import (
 )
 
 from companion.net import fault_config
+from companion.net.kinds import BUS_KINDS
 from companion.net.messages import GCS_ID, Command
 from vehicle.ports import MAX_AIRCRAFT_ID
 
@@ -53,8 +54,6 @@ BusId = Annotated[
     AfterValidator(_bus_id),
 ]
 Shape = Literal["v", "inverted_v", "line_abreast", "column", "echelon_left", "echelon_right", "custom"]
-CommandState = Literal["queued", "sent", "planning", "executing", "done", "failed", "superseded", "cancelled"]
-TERMINAL_STATES: frozenset[str] = frozenset({"done", "failed", "superseded", "cancelled"})
 
 
 class CommandError(ValueError):
@@ -301,7 +300,6 @@ class Faults(Network):
 TimelineEntry = Annotated[Assemble | Switch | Avoid | Drop, Field(discriminator="command")]
 CommandSpec = Assemble | Switch | Avoid | Drop | Faults
 _SPEC = TypeAdapter[CommandSpec](Annotated[CommandSpec, Field(discriminator="command")])
-KINDS = ("assemble", "switch", "avoid", "drop", "faults")
 
 
 class LaunchOrder(Launch):
@@ -366,8 +364,8 @@ class Order:
 
 def spec_of(kind: str, body: Any) -> CommandSpec:
     """The typed command of a kind and its body (the body has no `command` key); CommandError."""
-    if kind not in KINDS:
-        raise CommandError(f"unknown command kind {kind!r}; expected one of {list(KINDS)}")
+    if kind not in BUS_KINDS:
+        raise CommandError(f"unknown command kind {kind!r}; expected one of {sorted(BUS_KINDS)}")
     if not isinstance(body, dict):
         raise CommandError(f"{kind}: the body must be a mapping")
     try:

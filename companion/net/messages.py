@@ -22,16 +22,17 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+from companion.net.kinds import BUS_KINDS, ProgressStatus
 from vehicle.ports import MAX_AIRCRAFT_ID
 
 GCS_ID = 255
 MIN_AIRCRAFT_ID = 1
 
-COMMAND_KINDS = ("assemble", "switch", "avoid", "drop", "faults")
-PROGRESS_STATUSES = frozenset({"accepted", "planning", "executing", "done", "failed"})
-TERMINAL_STATUSES = frozenset({"done", "failed"})
+COMMAND_KINDS: frozenset[str] = frozenset(BUS_KINDS)
+PROGRESS_STATUSES: frozenset[str] = frozenset(ProgressStatus)
 
 MAX_TEXT_CHARS = 256
+MAX_COUNTED_REASONS = 64  # error reasons one Progress may carry
 
 
 class MessageError(ValueError):
@@ -116,11 +117,14 @@ class Ack:
 
 @dataclass(frozen=True, slots=True)
 class Progress:
-    """Progress of a command as one aircraft sees it; `status` ends in "done" or "failed"
-    (`detail` then says why).
+    """Progress of a command as one aircraft sees it; `status` (a `ProgressStatus`) ends in
+    "done" or "failed" (`detail` then says why).
 
-    `metrics` holds named figures with units in the name: formation_error_rms_m,
-    formation_error_max_m, arrival_spread_s, planning_ms, ...
+    What the ground station decides on travels in typed fields: `planned_arrival_s` (swarm
+    time this aircraft's plan arrives; None before it has one), `plan_complete` (planned from
+    every member's pose) and `errors` (cases the companion could not handle, by reason).
+    `metrics` holds only figures to show, with units in the name: planning_ms, arrival_s,
+    slot_error_m, plan_repairs, ...
     """
 
     KIND: ClassVar[int] = 5
@@ -130,6 +134,9 @@ class Progress:
     comm_rounds: int = 0
     metrics: dict[str, float] = field(default_factory=dict)
     detail: str = ""  # why, when failed
+    planned_arrival_s: float | None = None
+    plan_complete: bool = False
+    errors: dict[str, int] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -199,6 +206,8 @@ def _fit_bool(name: str, value: Any) -> bool:
 
 
 def _fit_str(name: str, value: Any) -> str:
+    if type(value) is not str and isinstance(value, str):
+        value = str(value)  # an enum member (a StrEnum): its plain name
     if type(value) is not str or len(value) > MAX_TEXT_CHARS:
         raise MessageError(f"{name} must be a str of at most {MAX_TEXT_CHARS} chars")
     return value
@@ -244,6 +253,17 @@ def _fit_metrics(name: str, value: Any) -> dict[str, float]:
     return {k: _fit_float(f"{name}[{k!r}]", v) for k, v in _fit_body(name, value).items()}
 
 
+def _fit_counts(name: str, value: Any) -> dict[str, int]:
+    body = _fit_body(name, value)
+    if len(body) > MAX_COUNTED_REASONS:
+        raise MessageError(f"{name} has {len(body)} entries, at most {MAX_COUNTED_REASONS}")
+    return {_fit_str(f"{name} key", k): _fit_uint(f"{name}[{k!r}]", v) for k, v in body.items()}
+
+
+def _fit_optional_float(name: str, value: Any) -> float | None:
+    return None if value is None else _fit_float(name, value)
+
+
 _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "int": _fit_uint,
     "float": _fit_float,
@@ -251,6 +271,8 @@ _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "str": _fit_str,
     "dict[str, Any]": _fit_body,
     "dict[str, float]": _fit_metrics,
+    "dict[str, int]": _fit_counts,
+    "float | None": _fit_optional_float,
     "list[int]": _fit_ids,
     "list[tuple[int, float]]": _fit_heard,
 }

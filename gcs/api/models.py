@@ -6,9 +6,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, Field
 
-from companion.net.commands import CommandState
-
-CommandStatus = CommandState
+from companion.net.kinds import CommandKind, CommandState
 
 
 class ErrorOut(BaseModel):
@@ -49,19 +47,22 @@ class ScenarioSummary(BaseModel):
 
 class CommandAccepted(BaseModel):
     id: int = Field(description="command id; poll GET /api/commands/{id}")
-    kind: str
-    status: CommandStatus
+    kind: CommandKind
+    status: CommandState
     queued_behind: int | None = Field(description="while queued: the command it waits for")
 
 
 class CommandOut(BaseModel):
     id: int
-    kind: str
-    status: CommandStatus
+    kind: CommandKind
+    status: CommandState
     reason: str = Field(description="why it failed, was superseded or cancelled; empty otherwise")
     queued_behind: int | None = Field(description="while queued: the command it waits for")
     comm_rounds: int | None = Field(description="planner communication rounds, once the swarm reports")
-    metrics: dict[str, Any]
+    deadline_s: float | None = Field(description="swarm time by which it ends at the latest, once sent")
+    planned_arrival_s: float | None = Field(description="the latest arrival its members planned (swarm time)")
+    plan_complete: bool = Field(description="every member that planned did so from every member's pose")
+    metrics: dict[str, Any] = Field(description="figures to show (errors, spreads, times); never decided on")
     body: dict[str, Any]
     scenario_id: str | None
     created_unix_s: float
@@ -127,4 +128,4 @@ class HealthOut(BaseModel):
 class ScenarioStarted(BaseModel):
     scenario_id: str
     command_id: int = Field(description="the `start` command recorded for this start")
-    status: CommandStatus
+    status: CommandState

@@ -296,7 +296,7 @@ function guarded(fn) {
 }
 
 document.getElementById("token").value = tokenFromFragment();
-document.getElementById("formation-form").addEventListener("submit", guarded(() => postCommand("formation", {
+document.getElementById("formation-form").addEventListener("submit", guarded(() => postCommand("switch", {
   formation: {
     shape: document.getElementById("shape").value,
     spacing_m: Number(document.getElementById("spacing").value),

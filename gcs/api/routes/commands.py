@@ -23,28 +23,29 @@ _POST: dict[str, Any] = {
 }
 
 
-async def _accept(runner: RunnerDep, kind: str, body: CommandBody) -> CommandAccepted:
+async def _accept(runner: RunnerDep, body: CommandBody) -> CommandAccepted:
     """Store and queue; the stored body is what the client gave (a faults command: only those keys)."""
     partial = isinstance(body, FaultsCommand)
     dumped = body.model_dump(
         mode="json", exclude_unset=partial, exclude_none=not partial, exclude={"preempt"}
     )
     preempt = bool(getattr(body, "preempt", False))
-    record = await runner.submit(kind, body.to_spec(), dumped, preempt=preempt)
+    record = await runner.submit(body.to_spec(), dumped, preempt=preempt)
     return CommandAccepted.model_validate(record, from_attributes=True)
 
 
+@router.post("/switch", **_POST)
 @router.post("/formation", **_POST)
-async def formation(body: FormationCommand, runner: RunnerDep) -> CommandAccepted:
-    """Switch the swarm to a formation (the timeline's `switch` entry); queued behind the running command
-    unless `preempt`."""
-    return await _accept(runner, "formation", body)
+async def switch(body: FormationCommand, runner: RunnerDep) -> CommandAccepted:
+    """Switch the swarm to a formation (the timeline's `switch`; `/formation` is the same route);
+    queued behind the running command unless `preempt`."""
+    return await _accept(runner, body)
 
 
 @router.post("/avoid", **_POST)
 async def avoid(body: AvoidCommand, gcs: GcsDep, runner: RunnerDep) -> CommandAccepted:
     """Cross an obstacle field in sub-formations, then reform; the map shows the obstacles."""
-    accepted = await _accept(runner, "avoid", body)
+    accepted = await _accept(runner, body)
     gcs.overlay = {
         "area": body.area.model_dump(mode="json"),
         "obstacles": [o.model_dump(mode="json") for o in body.obstacles],
@@ -55,14 +56,14 @@ async def avoid(body: AvoidCommand, gcs: GcsDep, runner: RunnerDep) -> CommandAc
 @router.post("/drop", **_POST)
 async def drop(body: DropCommand, runner: RunnerDep) -> CommandAccepted:
     """Take aircraft out of the swarm (drop-out handling); `at_s` counts from the posting."""
-    return await _accept(runner, "drop", body)
+    return await _accept(runner, body)
 
 
 @router.post("/faults", **_POST)
 async def faults(body: FaultsCommand, runner: RunnerDep) -> CommandAccepted:
     """Change the bus's fault injection; keys not given stay as they are. Sent at once, it waits for
     no other command."""
-    return await _accept(runner, "faults", body)
+    return await _accept(runner, body)
 
 
 @router.get("", summary="Recent commands, newest first")

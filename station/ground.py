@@ -1,0 +1,233 @@
+"""The ground station without I/O: the one object both runtimes drive.
+
+`GroundStation` owns what the ground station does besides sockets, SQLite and the clock:
+command ids, the director, scenario starts and their timelines, the dispatch of verified bus
+messages (Progress, Ack, Beacon) and the change records the store writes. The live shell
+(`gcs.runner`: asyncio, SQLite, the bus socket) and the lockstep shell (`swarm.lockstep`: the
+simulated clock, the in-memory medium) feed it messages and `now_s` and put on their network
+what `step` returns; they differ only in the `Schedule` their `Timing` carries.
+
+A started scenario is a `start` record whose timeline (its network faults first, as a `faults`
+command, then every timeline entry with its `at_s`) is queued with it; it is `executing` until
+each entry has ended, then `done`, or `failed` with the first failed entry's reason. A newer
+start supersedes an older one: its queued entries are cancelled, its running one superseded.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+from typing import Any
+
+from companion.net.commands import CommandSpec, Drop, Faults, Order
+from companion.net.kinds import CommandKind, CommandState
+from companion.net.messages import Ack, Beacon, Message, Progress
+from station.director import Director, Timing, Tracked
+from station.scenario import Scenario
+
+SUPERSEDED_BY_START = "superseded by a newer start"
+
+
+@dataclass(frozen=True, slots=True)
+class TimelineEntry:
+    """One command of a scenario's timeline, with the scenario time it may start at."""
+
+    spec: CommandSpec
+    at_s: float
+
+
+def timeline_of(scenario: Scenario) -> list[TimelineEntry]:
+    """A scenario's timeline as commands: its network faults first (if any), then each entry."""
+    network = scenario.network
+    head = [TimelineEntry(network.channel(), 0.0)] if network.faulty() else []
+    return head + [TimelineEntry(e, e.at_s if isinstance(e, Drop) else 0.0) for e in scenario.timeline]
+
+
+def body_of(spec: CommandSpec) -> dict[str, Any]:
+    """The command as stored and shown: its fields without `command` (a faults command: only those given)."""
+    return spec.model_dump(
+        mode="json", exclude={"command"}, exclude_unset=isinstance(spec, Faults), by_alias=True
+    )
+
+
+@dataclass(frozen=True, slots=True)
+class NewCommand:
+    """What the store keeps of a command from its creation on."""
+
+    body: dict[str, Any]
+    scenario_id: str | None
+
+
+@dataclass(frozen=True, slots=True)
+class CommandChange:
+    """One command as it stands now, for the store: `new` the first time it appears."""
+
+    command_id: int
+    kind: CommandKind
+    state: CommandState
+    reason: str = ""
+    queued_behind: int | None = None
+    comm_rounds: int | None = None
+    metrics: dict[str, float] = field(default_factory=dict)
+    deadline_s: float | None = None
+    planned_arrival_s: float | None = None
+    plan_complete: bool = False
+    new: NewCommand | None = None
+
+
+@dataclass(slots=True)
+class Start:
+    """A started scenario: the ids of its timeline's commands, and how it stands."""
+
+    command_id: int
+    entry_ids: list[int]
+    state: CommandState = CommandState.EXECUTING
+    reason: str = ""
+
+
+class GroundStation:
+    """Commands in, orders out, changes for the store (see the module docstring)."""
+
+    def __init__(self, members: Iterable[int], timing: Timing, *, first_id: int = 1) -> None:
+        self.director = Director(members, timing)
+        self.starts: dict[int, Start] = {}  # running starts by their command id
+        self.companion_errors: dict[tuple[int, str], int] = {}  # (aircraft, reason) -> count
+        self._next_id = first_id
+        self._pending: list[CommandChange] = []  # created commands and ended starts, in order
+
+    # ------------------------------------------------------------------ commands in
+    def submit(
+        self,
+        spec: CommandSpec,
+        now_s: float,
+        *,
+        preempt: bool = False,
+        body: dict[str, Any] | None = None,
+        scenario_id: str | None = None,
+    ) -> int:
+        """Queue one command; its id. `body` is what is stored and shown (default: the command's fields)."""
+        command_id = self._allocate(CommandKind(spec.command), body or body_of(spec), scenario_id)
+        self.director.submit(command_id, spec, now_s, preempt=preempt)
+        return command_id
+
+    def cancel(self, command_id: int, now_s: float) -> str | None:
+        """Cancel a queued command; None when done, else why not."""
+        return self.director.cancel(command_id, now_s)
+
+    def start(
+        self,
+        scenario: Scenario,
+        now_s: float,
+        *,
+        scenario_id: str | None = None,
+        body: dict[str, Any] | None = None,
+        start_s: float | None = None,
+        wait_for_swarm: bool = False,
+    ) -> Start:
+        """Start a scenario: its setup goes with every command, older starts end, and its
+        timeline is queued under a `start` record. Its entries' `at_s` count from `start_s`,
+        or (`wait_for_swarm`) from when every member has been heard on the bus."""
+        director = self.director
+        director.setup = scenario.setup()
+        for old in list(self.starts.values()):
+            director.supersede(old.entry_ids, now_s, SUPERSEDED_BY_START)
+            self._pending.append(self._end_start(old, CommandState.SUPERSEDED, SUPERSEDED_BY_START))
+        start_id = self._allocate(CommandKind.START, body or {}, scenario_id, CommandState.EXECUTING)
+        entries = [
+            (self._allocate(CommandKind(e.spec.command), body_of(e.spec), scenario_id), e.spec, e.at_s)
+            for e in timeline_of(scenario)
+        ]
+        director.submit_timeline(entries, now_s, start_s=start_s, wait_for_swarm=wait_for_swarm)
+        start = Start(start_id, [command_id for command_id, _, _ in entries])
+        self.starts[start_id] = start
+        return start
+
+    def on_message(self, message: Message, now_s: float) -> bool:
+        """A verified bus message; whether it was one for the ground station."""
+        director = self.director
+        if isinstance(message, Progress):
+            for reason, count in message.errors.items():
+                self.companion_errors[(message.aircraft_id, reason)] = count
+            director.on_progress(message, now_s)
+        elif isinstance(message, Ack):
+            director.on_ack(message.aircraft_id, message.command_id, message.ok, message.detail, now_s)
+        elif isinstance(message, Beacon):
+            director.on_beacon(message, now_s)
+        else:
+            return False
+        return True
+
+    # ------------------------------------------------------------------ orders out
+    def step(self, now_s: float) -> list[Order]:
+        """Advance to now_s; the orders to put on the bus, in order."""
+        return self.director.step(now_s)
+
+    def undeliverable(self, order: Order, error: str, now_s: float) -> None:
+        """An order the shell could not put on the bus: its command fails with the reason."""
+        self.director.fail(order.command_id, now_s, error)
+
+    def settle(self, order: Order, error: str | None, now_s: float) -> None:
+        """An order the shell carried out itself (lockstep's medium takes a faults command)."""
+        self.director.settle(order.command_id, now_s, error)
+
+    @property
+    def idle(self) -> bool:
+        return self.director.idle
+
+    def tracked(self, command_id: int) -> Tracked | None:
+        return self.director.commands.get(command_id)
+
+    # ------------------------------------------------------------------ changes for the store
+    def drain_changes(self) -> list[CommandChange]:
+        """What changed since the last call, in the order the store must write it: commands
+        created (with what the store keeps of them), then each command whose state or figures
+        changed, once, then the starts that ended."""
+        out, self._pending = self._pending, []
+        out += [self._change_of(t) for t in self.director.drain_changes()]
+        for start in list(self.starts.values()):
+            entries = [self.director.commands[i] for i in start.entry_ids]
+            if all(t.terminal for t in entries):
+                failed = [t for t in entries if t.state == CommandState.FAILED]
+                first = failed[0] if failed else None
+                reason = (
+                    ""
+                    if first is None
+                    else f"command {first.command_id} ({first.spec.command}): {first.reason}"
+                )
+                out.append(
+                    self._end_start(start, CommandState.FAILED if failed else CommandState.DONE, reason)
+                )
+        return out
+
+    def _allocate(
+        self,
+        kind: CommandKind,
+        body: dict[str, Any],
+        scenario_id: str | None,
+        state: CommandState = CommandState.QUEUED,
+    ) -> int:
+        command_id = self._next_id
+        self._next_id += 1
+        self._pending.append(CommandChange(command_id, kind, state, new=NewCommand(body, scenario_id)))
+        return command_id
+
+    def _end_start(self, start: Start, state: CommandState, reason: str) -> CommandChange:
+        start.state, start.reason = state, reason
+        del self.starts[start.command_id]
+        count = {"commands": float(len(start.entry_ids))}
+        return CommandChange(start.command_id, CommandKind.START, state, reason, metrics=count)
+
+    @staticmethod
+    def _change_of(t: Tracked) -> CommandChange:
+        return CommandChange(
+            t.command_id,
+            CommandKind(t.spec.command),
+            t.state,
+            t.reason,
+            t.queued_behind,
+            t.comm_rounds,
+            dict(t.metrics),
+            t.deadline_s,
+            t.planned_arrival_s,
+            t.plan_complete,
+        )
