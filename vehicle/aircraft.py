@@ -25,7 +25,7 @@ from vehicle.autopilot.shell import CATAPULT_EXIT_HEIGHT_M, GROUND_CONTACT_M, MO
 from vehicle.autopilot.types import NavInput
 from vehicle.fdm import M_PER_FT, Fdm
 from vehicle.geo import LocalFrame
-from vehicle.model import Home, InitialState, Mode, ParamStore, VehicleState
+from vehicle.model import FlightSample, Home, InitialState, ParamStore
 from vehicle.params import Params
 from vehicle.properties import Prop
 
@@ -98,8 +98,6 @@ class Aircraft(AutopilotShell):
                 Prop.THROTTLE_POS,
             )
         )
-        self._state: VehicleState | None = None
-        self._state_key: tuple[float, int, bool, bool, Mode] | None = None
         if initial.airborne_alt_rel_m is not None:
             self._start_airborne(initial)
 
@@ -197,39 +195,25 @@ class Aircraft(AutopilotShell):
         self._energy_j += throttle * MOTOR_POWER_W * self._outer_dt_s
 
     # ------------------------------------------------------------------ telemetry
-    def state(self) -> VehicleState:
-        """Everything telemetry needs, at `sim_time_s` (one object per instant: do not mutate)."""
-        key = (self._time_s, self._k, self._flying, self._armed, self.ap.mode)
-        if key == self._state_key and self._state is not None:
-            return self._state
-        self._state = s = self._make_state()
-        self._state_key = key
-        return s
-
-    def _make_state(self) -> VehicleState:
-        s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
-        self._fill_battery(s, self._energy_j)
-        if not self._flying:
-            self._fill_ground(s)
-            return s
+    def _flight_sample(self) -> FlightSample:
         nav = self._read_nav()
-        s.lat_deg = self._n_lat.get_double_value()
-        s.lon_deg = self._n_lon.get_double_value()
-        s.alt_rel_m = nav.alt_rel_m
-        s.alt_msl_m = nav.alt_rel_m + self.home.alt_msl_m
-        s.x_east_m, s.y_north_m = nav.x_m, nav.y_m
-        s.vn_mps, s.ve_mps, s.vd_mps = nav.vn_mps, nav.ve_mps, -nav.climb_mps
-        s.climb_mps = nav.climb_mps
-        s.airspeed_mps = nav.airspeed_mps
-        s.groundspeed_mps = math.hypot(nav.vn_mps, nav.ve_mps)
-        phi, theta, yaw, p, q, r, throttle = (get() for get in self._attitude_getters)
-        s.roll_rad, s.pitch_rad = phi, theta
-        s.yaw_rad = yaw if yaw <= math.pi else yaw - 2.0 * math.pi
-        s.heading_deg = math.degrees(yaw) % 360.0
-        s.rollspeed_radps, s.pitchspeed_radps, s.yawspeed_radps = p, q, r
-        s.throttle = throttle
-        s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
-        return s
+        phi, theta, psi, p, q, r, throttle = (get() for get in self._attitude_getters)
+        return FlightSample(
+            self._n_lat.get_double_value(),
+            self._n_lon.get_double_value(),
+            nav.x_m,
+            nav.y_m,
+            nav.alt_rel_m,
+            nav.vn_mps,
+            nav.ve_mps,
+            nav.climb_mps,
+            nav.airspeed_mps,
+            phi,
+            theta,
+            psi,
+            (p, q, r),
+            throttle,
+        )
 
 
 __all__ = ["SEV_INFO", "Aircraft"]

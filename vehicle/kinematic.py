@@ -40,7 +40,7 @@ from vehicle.autopilot.lateral import GRAVITY_MPS2
 from vehicle.autopilot.shell import CATAPULT_EXIT_HEIGHT_M, GROUND_CONTACT_M, MOTOR_POWER_W, AutopilotShell
 from vehicle.autopilot.types import Demands, NavInput
 from vehicle.geo import LocalFrame
-from vehicle.model import Home, InitialState, Mode, ParamStore, VehicleState
+from vehicle.model import FlightSample, Home, InitialState, ParamStore
 from vehicle.params import Params
 
 STEP_HZ = 2.0  # physics and outer loops together (Aircraft: 10 Hz outer loops), see the docstring
@@ -219,8 +219,6 @@ class KinematicAircraft(AutopilotShell):
         self._ground_latlon = (initial.lat_deg, initial.lon_deg)
         self._nav = NavInput()
         self._no_step_before_s = -math.inf  # step() returns at once before this simulated time
-        self._state: VehicleState | None = None
-        self._state_key: tuple[float, int, bool, bool, Mode] | None = None
         if initial.airborne_alt_rel_m is not None:
             self._start_airborne(initial)
 
@@ -306,38 +304,25 @@ class KinematicAircraft(AutopilotShell):
             b.advance(b.roll_rad, b.gamma_rad + self.ap.pitch_trim_rad * math.cos(b.roll_rad), throttle)
 
     # ------------------------------------------------------------------ telemetry
-    def state(self) -> VehicleState:
-        """Everything telemetry needs, at `sim_time_s` (one object per instant: do not mutate)."""
-        key = (self._time_s, self._k, self._flying, self._armed, self.ap.mode)
-        if key == self._state_key and self._state is not None:
-            return self._state
-        self._state = s = self._make_state()
-        self._state_key = key
-        return s
-
-    def _make_state(self) -> VehicleState:
-        s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
-        self._fill_battery(s, self._energy_j)
-        if not self._flying:
-            self._fill_ground(s)
-            return s
+    def _flight_sample(self) -> FlightSample:
         b = self.body
-        s.lat_deg, s.lon_deg = self.frame.to_geodetic(b.x_m, b.y_m)
-        s.alt_rel_m = b.alt_rel_m
-        s.alt_msl_m = b.alt_rel_m + self.home.alt_msl_m
-        s.x_east_m, s.y_north_m = b.x_m, b.y_m
-        s.vn_mps, s.ve_mps, s.vd_mps = b.vn_mps, b.ve_mps, -b.climb_mps
-        s.climb_mps = b.climb_mps
-        s.airspeed_mps = b.vt_mps
-        s.groundspeed_mps = math.hypot(b.vn_mps, b.ve_mps)
-        s.roll_rad, s.pitch_rad = b.roll_rad, b.pitch_rad
-        yaw = b.heading_rad
-        s.yaw_rad = yaw if yaw <= math.pi else yaw - 2.0 * math.pi
-        s.heading_deg = math.degrees(yaw) % 360.0
-        s.rollspeed_radps, s.pitchspeed_radps, s.yawspeed_radps = b.body_rates_radps()
-        s.throttle = b.throttle
-        s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
-        return s
+        lat, lon = self.frame.to_geodetic(b.x_m, b.y_m)
+        return FlightSample(
+            lat,
+            lon,
+            b.x_m,
+            b.y_m,
+            b.alt_rel_m,
+            b.vn_mps,
+            b.ve_mps,
+            b.climb_mps,
+            b.vt_mps,
+            b.roll_rad,
+            b.pitch_rad,
+            b.heading_rad,
+            b.body_rates_radps(),
+            b.throttle,
+        )
 
 
 __all__ = ["STEP_HZ", "KinematicAircraft", "PointMass", "level_trim"]

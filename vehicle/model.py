@@ -7,10 +7,11 @@ these types. Units are in the names: metres, m/s, degrees unless `_rad`.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from enum import IntEnum
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
@@ -62,6 +63,44 @@ class VehicleState:
     battery_remaining: float = 1.0  # 0..1
     battery_voltage_v: float = 0.0
     battery_current_a: float = 0.0
+
+    def fill_flight(self, f: FlightSample, home_alt_msl_m: float) -> None:
+        """The flying fields, derived from what the airframe's physics measured (every airframe:
+        JSBSim and the point mass alike); battery and ground fields are not touched."""
+        self.lat_deg, self.lon_deg = f.lat_deg, f.lon_deg
+        self.alt_rel_m = f.alt_rel_m
+        self.alt_msl_m = f.alt_rel_m + home_alt_msl_m
+        self.x_east_m, self.y_north_m = f.x_m, f.y_m
+        self.vn_mps, self.ve_mps, self.vd_mps = f.vn_mps, f.ve_mps, -f.climb_mps
+        self.climb_mps = f.climb_mps
+        self.airspeed_mps = f.airspeed_mps
+        self.groundspeed_mps = math.hypot(f.vn_mps, f.ve_mps)
+        self.roll_rad, self.pitch_rad = f.roll_rad, f.pitch_rad
+        yaw = f.heading_rad
+        self.yaw_rad = yaw if yaw <= math.pi else yaw - 2.0 * math.pi
+        self.heading_deg = math.degrees(yaw) % 360.0
+        self.rollspeed_radps, self.pitchspeed_radps, self.yawspeed_radps = f.body_rates_radps
+        self.throttle = f.throttle
+
+
+class FlightSample(NamedTuple):
+    """What a flying airframe's physics measures at one instant (`VehicleState.fill_flight`
+    derives telemetry from it): local plane from home, metres above home, compass heading."""
+
+    lat_deg: float
+    lon_deg: float
+    x_m: float
+    y_m: float
+    alt_rel_m: float
+    vn_mps: float
+    ve_mps: float
+    climb_mps: float
+    airspeed_mps: float
+    roll_rad: float
+    pitch_rad: float
+    heading_rad: float  # compass, 0 = north
+    body_rates_radps: tuple[float, float, float]  # p, q, r
+    throttle: float  # 0..1, the throttle position
 
 
 @dataclass(slots=True)

@@ -4,8 +4,9 @@
 `vehicle.kinematic.KinematicAircraft` (point mass) have in common: the ArduPlane-like answers
 to arm, mode, takeoff, mission, goto and airspeed commands, on the catapult and in the air,
 over one `core.Autopilot`, plus the battery and on-the-ground telemetry. A subclass owns the
-physics: it says where the aircraft is (`_read_nav`) and how a catapult launch re-initialises
-it (`_launch`), and keeps `_armed`, `_flying` and `_time_s` current. No JSBSim import here.
+physics: it says where the aircraft is (`_read_nav`), what it measures for telemetry
+(`_flight_sample`) and how a catapult launch re-initialises it (`_launch`), and keeps `_armed`,
+`_flying`, `_time_s`, `_k` and `_energy_j` current. No JSBSim import here.
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from vehicle.geo import LocalFrame
 from vehicle.model import (
     CommandResult,
     Event,
+    FlightSample,
     Home,
     InitialState,
     MissionItem,
@@ -51,11 +53,19 @@ class AutopilotShell:
     _armed: bool
     _flying: bool  # the physics is integrating (in the air)
     _time_s: float
+    _k: int  # steps of the physics since its time origin
+    _energy_j: float  # drawn from the battery so far
     _ground_latlon: tuple[float, float]  # on the catapult, or where it came down
+    _state: VehicleState | None = None  # the last `state()`, for the instant `_state_key` names
+    _state_key: tuple[float, int, bool, bool, Mode] | None = None
 
     # ------------------------------------------------------------------ physics hooks
     def _read_nav(self) -> NavInput:
         """The measured state for the autopilot (only called while flying)."""
+        raise NotImplementedError
+
+    def _flight_sample(self) -> FlightSample:
+        """What the physics measures now, for telemetry (only called while flying; reads only)."""
         raise NotImplementedError
 
     def _launch(self, alt_rel_m: float, auto_after: bool) -> None:
@@ -74,6 +84,25 @@ class AutopilotShell:
     def sim_time_s(self) -> float:
         """Simulated time reached by the last step (s)."""
         return self._time_s
+
+    def state(self) -> VehicleState:
+        """Everything telemetry needs, at `sim_time_s` (one object per instant: do not mutate)."""
+        key = (self._time_s, self._k, self._flying, self._armed, self.ap.mode)
+        if key == self._state_key and self._state is not None:
+            return self._state
+        self._state = s = self._make_state()
+        self._state_key = key
+        return s
+
+    def _make_state(self) -> VehicleState:
+        s = VehicleState(time_s=self._time_s, armed=self._armed, mode=self.ap.mode, in_air=self._flying)
+        self._fill_battery(s, self._energy_j)
+        if not self._flying:
+            self._fill_ground(s)
+            return s
+        s.fill_flight(self._flight_sample(), self.home.alt_msl_m)
+        s.battery_current_a = s.throttle * MOTOR_POWER_W / max(s.battery_voltage_v, 1.0)
+        return s
 
     def _fill_battery(self, s: VehicleState, energy_j: float) -> None:
         """Remaining charge and voltage of the 1500 Wh pack after `energy_j` drawn (linear)."""
