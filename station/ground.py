@@ -5,7 +5,10 @@ command ids, the director, scenario starts and their timelines, the dispatch of 
 messages (Progress, Ack, Beacon) and the change records the store writes. The live shell
 (`gcs.runner`: asyncio, SQLite, the bus socket) and the lockstep shell (`swarm.lockstep`: the
 simulated clock, the in-memory medium) feed it messages and `now_s` and put on their network
-what `step` returns; they differ only in the `Schedule` their `Timing` carries.
+what `step` returns. They differ only in what they pass in: the `Timing` (its `Schedule`,
+the live one for the clock's speedup or the lockstep agents' own, and margins such as the
+lockstep hold between commands) and how a start begins (lockstep at time 0, live once
+every member has been heard on the bus).
 
 A started scenario is a `start` record whose timeline (its network faults first, as a `faults`
 command, then every timeline entry with its `at_s`) is queued with it; it is `executing` until
