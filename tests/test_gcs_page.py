@@ -185,7 +185,7 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             wait_until(lambda: "refused (401)" in status.inner_text(), 10, "the cancel's 401 shown")
             assert httpx.get(f"{served.url}/api/commands/{queued_id}").json()["status"] == "queued"
             page.click("#send-formation")
-            wait_until(lambda: "formation refused (401)" in status.inner_text(), 10, "the 401 shown")
+            wait_until(lambda: "switch refused (401)" in status.inner_text(), 10, "the 401 shown")
             command_row(page, queued_id).scroll_into_view_if_needed()
             shot = tmp_path / "gcs-live-map.png"
             page.screenshot(path=str(shot))
