@@ -69,7 +69,13 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--autostart",
         metavar="FILE|default",
-        help="upload and start this scenario once every aircraft has a fix ('default': swarm up's)",
+        help="upload and start this scenario before the API opens ('default': swarm up's)",
+    )
+    parser.add_argument(
+        "--autostart-again",
+        action="store_true",
+        default=None,
+        help="start it even if a scenario of that name was started before (a fresh swarm)",
     )
     parser.add_argument(
         "--insecure",

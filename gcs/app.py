@@ -148,14 +148,13 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             )
             for a, tlog in zip(settings.aircraft, tlogs, strict=True)
         ]
+        if autostart is not None:  # before the API takes a command: the launch is queued first
+            app.state.autostart = await run_autostart(state, runner, autostart)
         try:
             async with asyncio.TaskGroup() as group:
                 tasks = [group.create_task(link.run()) for link in links]
                 tasks.append(group.create_task(telemetry.broadcast_frames(state)))
                 tasks.append(group.create_task(runner.run()))
-                if autostart is not None:
-                    app.state.autostart = group.create_task(run_autostart(state, runner, autostart))
-                    tasks.append(app.state.autostart)
                 if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
                     tasks.append(group.create_task(state.sink.run(runner.on_envelope)))
                 try:

@@ -1,16 +1,18 @@
-"""Autostart: the ground station starts one scenario by itself once every aircraft reports a fix.
+"""Autostart: the ground station starts one scenario by itself before its API takes a command.
 
-Where nobody drives the REST API at start-up (docker compose; `swarm up` uploads and starts
-its scenario itself), `--autostart FILE` uploads the scenario file and starts it as
-`POST /api/scenarios` + `/start` would, and `--autostart default` does so with the scenario
-`swarm up` flies by default for the aircraft listed (catapult at the origin, inverted V).
+`--autostart FILE` (`swarm up` and docker compose pass it) uploads the scenario file and starts
+it as `POST /api/scenarios` + `/start` would, and `--autostart default` does so with the
+scenario `swarm up` flies by default for the aircraft listed (catapult at the origin,
+inverted V). It runs in the lifespan before the API opens, so the swarm's own launch and
+assembly are queued first and a command posted at start-up waits behind them; the start's
+timeline itself waits until every aircraft is heard on the swarm bus.
 A restarted ground station (compose restarts it; its store lives on a volume) does not start
-the same scenario twice: a stored scenario of that name that was started already is left alone.
+the same scenario twice: a stored scenario of that name that was started already is left alone,
+unless `--autostart-again` says the swarm is a fresh one (swarm up).
 """
 
 from __future__ import annotations
 
-import asyncio
 import logging
 from pathlib import Path
 
@@ -23,7 +25,6 @@ from vehicle.ports import MAX_AIRCRAFT_ID
 
 log = logging.getLogger(__name__)
 DEFAULT = "default"
-POLL_S = 0.5  # wall seconds between looks at the fleet
 
 
 def autostart_scenario(value: str, aircraft_count: int) -> Scenario:
@@ -40,17 +41,13 @@ def autostart_scenario(value: str, aircraft_count: int) -> Scenario:
     return scenario
 
 
-def every_aircraft_has_fix(state: GcsState) -> bool:
-    return all(t.state.lat is not None for t in state.fleet.aircraft.values())
-
-
 async def run_autostart(state: GcsState, runner: CommandRunner, scenario: Scenario) -> str:
-    """Wait for a fix from every aircraft, then upload and start `scenario` unless it ran before;
-    returns what it did ("started" or "started before")."""
-    while not every_aircraft_has_fix(state):
-        await asyncio.sleep(POLL_S)
+    """Upload and start `scenario` unless it ran before (and `autostart_again` is off); returns
+    what it did ("started" or "started before")."""
     stored = await run_in_threadpool(state.store.list_scenarios)
-    if any(r.name == scenario.name and r.started_unix_s for r in stored):
+    if not state.settings.autostart_again and any(
+        r.name == scenario.name and r.started_unix_s for r in stored
+    ):
         log.info("autostart: scenario %r was started before; not starting it again", scenario.name)
         return "started before"
     body = scenario.model_dump(mode="json")

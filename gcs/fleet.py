@@ -42,6 +42,12 @@ class Fleet:
                 return telemetry.state.home
         return None
 
+    def on_catapult(self) -> bool:
+        """Every aircraft has reported and none is armed: the whole swarm waits on its catapults.
+        (An aircraft not heard yet is not known to be there.)"""
+        states = [t.state for t in self.aircraft.values()]
+        return bool(states) and all(s.mode_number is not None and not s.armed for s in states)
+
     def view(self, now_s: float) -> list[dict[str, Any]]:
         origin = self.origin()
         return [aircraft_view(t, origin, now_s, self.link_timeout_s) for t in self.aircraft.values()]

@@ -39,6 +39,10 @@ STOPPED = "the ground station stopped"
 RESTARTED = "ground station restarted"
 
 
+class CannotFlyYet(ValueError):
+    """A command the swarm cannot fly in its present state (REST answers 409 with the reason)."""
+
+
 class CommandRunner:
     """Runs the director for `state` on `clock` (swarm seconds); see the module docstring."""
 
@@ -55,7 +59,11 @@ class CommandRunner:
     async def submit(
         self, spec: CommandSpec, body: dict[str, Any], *, preempt: bool = False
     ) -> CommandRecord:
-        """Queue one command (`body` as the client sent it) and return it as stored."""
+        """Queue one command (`body` as the client sent it) and return it as stored;
+        CannotFlyYet when it could not be flown now."""
+        refusal = self.station.refusal(spec, self.state.fleet.on_catapult())
+        if refusal is not None:
+            raise CannotFlyYet(refusal)
         command_id = self.station.submit(spec, self.clock(), preempt=preempt, body=body)
         self.state.commands_accepted[spec.command] += 1
         self._step()  # sent at once when nothing is in its way, so the answer says so

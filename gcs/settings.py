@@ -86,7 +86,12 @@ class GcsSettings(BaseSettings):
     )
     autostart: str | None = Field(
         default=None,
-        description="scenario file to upload and start once every aircraft has a fix, or 'default'",
+        description="scenario file to upload and start before the API opens, or 'default'",
+    )
+    autostart_again: bool = Field(
+        default=False,
+        description="start it even when a scenario of that name was started before (a fresh swarm, as"
+        " swarm up runs); without it a restarted ground station leaves a started scenario alone",
     )
 
     @field_validator("aircraft", mode="before")

@@ -22,13 +22,18 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.net.commands import CommandSpec, Drop, Faults, Order
+from companion.net.commands import Assemble, Avoid, CommandSpec, Drop, Faults, Order, Switch
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.messages import Ack, Beacon, Message, Progress
 from station.director import Director, Timing, Tracked
 from station.scenario import Scenario
 
 SUPERSEDED_BY_START = "superseded by a newer start"
+NOT_LAUNCHED = (
+    "every aircraft is still on its catapult and no launch is queued: start a scenario whose"
+    " timeline assembles the swarm first"
+)
+_NOT_FLOWN = (CommandState.FAILED, CommandState.CANCELLED, CommandState.SUPERSEDED)
 
 
 @dataclass(frozen=True, slots=True)
@@ -112,6 +117,21 @@ class GroundStation:
         command_id = self._allocate(CommandKind(spec.command), body or body_of(spec), scenario_id)
         self.director.submit(command_id, spec, now_s, preempt=preempt)
         return command_id
+
+    def refusal(self, spec: CommandSpec, on_catapult: bool) -> str | None:
+        """Why a command cannot be flown yet, or None: a formation command while every aircraft
+        waits on its catapult (`on_catapult`, as the shell's telemetry says) and no launch is
+        queued, running or done would be planned from the catapult and never flown."""
+        if on_catapult and isinstance(spec, Switch | Avoid) and not self.launch_queued():
+            return NOT_LAUNCHED
+        return None
+
+    def launch_queued(self) -> bool:
+        """An assembly is queued, running or done: the swarm is, or will be, launched."""
+        return any(
+            isinstance(t.spec, Assemble) and t.state not in _NOT_FLOWN
+            for t in self.director.commands.values()
+        )
 
     def cancel(self, command_id: int, now_s: float) -> str | None:
         """Cancel a queued command; None when done, else why not."""

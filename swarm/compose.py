@@ -10,7 +10,7 @@ test keeps them equal).
 Inside the compose network: vehicles serve on 0.0.0.0 and companions reach theirs by service
 name; companions and the ground station share the swarm bus by UDP broadcast to
 255.255.255.255 on the network (no subnet needs to be known); the ground station starts the
-scenario by itself once every aircraft has a fix (`--autostart`). Every vehicle pushes its
+scenario by itself before its API opens (`--autostart`). Every vehicle pushes its
 MAVLink to the host's UDP 14550 (QGroundControl's port, as `swarm up` does), and every port is
 published on the host's 127.0.0.1 only. Run-time knobs are compose variables: SWARM_SPEEDUP,
 SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE, SWARM_GCS_TOKEN,

@@ -40,6 +40,7 @@ from swarm.up_plan import (
     process_specs,
     resolve_scenario,
     vehicle_ports,
+    write_scenario,
 )
 from swarm.up_procs import Children, Stopped, check_ports
 
@@ -78,6 +79,14 @@ class GcsApi:
                 f"the ground station did not answer POST {path} within {POST_TIMEOUT_S:g} s ({exc}); "
                 "see logs/gcs.log"
             ) from None
+
+    def started(self) -> dict[str, Any]:
+        """The start the ground station queued before its API opened (`--autostart`)."""
+        starts = [c for c in self.call("GET", "/api/commands") if c["kind"] == "start"]
+        if not starts:
+            raise UpError("the ground station did not start the scenario; see logs/gcs.log")
+        newest = starts[0]
+        return {"scenario_id": newest["scenario_id"], "command_id": newest["id"], "status": newest["status"]}
 
     def reachable(self) -> bool:
         try:
@@ -205,18 +214,18 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
     code = 0
     try:
         epoch_s = time.time()
+        write_scenario(scenario, options)  # the ground station starts it before its API opens
         for spec in process_specs(scenario, options, epoch_s):
             children.spawn(spec)
         n = scenario.aircraft.count
         print(f"swarm up: starting {n} vehicles, {n} companions and the ground station", file=out, flush=True)
         _wait(api.reachable, "the ground station", children, stop)
         _wait(lambda: api.aircraft_with_fix() >= n, "telemetry from every aircraft", children, stop)
-        created = api.post("/api/scenarios", scenario.model_dump(mode="json"))
-        started = api.post(f"/api/scenarios/{created['id']}/start")
+        started = api.started()
         info = _summary(scenario, options, url, token, out)
         pids = {name: p.pid for name, p in children.procs.items()}
         clock = {"epoch_s": epoch_s, "speedup": options.speedup}
-        _write_atomic(state_file, {**info, **clock, "scenario_id": created["id"], **started, "pids": pids})
+        _write_atomic(state_file, {**info, **clock, **started, "pids": pids})
         shown: dict[int, str] = {}
         while not stop.is_set():
             children.check()

@@ -13,6 +13,7 @@ Any problem is an `UpError` whose message is one line.
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -44,6 +45,7 @@ class UpOptions:
 
 
 MAVLINK_KEY_NAME = "mavlink-signing.key"  # in the data dir, 0600, for the run's lifetime
+SCENARIO_NAME = "scenario.json"  # in the data dir: what the ground station starts
 
 
 @dataclass(frozen=True, slots=True)
@@ -152,6 +154,15 @@ def gcs_args(scenario: Scenario, aircraft: str, data_dir: str, port: int, bus_po
     return [*args, "--swarm-bus-port", str(bus_port)]
 
 
+def scenario_path(options: UpOptions) -> Path:
+    """Where the run's scenario is written for the ground station to start (`--autostart`)."""
+    return options.data_dir / SCENARIO_NAME
+
+
+def write_scenario(scenario: Scenario, options: UpOptions) -> None:
+    scenario_path(options).write_text(json.dumps(scenario.model_dump(mode="json")))
+
+
 def mavlink_key_path(options: UpOptions) -> Path | None:
     """Where the run's MAVLink signing passphrase is written, if the run signs."""
     return options.data_dir / MAVLINK_KEY_NAME if options.mavlink_signing else None
@@ -176,5 +187,6 @@ def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> lis
     ]
     ids = ",".join(str(i) for i in range(1, n + 1))
     gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
-    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *shared, *signs)))
+    autostart = ["--autostart", str(scenario_path(options)), "--autostart-again"]
+    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *autostart, *shared, *signs)))
     return specs

@@ -1,18 +1,18 @@
-"""`--autostart`: the ground station uploads and starts a scenario itself once every aircraft
-has a fix (docker compose has no `swarm up` to do it), and never twice across restarts.
+"""`--autostart`: the ground station uploads and starts a scenario itself before its API takes
+a command (swarm up and docker compose pass it), and never twice across restarts.
 
-A real `python -m vehicle` gives the fix; no swarm bus, so the started timeline ends failed
-("no swarm bus"), which is not what is tested here: the upload and the start are.
+No swarm bus and no aircraft heard, so the started timeline waits for the swarm: what is tested
+here is the upload, the start, and that a command posted at once queues behind the launch.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import httpx
 import pytest
-from gcs_support import ServedApp, wait_until
-from mavlink_support import vehicle_process
+from gcs_support import ServedApp
 
 from gcs.app import create_app
 from gcs.autostart import autostart_scenario
@@ -35,24 +35,31 @@ def test_autostart_values_resolve_or_fail_in_one_line() -> None:
             autostart_scenario(value, count)
 
 
-def autostarted(settings: GcsSettings) -> tuple[str, list[dict[str, object]], list[str]]:
-    """Serve the app until its autostart has decided: (what it did, scenarios, command kinds)."""
+def autostarted(
+    settings: GcsSettings,
+) -> tuple[str, list[dict[str, object]], list[dict[str, Any]], dict[str, Any]]:
+    """Serve the app, post a switch at once: (what the autostart did, scenarios, commands, the switch)."""
     app = create_app(settings, token="t")
-    with ServedApp(app) as served, httpx.Client(base_url=served.url) as client:
-        task = wait_until(lambda: getattr(app.state, "autostart", None), 10, "the autostart task")
-        wait_until(task.done, 60, "the autostart to decide (a fix first)")
+    with (
+        ServedApp(app) as served,
+        httpx.Client(base_url=served.url, headers={"Authorization": "Bearer t"}) as client,
+    ):
+        outcome: str = app.state.autostart  # decided before the API opened
+        posted = client.post("/api/commands/formation", json={"formation": {"shape": "column"}}).json()
         scenarios = client.get("/api/scenarios").json()
-        kinds = [c["kind"] for c in client.get("/api/commands").json()]
-    return task.result(), scenarios, kinds
+        commands = client.get("/api/commands").json()
+    return outcome, scenarios, commands, posted
 
 
-def test_the_scenario_starts_once_every_aircraft_has_a_fix_and_not_again_after_a_restart(
-    tmp_path: Path,
-) -> None:
+def test_the_scenario_starts_before_the_api_opens_and_not_again_after_a_restart(tmp_path: Path) -> None:
     settings = GcsSettings(data_dir=tmp_path, aircraft=[AircraftEndpoint(id=VEHICLE_ID)], autostart="default")
-    with vehicle_process(VEHICLE_ID, speedup=4.0):
-        outcome, first, kinds = autostarted(settings)
-        assert outcome == "started" and [r["name"] for r in first] == ["swarm-up-default-1"]
-        assert first[0]["started_unix_s"] and kinds.count("start") == 1, (first, kinds)
-        outcome, again, kinds = autostarted(settings)  # a restart on the same store
+    outcome, first, commands, posted = autostarted(settings)
+    assert outcome == "started" and [r["name"] for r in first] == ["swarm-up-default-1"]
+    kinds = [c["kind"] for c in commands]
+    assert first[0]["started_unix_s"] and kinds.count("start") == 1, (first, kinds)
+    (assemble,) = [c for c in commands if c["kind"] == "assemble"]
+    assert assemble["status"] == "queued"  # the timeline waits for the swarm to be heard
+    assert posted["status"] == "queued" and posted["queued_behind"] == assemble["id"], posted
+    outcome, again, commands, _ = autostarted(settings)  # a restart on the same store
+    kinds = [c["kind"] for c in commands]
     assert outcome == "started before" and again == first and kinds.count("start") == 1, (again, kinds)

@@ -11,6 +11,7 @@ from gcs.api.bodies import AvoidCommand, CommandBody, DropCommand, FaultsCommand
 from gcs.api.models import CommandAccepted, CommandOut
 from gcs.api.routes.common import CONFLICT, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, RunnerDep
 from gcs.auth import Authorized
+from gcs.runner import CannotFlyYet
 from gcs.state import GcsDep
 
 router = APIRouter(prefix="/api/commands", tags=["commands"])
@@ -19,7 +20,7 @@ CommandId = Annotated[int, Path(ge=1, le=MAX_COMMAND_ID)]
 _POST: dict[str, Any] = {
     "status_code": status.HTTP_202_ACCEPTED,
     "dependencies": [Authorized],
-    "responses": {**UNAUTHORIZED, **TOO_LARGE, **UNPARSEABLE},
+    "responses": {**UNAUTHORIZED, **TOO_LARGE, **UNPARSEABLE, **CONFLICT},
 }
 
 
@@ -30,7 +31,10 @@ async def _accept(runner: RunnerDep, body: CommandBody) -> CommandAccepted:
         mode="json", exclude_unset=partial, exclude_none=not partial, exclude={"preempt"}
     )
     preempt = bool(getattr(body, "preempt", False))
-    record = await runner.submit(body.to_spec(), dumped, preempt=preempt)
+    try:
+        record = await runner.submit(body.to_spec(), dumped, preempt=preempt)
+    except CannotFlyYet as exc:
+        raise HTTPException(status.HTTP_409_CONFLICT, str(exc)) from None
     return CommandAccepted.model_validate(record, from_attributes=True)
 
 
