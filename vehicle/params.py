@@ -40,6 +40,12 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("TECS_THR_DAMP", 0.5, 0.0, 2.0, "throttle damping on energy rate error"),
     ParamSpec("TECS_PTCH_DAMP", 0.6, 0.0, 2.0, "pitch damping on energy balance rate error"),
     ParamSpec("TECS_INTEG_GAIN", 0.1, 0.0, 0.5, "energy integrator gain, 1/s"),
+    # companion-loss failsafe (vehicle.mavlink.authority): FS_COMP_* as ArduPlane's FS_GCS_* / FS_LONG_*
+    ParamSpec("FS_COMP_TIMEOUT", 15.0, 2.0, 120.0, "companion silent this long: failsafe, s"),
+    ParamSpec("FS_COMP_ACTION", 1.0, 0.0, 2.0, "companion lost: 0 none, 1 RTL, 2 LOITER", integer=True),
+    ParamSpec("FS_LAYER_M", 30.0, 0.0, 200.0, "failsafe altitude step between aircraft ids, m"),
+    ParamSpec("FS_LAYERS", 10.0, 1.0, 50.0, "failsafe altitude layers before the ring grows", integer=True),
+    ParamSpec("FS_RING_M", 100.0, 0.0, 1000.0, "failsafe circle radius step per full set of layers, m"),
 )
 
 

@@ -94,6 +94,18 @@ class Autopilot:
         self.say(f"Mode {mode.name}")
         return CommandResult.ok()
 
+    def hold_on_layer(self, mode: Mode, nav: NavInput, alt_rel_m: float, radius_m: float) -> CommandResult:
+        """RTL (circle home) or LOITER (circle through here), clockwise, at `alt_rel_m` above home
+        on a circle of `radius_m` instead of RTL_ALTITUDE / the entry altitude and LOITER_RADIUS."""
+        if mode not in (Mode.RTL, Mode.LOITER):
+            return CommandResult.denied(f"hold on layer: {mode.name} is not RTL or LOITER")
+        self.set_mode(mode, nav)
+        if mode == Mode.RTL:
+            self._circle_point(0.0, 0.0, alt_rel_m, radius_m=radius_m)
+        else:
+            self._loiter_here(nav, alt_rel_m, radius_m)
+        return CommandResult.ok()
+
     def hold_heading(self, nav: NavInput, mode: Mode = Mode.GUIDED) -> None:
         """Fly the current course at the current altitude (airborne start)."""
         self.mode = mode
@@ -152,20 +164,30 @@ class Autopilot:
         return CommandResult.ok()
 
     # ------------------------------------------------------------------ mode set-up
-    def _loiter_here(self, nav: NavInput, alt_rel_m: float | None = None) -> None:
-        """Circle (clockwise, LOITER_RADIUS) through where we are, tangent to the track:
+    def _loiter_here(
+        self, nav: NavInput, alt_rel_m: float | None = None, radius_m: float | None = None
+    ) -> None:
+        """Circle (clockwise, LOITER_RADIUS unless given) through where we are, tangent to the track:
         entered without any swing-out, unlike a circle centred on the aircraft."""
-        radius = self.params.get("LOITER_RADIUS")
+        radius = self.params.get("LOITER_RADIUS") if radius_m is None else radius_m
         vg = math.hypot(nav.ve_mps, nav.vn_mps)
         rx, ry = (nav.vn_mps / vg, -nav.ve_mps / vg) if vg > 1.0 else (0.0, -1.0)
         alt = nav.alt_rel_m if alt_rel_m is None else alt_rel_m
-        self._circle_point(nav.x_m + rx * radius, nav.y_m + ry * radius, alt)
+        self._circle_point(nav.x_m + rx * radius, nav.y_m + ry * radius, alt, radius_m=radius)
 
-    def _circle_point(self, x_m: float, y_m: float, alt_rel_m: float, loiter: Loiter | None = None) -> None:
+    def _circle_point(
+        self,
+        x_m: float,
+        y_m: float,
+        alt_rel_m: float,
+        loiter: Loiter | None = None,
+        radius_m: float | None = None,
+    ) -> None:
         """Circle a point (captured from wherever we are): GUIDED, RTL, loiter items."""
         self.leg = None
         self.alt_dem_m = alt_rel_m
-        self.loiter = loiter or Loiter(x_m, y_m, self.params.get("LOITER_RADIUS"), True, alt_rel_m)
+        radius = self.params.get("LOITER_RADIUS") if radius_m is None else radius_m
+        self.loiter = loiter or Loiter(x_m, y_m, radius, True, alt_rel_m)
         self._target_xy = (x_m, y_m)
 
     def _hold_course(self, nav: NavInput) -> None:

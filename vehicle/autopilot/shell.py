@@ -168,6 +168,16 @@ class AutopilotShell:
             self._launch(self.params.get("TKOFF_ALT"), auto_after=False)
         return CommandResult.ok()
 
+    def hold_on_layer(self, mode: Mode, alt_rel_m: float, radius_m: float) -> CommandResult:
+        """RTL or LOITER at a given altitude above home and circle radius (a failsafe's layer)."""
+        if not self._flying:
+            return CommandResult.denied("not flying")
+        if not (math.isfinite(alt_rel_m) and 5.0 <= alt_rel_m <= 5000.0):
+            return CommandResult.denied(f"hold altitude {alt_rel_m:g} m outside [5, 5000]")
+        if not (math.isfinite(radius_m) and 20.0 <= radius_m <= 10_000.0):
+            return CommandResult.denied(f"hold radius {radius_m:g} m outside [20, 10000]")
+        return self.ap.hold_on_layer(mode, self._read_nav(), alt_rel_m, radius_m)
+
     def takeoff(self, alt_rel_m: float | None = None) -> CommandResult:
         alt = self.params.get("TKOFF_ALT") if alt_rel_m is None or alt_rel_m <= 0.0 else float(alt_rel_m)
         if not math.isfinite(alt) or alt > 5000.0:
