@@ -23,7 +23,9 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.control import RELEASE_COMMAND
 from vehicle.mavlink import identity
+from vehicle.mavlink.authority import ControlAuthority, Sender
 from vehicle.mavlink.codec import Encoder, Message, statustext
 from vehicle.mavlink.commands import ACCEPTED, Command, FlightCommands, Outcome, denied, mode_from_set_mode
 from vehicle.mavlink.framing import FrameParser
@@ -33,7 +35,7 @@ from vehicle.mavlink.params import ParamProtocol
 from vehicle.mavlink.signing import LinkSigning
 from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
 from vehicle.mavlink.telemetry import TelemetrySource
-from vehicle.model import AircraftControl, Event, MissionItemReached, StatusText
+from vehicle.model import AircraftControl, Event, MissionItemReached, Mode, StatusText
 
 M = mavlink2
 LinkId = Hashable
@@ -41,6 +43,31 @@ _TYPEMASK_POSITION_IGNORED = (
     M.POSITION_TARGET_TYPEMASK_X_IGNORE
     | M.POSITION_TARGET_TYPEMASK_Y_IGNORE
     | M.POSITION_TARGET_TYPEMASK_Z_IGNORE
+)
+# Commands that steer the aircraft: refused from the companion unless control is SWARM ...
+_STEERING = frozenset(
+    {
+        M.MAV_CMD_COMPONENT_ARM_DISARM,
+        M.MAV_CMD_NAV_TAKEOFF,
+        M.MAV_CMD_DO_SET_MODE,
+        M.MAV_CMD_DO_REPOSITION,
+        M.MAV_CMD_DO_CHANGE_SPEED,
+        M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        M.MAV_CMD_MISSION_START,
+        M.MAV_CMD_DO_SET_MISSION_CURRENT,
+        M.MAV_CMD_NAV_LOITER_UNLIM,
+    }
+)
+# ... and of them, the mode changes and arming that are a takeover when a console's is accepted
+_TAKEOVER = _STEERING - {M.MAV_CMD_DO_CHANGE_SPEED, M.MAV_CMD_DO_SET_MISSION_CURRENT}
+_MISSION_STEERING = frozenset(
+    {
+        M.MAVLINK_MSG_ID_MISSION_COUNT,
+        M.MAVLINK_MSG_ID_MISSION_ITEM_INT,
+        M.MAVLINK_MSG_ID_MISSION_ITEM,
+        M.MAVLINK_MSG_ID_MISSION_CLEAR_ALL,
+        M.MAVLINK_MSG_ID_MISSION_SET_CURRENT,
+    }
 )
 
 
@@ -89,7 +116,8 @@ class MavlinkEndpoint:
         self.system_id = system_id
         self.component_id = component_id
         self._links: dict[LinkId, _Link] = {}
-        self._telemetry = TelemetrySource(aircraft, self._encoder, epoch_unix_s)
+        self.authority = authority = ControlAuthority(system_id, aircraft.params)
+        self._telemetry = TelemetrySource(aircraft, self._encoder, epoch_unix_s, lambda: authority.control)
         self._stream_ids = self._telemetry.message_ids()
         self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current)
         self._params = ParamProtocol(aircraft.params, mav)
@@ -109,7 +137,7 @@ class MavlinkEndpoint:
             M.MAVLINK_MSG_ID_SETUP_SIGNING: self._on_setup_signing,
         }
         for msg_id in self._mission.message_ids():
-            handlers[msg_id] = partial(self._relay, self._mission.handle)
+            handlers[msg_id] = self._to_mission
         for msg_id in self._params.message_ids():
             handlers[msg_id] = self._to_params
         for msg_id in self._ftp.message_ids():
@@ -151,6 +179,7 @@ class MavlinkEndpoint:
             if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
                 continue  # counted by the verifier
             self.stats.frames_in += 1
+            self.authority.heard((msg.get_srcSystem(), msg.get_srcComponent()), now_s)
             if not self._addressed_to_us(msg):
                 continue
             handler = self._handlers.get(msg.get_msgId())
@@ -177,6 +206,8 @@ class MavlinkEndpoint:
 
         Cheap when nothing is due (an empty tuple, no allocation), so it can be called every step.
         """
+        if now_s >= self.authority.failsafe_due_s():
+            self._failsafe(now_s)
         events = self._aircraft.drain_events()
         streams_due = now_s >= self._next_stream_due_s and bool(self._links)
         protocols = self._paced
@@ -202,7 +233,34 @@ class MavlinkEndpoint:
         a protocol is mid-transfer, else the next telemetry slot (inf with no links)."""
         if self._replies or self._mission.busy or self._params.busy or self._ftp.busy:
             return -math.inf
-        return self._next_stream_due_s if self._links else math.inf
+        streams_s = self._next_stream_due_s if self._links else math.inf
+        return min(streams_s, self.authority.failsafe_due_s())
+
+    # control ----------------------------------------------------------------------------------
+    def _failsafe(self, now_s: float) -> None:
+        """Companion lost (armed, in the air): fly the failsafe action on this aircraft's layer."""
+        hold = self.authority.failsafe(now_s, self._aircraft.state())
+        if hold is None:
+            return
+        self._announce("failsafe: companion lost", M.MAV_SEVERITY_WARNING)
+        flown = self._aircraft.hold_on_layer(hold.mode, hold.alt_rel_m, hold.radius_m)
+        if not flown.accepted:  # e.g. a layer out of the aircraft's range: the plain mode still
+            self._announce(f"failsafe: {flown.reason}; plain {hold.mode.name}", M.MAV_SEVERITY_WARNING)
+            self._aircraft.set_mode(hold.mode)
+
+    def _announce(self, text: str, severity: int = M.MAV_SEVERITY_NOTICE) -> None:
+        """A control change: its STATUSTEXT and SW_CTRL at once to every link ('' = no change)."""
+        if not text:
+            return
+        for msg in (statustext(self._mav, severity, text), self._telemetry.control_value()):
+            data = self._encoder.pack(msg)
+            self._replies.extend((link_id, data) for link_id in self._links)
+
+    def _steered(self, sender: Sender, what: str) -> None:
+        self._announce(self.authority.steered(sender, what))
+
+    def _mode_name(self) -> str:
+        return Mode(self._aircraft.state().mode).name
 
     def _broadcast_events(self, events: list[Event], out: list[tuple[LinkId, bytes]]) -> None:
         for event in events:
@@ -254,6 +312,26 @@ class MavlinkEndpoint:
         for reply in handle(link_id, msg, now_s):
             self._reply(link_id, reply)
 
+    def _to_mission(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        """Mission messages; the companion's changes are refused while it does not control the
+        aircraft, and a mission stored from anyone else is a takeover."""
+        msg_id = msg.get_msgId()
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if msg_id in _MISSION_STEERING:
+            refused, reason = self.authority.refusal(sender)
+            if refused:
+                self._mission.abort_upload(sender)
+                if msg_id != M.MAVLINK_MSG_ID_MISSION_SET_CURRENT:  # it has no ack
+                    mtype = getattr(msg, "mission_type", M.MAV_MISSION_TYPE_MISSION)
+                    self._reply(link_id, self._mav.mission_ack_encode(*sender, M.MAV_MISSION_DENIED, mtype))
+                if reason:
+                    self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, reason))
+                return
+        self._relay(self._mission.handle, link_id, msg, now_s)
+        stored_by = self._mission.stored_by
+        while stored_by:
+            self._steered(stored_by.pop(0), "mission")
+
     def _to_params(self, link_id: LinkId, msg: Message, now_s: float) -> None:
         """Parameter replies; the PARAM_VALUE answering a PARAM_SET goes to every link (spec), so
         all consoles see the value now in force."""
@@ -275,6 +353,18 @@ class MavlinkEndpoint:
         """Run a command; COMMAND_ACK first, then whatever it asked for (ArduPilot's order)."""
         number = cmd.command
         extra: list[Message | bytes] = []
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        if number in _STEERING:
+            refused, reason = self.authority.refusal(sender)
+            if refused:
+                self._ack(link_id, msg, number, Outcome(M.MAV_RESULT_DENIED, reason))
+                return
+        if number == RELEASE_COMMAND:
+            result, text = self.authority.release(sender, cmd.param1)
+            accepted = result == M.MAV_RESULT_ACCEPTED
+            self._ack(link_id, msg, number, Outcome(result, "" if accepted else text))
+            self._announce(text if accepted else "")
+            return
         if number in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES):
             outcome = self._request_message(cmd, extra)
         elif number == M.MAV_CMD_GET_HOME_POSITION:
@@ -291,6 +381,11 @@ class MavlinkEndpoint:
         self._ack(link_id, msg, number, outcome)
         for reply in extra:
             self._reply(link_id, reply)
+        if number in _TAKEOVER and outcome.result == M.MAV_RESULT_ACCEPTED:
+            if number == M.MAV_CMD_COMPONENT_ARM_DISARM:
+                self._steered(sender, "arm" if cmd.param1 == 1.0 else "disarm")
+            else:
+                self._steered(sender, self._mode_name())
 
     def _ack(self, link_id: LinkId, msg: Message, command: int, outcome: Outcome) -> None:
         ack = self._mav.command_ack_encode(
@@ -340,12 +435,24 @@ class MavlinkEndpoint:
         return ACCEPTED
 
     def _on_set_mode(self, link_id: LinkId, msg: Message, now_s: float) -> None:
+        sender = (msg.get_srcSystem(), msg.get_srcComponent())
+        refused, reason = self.authority.refusal(sender)
+        if refused:
+            self._ack(link_id, msg, M.MAVLINK_MSG_ID_SET_MODE, Outcome(M.MAV_RESULT_DENIED, reason))
+            return
         outcome = self._commands.set_mode(mode_from_set_mode(msg.base_mode, msg.custom_mode))
         self._ack(link_id, msg, M.MAVLINK_MSG_ID_SET_MODE, outcome)
+        if outcome.result == M.MAV_RESULT_ACCEPTED:
+            self._steered(sender, self._mode_name())
 
     def _on_position_target(self, link_id: LinkId, msg: Message, now_s: float) -> None:
         if msg.type_mask & _TYPEMASK_POSITION_IGNORED:
             return  # velocity/acceleration-only targets are not supported; no ack exists for this message
+        refused, reason = self.authority.refusal((msg.get_srcSystem(), msg.get_srcComponent()))
+        if refused:
+            if reason:
+                self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, reason))
+            return
         lat_deg, lon_deg = msg.lat_int / 1e7, msg.lon_int / 1e7
         outcome = self._commands.goto_global(lat_deg, lon_deg, msg.alt, msg.coordinate_frame)
         if outcome.reason:

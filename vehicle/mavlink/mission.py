@@ -115,6 +115,7 @@ class MissionProtocol:
         self._mav = mav
         self._mission_current = mission_current
         self._upload: _Upload | None = None
+        self.stored_by: list[tuple[int, int]] = []  # sender of each accepted store; the endpoint drains it
         self._downloads: dict[LinkId, _Download] = {}
         self._handlers: dict[int, Callable[[LinkId, Message, float], list[Message]]] = {
             M.MAVLINK_MSG_ID_MISSION_COUNT: self._on_count,
@@ -154,6 +155,11 @@ class MissionProtocol:
             del self._downloads[link]
         return out
 
+    def abort_upload(self, peer: tuple[int, int]) -> None:
+        """Forget an upload in progress from `peer` (its sender lost the right to change the mission)."""
+        if self._upload is not None and self._upload.peer == peer:
+            self._upload = None
+
     def close_link(self, link: LinkId) -> None:
         self._downloads.pop(link, None)
         if self._upload is not None and self._upload.link == link:
@@ -171,7 +177,7 @@ class MissionProtocol:
         if msg.count > MAX_ITEMS:
             return [self._ack(peer, M.MAV_MISSION_NO_SPACE, mtype)]
         if msg.count == 0:
-            return [self._ack(peer, self._store([]), mtype)]
+            return [self._ack(peer, self._store([], peer), mtype)]
         self._upload = _Upload(link, peer, msg.count, mtype)
         return [self._request(self._upload, now_s)]
 
@@ -193,11 +199,14 @@ class MissionProtocol:
         if len(up.items) < up.count:
             return [self._request(up, now_s)]
         self._upload = None
-        return [self._ack(up.peer, self._store(up.items), up.mission_type)]
+        return [self._ack(up.peer, self._store(up.items, up.peer), up.mission_type)]
 
-    def _store(self, items: list[MissionItem]) -> int:
+    def _store(self, items: list[MissionItem], peer: tuple[int, int]) -> int:
         result = self._aircraft.set_mission(items)
-        return M.MAV_MISSION_ACCEPTED if result.accepted else M.MAV_MISSION_ERROR
+        if not result.accepted:
+            return M.MAV_MISSION_ERROR
+        self.stored_by.append(peer)
+        return M.MAV_MISSION_ACCEPTED
 
     def _request(self, up: _Upload, now_s: float) -> Message:
         up.last_request_s = now_s
@@ -280,7 +289,7 @@ class MissionProtocol:
             return [self._ack(peer, M.MAV_MISSION_ACCEPTED, mtype)]  # nothing stored of that type
         if self._upload is not None:
             return [self._ack(peer, M.MAV_MISSION_DENIED, mtype)]
-        return [self._ack(peer, self._store([]), mtype)]
+        return [self._ack(peer, self._store([], peer), mtype)]
 
     def _on_set_current(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         result = self._aircraft.set_mission_current(msg.seq)

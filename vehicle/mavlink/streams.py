@@ -29,6 +29,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_MISSION_CURRENT: 1.0,
     M.MAVLINK_MSG_ID_BATTERY_STATUS: 0.5,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.5,
+    M.MAVLINK_MSG_ID_NAMED_VALUE_INT: 1.0,  # SW_CTRL, who controls the aircraft (vehicle.control)
 }
 MAX_RATE_HZ = 100.0
 _SLOT_EPS = 1e-6

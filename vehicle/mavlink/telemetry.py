@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.control import CONTROL_VALUE_NAME, Control
 from vehicle.mavlink import identity
 from vehicle.mavlink.codec import Encoder, Layout, Message
 from vehicle.model import AircraftControl, Mode, NavStatus, VehicleState
@@ -70,8 +71,15 @@ def _clamp(value: float, low: float, high: float) -> float:
 class TelemetrySource:
     """Builds telemetry for one aircraft; `refresh()` once per poll, then `build(msg_id)`."""
 
-    def __init__(self, aircraft: AircraftControl, encoder: Encoder, epoch_unix_s: float) -> None:
+    def __init__(
+        self,
+        aircraft: AircraftControl,
+        encoder: Encoder,
+        epoch_unix_s: float,
+        control: Callable[[], Control] = lambda: Control.SWARM,
+    ) -> None:
         self._aircraft = aircraft
+        self._control = control
         self._encoder = encoder
         self._pack_fields = encoder.pack_fields
         self._mav = encoder.mav
@@ -93,6 +101,7 @@ class TelemetrySource:
             mavlink2.MAVLINK_MSG_ID_MISSION_CURRENT: self._mission_current,
             mavlink2.MAVLINK_MSG_ID_BATTERY_STATUS: self._battery_status,
             mavlink2.MAVLINK_MSG_ID_SYSTEM_TIME: self._system_time,
+            mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_INT: self._control_value,
         }
 
     def message_ids(self) -> tuple[int, ...]:
@@ -294,3 +303,11 @@ class TelemetrySource:
 
     def _system_time(self) -> bytes:
         return self._pack_fields(_SYSTEM_TIME, identity.system_time_fields(self.state, self._epoch_unix_s))
+
+    def _control_value(self) -> bytes:
+        return self._encoder.pack(self.control_value())
+
+    def control_value(self) -> Message:
+        """NAMED_VALUE_INT `SW_CTRL`: who controls the aircraft (vehicle.control.Control)."""
+        name = CONTROL_VALUE_NAME.encode("ascii")
+        return self._mav.named_value_int_encode(int(self.state.time_s * 1000.0), name, int(self._control()))
