@@ -148,6 +148,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             )
             for a, tlog in zip(settings.aircraft, tlogs, strict=True)
         ]
+        state.links = {link.endpoint.id: link for link in links}
         if autostart is not None:  # before the API takes a command: the launch is queued first
             app.state.autostart = await run_autostart(state, runner, autostart)
         try:

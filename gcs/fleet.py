@@ -86,6 +86,7 @@ def aircraft_view(
         "mode": None if s.mode_number is None else mode_name(s.mode_number),
         "mode_number": s.mode_number,
         "armed": s.armed,
+        "control": None if s.control is None else s.control.label,
         "battery_remaining_pct": s.battery_remaining_pct,
         "last_seen_s": age_s,
         "last_seen_unix_s": link.last_seen_unix_s,

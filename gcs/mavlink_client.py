@@ -19,6 +19,7 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import AircraftEndpoint
 from gcs.telemetry import GCS_COMPONENT_ID, GCS_SYSTEM_ID, AircraftTelemetry
+from vehicle.control import RELEASE_COMMAND
 from vehicle.mavlink.tlog import RotatingTlog
 
 log = logging.getLogger(__name__)
@@ -63,6 +64,7 @@ class MavlinkLink:
         self.reconnect_max_s = reconnect_max_s
         self.on_messages = on_messages
         self._encoder = mavlink2.MAVLink(None, GCS_SYSTEM_ID, GCS_COMPONENT_ID)
+        self._writer: asyncio.StreamWriter | None = None  # while connected
 
     async def run(self) -> None:
         backoff_s = self.reconnect_min_s
@@ -91,7 +93,20 @@ class MavlinkLink:
                     self.tlog.flush()
             await asyncio.sleep(self.reconnect_min_s)
 
+    def send(self, message: mavlink2.MAVLink_message) -> bool:
+        """Put one message on the link now; False when the aircraft is not connected."""
+        writer = self._writer
+        if writer is None or writer.is_closing():
+            return False
+        writer.write(self._pack(message))
+        return True
+
+    def release_message(self) -> mavlink2.MAVLink_message:
+        """COMMAND_LONG handing the aircraft back to the swarm (vehicle.control.RELEASE_COMMAND)."""
+        return self._encoder.command_long_encode(self.endpoint.id, 1, RELEASE_COMMAND, 0, 1, 0, 0, 0, 0, 0, 0)
+
     async def _session(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self._writer = writer
         writer.write(self.stream_requests())
         heartbeat = asyncio.create_task(self._heartbeats(writer))
         try:
@@ -105,6 +120,7 @@ class MavlinkLink:
                 if messages and self.on_messages is not None:
                     self.on_messages(self.endpoint.id, len(messages))
         finally:
+            self._writer = None
             heartbeat.cancel()
             with contextlib.suppress(asyncio.CancelledError):
                 await heartbeat

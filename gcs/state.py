@@ -17,6 +17,7 @@ from starlette.requests import HTTPConnection
 
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
+from gcs.mavlink_client import MavlinkLink
 from gcs.settings import GcsSettings
 from gcs.sink import CommandSink
 from gcs.store import Store
@@ -37,6 +38,7 @@ class GcsState:
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
+    links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

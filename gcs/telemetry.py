@@ -10,6 +10,7 @@ not verify (unsigned, badly signed, replayed) are dropped and counted in `signin
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -17,6 +18,7 @@ from typing import Any
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.settings import Origin
+from vehicle.control import CONTROL_VALUE_NAME, Control
 from vehicle.geo import LocalFrame
 from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.signing import LinkSigning, SigningMode
@@ -80,6 +82,8 @@ class AircraftState:
     battery_remaining_pct: int | None = None
     battery_voltage_v: float | None = None
     home: Origin | None = None
+    control: Control | None = None  # who controls it, as the vehicle streams it (SW_CTRL)
+    acks: dict[int, int] = field(default_factory=dict)  # MAV_CMD -> the latest COMMAND_ACK result
     counts: dict[str, int] = field(default_factory=dict)
 
 
@@ -185,6 +189,17 @@ def _home_position(state: AircraftState, m: Any) -> None:
     state.home = Origin(lat=m.latitude / 1e7, lon=m.longitude / 1e7, alt_m=m.altitude / 1000.0)
 
 
+def _named_value_int(state: AircraftState, m: Any) -> None:
+    if m.get_srcComponent() == AUTOPILOT_COMPONENT_ID and m.name == CONTROL_VALUE_NAME:
+        with contextlib.suppress(ValueError):  # a value no Control has: left as it was
+            state.control = Control(m.value)
+
+
+def _command_ack(state: AircraftState, m: Any) -> None:
+    if m.get_srcComponent() == AUTOPILOT_COMPONENT_ID:
+        state.acks[int(m.command)] = int(m.result)
+
+
 _HANDLERS = {
     "HEARTBEAT": _heartbeat,
     "GLOBAL_POSITION_INT": _global_position,
@@ -192,4 +207,6 @@ _HANDLERS = {
     "VFR_HUD": _vfr_hud,
     "SYS_STATUS": _sys_status,
     "HOME_POSITION": _home_position,
+    "NAMED_VALUE_INT": _named_value_int,
+    "COMMAND_ACK": _command_ack,
 }

@@ -103,10 +103,22 @@ class AircraftOut(BaseModel):
     mode: str | None = Field(description="ArduPlane mode name")
     mode_number: int | None
     armed: bool
+    control: Literal["swarm", "console", "failsafe"] | None = Field(
+        description="who controls it: its companion (swarm), a console that took it over, or its own"
+        " failsafe (companion lost); None until the vehicle says"
+    )
     battery_remaining_pct: int | None
     last_seen_s: float | None = Field(description="seconds since the last message from this aircraft")
     last_seen_unix_s: float | None
     link: LinkOut
+
+
+class ReleaseOut(BaseModel):
+    id: int
+    result: Literal["accepted"]
+    control: Literal["swarm", "console", "failsafe"] | None = Field(
+        description="as the vehicle last streamed it; `swarm` within a second of the release"
+    )
 
 
 class OriginOut(BaseModel):
