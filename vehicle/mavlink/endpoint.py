@@ -179,7 +179,7 @@ class MavlinkEndpoint:
             if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
                 continue  # counted by the verifier
             self.stats.frames_in += 1
-            self.authority.heard((msg.get_srcSystem(), msg.get_srcComponent()), now_s)
+            self.authority.heard((msg.get_srcSystem(), msg.get_srcComponent()), self._aircraft.sim_time_s)
             if not self._addressed_to_us(msg):
                 continue
             handler = self._handlers.get(msg.get_msgId())
@@ -206,8 +206,9 @@ class MavlinkEndpoint:
 
         Cheap when nothing is due (an empty tuple, no allocation), so it can be called every step.
         """
-        if now_s >= self.authority.failsafe_due_s():
-            self._failsafe(now_s)
+        sim_s = self._aircraft.sim_time_s  # the failsafe counts simulated seconds, as the swarm does
+        if sim_s >= self.authority.failsafe_due_s():
+            self._failsafe(sim_s)
         events = self._aircraft.drain_events()
         streams_due = now_s >= self._next_stream_due_s and bool(self._links)
         protocols = self._paced
@@ -230,16 +231,17 @@ class MavlinkEndpoint:
 
     def next_due_s(self) -> float:
         """When `poll` next has something to send without new input: -inf while replies wait or
-        a protocol is mid-transfer, else the next telemetry slot (inf with no links)."""
+        a protocol is mid-transfer, else the next telemetry slot (inf with no links). The
+        failsafe deadline is in simulated seconds and not part of it: the runtimes poll at least
+        every 0.1 simulated s (vehicle.live), every tick in lockstep."""
         if self._replies or self._mission.busy or self._params.busy or self._ftp.busy:
             return -math.inf
-        streams_s = self._next_stream_due_s if self._links else math.inf
-        return min(streams_s, self.authority.failsafe_due_s())
+        return self._next_stream_due_s if self._links else math.inf
 
     # control ----------------------------------------------------------------------------------
-    def _failsafe(self, now_s: float) -> None:
+    def _failsafe(self, sim_s: float) -> None:
         """Companion lost (armed, in the air): fly the failsafe action on this aircraft's layer."""
-        hold = self.authority.failsafe(now_s, self._aircraft.state())
+        hold = self.authority.failsafe(sim_s, self._aircraft.state())
         if hold is None:
             return
         self._announce("failsafe: companion lost", M.MAV_SEVERITY_WARNING)
