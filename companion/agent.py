@@ -10,7 +10,14 @@ lockstep runtime's, which saves time and changes no result).
 Phases: idle (no formation yet) -> planning (rounds of a PlanRun, `companion.agreement`) ->
 flying (route to the slot, time-of-arrival loop) -> holding (slot keeping) -> planning again
 on the next command, a dropped member, or when the swarm alive is not the one in the formation
-flown (a peer lost, one back, one left out).
+flown (a peer lost, one back, one left out, one taken over).
+
+While its vehicle says the swarm does not control it (`VehicleLink.control`: a console took it
+over, or the vehicle flies its failsafe) the agent is *handed over*: it drops its plans and the
+pilot's route, sends the vehicle no command and takes part in no plan run (commands are
+acknowledged and left alone); it keeps beaconing, with that control, so its peers plan without
+it. Once control is back it takes part again: in the next command that lists it, or in the
+re-plan its peers start when they see it available again.
 
 Every input is handled totally: a case the agent cannot handle is counted by reason
 (`errors`, reported in every Progress) and the aircraft keeps flying its last good plan.
@@ -84,6 +91,7 @@ class CompanionAgent:
             poses_from_body if shared is None else shared.poses_in,
         )
         self.left = False
+        self.handed_over = False  # its vehicle is not under swarm control (see `_follow_control`)
         self._next_beacon_s = 0.0
         self._next_liveness_s = 0.0
 
@@ -105,9 +113,15 @@ class CompanionAgent:
     def errors(self) -> Counter[str]:
         return self.reporter.errors
 
+    @property
+    def _taking_part(self) -> bool:
+        """Whether it takes part in the swarm's plans: not dropped, and its vehicle under swarm control."""
+        return not (self.left or self.handed_over)
+
     # ------------------------------------------------------------------ inputs
     def on_vehicle(self, data: bytes, now_s: float) -> None:
         self.reporter.guarded("vehicle", self.link.receive, data, now_s)
+        self.reporter.guarded("control", self._follow_control, now_s)
 
     def on_bus(self, env: Envelope, now_s: float) -> None:
         self.reporter.guarded(f"bus.{type(env.message).__name__}", self._on_bus, env, now_s)
@@ -119,7 +133,7 @@ class CompanionAgent:
                 self._on_beacon(msg, now_s)
         elif isinstance(msg, Command) and env.sender_id == GCS_ID:
             self._on_command(msg, now_s)
-        elif isinstance(msg, Plan) and msg.aircraft_id == env.sender_id != self.id and not self.left:
+        elif isinstance(msg, Plan) and msg.aircraft_id == env.sender_id != self.id and self._taking_part:
             self.agreement.on_plan(msg, now_s)
 
     def _on_beacon(self, beacon: Beacon, now_s: float) -> None:
@@ -153,7 +167,8 @@ class CompanionAgent:
             agreement.dropped |= set(spec.aircraft)
             for i in spec.aircraft:
                 self.liveness.forget(i)
-            agreement.reform(order, t0, spec.formation, self._members_of(order, now_s), now_s)
+            if not self.handed_over:
+                agreement.reform(order, t0, spec.formation, self._members_of(order, now_s), now_s)
         elif isinstance(spec, Faults):
             error = self.apply_faults(spec, order.issued_s) if self.apply_faults is not None else None
             self._outbox.append(
@@ -163,7 +178,9 @@ class CompanionAgent:
             )
         else:
             members = self._members_of(order, now_s)
-            if self.id in members:  # a command for a swarm we are not in is not ours to fly
+            # A command for a swarm we are not in is not ours to fly; nor one that comes while
+            # the swarm does not control our vehicle (the ground station plans it without us).
+            if self.id in members and not self.handed_over:
                 agreement.start(order, order.command_id, spec.final_formation, t0, members, now_s)
 
     def _members_of(self, order: Order, now_s: float) -> tuple[int, ...]:
@@ -231,8 +248,9 @@ class CompanionAgent:
         )
 
     def live_members(self, now_s: float) -> set[int]:
-        """The swarm alive as this companion knows it: itself and every peer someone heard lately."""
-        return ({self.id} | self.liveness.alive(now_s)) - self.agreement.dropped
+        """The swarm alive as this companion knows it: itself and every peer someone heard lately
+        whose newest beacon says the swarm controls it (`Liveness.available`)."""
+        return ({self.id} | self.liveness.available(now_s)) - self.agreement.dropped
 
     def _vehicle_answers(self, now_s: float) -> bool:
         heard_s = self.link.state.time_s
@@ -240,9 +258,20 @@ class CompanionAgent:
 
     def _plan_members(self, now_s: float) -> set[int]:
         """Whom a run this companion joins should include: the swarm alive, less itself while its
-        vehicle does not answer (it is silent on the bus then, and the others plan without it)."""
+        vehicle does not answer (it is silent on the bus then, and the others plan without it) or
+        is not under swarm control."""
         live = self.live_members(now_s)
-        return live if self._vehicle_answers(now_s) else live - {self.id}
+        return live if self._vehicle_answers(now_s) and not self.handed_over else live - {self.id}
+
+    def _follow_control(self, now_s: float) -> None:
+        """Hand the aircraft over as soon as its vehicle says the swarm does not control it: no
+        plan run, no route, no command (the link withholds any); take part again once it does."""
+        handed_over = not self.link.commanding
+        if handed_over and not self.handed_over:
+            self.agreement.run = None
+            self.agreement.last_run = None  # beacons say it flies no plan: a slot for it is stale
+            self.pilot.stop()
+        self.handed_over = handed_over
 
     def _beacon(self, now_s: float) -> None:
         if now_s < self._next_beacon_s:
@@ -268,6 +297,7 @@ class CompanionAgent:
                 plan_id,
                 PERIODIC_ROUND,
                 heard,
+                self.link.control,
             )
         )
 
@@ -278,7 +308,8 @@ class CompanionAgent:
         self._next_liveness_s = now_s + LIVENESS_CHECK_S
         last, agreement = self.last_run, self.agreement
         if (
-            self.run is not None
+            self.handed_over
+            or self.run is not None
             or last is None
             or last.estimate is None
             or now_s < agreement.reform_not_before_s

@@ -9,6 +9,7 @@ the slot was reached (`arrival_s`), or the aircraft has settled there (`slot_err
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -76,7 +77,10 @@ class Pilot:
         self._launch_at_s = launch_at_s
 
     def stop(self) -> None:
+        """Fly no route. The vehicle's airspeed target is then not ours to know (a console may
+        set it): the next route commands its airspeed afresh."""
         self.flight = None
+        self._airspeed_cmd = math.inf
 
     def altitude_target_m(self) -> float | None:
         """The altitude the autopilot is flying to now, above the formation altitude: the route's

@@ -9,6 +9,13 @@ It speaks as the vehicle's onboard computer: same system id, component 191. Give
 `LinkSigning` it signs every frame it sends and drops whatever its vehicle sends that does not
 verify (unsigned, badly signed, replayed), counting it in `signing.stats`; its owner advances
 the signing clock with the Unix time.
+
+Who controls the vehicle (`control`, a `vehicle.control.Control`) is what the vehicle says in
+its NAMED_VALUE_INT `CONTROL_VALUE_NAME`, SWARM until it has said anything. While it is not
+SWARM (a console took the aircraft over, or the vehicle flies its failsafe) the link sends no
+command and no mission (`commanding` is False; what is asked is counted in `withheld` and
+dropped) and the retries and mission upload pending when control went are dropped; telemetry,
+heartbeats and stream requests go on.
 """
 
 from __future__ import annotations
@@ -20,6 +27,7 @@ from typing import Any, ClassVar
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from vehicle.control import CONTROL_VALUE_NAME, Control
 from vehicle.mavlink.framing import FrameParser
 from vehicle.mavlink.signing import LinkSigning, Signer
 from vehicle.model import MissionItem, Mode
@@ -121,6 +129,14 @@ class VehicleLink:
         self.mission_status = TransferStatus.IDLE
         self.mission_error = ""
         self.reached: list[int] = []
+        self.control = Control.SWARM  # who controls the vehicle, as it last said
+        self.withheld = 0  # commands and missions asked for while control was not SWARM
+        self.unknown_control = 0  # control values heard that are no Control
+
+    @property
+    def commanding(self) -> bool:
+        """Whether the companion commands its vehicle: only while the swarm controls it."""
+        return self.control is Control.SWARM
 
     # -- bytes in -------------------------------------------------------------------------
     def receive(self, data: bytes, now_s: float) -> None:
@@ -205,6 +221,21 @@ class VehicleLink:
             self.mission_status = TransferStatus.FAILED
             self.mission_error = f"vehicle refused the mission (MAV_MISSION_RESULT {msg.type})"
 
+    def _on_named_value_int(self, msg: mavlink.MAVLink_named_value_int_message, now_s: float) -> None:
+        if msg.name != CONTROL_VALUE_NAME:
+            return
+        try:
+            control = Control(msg.value)
+        except ValueError:
+            self.unknown_control += 1  # a value this build does not know: control stays as it was
+            return
+        if control is not Control.SWARM and self.control is Control.SWARM:
+            self._commands.clear()  # not one more retry of what the companion asked before
+            if self.mission_status is TransferStatus.PENDING:
+                self._mission_pending = None
+                self.mission_status = TransferStatus.IDLE
+        self.control = control
+
     _handlers: ClassVar[dict[int, Callable[[VehicleLink, Any, float], None]]] = {
         mavlink.MAVLINK_MSG_ID_HEARTBEAT: _on_heartbeat,
         mavlink.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: _on_position,
@@ -215,13 +246,18 @@ class VehicleLink:
         mavlink.MAVLINK_MSG_ID_MISSION_REQUEST_INT: _on_mission_request,
         mavlink.MAVLINK_MSG_ID_MISSION_REQUEST: _on_mission_request,
         mavlink.MAVLINK_MSG_ID_MISSION_ACK: _on_mission_ack,
+        mavlink.MAVLINK_MSG_ID_NAMED_VALUE_INT: _on_named_value_int,
     }
 
     # -- requests -------------------------------------------------------------------------
     def upload_mission(self, items: Sequence[MissionItem], now_s: float) -> None:
-        """Start uploading `items` (seq 0 = home, ArduPilot convention); replaces any transfer."""
+        """Start uploading `items` (seq 0 = home, ArduPilot convention); replaces any transfer.
+        Withheld (not sent) while the companion is not `commanding`."""
         if not items:
             raise ValueError("a mission needs at least the home item")
+        if not self.commanding:
+            self.withheld += 1
+            return
         self._mission = list(items)
         self.mission_status = TransferStatus.PENDING
         self.mission_error = ""
@@ -232,7 +268,11 @@ class VehicleLink:
         self._mission_pending = _Pending(frame, now_s)
 
     def command(self, command: int, params: Sequence[float], now_s: float) -> None:
-        """Send COMMAND_LONG (7 params, missing ones 0), resent until acknowledged."""
+        """Send COMMAND_LONG (7 params, missing ones 0), resent until acknowledged; withheld
+        (not sent) while the companion is not `commanding`."""
+        if not self.commanding:
+            self.withheld += 1
+            return
         p = [*params, *([0.0] * (7 - len(params)))]
         self.command_results.pop(command, None)
         frame = self._mav.command_long_encode(self.system_id, AUTOPILOT_COMPONENT_ID, command, 0, *p)

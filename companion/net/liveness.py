@@ -15,6 +15,11 @@ sender's newest list is kept instead, as a dict (`read_heard`: by default built 
 lockstep read once for every node that received the same decoded beacon, see
 companion/shared_work.py), and read only for the peers we have not heard ourselves within the
 timeout: none on a good radio.
+
+Alive is not the same as available: a peer whose newest beacon says it is not under swarm
+control (`Beacon.control`: a console flies it, or its vehicle flies its failsafe) is alive but
+not `available`; the swarm plans only with the available ones. What a peer says of its control
+is read from its own beacons only (relayed lists do not carry it).
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ class Liveness:
     told_of: set[int] = field(default_factory=set)  # every peer some sender listed
     beacons_in: int = 0  # beacons received so far
     forgotten: dict[int, int] = field(default_factory=dict)  # peer -> beacons_in when forgotten
+    not_swarm: set[int] = field(default_factory=set)  # peers whose newest beacon says control != SWARM
     # A beacon's heard list as peer -> age; the result is read, never changed.
     read_heard: Callable[[Sequence[tuple[int, float]]], dict[int, float]] = field(
         default=dict, repr=False, compare=False
@@ -64,6 +70,10 @@ class Liveness:
             ages = self.read_heard(beacon.heard)
             self.relayed[i] = _Relayed(beacon.time_s, now_s, ages, self.beacons_in)
             self.told_of.update(ages)
+            if beacon.control:
+                self.not_swarm.add(i)
+            else:
+                self.not_swarm.discard(i)
 
     def relay(self, now_s: float) -> list[tuple[int, float]]:
         """What to put in our next beacon: the peers we heard ourselves within the timeout."""
@@ -105,10 +115,15 @@ class Liveness:
         direct.discard(self.own_id)  # in case a frame of our own came back
         return direct
 
+    def available(self, now_s: float) -> set[int]:
+        """The peers alive (`alive`) whose newest beacon says the swarm controls them."""
+        return self.alive(now_s) - self.not_swarm
+
     def forget(self, peer: int) -> None:
         """A peer that left the swarm (dropped): what was heard of it so far no longer counts."""
         self.beacons.pop(peer, None)
         self.heard_s.pop(peer, None)
         self.relayed.pop(peer, None)
         self.told_of.discard(peer)
+        self.not_swarm.discard(peer)
         self.forgotten[peer] = self.beacons_in  # the lists held so far no longer speak for it

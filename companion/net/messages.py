@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from companion.net.kinds import BUS_KINDS, ProgressStatus
+from vehicle.control import Control
 from vehicle.ports import MAX_AIRCRAFT_ID
 
 GCS_ID = 255
@@ -42,7 +43,9 @@ class MessageError(ValueError):
 @dataclass(frozen=True, slots=True)
 class Beacon:
     """One aircraft's state, broadcast every beacon period, with the peers it heard itself lately
-    (`heard`), so a peer is given up only when nobody has heard it (see companion/liveness.py)."""
+    (`heard`), so a peer is given up only when nobody has heard it (see companion/liveness.py),
+    and who controls it (`control`, a `vehicle.control.Control` value, as its vehicle says): the
+    swarm plans only with aircraft under swarm control."""
 
     KIND: ClassVar[int] = 1
     aircraft_id: int
@@ -56,6 +59,7 @@ class Beacon:
     plan_id: int  # the plan the aircraft is flying, 0 for none
     round: int  # communication event k within the current command (0 first); loss_by_round reads it
     heard: list[tuple[int, float]] = field(default_factory=list)  # (peer, s since heard directly)
+    control: int = Control.SWARM.value  # 0 swarm, 1 console, 2 failsafe
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -190,6 +194,10 @@ def _fit_aircraft_id(name: str, value: Any) -> int:
     return _fit_uint(name, value, MIN_AIRCRAFT_ID, MAX_AIRCRAFT_ID)
 
 
+def _fit_control(name: str, value: Any) -> int:
+    return _fit_uint(name, value, min(Control), max(Control))
+
+
 def _fit_float(name: str, value: Any) -> float:
     if type(value) is not float:
         _fit_number(name, value)
@@ -289,10 +297,15 @@ def _validate(message: Message) -> None:
             object.__setattr__(message, name, fitted)
 
 
+# Fields whose name says more than their type: an int with its own range.
+_FITTERS_BY_NAME: dict[str, Callable[[str, Any], Any]] = {
+    "aircraft_id": _fit_aircraft_id,
+    "control": _fit_control,
+}
+
 _SPECS: dict[type, tuple[tuple[str, Callable[[str, Any], Any]], ...]] = {
     cls: tuple(
-        (f.name, _fit_aircraft_id if f.name == "aircraft_id" else _FITTERS[str(f.type)])
-        for f in dataclasses.fields(cls)
+        (f.name, _FITTERS_BY_NAME.get(f.name) or _FITTERS[str(f.type)]) for f in dataclasses.fields(cls)
     )
     for cls in MESSAGE_TYPES.values()
 }
