@@ -75,10 +75,22 @@ class Peer:
             lat, lon = frame.to_geodetic(*items[seq])
             got = self.send(
                 self.mav.mission_item_int_encode(
-                    vid, 1, seq, REL, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-                    round(lat * 1e7), round(lon * 1e7), alt_m,
+                    vid,
+                    1,
+                    seq,
+                    REL,
+                    M.MAV_CMD_NAV_WAYPOINT,
+                    0,
+                    1,
+                    0,
+                    0,
+                    0,
+                    0,
+                    round(lat * 1e7),
+                    round(lon * 1e7),
+                    alt_m,
                 )
-            )  # fmt: skip
+            )
 
 
 class Flight:

@@ -139,6 +139,10 @@ class ControlAuthority:
         if mode is None:
             return None
         self._set(Control.FAILSAFE)
+        return self.layer(mode)
+
+    def layer(self, mode: Mode) -> LayerHold:
+        """This aircraft's own layer and circle for `mode` (RTL or LOITER)."""
         return layer_hold(self.system_id, mode, self.param)
 
     def _set(self, control: Control) -> None:

@@ -23,7 +23,7 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from vehicle.control import RELEASE_COMMAND
+from vehicle.control import HOLD_ON_LAYER_COMMAND, RELEASE_COMMAND
 from vehicle.mavlink import identity
 from vehicle.mavlink.authority import ControlAuthority, Sender
 from vehicle.mavlink.codec import Encoder, Message, statustext
@@ -56,6 +56,7 @@ _STEERING = frozenset(
         M.MAV_CMD_MISSION_START,
         M.MAV_CMD_DO_SET_MISSION_CURRENT,
         M.MAV_CMD_NAV_LOITER_UNLIM,
+        HOLD_ON_LAYER_COMMAND,
     }
 )
 # ... and of them, the mode changes and arming that are a takeover when a console's is accepted
@@ -376,6 +377,8 @@ class MavlinkEndpoint:
             outcome = self._set_interval(link_id, cmd)
         elif number == M.MAV_CMD_GET_MESSAGE_INTERVAL:
             outcome = self._get_interval(link_id, cmd, extra)
+        elif number == HOLD_ON_LAYER_COMMAND:
+            outcome = self._hold_on_layer(cmd.param1)
         else:
             outcome = self._commands.execute(cmd)
             if number == M.MAV_CMD_DO_SET_MISSION_CURRENT and outcome.result == M.MAV_RESULT_ACCEPTED:
@@ -388,6 +391,16 @@ class MavlinkEndpoint:
                 self._steered(sender, "arm" if cmd.param1 == 1.0 else "disarm")
             else:
                 self._steered(sender, self._mode_name())
+
+    def _hold_on_layer(self, mode_number: float) -> Outcome:
+        """RTL or LOITER on this aircraft's own layer and circle (`vehicle.control`)."""
+        if mode_number not in (Mode.RTL, Mode.LOITER):
+            return Outcome(M.MAV_RESULT_DENIED, "hold on layer: param1 must be 11 RTL or 12 LOITER")
+        hold = self.authority.layer(Mode(int(mode_number)))
+        result = self._aircraft.hold_on_layer(hold.mode, hold.alt_rel_m, hold.radius_m)
+        return (
+            Outcome(M.MAV_RESULT_ACCEPTED) if result.accepted else Outcome(M.MAV_RESULT_FAILED, result.reason)
+        )
 
     def _ack(self, link_id: LinkId, msg: Message, command: int, outcome: Outcome) -> None:
         ack = self._mav.command_ack_encode(
