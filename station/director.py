@@ -27,6 +27,7 @@ from companion.net.liveness import Liveness
 from companion.net.messages import GCS_ID, Beacon, Progress
 from companion.net.schedule import Schedule
 from station.progress import summarise
+from vehicle.control import Control
 
 # A running command's state for the least advanced status its members report.
 _ADVANCED = {
@@ -129,6 +130,7 @@ class Director:
         self.last_end_s = -math.inf
         self._changed: list[int] = []
         self._bus_heard_s: float | None = None  # when the first beacon of anyone was heard
+        self.controls: dict[int, int] = {}  # aircraft -> who controls it, as its latest beacon says
 
     # ------------------------------------------------------------------ inputs
     def submit(
@@ -186,6 +188,7 @@ class Director:
         if self._bus_heard_s is None:
             self._bus_heard_s = now_s
         self.liveness.on_beacon(beacon, now_s)
+        self.controls[beacon.aircraft_id] = beacon.control
 
     def lost(self, now_s: float) -> set[int]:
         """Members silent for everyone for a peer timeout (they are not waited for): since last
@@ -194,6 +197,13 @@ class Director:
         liveness = self.liveness
         unheard_too_long = self._bus_heard_s is not None and now_s - self._bus_heard_s > liveness.timeout_s
         return {i for i in self.members - liveness.alive(now_s) if unheard_too_long or liveness.ever_heard(i)}
+
+    def unavailable(self, now_s: float) -> set[int]:
+        """Members the swarm cannot count on now: lost, or (as their latest beacon says) taken over
+        by a console or flying their own failsafe. Commands are sent without them and do not wait
+        for them; they are members again once their beacons say the swarm controls them."""
+        controlled_elsewhere = {i for i, c in self.controls.items() if c != Control.SWARM}
+        return self.lost(now_s) | (controlled_elsewhere & self.members)
 
     def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
         """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""
@@ -220,7 +230,7 @@ class Director:
         Formation commands go one at a time in queue order; a faults command goes as soon as it
         is queued (it changes the network, not the formation, so it waits for nothing but the
         start of its timeline)."""
-        lost = self.lost(now_s)
+        lost = self.unavailable(now_s)
         for command_id in [*self.in_flight, *([self.active] if self.active is not None else [])]:
             tracked = self.commands[command_id]
             if tracked.members - lost != tracked.expected:
@@ -334,7 +344,7 @@ class Director:
             self.members -= set(tracked.spec.aircraft)
         tracked.state = CommandState.SENT
         tracked.issued_s = now_s
-        tracked.members = frozenset(self.members - self.lost(now_s))
+        tracked.members = frozenset(self.members - self.unavailable(now_s))
         tracked.expected = tracked.members
         tracked.deadline_s = self.timing.planning_deadline_s(now_s)
         if isinstance(tracked.spec, Faults):
@@ -351,7 +361,8 @@ class Director:
 
     def _fold(self, tracked: Tracked, now_s: float) -> None:
         """Fold the reports into figures and (unless ended: a final state stays) the state."""
-        tracked.expected = tracked.members - self.lost(now_s)  # a lost member is waited for once heard again
+        # a member lost or out of the swarm's control is waited for again once back
+        tracked.expected = tracked.members - self.unavailable(now_s)
         summary = summarise(tracked.reports, tracked.expected)
         tracked.comm_rounds = summary.comm_rounds
         tracked.metrics = summary.metrics

@@ -16,6 +16,7 @@ from companion.net.schedule import Schedule
 from station.director import Timing
 from station.ground import GroundStation, body_of
 from station.scenario import parse_scenario
+from vehicle.control import Control
 
 TIMING = Timing(Schedule(settle_s=5.0), margin_s=10.0, margin_share=0.0)
 V = Switch(formation=Formation(shape="v"))
@@ -143,3 +144,27 @@ def test_an_undeliverable_order_fails_its_command_with_the_reason() -> None:
     station.undeliverable(order, "no bus", 0.0)
     tracked = station.tracked(order.command_id)
     assert tracked is not None and (tracked.state, tracked.reason) == (CommandState.FAILED, "no bus")
+
+
+def test_an_aircraft_a_console_took_over_is_left_out_until_its_beacons_say_swarm_again() -> None:
+    station = GroundStation([1, 2, 3], TIMING)
+    running = station.submit(V, 0.0)
+    station.step(0.0)
+    for i in (1, 2, 3):
+        station.on_message(beacon(i), 0.5)
+    station.on_message(Beacon(3, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 0, [], Control.CONSOLE), 1.0)
+    for i in (1, 2):  # the running command no longer waits for aircraft 3
+        station.on_message(Progress(i, running, "done"), 2.0)
+    station.step(2.0)
+    assert station.tracked(running).state == CommandState.DONE  # type: ignore[union-attr]
+    later = station.submit(LINE, 3.0)
+    (order,) = station.step(3.0)
+    assert (order.command_id, order.members) == (later, (1, 2))
+    for i in (1, 2):
+        station.on_message(Progress(i, later, "done"), 4.0)
+    for i in (1, 2, 3):  # aircraft 3 released: its companion beacons swarm control again
+        station.on_message(beacon(i), 5.0)
+    station.step(5.0)
+    third = station.submit(V, 6.0)
+    (order,) = station.step(6.0)
+    assert (order.command_id, order.members) == (third, (1, 2, 3))

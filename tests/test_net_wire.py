@@ -195,7 +195,7 @@ def test_unknown_kind_and_bad_command_fields_are_malformed() -> None:
 
 
 def test_no_one_speaks_for_another_aircraft() -> None:
-    body = msgpack.packb([4, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, []])
+    body = msgpack.packb([4, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0, 0, [], 0])
     assert reason_of(signed_frame(body, sender=3)) == "bad_sender"
     assert reason_of(signed_frame(msgpack.packb([1, "drop", {}]), kind=2, sender=0)) == "bad_sender"
 
