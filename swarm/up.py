@@ -105,7 +105,8 @@ class GcsApi:
 def _wait(predicate: Callable[[], bool], what: str, children: Children, stop: threading.Event) -> None:
     deadline = time.monotonic() + READY_TIMEOUT_S
     while not predicate():
-        children.check()
+        for notice in children.check():  # while the swarm starts, any child gone stops it
+            raise UpError(notice.split(";")[0])
         if stop.is_set():
             raise Stopped
         if time.monotonic() > deadline:
@@ -228,7 +229,8 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         _write_atomic(state_file, {**info, **clock, **started, "pids": pids})
         shown: dict[int, str] = {}
         while not stop.is_set():
-            children.check()
+            for notice in children.check():
+                print(f"swarm up: {notice}", file=out, flush=True)
             _show_progress(api, shown, out)
             stop.wait(PROGRESS_EVERY_S)
     except Stopped:

@@ -58,6 +58,9 @@ def _die_with_parent() -> Callable[[], None] | None:
     return preexec
 
 
+COMPANION_PREFIX = "companion-"
+
+
 class Children:
     """The running children of one `swarm up`, by name, started in order."""
 
@@ -67,6 +70,7 @@ class Children:
         self.procs: dict[str, subprocess.Popen[bytes]] = {}
         self._logs: list[IO[bytes]] = []
         self._preexec = _die_with_parent()
+        self._gone: set[str] = set()  # companions that exited, reported
 
     def spawn(self, spec: ProcessSpec) -> subprocess.Popen[bytes]:
         log = (self.log_dir / f"{spec.name}.log").open("wb")
@@ -83,12 +87,25 @@ class Children:
         self.procs[spec.name] = proc
         return proc
 
-    def check(self) -> None:
-        """UpError naming the first child that has exited, with the last line of its log."""
+    def check(self) -> list[str]:
+        """UpError naming the first vehicle or ground station that has exited, with the last line
+        of its log. A companion that exits does not stop the swarm (its vehicle flies its
+        companion-loss failsafe, the swarm goes on without it): the lines saying so, once each."""
+        notices = []
         for name, proc in self.procs.items():
             code = proc.poll()
-            if code is not None:
+            if code is None:
+                continue
+            if not name.startswith(COMPANION_PREFIX):
                 raise UpError(f"{name} exited with code {code}: {self.last_line(name)}")
+            if name not in self._gone:
+                self._gone.add(name)
+                aircraft = name.removeprefix(COMPANION_PREFIX)
+                notices.append(
+                    f"{name} exited with code {code} ({self.last_line(name)}); aircraft {aircraft}"
+                    " flies its companion-loss failsafe, the swarm goes on without it"
+                )
+        return notices
 
     def last_line(self, name: str) -> str:
         try:
