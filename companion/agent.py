@@ -32,7 +32,8 @@ from collections.abc import Callable
 
 from companion.agent_config import AgentConfig, Status
 from companion.agreement import Agreement
-from companion.net.commands import CommandError, Drop, Faults, Order, order_of
+from companion.layer_hold import LayerHold, mode_of
+from companion.net.commands import CommandError, Drop, Faults, Hold, Order, Rtl, order_of
 from companion.net.liveness import Liveness
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan
 from companion.net.wire import Envelope
@@ -92,6 +93,7 @@ class CompanionAgent:
         )
         self.left = False
         self.handed_over = False  # its vehicle is not under swarm control (see `_follow_control`)
+        self.layer_hold: LayerHold | None = None  # the `rtl` or `hold` it flies, until the next command
         self._next_beacon_s = 0.0
         self._next_liveness_s = 0.0
 
@@ -167,7 +169,7 @@ class CompanionAgent:
             agreement.dropped |= set(spec.aircraft)
             for i in spec.aircraft:
                 self.liveness.forget(i)
-            if not self.handed_over:
+            if not self.handed_over and self.layer_hold is None:  # holding: it stays on its circle
                 agreement.reform(order, t0, spec.formation, self._members_of(order, now_s), now_s)
         elif isinstance(spec, Faults):
             error = self.apply_faults(spec, order.issued_s) if self.apply_faults is not None else None
@@ -180,8 +182,38 @@ class CompanionAgent:
             members = self._members_of(order, now_s)
             # A command for a swarm we are not in is not ours to fly; nor one that comes while
             # the swarm does not control our vehicle (the ground station plans it without us).
-            if self.id in members and not self.handed_over:
-                agreement.start(order, order.command_id, spec.final_formation, t0, members, now_s)
+            if self.id not in members or self.handed_over:
+                return
+            if isinstance(spec, Rtl | Hold):
+                self._hold_on_layer(order.command_id, mode_of(spec), now_s)
+                return
+            self._end_layer_hold(now_s)
+            agreement.start(order, order.command_id, spec.final_formation, t0, members, now_s)
+
+    def _hold_on_layer(self, command_id: int, mode: Mode, now_s: float) -> None:
+        """`rtl` or `hold`: drop every plan and circle on the aircraft's own layer."""
+        self.agreement.run = None
+        self.agreement.last_run = None  # beacons say it flies no plan
+        self.pilot.stop()
+        self.layer_hold = LayerHold(command_id, mode)
+        self.layer_hold.start(self.link, now_s)
+        self._outbox.append(self.reporter.report(command_id, "executing", 0, now_s))
+
+    def _end_layer_hold(self, now_s: float) -> None:
+        if self.layer_hold is not None:
+            self.layer_hold = None
+            self.link.watch_nav(False, now_s)
+
+    def _check_layer_hold(self, now_s: float) -> None:
+        hold = self.layer_hold
+        outcome = None if hold is None else hold.outcome(self.link, now_s)
+        if hold is None or outcome is None:
+            return
+        done = outcome == "done"
+        detail = "" if done else outcome
+        self._outbox.append(
+            self.reporter.report(hold.command_id, "done" if done else "failed", 0, now_s, detail=detail)
+        )
 
     def _members_of(self, order: Order, now_s: float) -> tuple[int, ...]:
         """Who a command is for: its members, or (a command that names none) the swarm alive."""
@@ -204,6 +236,7 @@ class CompanionAgent:
                 ("members", self._check_members),
                 ("run", self.agreement.advance),
                 ("flight", self._control),
+                ("layer hold", self._check_layer_hold),
                 ("progress", self._repeat_progress),
             ):
                 self.reporter.guarded(name, part, now_s)
@@ -271,6 +304,7 @@ class CompanionAgent:
             self.agreement.run = None
             self.agreement.last_run = None  # beacons say it flies no plan: a slot for it is stale
             self.pilot.stop()
+            self._end_layer_hold(now_s)
         self.handed_over = handed_over
 
     def _beacon(self, now_s: float) -> None:

@@ -53,6 +53,7 @@ STREAMS_HZ = {
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
 }
 STREAM_REFRESH_S = 10.0
+NAV_WATCH_HZ = 2.0  # NAV_CONTROLLER_OUTPUT while circling on the layer (`watch_nav`)
 
 
 class _Outbox:
@@ -98,6 +99,10 @@ class OwnState:
     mission_current: int = -1
     last_reached: int = -1
     heartbeat_s: float = -1.0
+    # guidance, while it is watched (`watch_nav`): off the circle it flies, off its altitude
+    nav_s: float = -1.0
+    xtrack_error_m: float = 0.0
+    alt_error_m: float = 0.0
 
 
 @dataclass(slots=True)
@@ -122,6 +127,7 @@ class VehicleLink:
         self.state = OwnState()
         self._next_heartbeat_s = 0.0
         self._next_stream_request_s = 0.0
+        self.streams_hz = dict(STREAMS_HZ)  # what the vehicle is asked to stream now
         self._commands: dict[int, _Pending] = {}
         self.command_results: dict[int, int] = {}
         self._mission: list[MissionItem] = []
@@ -221,6 +227,12 @@ class VehicleLink:
             self.mission_status = TransferStatus.FAILED
             self.mission_error = f"vehicle refused the mission (MAV_MISSION_RESULT {msg.type})"
 
+    def _on_nav_controller_output(
+        self, msg: mavlink.MAVLink_nav_controller_output_message, now_s: float
+    ) -> None:
+        s = self.state
+        s.nav_s, s.xtrack_error_m, s.alt_error_m = now_s, msg.xtrack_error, msg.alt_error
+
     def _on_named_value_int(self, msg: mavlink.MAVLink_named_value_int_message, now_s: float) -> None:
         if msg.name != CONTROL_VALUE_NAME:
             return
@@ -247,6 +259,7 @@ class VehicleLink:
         mavlink.MAVLINK_MSG_ID_MISSION_REQUEST: _on_mission_request,
         mavlink.MAVLINK_MSG_ID_MISSION_ACK: _on_mission_ack,
         mavlink.MAVLINK_MSG_ID_NAMED_VALUE_INT: _on_named_value_int,
+        mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: _on_nav_controller_output,
     }
 
     # -- requests -------------------------------------------------------------------------
@@ -287,6 +300,14 @@ class VehicleLink:
     def set_airspeed(self, airspeed_mps: float, now_s: float) -> None:
         self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, [0.0, airspeed_mps, -1.0], now_s)
 
+    def watch_nav(self, on: bool, now_s: float) -> None:
+        """Stream NAV_CONTROLLER_OUTPUT at `NAV_WATCH_HZ` (on) or not at all (off, the default):
+        the companion reads it only while its aircraft circles on its layer."""
+        rate_hz = NAV_WATCH_HZ if on else STREAMS_HZ[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT]
+        if self.streams_hz[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT] != rate_hz:
+            self.streams_hz[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT] = rate_hz
+            self._next_stream_request_s = now_s  # asked for at the next poll
+
     def set_mission_current(self, seq: int, now_s: float) -> None:
         self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, [float(seq)], now_s)
 
@@ -301,7 +322,7 @@ class VehicleLink:
             )
         if now_s >= self._next_stream_request_s:
             self._next_stream_request_s = now_s + STREAM_REFRESH_S
-            for msg_id, rate_hz in STREAMS_HZ.items():
+            for msg_id, rate_hz in self.streams_hz.items():
                 self._mav.send(
                     self._mav.command_long_encode(
                         self.system_id,

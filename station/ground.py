@@ -22,7 +22,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.net.commands import Assemble, Avoid, CommandSpec, Drop, Faults, Order, Switch
+from companion.net.commands import Assemble, Avoid, CommandSpec, Drop, Faults, Hold, Order, Rtl, Switch
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.messages import Ack, Beacon, Message, Progress
 from station.director import Director, Timing, Tracked
@@ -113,8 +113,14 @@ class GroundStation:
         body: dict[str, Any] | None = None,
         scenario_id: str | None = None,
     ) -> int:
-        """Queue one command; its id. `body` is what is stored and shown (default: the command's fields)."""
+        """Queue one command; its id. `body` is what is stored and shown (default: the command's
+        fields). An `rtl` or `hold` always preempts, and cancels every command queued."""
         command_id = self._allocate(CommandKind(spec.command), body or body_of(spec), scenario_id)
+        if isinstance(spec, Rtl | Hold):
+            self.director.supersede(
+                list(self.director.queue), now_s, f"cancelled by {spec.command} {command_id}"
+            )
+            preempt = True
         self.director.submit(command_id, spec, now_s, preempt=preempt)
         return command_id
 

@@ -26,7 +26,7 @@ from rich.console import Console
 from rich.table import Table
 
 from companion.flight import CONTINUE_M, mission_points
-from companion.net.commands import Assemble, Avoid, Drop, Formation
+from companion.net.commands import Assemble, Avoid, Drop, Formation, Hold, Rtl
 from companion.net.schedule import Schedule
 from companion.planning.geometry import unit
 from companion.planning.obstacles import AvoidanceInfeasible
@@ -152,6 +152,11 @@ def _plan_one(scn: Scenario, k: int, before: SwarmState) -> CommandPlan:
     """Plan command k (0-based) issued as soon as `before` allows."""
     cmd = scn.timeline[k]
     kin = kinematics(scn)
+    if isinstance(cmd, Rtl | Hold):
+        raise PlanError(
+            f"command {k + 1} ({cmd.command}): no formation plan; every member flies its vehicle's"
+            " own layer and circle (docs/autopilot.md)"
+        )
     issued = max(before.next_issue_s, cmd.at_s if isinstance(cmd, Drop) else 0.0)
     planned_s = planning_instant_s(issued)
     airborne = not (isinstance(cmd, Assemble))

@@ -297,8 +297,32 @@ class Faults(Network):
         return self.model_dump(mode="json", exclude_unset=True, exclude={"command"}, by_alias=True)
 
 
-TimelineEntry = Annotated[Assemble | Switch | Avoid | Drop, Field(discriminator="command")]
-CommandSpec = Assemble | Switch | Avoid | Drop | Faults
+class Rtl(Model):
+    """Every member returns to its launch point and circles it on its own altitude layer
+    (`vehicle.control.HOLD_ON_LAYER_COMMAND`); it preempts whatever runs. Done when every member
+    circles home."""
+
+    command: Literal["rtl"] = "rtl"
+
+    @property
+    def final_formation(self) -> None:
+        return None
+
+
+class Hold(Model):
+    """Every member circles where it is on its own altitude layer; it preempts whatever runs.
+    Done when every member circles."""
+
+    command: Literal["hold"] = "hold"
+
+    @property
+    def final_formation(self) -> None:
+        return None
+
+
+SafetyCommand = Rtl | Hold  # always preempt: the swarm stops what it flies
+TimelineEntry = Annotated[Assemble | Switch | Avoid | Drop | Rtl | Hold, Field(discriminator="command")]
+CommandSpec = Assemble | Switch | Avoid | Drop | Faults | Rtl | Hold
 _SPEC = TypeAdapter[CommandSpec](Annotated[CommandSpec, Field(discriminator="command")])
 
 

@@ -19,6 +19,8 @@ class CommandKind(StrEnum):
     AVOID = "avoid"
     DROP = "drop"
     FAULTS = "faults"
+    RTL = "rtl"  # every member home, circling on its own altitude layer; preempts
+    HOLD = "hold"  # every member circles where it is, on its own layer; preempts
     START = "start"  # a started scenario: its timeline's commands run under it
 
 

@@ -11,7 +11,19 @@ from __future__ import annotations
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from companion.net.commands import AircraftId, Area, Avoid, Drop, Faults, Formation, Network, Obstacle, Switch
+from companion.net.commands import (
+    AircraftId,
+    Area,
+    Avoid,
+    Drop,
+    Faults,
+    Formation,
+    Hold,
+    Network,
+    Obstacle,
+    Rtl,
+    Switch,
+)
 
 
 class FiniteBody(BaseModel):
@@ -69,4 +81,18 @@ class FaultsCommand(Network, FiniteBody):
         return Faults.model_validate(self.model_dump(exclude_unset=True, by_alias=True))
 
 
-CommandBody = FormationCommand | AvoidCommand | DropCommand | FaultsCommand
+class RtlCommand(FiniteBody):
+    """Every member home, circling on its own altitude layer (`rtl`); always preempts."""
+
+    def to_spec(self) -> Rtl:
+        return Rtl()
+
+
+class HoldCommand(FiniteBody):
+    """Every member circles where it is, on its own altitude layer (`hold`); always preempts."""
+
+    def to_spec(self) -> Hold:
+        return Hold()
+
+
+CommandBody = FormationCommand | AvoidCommand | DropCommand | FaultsCommand | RtlCommand | HoldCommand

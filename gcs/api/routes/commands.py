@@ -7,7 +7,15 @@ from typing import Annotated, Any
 from fastapi import APIRouter, HTTPException, Path, status
 from fastapi.concurrency import run_in_threadpool
 
-from gcs.api.bodies import AvoidCommand, CommandBody, DropCommand, FaultsCommand, FormationCommand
+from gcs.api.bodies import (
+    AvoidCommand,
+    CommandBody,
+    DropCommand,
+    FaultsCommand,
+    FormationCommand,
+    HoldCommand,
+    RtlCommand,
+)
 from gcs.api.models import CommandAccepted, CommandOut
 from gcs.api.routes.common import CONFLICT, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, RunnerDep
 from gcs.auth import Authorized
@@ -68,6 +76,20 @@ async def faults(body: FaultsCommand, runner: RunnerDep) -> CommandAccepted:
     """Change the bus's fault injection; keys not given stay as they are. Sent at once, it waits for
     no other command."""
     return await _accept(runner, body)
+
+
+@router.post("/rtl", **_POST)
+async def rtl(runner: RunnerDep, body: RtlCommand | None = None) -> CommandAccepted:
+    """Bring every member home, circling its launch point on its own altitude layer. It preempts
+    whatever runs and cancels what is queued; done when every member circles home."""
+    return await _accept(runner, body or RtlCommand())
+
+
+@router.post("/hold", **_POST)
+async def hold(runner: RunnerDep, body: HoldCommand | None = None) -> CommandAccepted:
+    """Every member circles where it is on its own altitude layer. It preempts whatever runs and
+    cancels what is queued; done when every member circles."""
+    return await _accept(runner, body or HoldCommand())
 
 
 @router.get("", summary="Recent commands, newest first")
