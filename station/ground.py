@@ -117,12 +117,20 @@ class GroundStation:
         fields). An `rtl` or `hold` always preempts, and cancels every command queued."""
         command_id = self._allocate(CommandKind(spec.command), body or body_of(spec), scenario_id)
         if isinstance(spec, Rtl | Hold):
-            self.director.supersede(
-                list(self.director.queue), now_s, f"cancelled by {spec.command} {command_id}"
-            )
+            self._stop_flights(f"{spec.command} {command_id}", now_s)
             preempt = True
         self.director.submit(command_id, spec, now_s, preempt=preempt)
         return command_id
+
+    def _stop_flights(self, by: str, now_s: float) -> None:
+        """An `rtl` or `hold` ends the flying the swarm was told to do: every queued flight command
+        is cancelled (a faults command stays: it changes the network, not the flight) and every
+        running start ends superseded."""
+        director = self.director
+        flights = [i for i in director.queue if not isinstance(director.commands[i].spec, Faults)]
+        director.supersede(flights, now_s, f"cancelled by {by}")
+        for start in list(self.starts.values()):
+            self._pending.append(self._end_start(start, CommandState.SUPERSEDED, f"superseded by {by}"))
 
     def refusal(self, spec: CommandSpec, on_catapult: bool) -> str | None:
         """Why a command cannot be flown yet, or None: a formation command while every aircraft

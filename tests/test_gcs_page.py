@@ -23,6 +23,7 @@ from playwright.sync_api import Locator, Page, expect, sync_playwright
 
 from gcs.app import create_app
 from gcs.settings import AircraftEndpoint, GcsSettings, Origin
+from vehicle.control import Control
 
 CHROMIUM = Path("/usr/bin/chromium")
 TOKEN = "page-test-token"
@@ -110,7 +111,8 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             origin=Origin(lat=ORIGIN_LAT, lon=ORIGIN_LON),
             telemetry_rate_hz=10.0,
         )
-        with ServedApp(create_app(settings, token=TOKEN)) as served:
+        app = create_app(settings, token=TOKEN)
+        with ServedApp(app) as served:
             errors: list[str] = []
             page.on("pageerror", lambda exc: errors.append(str(exc)))
             page.goto(f"{served.url}/#token={TOKEN}")
@@ -186,6 +188,23 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             assert httpx.get(f"{served.url}/api/commands/{queued_id}").json()["status"] == "queued"
             page.click("#send-formation")
             wait_until(lambda: "switch refused (401)" in status.inner_text(), 10, "the 401 shown")
+            # a console took aircraft 2, as its vehicle would say: shown, with a release button
+            app.state.gcs.fleet.aircraft[2].state.control = Control.CONSOLE
+            row = page.locator('#aircraft-table tr[data-id="2"]')
+            wait_until(lambda: "console" in row.inner_text(), 10, "aircraft 2 shown under the console")
+            expect(page.locator('#aircraft g.aircraft[data-id="2"]')).to_have_attribute(
+                "data-control", "console"
+            )
+            page.fill("#token", TOKEN)
+            row.locator("button.release").click()  # the stand-in answers no command: 504 after the tries
+            wait_until(
+                lambda: "release of aircraft 2 refused (504)" in status.inner_text(), 15, "the release"
+            )
+            page.click("#send-rtl")
+            wait_until(lambda: "rtl command" in status.inner_text(), 10, "the rtl reply")
+            rtl_id = int(status.get_attribute("data-command-id") or "0")
+            assert httpx.get(f"{served.url}/api/commands/{rtl_id}").json()["kind"] == "rtl"
+            assert httpx.get(f"{served.url}/api/commands/{queued_id}").json()["status"] == "cancelled"
             command_row(page, queued_id).scroll_into_view_if_needed()
             shot = tmp_path / "gcs-live-map.png"
             page.screenshot(path=str(shot))

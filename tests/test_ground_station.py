@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from companion.net.commands import Faults, Formation, Switch
+from companion.net.commands import Faults, Formation, Rtl, Switch
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.messages import Ack, Beacon, Plan, Progress
 from companion.net.schedule import Schedule
@@ -168,3 +168,22 @@ def test_an_aircraft_a_console_took_over_is_left_out_until_its_beacons_say_swarm
     third = station.submit(V, 6.0)
     (order,) = station.step(6.0)
     assert (order.command_id, order.members) == (third, (1, 2, 3))
+
+
+def test_an_rtl_cancels_the_queued_flights_but_not_the_networks_faults_and_ends_the_start() -> None:
+    station = GroundStation([1, 2, 3], TIMING)
+    start = station.start(parse_scenario(SCENARIO), 0.0, wait_for_swarm=True)  # waits: nothing heard
+    station.drain_changes()
+    rtl = station.submit(Rtl(), 1.0)
+    faults, switch, drop = start.entry_ids
+    assert station.tracked(faults).state == CommandState.QUEUED  # type: ignore[union-attr]
+    for cancelled in (switch, drop):
+        t = station.tracked(cancelled)
+        assert t is not None and (t.state, t.reason) == (CommandState.CANCELLED, f"cancelled by rtl {rtl}")
+    ended = {c.command_id: c for c in station.drain_changes()}
+    assert (ended[start.command_id].state, ended[start.command_id].reason) == (
+        CommandState.SUPERSEDED,
+        f"superseded by rtl {rtl}",
+    )
+    (order,) = station.step(1.0)
+    assert (order.command_id, order.kind) == (rtl, "rtl")  # sent at once: it preempts

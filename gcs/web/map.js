@@ -92,8 +92,8 @@ function drawAircraft(aircraft, box) {
       points: trail.map((p) => `${p[0]},${-p[1]}`).join(" "),
     }, trailGroup);
     const g = el("g", {
-      class: "aircraft" + (a.link.healthy ? "" : " stale"),
-      "data-id": a.id, "data-x": a.x_m.toFixed(1), "data-y": a.y_m.toFixed(1),
+      class: "aircraft" + (a.link.healthy ? "" : " stale") + (a.control ? ` control-${a.control}` : ""),
+      "data-id": a.id, "data-control": a.control || "", "data-x": a.x_m.toFixed(1), "data-y": a.y_m.toFixed(1),
       transform: `translate(${a.x_m},${-a.y_m})`,
     }, group);
     el("polygon", {
@@ -112,14 +112,25 @@ function drawTable(aircraft) {
   for (const a of aircraft) {
     const row = document.createElement("tr");
     row.dataset.id = a.id;
-    const cells = [a.id, a.mode || "–", a.armed ? "yes" : "no", fmt(a.x_m), fmt(a.y_m), fmt(a.alt_m),
-      fmt(a.airspeed_mps, 1), fmt(a.heading_deg), a.link.healthy ? "ok" : (a.link.connected ? "stale" : "down")];
+    const cells = [a.id, a.mode || "–", a.control || "–", a.armed ? "yes" : "no", fmt(a.x_m), fmt(a.y_m),
+      fmt(a.alt_m), fmt(a.airspeed_mps, 1), fmt(a.heading_deg),
+      a.link.healthy ? "ok" : (a.link.connected ? "stale" : "down")];
     for (const c of cells) {
       const td = document.createElement("td");
       td.textContent = c;
       row.appendChild(td);
     }
     row.lastChild.className = a.link.healthy ? "good" : "bad";
+    row.children[2].className = "control" + (a.control && a.control !== "swarm" ? " bad" : "");
+    const action = document.createElement("td");
+    if (a.control === "console" || a.control === "failsafe") {  // hand it back to the swarm
+      const button = document.createElement("button");
+      button.className = "release";
+      button.textContent = "release";
+      button.addEventListener("click", guarded(() => releaseAircraft(a.id)));
+      action.appendChild(button);
+    }
+    row.appendChild(action);
     body.appendChild(row);
   }
 }
@@ -271,6 +282,18 @@ async function postCommand(kind, body) {
   }
 }
 
+async function releaseAircraft(id) {
+  const status = document.getElementById("command-status");
+  const response = await fetch(`/api/aircraft/${id}/release`, { method: "POST", headers: authorization() });
+  const reply = await response.json();
+  if (response.status === 200) {
+    status.className = "good";
+    status.textContent = `aircraft ${id} released to the swarm`;
+  } else {
+    showRefusal(`release of aircraft ${id}`, response, reply);
+  }
+}
+
 async function cancelCommand(id) {
   const status = document.getElementById("command-status");
   const response = await fetch(`/api/commands/${id}`, { method: "DELETE", headers: authorization() });
@@ -318,4 +341,6 @@ document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
     preempt: document.getElementById("avoid-preempt").checked,
   });
 }));
+document.getElementById("send-rtl").addEventListener("click", guarded(() => postCommand("rtl", {})));
+document.getElementById("send-hold").addEventListener("click", guarded(() => postCommand("hold", {})));
 connect();
