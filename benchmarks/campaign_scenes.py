@@ -41,7 +41,8 @@ AVOID = {
 DROP = {"command": "drop", "aircraft": [4], "formation": LINE_ABREAST}
 PREEMPT_AT_S = 20.0  # scene "preempt": the second switch, this long after the first is sent (t = 0)
 
-# scene -> (timeline, the terminal state expected of each command in the order they are sent)
+# scene -> (timeline, the terminal state expected of each command in the order they are sent;
+# a level's `then` entries are expected done after them)
 SCENES: dict[str, tuple[list[dict[str, Any]], tuple[str, ...]]] = {
     "switch": ([SWITCH], ("done",)),
     "switch+avoid": ([SWITCH, AVOID], ("done", "done")),
@@ -61,6 +62,7 @@ class Level:
     process_faults: list[dict[str, Any]] = field(default_factory=list)
     target_done: float = 0.99  # share of commands done within tolerance
     target_median_rounds: float | None = None
+    then: list[dict[str, Any]] = field(default_factory=list)  # timeline entries after the scene's
 
 
 def _levels() -> list[Level]:
@@ -79,6 +81,12 @@ def _levels() -> list[Level]:
             "crash-restart",
             process_faults=[{"at_s": 30, "aircraft": 3, "fault": "companion_restart", "restart_after_s": 5}],
         ),
+        # a console puts aircraft 5 in LOITER mid-switch: the others go on without it
+        Level("takeover", process_faults=[{"at_s": 30, "aircraft": 5, "fault": "console_takeover"}]),
+        # aircraft 3's companion dies for good: its vehicle fails safe, the others go on without it
+        Level("companion-lost", process_faults=[{"at_s": 30, "aircraft": 3, "fault": "companion_lost"}]),
+        # after the scene, every member home on its own layer, at 20 % loss
+        Level("rtl-loss0.20", {"loss": 0.2}, then=[{"command": "rtl"}]),
     ]
 
 
@@ -107,6 +115,7 @@ def scenario(scene: str, level: str) -> Scenario:
     """The scenario of a scene at a fault level."""
     timeline, _ = SCENES[scene]
     lv = LEVELS[level]
+    timeline = [*timeline, *lv.then]
     return parse_scenario(
         {
             "name": f"campaign-{scene}-{level}",

@@ -2,10 +2,11 @@
 
 Four scenes (benchmarks/campaign_scenes.py: six aircraft switching from an inverted V to a V;
 then an obstacle crossing; or a drop-out re-forming line abreast; or a second switch posted
-with preempt 20 s into the first) at 14 levels: uniform loss 0, 5, 10, 20, 30 %, each without
+with preempt 20 s into the first) at 17 levels: uniform loss 0, 5, 10, 20, 30 %, each without
 and with delay (150 ms + U(0, 100 ms) jitter: 150-250 ms, 200 ms on average, frames reorder);
 the paper's 18 %/9 % loss by round; bursty loss; an aircraft lost and a companion restarted
-mid-switch. Seeds 1..7 each: 4 x 14 x 7 = 392 runs. Runs go to a process pool, one process per
+mid-switch; a console taking an aircraft over, a companion lost for good (its vehicle fails
+safe), and an rtl after the scene at 20 % loss. Seeds 1..7 each: 4 x 17 x 7 = 476 runs. Runs go to a process pool, one process per
 run, each with a wall-time budget; a run that raises, times out or kills its process is a row
 with the exception's type, and the sweep goes on. One JSON line per run goes to --out
 (--resume skips the runs already there, failed ones too: delete their lines to fly them
@@ -44,7 +45,7 @@ TOL_FORMATION_M = 10.0
 TOL_SPREAD_S = 0.3
 MIN_SEPARATION_M = 30.0
 QUICK_LEVELS = ("loss0.00", "loss0.20+jitter")
-DEFAULT_SEEDS = 7  # 4 scenes x 14 levels x 7 seeds = 392 runs
+DEFAULT_SEEDS = 7  # 4 scenes x 17 levels x 7 seeds = 476 runs
 
 
 def plan(seeds: int, quick: bool, airframe: str, hold_s: float, timeout_s: float) -> list[RunTask]:
@@ -136,7 +137,7 @@ class Score:
 
 def score(row: dict[str, Any]) -> Score:
     """Count a run's commands: done within tolerance (superseded where the scene expects it)."""
-    expect = SCENES[row["scene"]][1]
+    expect = expected_states(row)
     s = Score(expected=len(expect))
     if row["exception"] is not None:
         s.not_terminal = len(expect)
@@ -153,8 +154,16 @@ def score(row: dict[str, Any]) -> Score:
     return s
 
 
+def expected_states(row: dict[str, Any]) -> tuple[str, ...]:
+    """The terminal state expected of each command of a run: its scene's, then its level's own."""
+    return SCENES[row["scene"]][1] + ("done",) * len(LEVELS[row["level"]].then)
+
+
 def within_tolerance(cmd: dict[str, Any]) -> bool:
-    """A figure never measured (None) is not within tolerance."""
+    """A figure never measured (None) is not within tolerance; an rtl or hold flies no formation,
+    so done is within it."""
+    if cmd["command"] in ("rtl", "hold"):
+        return True
     error, spread = cmd["formation_error_max_m"], cmd["arrival_spread_s"]
     return error is not None and error <= TOL_FORMATION_M and spread is not None and spread <= TOL_SPREAD_S
 
@@ -169,8 +178,8 @@ def summarise(level: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
     rounds = [
         c["comm_rounds"]
         for r in ok
-        for c, want in zip(r["commands"], SCENES[r["scene"]][1], strict=False)
-        if want == "done"
+        for c, want in zip(r["commands"], expected_states(r), strict=False)
+        if want == "done" and c["command"] not in ("rtl", "hold")
     ]
     expected = sum(s.expected for s in scores)
     share = sum(s.within_tolerance for s in scores) / expected if expected else 0.0
