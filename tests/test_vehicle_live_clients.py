@@ -268,7 +268,8 @@ def _parm_file(path: Path) -> dict[str, float]:
 
 def test_mavproxy_loads_parameters_over_ftp(tmp_path: Path) -> None:
     """MAVProxy's first parameter download is the FTP file (no time-out, no fallback), and what it
-    saves is what PARAM_REQUEST_LIST gives; the defaults it saves are the specs' defaults."""
+    saves is what PARAM_REQUEST_LIST gives; the defaults it saves are the specs' defaults;
+    `param show FS_COMP_*` shows the companion-loss failsafe's parameters."""
     vid = 201
     params_file = tmp_path / "params.json"
     params_file.write_text(json.dumps({"WP_RADIUS": 45.0, "TECS_PTCH_DAMP": 0.7}))
@@ -281,6 +282,9 @@ def test_mavproxy_loads_parameters_over_ftp(tmp_path: Path) -> None:
             defaults = Path(console.expect(r"Saved \d+ defaults to ").split(" to ", 1)[1])
             console.send("param show WP_RADIUS")
             assert console.expect(r"WP_RADIUS\s").split()[-2:] == ["WP_RADIUS", "45.0"]
+            console.send("param show FS_COMP_*")  # the companion-loss failsafe, at its defaults
+            assert console.expect(r"FS_COMP_ACTION\s").split()[-2:] == ["FS_COMP_ACTION", "1"]
+            assert console.expect(r"FS_COMP_TIMEOUT\s").split()[-2:] == ["FS_COMP_TIMEOUT", "15.0"]
             conn = _connect(vp.tcp, 254)
             try:
                 listed = _param_list(conn, vid)
