@@ -191,7 +191,7 @@ async def run(args: argparse.Namespace) -> None:
                 await asyncio.sleep(1.0)  # let every link deliver
                 cpu0, wall0 = cpu_seconds(gcs.pid), time.monotonic()
                 deadline = time.time() + args.seconds
-                ws_url = f"ws://127.0.0.1:{http_port}/api/telemetry"
+                ws_url = f"ws://127.0.0.1:{http_port}/api/telemetry?token=bench"
                 receive, send = multiprocessing.Pipe(duplex=False)
                 child = multiprocessing.get_context("spawn").Process(
                     target=clients_process, args=(ws_url, args.clients, args.deflate, deadline, send)

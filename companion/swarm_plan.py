@@ -12,22 +12,29 @@ along the slot line (`companion.flight.mission_points`). Routes are checked for 
 as flown, settling leg included; pairs closer than the safety distance plus a tracking
 margin are put on altitude layers for the transit and the settling leg, apart vertically
 while they are close (`companion.planning.separation.altitude_layers`).
+
+With a geofence, a plan whose route of any member leaves it as flown (turn arcs and settling
+leg included) or whose altitude (formation altitude plus layer) is outside its band is refused
+with `FenceRefused`, naming the aircraft and where: every complete member and `swarm plan`
+plan through `plan_swarm`, so they refuse alike (`companion.planning.fence`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
-from companion.net.commands import Avoid, Formation, LaunchOrder
+from companion.net.commands import Avoid, Formation, Geofence, LaunchOrder, Setup
+from companion.planning.fence import FenceZone
 from companion.planning.formations import FormationSpec, slot_offsets, to_plane
 from companion.planning.geometry import unit
 from companion.planning.obstacles.avoidance import AvoidancePlan, plan_avoidance
 from companion.planning.obstacles.model import Area, Circle
 from companion.planning.plan import FormationPlan, mean_heading_deg, plan_formation
 from companion.planning.routes import plan_synchronised_routes
-from companion.planning.separation import Separation, altitude_layers, route_separation
+from companion.planning.separation import Separation, altitude_layers, layer_offset_m, route_separation
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import Estimate
 
@@ -52,6 +59,8 @@ class Task:
     reference_xy: tuple[float, float] | None = None  # assembly: the formation's slot 0 here
     launch: LaunchOrder | None = None  # assembly: launch order and interval
     avoid: Avoid | None = None  # an obstacle crossing
+    geofence: Geofence | None = None  # routes must stay inside it
+    altitude_m: float = 300.0  # formation altitude above home (the fence's altitude check)
 
     @property
     def spec(self) -> FormationSpec:
@@ -62,6 +71,19 @@ class Task:
         if self.launch is None:
             return [0.0] * len(ids)
         return [self.launch.order.index(i) * self.launch.interval_s * self.kin.speed_mps for i in ids]
+
+
+def fence_of(setup: Setup | None) -> dict[str, Any]:
+    """The Task fields (`geofence`, `altitude_m`) of a command setup's geofence; none without one."""
+    if setup is None or setup.geofence is None:
+        return {}
+    if setup.altitude_m is None:
+        raise ValueError("a geofence needs the formation altitude (altitude_m) in the command's setup")
+    return {"geofence": setup.geofence, "altitude_m": setup.altitude_m}
+
+
+class FenceRefused(ValueError):
+    """A plan refused because a route leaves the geofence; the message names aircraft and place."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -110,9 +132,36 @@ def formation_heading_deg(task: Task, poses: dict[int, Pose]) -> float:
 def plan_swarm(task: Task, poses: dict[int, Pose], complete: bool = True) -> SwarmPlan:
     """Plan the command for every member in `poses` (ValueError, RouteInfeasible or
     AvoidanceInfeasible when it cannot be planned, with the reason)."""
+    plan = (
+        _plan_avoid(task, poses, complete)
+        if task.avoid is not None
+        else _plan_formation(task, poses, complete)
+    )
+    check_fence(task, plan.routes)
+    return plan
+
+
+def check_fence(task: Task, routes: SwarmRoutes) -> None:
+    """FenceRefused when a member's route as flown (arcs, settling leg) leaves the task's
+    geofence (shrunk by its margin) or its altitude is outside the fence's band."""
+    fence = task.geofence
+    if fence is None:
+        return
+    circle = None if fence.circle is None else (fence.circle.center, fence.circle.radius_m)
+    zone = FenceZone.of(fence.polygon, circle, fence.min_alt_m, fence.max_alt_m, fence.margin_m)
+    for k, aircraft_id in enumerate(routes.ids):
+        alt_m = task.altitude_m + layer_offset_m(routes.layers[k])
+        problem = zone.altitude_problem(alt_m)
+        if problem:
+            raise FenceRefused(f"route of aircraft {aircraft_id} leaves the geofence: altitude {problem}")
+        out = zone.first_outside(routes.flown(k).waypoints, task.kin.turn_radius_m)
+        if out is not None:
+            where = f"({out[0]:.0f}, {out[1]:.0f})"
+            raise FenceRefused(f"route of aircraft {aircraft_id} leaves the geofence at {where}")
+
+
+def _plan_formation(task: Task, poses: dict[int, Pose], complete: bool) -> SwarmPlan:
     ids = sorted(poses)
-    if task.avoid is not None:
-        return _plan_avoid(task, poses, complete)
     fp = plan_formation(
         ids,
         [poses[i] for i in ids],

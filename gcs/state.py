@@ -39,6 +39,7 @@ class GcsState:
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
     links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link
+    ws_refused: int = 0  # telemetry WebSocket handshakes refused (token or origin)
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

@@ -90,7 +90,7 @@ def test_rest_reads_mavlink_state_and_local_xy(served: ServedApp, peers: list[Ma
 
 
 def test_websocket_frames_follow_the_aircraft(served: ServedApp) -> None:
-    with connect(f"{served.ws_url}/api/telemetry", open_timeout=5) as ws:
+    with connect(f"{served.ws_url}/api/telemetry?token={TOKEN}", open_timeout=5) as ws:
 
         def frame_with_positions() -> dict[str, object] | None:
             frame = json.loads(ws.recv(timeout=5))
@@ -107,7 +107,7 @@ def test_websocket_frames_follow_the_aircraft(served: ServedApp) -> None:
 
 def frames_in(ws_url: str, seconds: float) -> list[dict[str, object]]:
     """Every telemetry frame one client receives in `seconds` after its first."""
-    with connect(f"{ws_url}/api/telemetry", open_timeout=5, max_size=None) as ws:
+    with connect(f"{ws_url}/api/telemetry?token={TOKEN}", open_timeout=5, max_size=None) as ws:
         frames = [json.loads(ws.recv(timeout=5))]
         end = time.monotonic() + seconds
         while (left := end - time.monotonic()) > 0:
@@ -302,10 +302,11 @@ def test_slow_websocket_client_is_dropped_and_others_keep_up(
         slow = socket.create_connection(("127.0.0.1", served.port))
         slow.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
         slow.sendall(
-            b"GET /api/telemetry HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\nConnection: Upgrade\r\n"
+            f"GET /api/telemetry?token={TOKEN} HTTP/1.1\r\nHost: x\r\nUpgrade: websocket\r\n".encode()
+            + b"Connection: Upgrade\r\n"
             b"Sec-WebSocket-Key: dGhlIHNhbXBsZSBub25jZQ==\r\nSec-WebSocket-Version: 13\r\n\r\n"
         )  # a WebSocket client that never reads
-        with connect(f"{served.ws_url}/api/telemetry", open_timeout=5, max_size=None) as fast:
+        with connect(f"{served.ws_url}/api/telemetry?token={TOKEN}", open_timeout=5, max_size=None) as fast:
             seqs: list[int] = []
 
             def dropped() -> bool:

@@ -103,6 +103,6 @@ def test_ground_station_tracks_the_real_vehicle(tmp_path: Path, vehicle: int) ->
             lambda: (a := httpx.get(url).json())["x_m"] > first["x_m"] + 20 and a, 10, "eastward flight"
         )
         assert abs(later["y_m"]) < 50.0
-        with connect(f"{served.ws_url}/api/telemetry", open_timeout=5) as ws:
+        with connect(f"{served.ws_url}/api/telemetry?token=t", open_timeout=5) as ws:
             frame = json.loads(ws.recv(timeout=5))
         assert frame["aircraft"][0]["id"] == vehicle and frame["aircraft"][0]["link"]["healthy"]

@@ -123,7 +123,7 @@ def fly(ctx: dict[str, Any]) -> None:
             return len([r for r in rows if r["x_m"] is not None]) == 4
 
         wait_for(aircraft_with_fix, 120, "four aircraft in GET /api/aircraft", up)
-        with connect(f"{ctx['url'].replace('http', 'ws')}/api/telemetry", open_timeout=5) as ws:
+        with connect(f"{ctx['url'].replace('http', 'ws')}/api/telemetry?token={TOKEN}", open_timeout=5) as ws:
             frame = json.loads(ws.recv(timeout=5))
         assert frame["type"] == "telemetry" and sorted(a["id"] for a in frame["aircraft"]) == [1, 2, 3, 4]
 

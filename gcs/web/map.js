@@ -231,7 +231,8 @@ function render(frame) {
 
 function connect() {
   const status = document.getElementById("link-status");
-  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/telemetry`);
+  const token = encodeURIComponent(document.getElementById("token").value);
+  const ws = new WebSocket(`${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/api/telemetry?token=${token}`);
   ws.onopen = () => { status.textContent = "telemetry: live"; status.className = "good"; };
   // frames come as telemetry arrives (up to the ground station's rate): draw the newest once
   // per screen refresh, and none while the tab is hidden

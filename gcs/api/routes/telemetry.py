@@ -21,10 +21,12 @@ import sqlite3
 import time
 from collections.abc import Sequence
 from typing import Any
+from urllib.parse import urlsplit
 
 from fastapi import APIRouter, WebSocket, WebSocketDisconnect
 from fastapi.concurrency import run_in_threadpool
 
+from gcs.auth import token_matches
 from gcs.fanout import Subscriber
 from gcs.state import GcsDep, GcsState
 from gcs.store import CommandRecord, Store
@@ -32,6 +34,7 @@ from gcs.store import CommandRecord, Store
 log = logging.getLogger(__name__)
 router = APIRouter(tags=["telemetry"])
 CLOSE_TRY_AGAIN_LATER = 1013
+CLOSE_POLICY_VIOLATION = 1008
 RECENT_COMMANDS = 20  # command rows in a frame, newest first
 COMMANDS_REFRESH_S = 0.5  # the rows are read from the store at most this often (event-loop seconds)
 IDLE_FRAME_S = 1.0  # with no telemetry arriving, a frame still goes out this often
@@ -55,6 +58,24 @@ def command_row(record: CommandRecord) -> dict[str, Any]:
 def recent_commands(store: Store, limit: int = RECENT_COMMANDS) -> list[dict[str, Any]]:
     """The newest `limit` commands as frame rows, newest first (blocking: call it off the loop)."""
     return [command_row(r) for r in store.list_commands(limit)]
+
+
+def strict_json(value: Any) -> str:
+    """JSON as browsers parse it: a non-finite number (which `JSON.parse` refuses) becomes null."""
+    try:
+        return json.dumps(value, separators=(",", ":"), allow_nan=False)
+    except ValueError:
+        return json.dumps(_finite(value), separators=(",", ":"), allow_nan=False)
+
+
+def _finite(value: Any) -> Any:
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_finite(v) for v in value]
+    return value
 
 
 def build_frame(
@@ -103,7 +124,7 @@ async def broadcast_frames(gcs: GcsState) -> None:
             except sqlite3.Error:  # the frames go on with the rows read last
                 log.exception("reading the recent commands for the telemetry frame failed")
         frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands)
-        gcs.fanout.publish(json.dumps(frame, separators=(",", ":")))
+        gcs.fanout.publish(strict_json(frame))
         seq += 1
 
 
@@ -118,10 +139,28 @@ async def _read_until_closed(websocket: WebSocket) -> None:
             await websocket.receive_text()
 
 
+def refusal(websocket: WebSocket, token: str) -> str | None:
+    """Why a WebSocket handshake is refused, or None: the token must come as `?token=` (a
+    browser cannot set headers on a WebSocket), and a browser's Origin must be this server's
+    own, so no other web page can read the telemetry through a visitor's browser."""
+    presented = websocket.query_params.get("token")
+    if presented is None or not token_matches(presented, token):
+        return "missing or invalid token (?token=)"
+    origin = websocket.headers.get("origin")
+    if origin is not None and urlsplit(origin).netloc != websocket.headers.get("host"):
+        return f"foreign origin {origin[:100]}"
+    return None
+
+
 @router.websocket("/api/telemetry")
 async def telemetry(websocket: WebSocket, gcs: GcsDep) -> None:
-    """JSON frames {type, seq, unix_s, origin, aircraft: [...], overlay, commands: [...]}; read-only,
-    no token needed."""
+    """JSON frames {type, seq, unix_s, origin, aircraft: [...], overlay, commands: [...]}; read-only;
+    needs `?token=` and, from a browser, this server's own Origin (else closed before it opens)."""
+    why = refusal(websocket, gcs.token)
+    if why is not None:
+        gcs.ws_refused += 1
+        await websocket.close(code=CLOSE_POLICY_VIOLATION, reason=why)
+        return
     await websocket.accept()
     subscriber = gcs.fanout.subscribe()
     sender = asyncio.create_task(_forward(websocket, subscriber))
