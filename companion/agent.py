@@ -32,8 +32,10 @@ from collections.abc import Callable
 
 from companion.agent_config import AgentConfig, Status
 from companion.agreement import Agreement
-from companion.layer_hold import LayerHold, mode_of
-from companion.net.commands import CommandError, Drop, Faults, Hold, Order, Rtl, order_of
+from companion.endurance import VehicleEnergy
+from companion.geofence import fence_items, fence_params
+from companion.layer_hold import STEADY_MPS, LayerHold, goal_of
+from companion.net.commands import CommandError, Drop, Faults, Geofence, Hold, Order, Rtl, order_of
 from companion.net.liveness import Liveness
 from companion.net.messages import GCS_ID, Ack, Beacon, Command, Message, Plan
 from companion.net.wire import Envelope
@@ -41,7 +43,7 @@ from companion.pilot import Pilot
 from companion.plan_runs import PlanExecutor, launching
 from companion.planning.separation import altitude_profile, snap_altitude_m
 from companion.planning.types import Pose
-from companion.reporter import Reporter
+from companion.reporter import PlanFacts, Reporter
 from companion.rounds import PlanRun, poses_from_body
 from companion.shared_work import SharedWork
 from companion.vehicle_link import VehicleLink
@@ -90,11 +92,15 @@ class CompanionAgent:
             self._plan_members,
             self._outbox.append,
             poses_from_body if shared is None else shared.poses_in,
+            VehicleEnergy(self.link),
         )
         self.left = False
         self.handed_over = False  # its vehicle is not under swarm control (see `_follow_control`)
         self.layer_hold: LayerHold | None = None  # the `rtl` or `hold` it flies, until the next command
+        self._peer_alts: dict[int, tuple[float, float]] = {}  # peer -> (beacon time, altitude)
+        self._peer_climbs: dict[int, float] = {}  # peer -> |climb rate| between its last two beacons
         self._next_beacon_s = 0.0
+        self._fence_sent: Geofence | None = None  # the geofence last sent to the vehicle
         self._next_liveness_s = 0.0
 
     # What the runtimes and tests read: the plan being agreed and the one flown, the status
@@ -143,6 +149,10 @@ class CompanionAgent:
         if i in self.agreement.dropped:
             return
         self.liveness.on_beacon(beacon, now_s)
+        last = self._peer_alts.get(i)
+        if last is not None and beacon.time_s > last[0]:
+            self._peer_climbs[i] = abs(beacon.alt_m - last[1]) / (beacon.time_s - last[0])
+        self._peer_alts[i] = (beacon.time_s, beacon.alt_m)
         if beacon.plan_id == 0:
             self.planless.add(i)  # e.g. its companion restarted: it needs a slot again
         else:
@@ -160,6 +170,7 @@ class CompanionAgent:
             return
         agreement.seen_commands.add(cmd.command_id)
         self._outbox.append(Ack(self.id, cmd.command_id))
+        self._send_fence(order, now_s)
         t0 = order.issued_s + self.schedule.command_lead_s
         spec = order.spec
         if isinstance(spec, Drop):
@@ -185,10 +196,19 @@ class CompanionAgent:
             if self.id not in members or self.handed_over:
                 return
             if isinstance(spec, Rtl | Hold):
-                self._hold_on_layer(order.command_id, mode_of(spec), now_s)
+                self._hold_on_layer(order.command_id, goal_of(spec), now_s)
                 return
             self._end_layer_hold(now_s)
             agreement.start(order, order.command_id, spec.final_formation, t0, members, now_s)
+
+    def _send_fence(self, order: Order, now_s: float) -> None:
+        """A command's geofence goes to the vehicle the first time it differs from the last sent
+        (the scenario's: with the first command), so the vehicle enforces what the plan kept to."""
+        fence = None if order.setup is None else order.setup.geofence
+        if fence is None or fence == self._fence_sent or not self.link.commanding:
+            return
+        self.link.upload_fence(fence_items(fence, self.frame.to_geodetic), fence_params(fence), now_s)
+        self._fence_sent = fence
 
     def _hold_on_layer(self, command_id: int, mode: Mode, now_s: float) -> None:
         """`rtl` or `hold`: drop every plan and circle on the aircraft's own layer."""
@@ -206,14 +226,25 @@ class CompanionAgent:
 
     def _check_layer_hold(self, now_s: float) -> None:
         hold = self.layer_hold
-        outcome = None if hold is None else hold.outcome(self.link, now_s)
-        if hold is None or outcome is None:
+        if hold is None:
+            return
+        arrival_s = hold.arrival_s(self.link, now_s)
+        if arrival_s is not None:
+            plan = PlanFacts(arrival_s, complete=True)
+            self._outbox.append(self.reporter.report(hold.command_id, "executing", 0, now_s, plan=plan))
+        outcome = hold.step(self.link, now_s, self._peers_on_layers(now_s))
+        if outcome is None:
             return
         done = outcome == "done"
         detail = "" if done else outcome
         self._outbox.append(
             self.reporter.report(hold.command_id, "done" if done else "failed", 0, now_s, detail=detail)
         )
+
+    def _peers_on_layers(self, now_s: float) -> bool:
+        """Every live peer's altitude has stopped changing, as its last two beacons say."""
+        climbs = self._peer_climbs
+        return all(climbs.get(i, math.inf) < STEADY_MPS for i in self.live_members(now_s) - {self.id})
 
     def _members_of(self, order: Order, now_s: float) -> tuple[int, ...]:
         """Who a command is for: its members, or (a command that names none) the swarm alive."""

@@ -5,7 +5,9 @@ round (`on_plan`: the round-0 poses they hold, their estimates, requests for a r
 decides as soon as it can (every member's pose held, or a complete plan heard, or at the last
 round with the poses held), has the pilot fly this aircraft's part, and repairs a decided plan
 when a better complete one is heard. It sends through `send` and reports through the
-companion's `Reporter`; no sockets, no clock reads.
+companion's `Reporter`; no sockets, no clock reads. With a `VehicleEnergy` a run asks the vehicle
+for its battery when it starts, and a route this aircraft's battery cannot fly (above its reserve)
+fails the run before the pilot flies any of it (companion/endurance.py).
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
+from companion.endurance import VehicleEnergy
 from companion.net.commands import Formation, Order, Switch
 from companion.net.messages import Message, Plan
 from companion.net.schedule import Schedule
@@ -40,6 +43,7 @@ class Agreement:
         alive: Callable[[float], set[int]],
         send: Callable[[Message], None],
         read_poses: Callable[[object], dict[int, Pose] | None] = poses_from_body,
+        energy: VehicleEnergy | None = None,
     ) -> None:
         self.id = own_id
         self.schedule = schedule
@@ -52,6 +56,7 @@ class Agreement:
         # The round-0 poses every member's Plan carries; the result is read, never changed (in
         # lockstep all nodes read the same one, see companion/shared_work.py).
         self.read_poses = read_poses
+        self.energy = energy  # this aircraft's battery against its routes (None: not checked)
         self.run: PlanRun | None = None
         self.last_run: PlanRun | None = None  # the plan being flown
         self.dropped: set[int] = set()
@@ -86,6 +91,8 @@ class Agreement:
             run.decide_not_before_s = now_s + 2.0 * run.period_s
             self.send(Plan(self.id, order.command_id, plan_id, REQUEST_ROUND, {}))
         self.run = run
+        if self.energy is not None:
+            self.energy.refresh(now_s)
         self._report(order.command_id, "planning", 0, now_s)
         return run
 
@@ -266,6 +273,11 @@ class Agreement:
         outcome = self.executor.own_route(run, own, self.id)
         if isinstance(outcome, str):
             self._fail(run, outcome, now_s)
+            return
+        energy = self.energy
+        refusal = "" if energy is None else energy.refusal(outcome.route.length_m, run.kin.speed_mps)
+        if refusal:
+            self._fail(run, refusal, now_s)
             return
         self.pilot.fly(outcome, launch_at_s(run, self.id), now_s)
         self.last_run = run

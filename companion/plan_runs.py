@@ -24,6 +24,8 @@ from companion.swarm_plan import (
     SwarmPlan,
     SwarmRoutes,
     Task,
+    check_fence,
+    fence_of,
     formation_spec,
     member_routes,
     plan_swarm,
@@ -101,6 +103,7 @@ def task_of(run: PlanRun) -> Task:
         reference_xy=spec.point if isinstance(spec, Assemble) else None,
         launch=setup.launch if assemble and setup is not None else None,
         avoid=spec if isinstance(spec, Avoid) else None,
+        **fence_of(setup),
     )
 
 
@@ -160,6 +163,7 @@ class PlanExecutor:
                 routes = plan_swarm(task, poses, est.complete).routes
             else:
                 routes, _ = member_routes(task, est, poses, only=own_id)
+                check_fence(task, routes)  # an adopted estimate: our own route as we fly it
             return outcome(routes, own_id, run.plan_at_s, run.kin)
         except (RouteInfeasible, AvoidanceInfeasible, ValueError) as exc:
             return str(exc)

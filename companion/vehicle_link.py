@@ -16,6 +16,10 @@ SWARM (a console took the aircraft over, or the vehicle flies its failsafe) the 
 command and no mission (`commanding` is False; what is asked is counted in `withheld` and
 dropped) and the retries and mission upload pending when control went are dropped; telemetry,
 heartbeats and stream requests go on.
+
+The geofence goes up beside the mission (`upload_fence`): the FENCE_* parameters with
+PARAM_SET (each resent until the vehicle's PARAM_VALUE says it holds), then the fence items
+as MAV_MISSION_TYPE_FENCE, a transfer of its own (the vehicle runs one per mission type).
 """
 
 from __future__ import annotations
@@ -53,7 +57,10 @@ STREAMS_HZ = {
     mavlink.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
 }
 STREAM_REFRESH_S = 10.0
+# What a plan run's energy check reads (companion.endurance), asked for when a run starts
+BATTERY_PARAMS = ("BATT_CAPACITY", "BATT_LOW_MAH", "BATT_CRT_MAH")
 NAV_WATCH_HZ = 2.0  # NAV_CONTROLLER_OUTPUT while circling on the layer (`watch_nav`)
+WATCHED = (mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
 
 class _Outbox:
@@ -103,6 +110,11 @@ class OwnState:
     nav_s: float = -1.0
     xtrack_error_m: float = 0.0
     alt_error_m: float = 0.0
+    wp_dist_m: float = 0.0  # to the waypoint, or the centre of the circle it flies
+    home_deg: tuple[float, float] | None = None  # (lat, lon), while watched
+    # the pack, from the latest BATTERY_STATUS (None: not heard yet)
+    battery_consumed_mah: float | None = None
+    battery_remaining_pct: int = -1
 
 
 @dataclass(slots=True)
@@ -136,6 +148,12 @@ class VehicleLink:
         self.mission_error = ""
         self.reached: list[int] = []
         self.control = Control.SWARM  # who controls the vehicle, as it last said
+        self.battery_params: dict[str, float] = {}  # BATTERY_PARAMS as the vehicle last sent them
+        self._fence: list[MissionItem] = []
+        self._fence_pending: _Pending | None = None
+        self.fence_status = TransferStatus.IDLE
+        self.fence_error = ""
+        self._param_sets: dict[str, tuple[float, _Pending]] = {}  # name -> (value, PARAM_SET resent)
         self.withheld = 0  # commands and missions asked for while control was not SWARM
         self.unknown_control = 0  # control values heard that are no Control
 
@@ -192,11 +210,17 @@ class VehicleLink:
         self.command_results[msg.command] = msg.result
 
     def _on_mission_request(self, msg: mavlink.MAVLink_message, now_s: float) -> None:
+        if msg.mission_type == mavlink.MAV_MISSION_TYPE_FENCE:
+            if self.fence_status is TransferStatus.PENDING and 0 <= msg.seq < len(self._fence):
+                self._fence_pending = self._send_item(self._fence[msg.seq], msg.mission_type, now_s)
+            return
         if self.mission_status is not TransferStatus.PENDING or msg.mission_type != 0:
             return
         if not 0 <= msg.seq < len(self._mission):
             return
-        item = self._mission[msg.seq]
+        self._mission_pending = self._send_item(self._mission[msg.seq], msg.mission_type, now_s)
+
+    def _send_item(self, item: MissionItem, mission_type: int, now_s: float) -> _Pending:
         frame = self._mav.mission_item_int_encode(
             self.system_id,
             AUTOPILOT_COMPONENT_ID,
@@ -212,12 +236,21 @@ class VehicleLink:
             round(item.lat_deg * 1e7),
             round(item.lon_deg * 1e7),
             item.alt_m,
-            mavlink.MAV_MISSION_TYPE_MISSION,
+            mission_type,
         )
         self._mav.send(frame)
-        self._mission_pending = _Pending(frame, now_s)
+        return _Pending(frame, now_s)
 
     def _on_mission_ack(self, msg: mavlink.MAVLink_mission_ack_message, now_s: float) -> None:
+        if msg.mission_type == mavlink.MAV_MISSION_TYPE_FENCE:
+            if self.fence_status is TransferStatus.PENDING:
+                self._fence_pending = None
+                accepted = msg.type == mavlink.MAV_MISSION_ACCEPTED
+                self.fence_status = TransferStatus.ACCEPTED if accepted else TransferStatus.FAILED
+                self.fence_error = (
+                    "" if accepted else f"vehicle refused the fence (MAV_MISSION_RESULT {msg.type})"
+                )
+            return
         if self.mission_status is not TransferStatus.PENDING or msg.mission_type != 0:
             return
         self._mission_pending = None
@@ -232,6 +265,23 @@ class VehicleLink:
     ) -> None:
         s = self.state
         s.nav_s, s.xtrack_error_m, s.alt_error_m = now_s, msg.xtrack_error, msg.alt_error
+        s.wp_dist_m = msg.wp_dist
+
+    def _on_home_position(self, msg: mavlink.MAVLink_home_position_message, now_s: float) -> None:
+        self.state.home_deg = (msg.latitude * 1e-7, msg.longitude * 1e-7)
+
+    def _on_battery_status(self, msg: mavlink.MAVLink_battery_status_message, now_s: float) -> None:
+        if msg.current_consumed >= 0:
+            self.state.battery_consumed_mah = float(msg.current_consumed)
+        self.state.battery_remaining_pct = msg.battery_remaining
+
+    def _on_param_value(self, msg: mavlink.MAVLink_param_value_message, now_s: float) -> None:
+        name = msg.param_id.rstrip("\x00") if isinstance(msg.param_id, str) else ""
+        asked = self._param_sets.get(name)
+        if asked is not None and abs(float(msg.param_value) - asked[0]) <= 1e-3 * max(1.0, abs(asked[0])):
+            del self._param_sets[name]  # the vehicle holds the value we set
+        if name in BATTERY_PARAMS:
+            self.battery_params[name] = float(msg.param_value)  # C-cast: integers arrive as floats
 
     def _on_named_value_int(self, msg: mavlink.MAVLink_named_value_int_message, now_s: float) -> None:
         if msg.name != CONTROL_VALUE_NAME:
@@ -246,6 +296,9 @@ class VehicleLink:
             if self.mission_status is TransferStatus.PENDING:
                 self._mission_pending = None
                 self.mission_status = TransferStatus.IDLE
+            if self.fence_status is TransferStatus.PENDING:
+                self._fence_pending = None
+                self.fence_status = TransferStatus.IDLE
         self.control = control
 
     _handlers: ClassVar[dict[int, Callable[[VehicleLink, Any, float], None]]] = {
@@ -260,6 +313,9 @@ class VehicleLink:
         mavlink.MAVLINK_MSG_ID_MISSION_ACK: _on_mission_ack,
         mavlink.MAVLINK_MSG_ID_NAMED_VALUE_INT: _on_named_value_int,
         mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT: _on_nav_controller_output,
+        mavlink.MAVLINK_MSG_ID_HOME_POSITION: _on_home_position,
+        mavlink.MAVLINK_MSG_ID_BATTERY_STATUS: _on_battery_status,
+        mavlink.MAVLINK_MSG_ID_PARAM_VALUE: _on_param_value,
     }
 
     # -- requests -------------------------------------------------------------------------
@@ -274,11 +330,31 @@ class VehicleLink:
         self._mission = list(items)
         self.mission_status = TransferStatus.PENDING
         self.mission_error = ""
-        frame = self._mav.mission_count_encode(
-            self.system_id, AUTOPILOT_COMPONENT_ID, len(items), mavlink.MAV_MISSION_TYPE_MISSION
-        )
+        self._mission_pending = self._send_count(len(items), mavlink.MAV_MISSION_TYPE_MISSION, now_s)
+
+    def upload_fence(self, items: Sequence[MissionItem], params: dict[str, float], now_s: float) -> None:
+        """Set the FENCE_* `params` (PARAM_SET, resent until the vehicle echoes them) and upload
+        `items` as the vehicle's fence (MAV_MISSION_TYPE_FENCE, seq from 0); replaces any fence
+        transfer. Withheld (not sent) while the companion is not `commanding`."""
+        if not self.commanding:
+            self.withheld += 1
+            return
+        for name, value in params.items():
+            frame = self._mav.param_set_encode(
+                self.system_id, AUTOPILOT_COMPONENT_ID, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32
+            )
+            self._mav.send(frame)
+            self._param_sets[name] = (value, _Pending(frame, now_s))
+        self._fence = list(items)
+        self.fence_status = TransferStatus.PENDING
+        self.fence_error = ""
+        self._fence_pending = self._send_count(len(items), mavlink.MAV_MISSION_TYPE_FENCE, now_s)
+
+    def _send_count(self, count: int, mission_type: int, now_s: float) -> _Pending:
+        """MISSION_COUNT starting an upload of `mission_type`, resent until the vehicle asks."""
+        frame = self._mav.mission_count_encode(self.system_id, AUTOPILOT_COMPONENT_ID, count, mission_type)
         self._mav.send(frame)
-        self._mission_pending = _Pending(frame, now_s)
+        return _Pending(frame, now_s)
 
     def command(self, command: int, params: Sequence[float], now_s: float) -> None:
         """Send COMMAND_LONG (7 params, missing ones 0), resent until acknowledged; withheld
@@ -301,12 +377,22 @@ class VehicleLink:
         self.command(mavlink.MAV_CMD_DO_CHANGE_SPEED, [0.0, airspeed_mps, -1.0], now_s)
 
     def watch_nav(self, on: bool, now_s: float) -> None:
-        """Stream NAV_CONTROLLER_OUTPUT at `NAV_WATCH_HZ` (on) or not at all (off, the default):
-        the companion reads it only while its aircraft circles on its layer."""
-        rate_hz = NAV_WATCH_HZ if on else STREAMS_HZ[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT]
-        if self.streams_hz[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT] != rate_hz:
-            self.streams_hz[mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT] = rate_hz
-            self._next_stream_request_s = now_s  # asked for at the next poll
+        """Stream NAV_CONTROLLER_OUTPUT and HOME_POSITION at `NAV_WATCH_HZ` (on) or not at all
+        (off, the default): the companion reads them only while its aircraft circles on its layer."""
+        for msg_id in WATCHED:
+            rate_hz = NAV_WATCH_HZ if on else STREAMS_HZ[msg_id]
+            if self.streams_hz[msg_id] != rate_hz:
+                self.streams_hz[msg_id] = rate_hz
+                self._next_stream_request_s = now_s  # asked for at the next poll
+
+    def request_battery(self, now_s: float) -> None:
+        """Ask for one BATTERY_STATUS (MAV_CMD_REQUEST_MESSAGE, resent until acknowledged) and the
+        BATTERY_PARAMS (PARAM_REQUEST_READ): no stream, so the telemetry's timing stays as it is."""
+        self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, [float(mavlink.MAVLINK_MSG_ID_BATTERY_STATUS)], now_s)
+        for name in BATTERY_PARAMS:
+            self._mav.send(
+                self._mav.param_request_read_encode(self.system_id, AUTOPILOT_COMPONENT_ID, name.encode(), -1)
+            )
 
     def set_mission_current(self, seq: int, now_s: float) -> None:
         self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, [float(seq)], now_s)
@@ -343,21 +429,30 @@ class VehicleLink:
 
     def _retry(self, now_s: float) -> None:
         for command, pending in list(self._commands.items()):
-            if now_s - pending.sent_s < RETRY_S:
-                continue
-            if pending.tries >= MAX_RETRIES:
+            if self._gave_up(pending, now_s):
                 del self._commands[command]
                 self.command_results[command] = mavlink.MAV_RESULT_FAILED
-                continue
-            self._resend(pending, now_s)
-        mission = self._mission_pending
-        if mission is not None and now_s - mission.sent_s >= RETRY_S:
-            if mission.tries >= MAX_RETRIES:
-                self._mission_pending = None
-                self.mission_status = TransferStatus.FAILED
-                self.mission_error = "mission upload timed out"
-            else:
-                self._resend(mission, now_s)
+        if self._gave_up(self._mission_pending, now_s):
+            self._mission_pending = None
+            self.mission_status = TransferStatus.FAILED
+            self.mission_error = "mission upload timed out"
+        if self._gave_up(self._fence_pending, now_s):
+            self._fence_pending = None
+            self.fence_status = TransferStatus.FAILED
+            self.fence_error = "fence upload timed out"
+        for name, (_, pending) in list(self._param_sets.items()):
+            if self._gave_up(pending, now_s):
+                del self._param_sets[name]
+                self.fence_error = f"{name} not confirmed by the vehicle"
+
+    def _gave_up(self, pending: _Pending | None, now_s: float) -> bool:
+        """Resend `pending` if its answer is overdue; True once it has had all its tries."""
+        if pending is None or now_s - pending.sent_s < RETRY_S:
+            return False
+        if pending.tries >= MAX_RETRIES:
+            return True
+        self._resend(pending, now_s)
+        return False
 
     def _resend(self, pending: _Pending, now_s: float) -> None:
         self._mav.send(pending.message)

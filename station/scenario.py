@@ -21,6 +21,7 @@ from companion.net.commands import (
     Assemble,
     Drop,
     Formation,
+    Geofence,
     Launch,
     LaunchOrder,
     Model,
@@ -108,6 +109,7 @@ class Scenario(Model):
     network: Network = Network()
     timeline: list[TimelineEntry] = Field(default_factory=list)
     process_faults: list[ProcessFault] = Field(default_factory=list, description="lockstep runs only")
+    geofence: Geofence | None = Field(default=None, description="where the swarm may fly (docs/scenario.md)")
 
     def setup(self) -> Setup:
         """What the companions plan this scenario's commands with (the bus `Setup`)."""
@@ -121,6 +123,8 @@ class Scenario(Model):
             max_turn_deg=ac.max_turn_deg,
             safe_distance_m=ac.safe_distance_m,
             launch=launch,
+            geofence=self.geofence,
+            altitude_m=None if self.geofence is None else ac.altitude_m,
         )
 
     @model_validator(mode="after")

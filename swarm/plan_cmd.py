@@ -34,7 +34,7 @@ from companion.planning.routes import RouteInfeasible
 from companion.planning.separation import layer_offset_m
 from companion.planning.types import Kinematics, Pose
 from companion.rounds import flood_rounds
-from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, plan_swarm
+from companion.swarm_plan import TRACKING_MARGIN_M, SwarmPlan, Task, fence_of, plan_swarm
 from station.scenario import Scenario, ScenarioError, load_scenario
 
 HOLD_S = 60.0  # swarm run's default hold of each formation before the next command
@@ -118,6 +118,7 @@ def _task(scn: Scenario, formation: Formation, cmd: object, launching: bool) -> 
         reference_xy=cmd.point if isinstance(cmd, Assemble) else None,
         launch=setup.launch if launching else None,
         avoid=cmd if isinstance(cmd, Avoid) else None,
+        **fence_of(setup),
     )
 
 

@@ -114,12 +114,18 @@ def test_no_failsafe(case: str) -> None:
     assert not [t for t in texts(flight.console.received) if t.startswith("failsafe")]
 
 
-def test_fs_params_are_listed_settable_and_in_the_parameter_file() -> None:
-    flight = Flight()
+def listed_params(flight: Flight) -> dict[str, M.MAVLink_param_value_message]:
+    """Every parameter as PARAM_REQUEST_LIST streams it (checked to be all of them), by name."""
     got = flight.console.send(flight.console.mav.param_request_list_encode(flight.vehicle_id, 1))
     got += flight.fly(1.0)["console"]
     values = {m.param_id: m for m in of_type(got, "PARAM_VALUE")}
     assert len(values) == len(PARAM_SPECS)
+    return values
+
+
+def test_fs_params_are_listed_settable_and_in_the_parameter_file() -> None:
+    flight = Flight()
+    values = listed_params(flight)
     for name, default in {**FS_DEFAULTS, "FS_RING_M": 100.0}.items():
         assert values[name].param_value == default, name
     assert values["FS_COMP_ACTION"].param_type == M.MAV_PARAM_TYPE_INT32

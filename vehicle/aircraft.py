@@ -190,7 +190,7 @@ class Aircraft(AutopilotShell):
         self._n_trig.set_double_value(0.0 if d.attitude_hold else -1.0)
         self._n_roll.set_double_value(d.roll_rad)
         self._n_pitch.set_double_value(d.pitch_rad)
-        throttle = d.throttle if self._armed else 0.0
+        throttle = self._motor_throttle(d.throttle)
         self._n_thr.set_double_value(throttle)
         self._energy_j += throttle * MOTOR_POWER_W * self._outer_dt_s
 

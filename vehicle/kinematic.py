@@ -296,7 +296,7 @@ class KinematicAircraft(AutopilotShell):
             self.ap.say("Ground contact: flight ended", SEV_WARNING)
             return
         d: Demands = self.ap.update(nav, self._dt_s)
-        throttle = d.throttle if self._armed else 0.0
+        throttle = self._motor_throttle(d.throttle)
         self._energy_j += throttle * MOTOR_POWER_W * self._dt_s
         if d.attitude_hold:
             b.advance(d.roll_rad, d.pitch_rad, throttle)

@@ -60,9 +60,11 @@ class VehicleState:
     armed: bool = False
     mode: Mode = Mode.MANUAL
     in_air: bool = False
-    battery_remaining: float = 1.0  # 0..1
+    battery_remaining: float = 1.0  # 0..1 of BATT_CAPACITY
     battery_voltage_v: float = 0.0
     battery_current_a: float = 0.0
+    battery_consumed_mah: float = 0.0  # charge drawn since start
+    battery_energy_j: float = 0.0  # energy drawn since start
 
     def fill_flight(self, f: FlightSample, home_alt_msl_m: float) -> None:
         """The flying fields, derived from what the airframe's physics measured (every airframe:

@@ -46,6 +46,21 @@ PARAM_SPECS: tuple[ParamSpec, ...] = (
     ParamSpec("FS_LAYER_M", 30.0, 0.0, 200.0, "failsafe altitude step between aircraft ids, m"),
     ParamSpec("FS_LAYERS", 10.0, 1.0, 50.0, "failsafe altitude layers before the ring grows", integer=True),
     ParamSpec("FS_RING_M", 100.0, 0.0, 1000.0, "failsafe circle radius step per full set of layers, m"),
+    # geofence (vehicle.fence): ArduPlane's FENCE_* names; the zones arrive as MAV_MISSION_TYPE_FENCE
+    ParamSpec("FENCE_ENABLE", 0.0, 0.0, 1.0, "geofence enforced: 0 off, 1 on", integer=True),
+    ParamSpec("FENCE_ACTION", 1.0, 0.0, 1.0, "fence breach: 0 report only, 1 RTL", integer=True),
+    ParamSpec("FENCE_ALT_MIN", 0.0, 0.0, 5000.0, "fence floor above home once climbed above it (0: none), m"),
+    ParamSpec("FENCE_ALT_MAX", 1000.0, 10.0, 10000.0, "fence ceiling above home, m"),
+    ParamSpec("FENCE_MARGIN", 0.0, 0.0, 1000.0, "distance planned routes keep inside the fence, m"),
+    # battery and its failsafes (vehicle.battery, vehicle.mavlink.authority): ArduPlane's BATT_* names;
+    # BATT_FS_*_ACT: 0 none, 1 RTL, 2 land (no landing here: RTL, as ArduPlane without a landing sequence)
+    ParamSpec("BATT_CAPACITY", 32000.0, 10.0, 1_000_000.0, "battery capacity, mAh", integer=True),
+    ParamSpec("BATT_LOW_MAH", 6400.0, 0.0, 1_000_000.0, "low battery: mAh left, 0 off", integer=True),
+    ParamSpec("BATT_CRT_MAH", 3200.0, 0.0, 1_000_000.0, "critical battery: mAh left, 0 off", integer=True),
+    ParamSpec("BATT_LOW_VOLT", 0.0, 0.0, 100.0, "low battery: pack voltage, V, 0 off"),
+    ParamSpec("BATT_CRT_VOLT", 0.0, 0.0, 100.0, "critical battery: pack voltage, V, 0 off"),
+    ParamSpec("BATT_FS_LOW_ACT", 1.0, 0.0, 2.0, "low battery: 0 none, 1 RTL, 2 land", integer=True),
+    ParamSpec("BATT_FS_CRT_ACT", 1.0, 0.0, 2.0, "critical battery: 0 none, 1 RTL, 2 land", integer=True),
 )
 
 

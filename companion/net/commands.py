@@ -24,6 +24,7 @@ from pydantic import (
     Field,
     TypeAdapter,
     ValidationError,
+    field_validator,
     model_validator,
 )
 
@@ -326,6 +327,55 @@ CommandSpec = Assemble | Switch | Avoid | Drop | Faults | Rtl | Hold
 _SPEC = TypeAdapter[CommandSpec](Annotated[CommandSpec, Field(discriminator="command")])
 
 
+FENCE_ACTIONS = {"report": 0, "rtl": 1}  # ArduPlane FENCE_ACTION values: 0 report only, 1 RTL
+
+
+class FenceCircle(Model):
+    """A circular inclusion zone."""
+
+    center: Point
+    radius_m: float = Field(gt=0)
+
+
+class Geofence(Model):
+    """Where the swarm may fly: inside a polygon or a circle (local plane), between two
+    altitudes above home. Planned routes must stay `margin_m` inside it; every vehicle
+    enforces it (ArduPlane FENCE_* semantics, docs/autopilot.md)."""
+
+    polygon: list[Point] | None = Field(
+        default=None, description="inclusion polygon [[x, y], ...], >= 3 vertices, simple"
+    )
+    circle: FenceCircle | None = None
+    min_alt_m: float = Field(default=0.0, ge=0, le=5000, description="floor above home, m (0: none)")
+    max_alt_m: float = Field(default=1000.0, ge=10, le=10000, description="ceiling above home, m")
+    margin_m: float = Field(default=0.0, ge=0, le=1000, description="planned routes keep this far inside, m")
+    action: Literal["report", "rtl"] = Field(default="rtl", description="breach action (FENCE_ACTION)")
+
+    @field_validator("polygon")
+    @classmethod
+    def _simple(cls, polygon: list[Point] | None) -> list[Point] | None:
+        if polygon is not None:
+            from companion.planning.fence import polygon_problem  # shapely, imported when used
+
+            problem = polygon_problem(polygon)
+            if problem:
+                raise ValueError(problem)
+        return polygon
+
+    @model_validator(mode="after")
+    def _one_zone(self) -> Geofence:
+        if (self.polygon is None) == (self.circle is None):
+            raise ValueError("give exactly one of polygon or circle")
+        if self.min_alt_m >= self.max_alt_m:
+            raise ValueError(f"min_alt_m {self.min_alt_m:g} must be below max_alt_m {self.max_alt_m:g}")
+        return self
+
+    @property
+    def action_value(self) -> int:
+        """The FENCE_ACTION number of `action`."""
+        return FENCE_ACTIONS[self.action]
+
+
 class LaunchOrder(Launch):
     """The launch of an assembly: the scenario's launch and the aircraft ids in launch order."""
 
@@ -341,6 +391,16 @@ class Setup(Model):
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)
     safe_distance_m: float = Field(default=50.0, ge=0)
     launch: LaunchOrder | None = None
+    geofence: Geofence | None = None
+    altitude_m: float | None = Field(
+        default=None, gt=0, description="formation altitude above home (carried with a geofence)"
+    )
+
+    def to_body(self) -> dict[str, Any]:
+        """The setup as the bus carries it; a setup without a geofence leaves its fields out, so
+        runs without one send the very bytes they always did."""
+        unset = {"geofence", "altitude_m"} if self.geofence is None else set()
+        return self.model_dump(mode="json", exclude=unset)
 
 
 @dataclass(frozen=True, slots=True)
@@ -360,7 +420,7 @@ class Order:
     def to_message(self) -> Command:
         partial = isinstance(self.spec, Faults)  # only the fault settings given change
         body = self.spec.model_dump(mode="json", exclude={"command"}, exclude_unset=partial, by_alias=True)
-        setup = {} if self.setup is None else self.setup.model_dump(mode="json")
+        setup = {} if self.setup is None else self.setup.to_body()
         return Command(self.command_id, self.kind, body, self.issued_s, list(self.members), setup)
 
     def to_body(self) -> dict[str, Any]:

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 from vehicle.autopilot import mission as ms
 from vehicle.autopilot.core import Autopilot
 from vehicle.autopilot.types import NavInput
+from vehicle.battery import pack_energy_j, read_battery
 from vehicle.geo import LocalFrame
 from vehicle.model import (
     CommandResult,
@@ -35,10 +36,7 @@ from vehicle.params import Params
 CATAPULT_EXIT_HEIGHT_M = 3.0
 # Centre of gravity this close to the ground (the skids are 0.2 m below it): the flight is over.
 GROUND_CONTACT_M = 0.5
-BATTERY_CAPACITY_WH = 1500.0
-BATTERY_FULL_V = 50.4  # 12S Li-ion
-BATTERY_EMPTY_V = 42.0
-MOTOR_POWER_W = 3000.0
+MOTOR_POWER_W = 3000.0  # electrical power at full throttle, linear in throttle
 
 
 class AutopilotShell:
@@ -105,10 +103,17 @@ class AutopilotShell:
         return s
 
     def _fill_battery(self, s: VehicleState, energy_j: float) -> None:
-        """Remaining charge and voltage of the 1500 Wh pack after `energy_j` drawn (linear)."""
-        used = energy_j / 3600.0 / BATTERY_CAPACITY_WH
-        s.battery_remaining = max(0.0, 1.0 - used)
-        s.battery_voltage_v = BATTERY_EMPTY_V + (BATTERY_FULL_V - BATTERY_EMPTY_V) * s.battery_remaining
+        """Charge drawn, share left and voltage of the BATT_CAPACITY pack after `energy_j` drawn."""
+        reading = read_battery(energy_j, self.params.get("BATT_CAPACITY"))
+        s.battery_consumed_mah, s.battery_energy_j = reading.consumed_mah, reading.energy_j
+        s.battery_remaining, s.battery_voltage_v = reading.remaining, reading.voltage_v
+
+    def _motor_throttle(self, demand: float) -> float:
+        """The throttle the motor gets: the demand while armed and the pack holds energy, else 0
+        (an empty pack stops the motor; the aircraft glides)."""
+        if not self._armed or self._energy_j >= pack_energy_j(self.params.get("BATT_CAPACITY")):
+            return 0.0
+        return demand
 
     def _fill_ground(self, s: VehicleState) -> None:
         """Position and heading while not flying: where it sits, at home altitude."""

@@ -14,6 +14,11 @@ aircraft. The rules (docs/autopilot.md, Control of the aircraft):
 - Companion loss: armed, in the air, control SWARM, and no frame from the companion for
   FS_COMP_TIMEOUT seconds (of the endpoint's clock) since the first one ever heard: control
   becomes FAILSAFE and the aircraft flies FS_COMP_ACTION on its own altitude layer until released.
+- Battery low / critical (`vehicle.battery`, judged by the endpoint): in any control state, an
+  action BATT_FS_LOW_ACT / BATT_FS_CRT_ACT other than 0 makes control FAILSAFE and the aircraft
+  flies RTL on its own layer, as the companion-loss failsafe does.
+- Fence breach (`vehicle.fence`, judged by the endpoint): in any control state, FENCE_ACTION 1
+  makes control FAILSAFE and the aircraft flies RTL on its own layer; 0 only reports it.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.battery import BatteryLevel, BatteryThresholds
 from vehicle.control import COMPANION_COMPONENT, Control
 from vehicle.model import Mode, ParamStore, VehicleState
 from vehicle.params import PARAM_SPECS
@@ -31,6 +37,11 @@ from vehicle.params import PARAM_SPECS
 M = mavlink2
 Sender = tuple[int, int]  # (system id, component id) of a frame
 FS_ACTIONS = {1: Mode.RTL, 2: Mode.LOITER}  # FS_COMP_ACTION -> mode; 0: no failsafe
+# BATT_FS_LOW_ACT / BATT_FS_CRT_ACT -> mode: 1 RTL; 2 land, which ArduPlane flies as RTL when the
+# mission has no landing sequence (ours never has: no landing); 0: no action
+BATTERY_ACTIONS = {1: Mode.RTL, 2: Mode.RTL}
+_BATTERY_ACTION_PARAM = {BatteryLevel.LOW: "BATT_FS_LOW_ACT", BatteryLevel.CRITICAL: "BATT_FS_CRT_ACT"}
+FENCE_ACTIONS = {1: Mode.RTL}  # FENCE_ACTION -> mode; 0: report only
 _DEFAULTS = {spec.name: spec.default for spec in PARAM_SPECS}
 # what the failsafe reads; a store that lacks one (a test stand-in) gets the default
 _PARAMS = (
@@ -41,6 +52,17 @@ _PARAMS = (
     "FS_RING_M",
     "RTL_ALTITUDE",
     "LOITER_RADIUS",
+    "BATT_CAPACITY",
+    "BATT_LOW_MAH",
+    "BATT_CRT_MAH",
+    "BATT_LOW_VOLT",
+    "BATT_CRT_VOLT",
+    "BATT_FS_LOW_ACT",
+    "BATT_FS_CRT_ACT",
+    "FENCE_ENABLE",
+    "FENCE_ACTION",
+    "FENCE_ALT_MIN",
+    "FENCE_ALT_MAX",
 )
 
 
@@ -136,6 +158,29 @@ class ControlAuthority:
         if not (now_s >= self.failsafe_due_s() and state.armed and state.in_air):
             return None
         mode = FS_ACTIONS.get(int(self.param("FS_COMP_ACTION")))
+        if mode is None:
+            return None
+        self._set(Control.FAILSAFE)
+        return self.layer(mode)
+
+    def fence_failsafe(self) -> LayerHold | None:
+        """A new fence breach (armed, in the air): FENCE_ACTION 1 makes control FAILSAFE (from
+        any state) and the answer is RTL on this aircraft's layer; None for 0 (report only)."""
+        mode = FENCE_ACTIONS.get(int(self.param("FENCE_ACTION")))
+        if mode is None:
+            return None
+        self._set(Control.FAILSAFE)
+        return self.layer(mode)
+
+    def battery_thresholds(self) -> BatteryThresholds:
+        """BATT_LOW_MAH, BATT_CRT_MAH, BATT_LOW_VOLT, BATT_CRT_VOLT as they are now."""
+        p = self.param
+        return BatteryThresholds(p("BATT_LOW_MAH"), p("BATT_CRT_MAH"), p("BATT_LOW_VOLT"), p("BATT_CRT_VOLT"))
+
+    def battery_failsafe(self, level: BatteryLevel) -> LayerHold | None:
+        """A battery failsafe level just reached (armed, in the air): with an action, control
+        becomes FAILSAFE (from any state) and the answer is the layer to fly; None for action 0."""
+        mode = BATTERY_ACTIONS.get(int(self.param(_BATTERY_ACTION_PARAM[level])))
         if mode is None:
             return None
         self._set(Control.FAILSAFE)

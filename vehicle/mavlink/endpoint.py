@@ -8,6 +8,10 @@ once and handed to every link that wants it. `now_s` is the clock the peers live
 the live runtime, simulated time in lockstep): stream rates and protocol timeouts count in it,
 while message timestamps come from the aircraft's simulated time.
 
+The geofence (`vehicle.fence`) arrives as MAV_MISSION_TYPE_FENCE; with FENCE_ENABLE the
+endpoint checks it every `FENCE_CHECK_S` simulated seconds while the aircraft is armed in the
+air, and on a breach says so (STATUSTEXT CRITICAL) and flies FENCE_ACTION (docs/autopilot.md).
+
 With a `LinkSigning` every frame we send is signed, and every frame received passes its
 verifier before any handler sees it (docs/mavlink.md, Signing). SETUP_SIGNING is never obeyed:
 the key is the operator's file, not something a peer can change over a link.
@@ -23,9 +27,11 @@ from typing import Protocol
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.battery import BatteryMonitor, battery_level, failsafe_text
 from vehicle.control import HOLD_ON_LAYER_COMMAND, RELEASE_COMMAND
+from vehicle.fence import Fence
 from vehicle.mavlink import identity
-from vehicle.mavlink.authority import ControlAuthority, Sender
+from vehicle.mavlink.authority import ControlAuthority, LayerHold, Sender
 from vehicle.mavlink.codec import Encoder, Message, statustext
 from vehicle.mavlink.commands import ACCEPTED, Command, FlightCommands, Outcome, denied, mode_from_set_mode
 from vehicle.mavlink.framing import FrameParser
@@ -39,6 +45,8 @@ from vehicle.model import AircraftControl, Event, MissionItemReached, Mode, Stat
 
 M = mavlink2
 LinkId = Hashable
+BATTERY_CHECK_S = 1.0  # simulated seconds between battery failsafe checks
+FENCE_CHECK_S = 0.1  # simulated seconds between fence checks (ArduPlane checks at 10 Hz)
 _TYPEMASK_POSITION_IGNORED = (
     M.POSITION_TARGET_TYPEMASK_X_IGNORE
     | M.POSITION_TARGET_TYPEMASK_Y_IGNORE
@@ -118,9 +126,16 @@ class MavlinkEndpoint:
         self.component_id = component_id
         self._links: dict[LinkId, _Link] = {}
         self.authority = authority = ControlAuthority(system_id, aircraft.params)
-        self._telemetry = TelemetrySource(aircraft, self._encoder, epoch_unix_s, lambda: authority.control)
+        self.battery = battery = BatteryMonitor()  # the highest battery failsafe level reached
+        self._battery_due_s = 0.0
+        self._telemetry = TelemetrySource(
+            aircraft, self._encoder, epoch_unix_s, lambda: authority.control, lambda: battery.level
+        )
         self._stream_ids = self._telemetry.message_ids()
-        self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current)
+        self.fence = Fence()
+        self.fence_breach = ""  # what is breached now ('' inside the fence)
+        self._fence_due_s = 0.0
+        self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current, self.fence)
         self._params = ParamProtocol(aircraft.params, mav)
         self._ftp = FtpServer(aircraft.params, mav)
         self._paced: tuple[_Paced, ...] = (self._mission, self._params, self._ftp)
@@ -210,6 +225,10 @@ class MavlinkEndpoint:
         sim_s = self._aircraft.sim_time_s  # the failsafe counts simulated seconds, as the swarm does
         if sim_s >= self.authority.failsafe_due_s():
             self._failsafe(sim_s)
+        if sim_s >= self._battery_due_s:
+            self._check_battery(sim_s)
+        if sim_s >= self._fence_due_s:
+            self._check_fence(sim_s)
         events = self._aircraft.drain_events()
         streams_due = now_s >= self._next_stream_due_s and bool(self._links)
         protocols = self._paced
@@ -246,16 +265,75 @@ class MavlinkEndpoint:
         if hold is None:
             return
         self._announce("failsafe: companion lost", M.MAV_SEVERITY_WARNING)
+        self._fly_failsafe(hold)
+
+    def _check_battery(self, sim_s: float) -> None:
+        """Every BATTERY_CHECK_S while armed in the air: a battery failsafe level reached for the
+        first time is said in ArduPilot's words and its action flown on this aircraft's layer."""
+        self._battery_due_s = (math.floor(sim_s / BATTERY_CHECK_S) + 1.0) * BATTERY_CHECK_S
+        s = self._aircraft.state()
+        if not (s.armed and s.in_air):
+            return
+        authority = self.authority
+        left_mah = authority.param("BATT_CAPACITY") - s.battery_consumed_mah
+        level = self.battery.update(
+            battery_level(left_mah, s.battery_voltage_v, authority.battery_thresholds())
+        )
+        if level is None:
+            return
+        text = failsafe_text(level, s.battery_voltage_v, s.battery_consumed_mah)
+        hold = authority.battery_failsafe(level)
+        self._announce(text, M.MAV_SEVERITY_WARNING, control=hold is not None)
+        if hold is not None:
+            self._fly_failsafe(hold)
+
+    def _check_fence(self, sim_s: float) -> None:
+        """Every FENCE_CHECK_S, armed in the air with FENCE_ENABLE: a new breach is said
+        (CRITICAL) and FENCE_ACTION flown once; the next needs the aircraft back inside first."""
+        self._fence_due_s = (math.floor(sim_s / FENCE_CHECK_S) + 1.0) * FENCE_CHECK_S
+        param = self.authority.param
+        if param("FENCE_ENABLE") < 1.0:
+            self.fence_breach = ""
+            return
+        s = self._aircraft.state()
+        if not (s.armed and s.in_air):
+            self.fence.floor_armed = False
+            self.fence_breach = ""
+            return
+        was = self.fence_breach
+        self.fence_breach = self.fence.breach(
+            self._aircraft.home,
+            s.lat_deg,
+            s.lon_deg,
+            s.alt_rel_m,
+            param("FENCE_ALT_MIN"),
+            param("FENCE_ALT_MAX"),
+        )
+        if not self.fence_breach or was:
+            return
+        hold = self.authority.fence_failsafe()
+        action = "; RTL" if hold is not None else ""
+        self._announce(
+            f"fence breach: {self.fence_breach}{action}", M.MAV_SEVERITY_CRITICAL, control=hold is not None
+        )
+        if hold is not None:
+            self._fly_failsafe(hold)
+
+    def _fly_failsafe(self, hold: LayerHold) -> None:
+        """Fly a failsafe's hold on this aircraft's layer (the plain mode if the layer is refused)."""
         flown = self._aircraft.hold_on_layer(hold.mode, hold.alt_rel_m, hold.radius_m)
         if not flown.accepted:  # e.g. a layer out of the aircraft's range: the plain mode still
             self._announce(f"failsafe: {flown.reason}; plain {hold.mode.name}", M.MAV_SEVERITY_WARNING)
             self._aircraft.set_mode(hold.mode)
 
-    def _announce(self, text: str, severity: int = M.MAV_SEVERITY_NOTICE) -> None:
-        """A control change: its STATUSTEXT and SW_CTRL at once to every link ('' = no change)."""
+    def _announce(self, text: str, severity: int = M.MAV_SEVERITY_NOTICE, control: bool = True) -> None:
+        """A control change: its STATUSTEXT and (`control`) SW_CTRL at once to every link ('' = no change)."""
         if not text:
             return
-        for msg in (statustext(self._mav, severity, text), self._telemetry.control_value()):
+        msgs = [statustext(self._mav, severity, text)]
+        if control:
+            msgs.append(self._telemetry.control_value())
+        for msg in msgs:
             data = self._encoder.pack(msg)
             self._replies.extend((link_id, data) for link_id in self._links)
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.battery import BatteryLevel
 from vehicle.control import CONTROL_VALUE_NAME, Control
 from vehicle.mavlink import identity
 from vehicle.mavlink.codec import Encoder, Layout, Message
@@ -37,6 +38,14 @@ _SENSORS = (
 )
 # Health also carries "geofence not breached", as ArduPilot reports it (MAVProxy warns otherwise).
 _HEALTH = _SENSORS | mavlink2.MAV_SYS_STATUS_GEOFENCE
+# ArduPilot clears the battery's health bit once a battery failsafe has triggered
+_HEALTH_BATTERY_FAILSAFE = _HEALTH & ~mavlink2.MAV_SYS_STATUS_SENSOR_BATTERY
+_CHARGE_STATE = {
+    BatteryLevel.OK: mavlink2.MAV_BATTERY_CHARGE_STATE_OK,
+    BatteryLevel.LOW: mavlink2.MAV_BATTERY_CHARGE_STATE_LOW,
+    BatteryLevel.CRITICAL: mavlink2.MAV_BATTERY_CHARGE_STATE_CRITICAL,
+}
+_INT32_MAX = 0x7FFFFFFF
 _UINT16_MAX = 0xFFFF
 _INT16_MAX = 0x7FFF
 _UNKNOWN_CELLS = (_UINT16_MAX,) * 9
@@ -77,9 +86,11 @@ class TelemetrySource:
         encoder: Encoder,
         epoch_unix_s: float,
         control: Callable[[], Control] = lambda: Control.SWARM,
+        battery_level: Callable[[], BatteryLevel] = lambda: BatteryLevel.OK,
     ) -> None:
         self._aircraft = aircraft
         self._control = control
+        self._battery_level = battery_level
         self._encoder = encoder
         self._pack_fields = encoder.pack_fields
         self._mav = encoder.mav
@@ -139,7 +150,7 @@ class TelemetrySource:
             (
                 _SENSORS,
                 _SENSORS,
-                _HEALTH,
+                _HEALTH if self._battery_level() == BatteryLevel.OK else _HEALTH_BATTERY_FAILSAFE,
                 100,  # load, per mille
                 int(s.battery_voltage_v * 1000.0),
                 int(s.battery_current_a * 100.0),
@@ -288,15 +299,15 @@ class TelemetrySource:
         msg = self._mav.battery_status_encode(
             0,
             mavlink2.MAV_BATTERY_FUNCTION_ALL,
-            mavlink2.MAV_BATTERY_TYPE_LIPO,
+            mavlink2.MAV_BATTERY_TYPE_LION,
             _INT16_MAX,  # temperature unknown
             (int(_clamp(s.battery_voltage_v * 1000.0, 0.0, 65534.0)), *_UNKNOWN_CELLS),
             int(s.battery_current_a * 100.0),
-            -1,
-            -1,
+            int(_clamp(s.battery_consumed_mah, 0.0, _INT32_MAX)),  # mAh
+            int(_clamp(s.battery_energy_j / 100.0, 0.0, _INT32_MAX)),  # hJ
             int(_clamp(s.battery_remaining, 0.0, 1.0) * 100.0),
-            0,
-            mavlink2.MAV_BATTERY_CHARGE_STATE_OK,
+            0,  # time remaining unknown
+            _CHARGE_STATE[self._battery_level()],
             _UNKNOWN_CELLS_EXT,
         )
         return self._encoder.pack(msg)
