@@ -385,8 +385,8 @@ class LockstepRun:
         heading = rec.formation.heading_deg
         spec = formation_spec(rec.formation)
         states = [n.aircraft.state() for n in self.nodes if n.alive and n.id in rec.members]
-        if spec.shape == "custom" and len(spec.offsets) < len(states):
-            return []  # no slot for every member: the command failed planning, nothing to measure
+        if not states or (spec.shape == "custom" and len(spec.offsets) < len(states)):
+            return []  # none in the swarm's hands, or no slot for every member: nothing to measure
         xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])
         v = np.array([[s.ve_mps, s.vn_mps] for s in states])
         errors = formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))

@@ -160,11 +160,12 @@ def test_bad_items_nacked(setup, seq1, error) -> None:
     assert aircraft.mission() == []
 
 
-def test_fence_and_rally_types_echoed(setup) -> None:
+def test_rally_type_echoed_and_refused(setup) -> None:
+    """Rally points are not stored (the fence is: tests/test_geofence_vehicle.py)."""
     _, _, client = setup
-    got = client.exchange(client.mav.mission_count_encode(3, 1, 2, M.MAV_MISSION_TYPE_FENCE), 0)
+    got = client.exchange(client.mav.mission_count_encode(3, 1, 2, M.MAV_MISSION_TYPE_RALLY), 0)
     ack = of_type(got, "MISSION_ACK")[0]
-    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_UNSUPPORTED, M.MAV_MISSION_TYPE_FENCE)
+    assert (ack.type, ack.mission_type) == (M.MAV_MISSION_UNSUPPORTED, M.MAV_MISSION_TYPE_RALLY)
     got = client.exchange(client.mav.mission_request_list_encode(3, 1, M.MAV_MISSION_TYPE_RALLY), 0)
     count = of_type(got, "MISSION_COUNT")[0]
     assert (count.count, count.mission_type) == (0, M.MAV_MISSION_TYPE_RALLY)

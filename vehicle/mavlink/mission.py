@@ -4,9 +4,12 @@ Follows the MAVLink mission microservice: an upload is MISSION_COUNT, then the v
 each item with MISSION_REQUEST_INT (retrying after `RETRY_S`, giving up after `MAX_RETRIES`) and
 ends with MISSION_ACK; a download is MISSION_REQUEST_LIST -> MISSION_COUNT, then the client
 requests items (MISSION_REQUEST_INT gets MISSION_ITEM_INT, the old MISSION_REQUEST gets
-MISSION_ITEM) and acknowledges. `mission_type` is echoed; only MAV_MISSION_TYPE_MISSION is stored
-(fence and rally report empty). Seq 0 is home, ArduPilot style: downloads report the current home
-there. One upload at a time across all links; downloads run per link.
+MISSION_ITEM) and acknowledges. `mission_type` is echoed. MAV_MISSION_TYPE_MISSION is the
+aircraft's mission: seq 0 is home, ArduPilot style, and downloads report the current home there.
+MAV_MISSION_TYPE_FENCE is the geofence (`vehicle.fence`: inclusion polygon vertices and circles,
+no home item); rally reports empty and refuses uploads. One upload of each type at a time
+across all links (as ArduPilot, whose mission, fence and rally transfers are independent), so
+a companion can send the fence while a mission goes up; downloads run per link.
 """
 
 from __future__ import annotations
@@ -17,6 +20,7 @@ from dataclasses import dataclass, field
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
+from vehicle.fence import FENCE_COMMANDS, Fence
 from vehicle.mavlink.codec import Message, statustext
 from vehicle.model import AircraftControl, MissionItem
 
@@ -66,8 +70,12 @@ class _Download:
     last_activity_s: float
 
 
+STORED_TYPES = frozenset({M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_FENCE})
+
+
 def item_from_message(msg: Message, is_int: bool) -> tuple[MissionItem | None, int]:
     """A received MISSION_ITEM(_INT) as a MissionItem, or (None, MAV_MISSION_* error)."""
+    fence = msg.mission_type == M.MAV_MISSION_TYPE_FENCE
     frame = msg.frame
     if frame in _GLOBAL_FRAMES:
         scale = 1e-7 if is_int else 1.0
@@ -81,7 +89,9 @@ def item_from_message(msg: Message, is_int: bool) -> tuple[MissionItem | None, i
         lat, lon = float(msg.x), float(msg.y)
     else:
         return None, M.MAV_MISSION_UNSUPPORTED_FRAME
-    if msg.seq != 0 and msg.command not in SUPPORTED_COMMANDS:
+    if fence and (msg.command not in FENCE_COMMANDS or frame not in _GLOBAL_FRAMES.values()):
+        return None, M.MAV_MISSION_UNSUPPORTED
+    if not fence and msg.seq != 0 and msg.command not in SUPPORTED_COMMANDS:
         return None, M.MAV_MISSION_UNSUPPORTED
     if not math.isfinite(msg.z):
         return None, M.MAV_MISSION_INVALID_PARAM7
@@ -109,13 +119,19 @@ class MissionProtocol:
     """Mission transfers for one aircraft; `handle` answers a message, `poll` drives retries."""
 
     def __init__(
-        self, aircraft: AircraftControl, mav: mavlink2.MAVLink, mission_current: Callable[[], Message]
+        self,
+        aircraft: AircraftControl,
+        mav: mavlink2.MAVLink,
+        mission_current: Callable[[], Message],
+        fence: Fence | None = None,
     ) -> None:
         self._aircraft = aircraft
+        self.fence = fence if fence is not None else Fence()
+        self.fence_refusal = ""  # why the last fence upload was refused
         self._mav = mav
         self._mission_current = mission_current
-        self._upload: _Upload | None = None
-        self.stored_by: list[tuple[int, int]] = []  # sender of each accepted store; the endpoint drains it
+        self._uploads: dict[int, _Upload] = {}  # mission type -> its upload in progress
+        self.stored_by: list[tuple[int, int]] = []  # sender of each accepted mission; the endpoint drains it
         self._downloads: dict[LinkId, _Download] = {}
         self._handlers: dict[int, Callable[[LinkId, Message, float], list[Message]]] = {
             M.MAVLINK_MSG_ID_MISSION_COUNT: self._on_count,
@@ -135,7 +151,7 @@ class MissionProtocol:
     @property
     def busy(self) -> bool:
         """A transfer is in progress (so `poll` has retries or expiries to look at)."""
-        return self._upload is not None or bool(self._downloads)
+        return bool(self._uploads) or bool(self._downloads)
 
     def handle(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         return self._handlers[msg.get_msgId()](link, msg, now_s)
@@ -143,10 +159,11 @@ class MissionProtocol:
     def poll(self, now_s: float) -> list[tuple[LinkId, Message]]:
         """Re-request an overdue upload item, cancel a dead upload, forget idle downloads."""
         out: list[tuple[LinkId, Message]] = []
-        up = self._upload
-        if up is not None and now_s - up.last_request_s >= RETRY_S:
+        for mtype, up in list(self._uploads.items()):
+            if now_s - up.last_request_s < RETRY_S:
+                continue
             if up.retries >= MAX_RETRIES:
-                self._upload = None
+                del self._uploads[mtype]
                 out.append((up.link, self._ack(up.peer, M.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)))
             else:
                 up.retries += 1
@@ -157,51 +174,57 @@ class MissionProtocol:
 
     def abort_upload(self, peer: tuple[int, int]) -> None:
         """Forget an upload in progress from `peer` (its sender lost the right to change the mission)."""
-        if self._upload is not None and self._upload.peer == peer:
-            self._upload = None
+        self._uploads = {t: up for t, up in self._uploads.items() if up.peer != peer}
 
     def close_link(self, link: LinkId) -> None:
         self._downloads.pop(link, None)
-        if self._upload is not None and self._upload.link == link:
-            self._upload = None
+        self._uploads = {t: up for t, up in self._uploads.items() if up.link != link}
 
     # upload -----------------------------------------------------------------------------------
     def _on_count(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = msg.mission_type
-        if self._upload is not None and self._upload.link != link:
+        current = self._uploads.get(mtype)
+        if current is not None and current.link != link:
             return [self._ack(peer, M.MAV_MISSION_DENIED, mtype)]  # another link is uploading
-        self._upload = None
-        if mtype != M.MAV_MISSION_TYPE_MISSION:
+        self._uploads.pop(mtype, None)
+        if mtype not in STORED_TYPES:
             return [self._ack(peer, M.MAV_MISSION_UNSUPPORTED, mtype)]
         if msg.count > MAX_ITEMS:
             return [self._ack(peer, M.MAV_MISSION_NO_SPACE, mtype)]
         if msg.count == 0:
-            return [self._ack(peer, self._store([], peer), mtype)]
-        self._upload = _Upload(link, peer, msg.count, mtype)
-        return [self._request(self._upload, now_s)]
+            return [self._ack(peer, self._store([], peer, mtype), mtype)]
+        up = self._uploads[mtype] = _Upload(link, peer, msg.count, mtype)
+        return [self._request(up, now_s)]
 
     def _on_item(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
-        up = self._upload
+        up = self._uploads.get(msg.mission_type)
         if up is None or up.link != link:
+            if any(u.link == link for u in self._uploads.values()):  # an item of another type
+                peer = (msg.get_srcSystem(), msg.get_srcComponent())
+                return [self._ack(peer, M.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)]
             return []  # not uploading on this link: stray or duplicate item
-        if msg.mission_type != up.mission_type:
-            return [self._ack(up.peer, M.MAV_MISSION_INVALID_SEQUENCE, msg.mission_type)]
         expected = len(up.items)
         if msg.seq != expected:
             return [self._request(up, now_s)] if msg.seq > expected else []  # ask again / ignore repeat
         item, error = item_from_message(msg, msg.get_msgId() == M.MAVLINK_MSG_ID_MISSION_ITEM_INT)
         if item is None:
-            self._upload = None
+            del self._uploads[up.mission_type]
             return [self._ack(up.peer, error, up.mission_type)]
         up.items.append(item)
         up.retries = 0
         if len(up.items) < up.count:
             return [self._request(up, now_s)]
-        self._upload = None
-        return [self._ack(up.peer, self._store(up.items, up.peer), up.mission_type)]
+        del self._uploads[up.mission_type]
+        out = [self._ack(up.peer, self._store(up.items, up.peer, up.mission_type), up.mission_type)]
+        if up.mission_type == M.MAV_MISSION_TYPE_FENCE and self.fence_refusal:
+            out.append(statustext(self._mav, M.MAV_SEVERITY_WARNING, self.fence_refusal))
+        return out
 
-    def _store(self, items: list[MissionItem], peer: tuple[int, int]) -> int:
+    def _store(self, items: list[MissionItem], peer: tuple[int, int], mtype: int) -> int:
+        if mtype == M.MAV_MISSION_TYPE_FENCE:
+            self.fence_refusal = self.fence.set(items)
+            return M.MAV_MISSION_ERROR if self.fence_refusal else M.MAV_MISSION_ACCEPTED
         result = self._aircraft.set_mission(items)
         if not result.accepted:
             return M.MAV_MISSION_ERROR
@@ -216,7 +239,10 @@ class MissionProtocol:
     def _on_request_list(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = msg.mission_type
-        items = self._download_items() if mtype == M.MAV_MISSION_TYPE_MISSION else []
+        if mtype == M.MAV_MISSION_TYPE_MISSION:
+            items = self._download_items()
+        else:
+            items = list(self.fence.items) if mtype == M.MAV_MISSION_TYPE_FENCE else []
         if items:
             self._downloads[link] = _Download(peer, items, mtype, now_s)
         return [self._mav.mission_count_encode(peer[0], peer[1], len(items), mtype)]
@@ -246,7 +272,8 @@ class MissionProtocol:
         return [self._item_message(peer, down.items[msg.seq], as_int, down.mission_type)]
 
     def _item_message(self, peer: tuple[int, int], item: MissionItem, as_int: bool, mtype: int) -> Message:
-        current = 1 if item.seq == self._aircraft.mission_current else 0
+        mission = mtype == M.MAV_MISSION_TYPE_MISSION
+        current = 1 if mission and item.seq == self._aircraft.mission_current else 0
         x: float
         y: float
         if item.frame in _GLOBAL_FRAMES and as_int:
@@ -276,20 +303,24 @@ class MissionProtocol:
 
     def _on_ack(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         self._downloads.pop(link, None)
-        up = self._upload
+        up = self._uploads.get(msg.mission_type)
         if up is not None and up.link == link:
-            self._upload = None  # the client gave up on its upload
+            del self._uploads[msg.mission_type]  # the client gave up on its upload
         return []
 
     # clear / set current ----------------------------------------------------------------------
     def _on_clear(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         peer = (msg.get_srcSystem(), msg.get_srcComponent())
         mtype = msg.mission_type
-        if mtype not in (M.MAV_MISSION_TYPE_MISSION, M.MAV_MISSION_TYPE_ALL):
+        if mtype not in (*STORED_TYPES, M.MAV_MISSION_TYPE_ALL):
             return [self._ack(peer, M.MAV_MISSION_ACCEPTED, mtype)]  # nothing stored of that type
-        if self._upload is not None:
+        if mtype in self._uploads or (mtype == M.MAV_MISSION_TYPE_ALL and self._uploads):
             return [self._ack(peer, M.MAV_MISSION_DENIED, mtype)]
-        return [self._ack(peer, self._store([], peer), mtype)]
+        if mtype in (M.MAV_MISSION_TYPE_FENCE, M.MAV_MISSION_TYPE_ALL):
+            self.fence.set([])
+        if mtype == M.MAV_MISSION_TYPE_FENCE:
+            return [self._ack(peer, M.MAV_MISSION_ACCEPTED, mtype)]
+        return [self._ack(peer, self._store([], peer, M.MAV_MISSION_TYPE_MISSION), mtype)]
 
     def _on_set_current(self, link: LinkId, msg: Message, now_s: float) -> list[Message]:
         result = self._aircraft.set_mission_current(msg.seq)
