@@ -99,6 +99,7 @@ def aircraft_view(
             "bytes_in": link.bytes_in,
             "foreign_messages": link.foreign_messages,
             "bad_frames": link.bad_frames,
+            "bad_values": sum(link.bad_values.values()),
             "signing_rejected": 0 if telemetry.signing is None else telemetry.signing.stats.rejected,
         },
     }

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +55,7 @@ class LinkHealth:
     bytes_in: int = 0
     foreign_messages: int = 0  # from another system id than this aircraft's
     bad_frames: int = 0
+    bad_values: Counter[str] = field(default_factory=Counter)  # message type -> refused for a value
     last_seen_now_s: float | None = None
     last_seen_unix_s: float | None = None
 
@@ -142,7 +144,10 @@ class AircraftTelemetry:
         self.state.counts[kind] = self.state.counts.get(kind, 0) + 1
         handler = _HANDLERS.get(kind)
         if handler is not None:
-            handler(self.state, message)
+            try:
+                handler(self.state, message)
+            except BadValue:  # out of range or not finite: this message changes nothing
+                self.link.bad_values[kind] += 1
 
 
 def _heartbeat(state: AircraftState, m: Any) -> None:
@@ -153,9 +158,24 @@ def _heartbeat(state: AircraftState, m: Any) -> None:
     state.system_status = int(m.system_status)
 
 
+class BadValue(ValueError):
+    """A field a vehicle sent that no aircraft can have (out of range, not finite)."""
+
+
+def _position(lat_e7: int, lon_e7: int) -> tuple[float, float]:
+    lat, lon = lat_e7 / 1e7, lon_e7 / 1e7
+    if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
+        raise BadValue(f"position ({lat}, {lon})")
+    return lat, lon
+
+
+def _finite(*values: float) -> None:
+    if not all(math.isfinite(v) for v in values):
+        raise BadValue(f"not finite: {values}")
+
+
 def _global_position(state: AircraftState, m: Any) -> None:
-    state.lat = m.lat / 1e7
-    state.lon = m.lon / 1e7
+    state.lat, state.lon = _position(m.lat, m.lon)
     state.alt_msl_m = m.alt / 1000.0
     state.alt_m = m.relative_alt / 1000.0
     state.vn_mps = m.vx / 100.0
@@ -167,12 +187,14 @@ def _global_position(state: AircraftState, m: Any) -> None:
 
 
 def _attitude(state: AircraftState, m: Any) -> None:
+    _finite(m.roll, m.pitch, m.yaw)
     state.roll_deg = math.degrees(m.roll)
     state.pitch_deg = math.degrees(m.pitch)
     state.yaw_deg = math.degrees(m.yaw)
 
 
 def _vfr_hud(state: AircraftState, m: Any) -> None:
+    _finite(m.airspeed, m.groundspeed, m.climb)
     state.airspeed_mps = float(m.airspeed)
     state.groundspeed_mps = float(m.groundspeed)
     state.climb_mps = float(m.climb)
@@ -186,7 +208,8 @@ def _sys_status(state: AircraftState, m: Any) -> None:
 
 
 def _home_position(state: AircraftState, m: Any) -> None:
-    state.home = Origin(lat=m.latitude / 1e7, lon=m.longitude / 1e7, alt_m=m.altitude / 1000.0)
+    lat, lon = _position(m.latitude, m.longitude)
+    state.home = Origin(lat=lat, lon=lon, alt_m=m.altitude / 1000.0)
 
 
 def _named_value_int(state: AircraftState, m: Any) -> None:

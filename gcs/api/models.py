@@ -78,6 +78,9 @@ class LinkOut(BaseModel):
     bytes_in: int
     foreign_messages: int
     bad_frames: int
+    bad_values: int = Field(
+        default=0, description="messages refused for a value no aircraft can have (out of range, not finite)"
+    )
     signing_rejected: int = Field(
         default=0, description="frames dropped for failing MAVLink signing (unsigned, bad, replayed)"
     )
