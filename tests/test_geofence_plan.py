@@ -15,14 +15,17 @@ import sys
 from pathlib import Path
 from typing import Any
 
+import httpx
 import numpy as np
 import pytest
+from gcs_support import ServedApp
 
 from companion.net.commands import Geofence, Order, Switch, order_of
 from companion.net.kinds import CommandState
 from companion.planning.fence import FenceZone
 from station.scenario import ScenarioError, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
+from tests.test_gcs_api import AUTH, peers, served  # noqa: F401 (fixtures)
 
 ROOT = Path(__file__).resolve().parents[1]
 BIG = [[-2000, -3000], [9000, -3000], [9000, 4000], [-2000, 4000]]
@@ -115,3 +118,15 @@ def test_lockstep_refused_switch_fails_with_the_reason_before_anything_flies() -
     assert switch.state == CommandState.FAILED
     assert "route of aircraft" in switch.reason and "leaves the geofence at (" in switch.reason
     assert all(n.agent.pilot.flight is None for n in run.nodes)  # no member flies a route
+
+
+def test_rest_refuses_a_bad_fence_with_422_naming_the_field(served: ServedApp) -> None:  # noqa: F811
+    url, body = f"{served.url}/api/scenarios", scenario(polygon=[[0, 0], [100, 100], [100, 0], [0, 100]])
+    response = httpx.post(url, json=body, headers=AUTH)
+    assert response.status_code == 422
+    assert response.json()["detail"][0]["loc"] == ["body", "geofence", "polygon"]
+    response = httpx.post(url, json=scenario(min_alt_m=700), headers=AUTH)
+    assert (
+        response.status_code == 422 and "min_alt_m 700 must be below" in response.json()["detail"][0]["msg"]
+    )
+    assert httpx.post(url, json=scenario(), headers=AUTH).status_code == 201
