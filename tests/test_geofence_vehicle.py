@@ -135,9 +135,7 @@ def test_a_console_goto_out_of_the_fence_breaches_critical_and_flies_rtl() -> No
 
 def test_report_only_says_it_and_flies_on() -> None:
     flight, got = breach_flight(0.0)
-    assert [t for t in texts(got) if t.startswith("fence breach")] == [
-        "fence breach: outside the polygon"
-    ]
+    assert [t for t in texts(got) if t.startswith("fence breach")] == ["fence breach: outside the polygon"]
     assert flight.aircraft.state().mode == Mode.GUIDED
 
 
