@@ -13,9 +13,11 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from vehicle.mavlink.codec import Encoder, Layout
 from vehicle.mavlink.signing import (
+    FUTURE_WINDOW,
     MAVLINK_EPOCH_UNIX_S,
     NEW_STREAM_WINDOW,
     SIGNATURE_LEN,
+    TIMESTAMP_MAX,
     LinkSigning,
     Signer,
     SigningClock,
@@ -162,9 +164,24 @@ def test_new_stream_window_edges() -> None:
     assert verifier.check(at_edge) is Verdict.SIGNED  # exactly one minute behind: accepted
     too_old = _signed_at(now - NEW_STREAM_WINDOW - 1, system_id=202)
     assert verifier.check(too_old) is Verdict.STALE
-    ahead = _signed_at(now + 10 * NEW_STREAM_WINDOW, system_id=203)
-    assert verifier.check(ahead) is Verdict.SIGNED  # ahead is fine, and raises our clock
+    ahead = _signed_at(now + FUTURE_WINDOW, system_id=203)
+    assert verifier.check(ahead) is Verdict.SIGNED  # up to a minute ahead is fine, and raises our clock
     assert verifier.clock.timestamp == _timestamp(ahead)
+
+
+def test_a_frame_stamped_far_ahead_cannot_push_our_clock_to_its_end() -> None:
+    """One correctly signed frame stamped near 2^48 (or just over a minute ahead of our time
+    source) is refused and changes nothing: our own signatures stay fresh for our peers."""
+    now = ticks(UNIX_S)
+    verifier = _verifier()
+    for k, stamp in enumerate((TIMESTAMP_MAX - 10, now + FUTURE_WINDOW + 1)):
+        before = verifier.clock.timestamp
+        assert verifier.check(_signed_at(stamp, system_id=210 + k)) is Verdict.FUTURE
+        assert verifier.clock.timestamp == before
+    assert verifier.stats.future == 0  # check() alone counts nothing; admit() does
+    assert not verifier.admit(_signed_at(TIMESTAMP_MAX - 5, system_id=212), 0)
+    assert verifier.stats.future == 1 and verifier.clock.timestamp < now + FUTURE_WINDOW
+    assert verifier.check(_signed_at(now + 5, system_id=213)) is Verdict.SIGNED  # the real peers go on
 
 
 def test_streams_are_per_system_component_and_link_id() -> None:

@@ -79,6 +79,10 @@ _MISSION_STEERING = frozenset(
     }
 )
 
+# What a command sends after its COMMAND_ACK: a message, wire bytes, or a builder of wire bytes
+# called after the ack (telemetry packs and signs as it builds).
+Reply = Message | bytes | Callable[[], bytes]
+
 
 class _Paced(Protocol):
     """A protocol with work that spans polls (mission retries, parameter lists, FTP bursts)."""
@@ -433,7 +437,7 @@ class MavlinkEndpoint:
     def _command(self, link_id: LinkId, msg: Message, cmd: Command) -> None:
         """Run a command; COMMAND_ACK first, then whatever it asked for (ArduPilot's order)."""
         number = cmd.command
-        extra: list[Message | bytes] = []
+        extra: list[Reply] = []
         sender = (msg.get_srcSystem(), msg.get_srcComponent())
         if number in _STEERING:
             refused, reason = self.authority.refusal(sender)
@@ -462,8 +466,8 @@ class MavlinkEndpoint:
             if number == M.MAV_CMD_DO_SET_MISSION_CURRENT and outcome.result == M.MAV_RESULT_ACCEPTED:
                 extra.append(self._telemetry.mission_current())
         self._ack(link_id, msg, number, outcome)
-        for reply in extra:
-            self._reply(link_id, reply)
+        for reply in extra:  # after the ack, so each is signed (and so stamped) after it
+            self._reply(link_id, reply() if callable(reply) else reply)
         if number in _TAKEOVER and outcome.result == M.MAV_RESULT_ACCEPTED:
             if number == M.MAV_CMD_COMPONENT_ARM_DISARM:
                 self._steered(sender, "arm" if cmd.param1 == 1.0 else "disarm")
@@ -488,7 +492,7 @@ class MavlinkEndpoint:
         if outcome.reason:
             self._reply(link_id, statustext(self._mav, M.MAV_SEVERITY_WARNING, outcome.reason))
 
-    def _request_message(self, cmd: Command, extra: list[Message | bytes]) -> Outcome:
+    def _request_message(self, cmd: Command, extra: list[Reply]) -> Outcome:
         """REQUEST_MESSAGE (param1 = id) and the older REQUEST_AUTOPILOT_CAPABILITIES."""
         if cmd.command == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             msg_id = M.MAVLINK_MSG_ID_AUTOPILOT_VERSION
@@ -500,10 +504,9 @@ class MavlinkEndpoint:
             extra.append(identity.autopilot_version(self._mav, self.system_id))
         elif self._telemetry.can_build(msg_id):
             self._telemetry.refresh()
-            data = self._telemetry.build(msg_id)
-            if not data:
+            if not self._telemetry.build(msg_id):
                 return Outcome(M.MAV_RESULT_FAILED, f"request message: {msg_id} cannot be encoded now")
-            extra.append(data)
+            extra.append(partial(self._telemetry.build, msg_id))  # packed (signed) after the ack
         else:
             return denied(f"request message: {msg_id} not available")
         return ACCEPTED
@@ -519,7 +522,7 @@ class MavlinkEndpoint:
         self._next_stream_due_s = -math.inf
         return ACCEPTED
 
-    def _get_interval(self, link_id: LinkId, cmd: Command, extra: list[Message | bytes]) -> Outcome:
+    def _get_interval(self, link_id: LinkId, cmd: Command, extra: list[Reply]) -> Outcome:
         msg_id = int(cmd.param1) if math.isfinite(cmd.param1) else -1
         if not 0 <= msg_id <= 0xFFFF:
             return denied("message interval: bad id")

@@ -27,6 +27,7 @@ from vehicle.mavlink.codec import checksum
 MAVLINK_EPOCH_UNIX_S = 1_420_070_400  # 2015-01-01T00:00:00Z
 TICKS_PER_S = 100_000  # timestamp unit: 10 µs
 NEW_STREAM_WINDOW = 60 * TICKS_PER_S  # a stream first heard may be at most one minute behind us
+FUTURE_WINDOW = 60 * TICKS_PER_S  # and no frame more than a minute ahead of our own time source
 SIGNATURE_LEN = 13
 IFLAG_SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
 TIMESTAMP_MAX = (1 << 48) - 1
@@ -83,15 +84,18 @@ def ticks(unix_s: float) -> int:
 
 class SigningClock:
     """Our timestamp: never behind the latest time given, one tick more for every frame signed,
-    raised to any newer timestamp a correctly signed frame carries (spec), never lowered."""
+    raised to any newer timestamp a correctly signed frame carries (spec), never lowered.
+    `source` is the latest time given itself: a frame stamped more than `FUTURE_WINDOW` ahead
+    of it is refused, so one frame stamped near 2^48 cannot push our timestamp to its end."""
 
-    __slots__ = ("timestamp",)
+    __slots__ = ("source", "timestamp")
 
     def __init__(self, unix_s: float) -> None:
-        self.timestamp = ticks(unix_s)
+        self.source = self.timestamp = ticks(unix_s)
 
     def advance(self, unix_s: float) -> None:
         now = ticks(unix_s)
+        self.source = max(self.source, now)
         if now > self.timestamp:
             self.timestamp = now
 
@@ -156,6 +160,7 @@ class Verdict(enum.Enum):
     BAD_SIGNATURE = "bad_signature"  # wrong key, tampered, truncated or garbage
     REPLAYED = "replayed"  # not newer than the last frame of its stream
     STALE = "stale"  # a new stream more than a minute behind our timestamp
+    FUTURE = "future"  # stamped more than a minute ahead of our own time source
 
 
 @dataclass(slots=True)
@@ -168,16 +173,17 @@ class SigningStats:
     bad_signature: int = 0
     replayed: int = 0
     stale: int = 0
+    future: int = 0
 
     @property
     def rejected(self) -> int:
-        return self.unsigned_rejected + self.bad_signature + self.replayed + self.stale
+        return self.unsigned_rejected + self.bad_signature + self.replayed + self.stale + self.future
 
     def summary(self) -> str:
         return (
             f"signed={self.signed} unsigned={self.unsigned_accepted} rejected: "
             f"unsigned={self.unsigned_rejected} bad={self.bad_signature} replayed={self.replayed} "
-            f"stale={self.stale}"
+            f"stale={self.stale} future={self.future}"
         )
 
 
@@ -211,6 +217,8 @@ class Verifier:
             return Verdict.REPLAYED
         if last is None and timestamp + NEW_STREAM_WINDOW < self.clock.timestamp:
             return Verdict.STALE
+        if timestamp > self.clock.source + FUTURE_WINDOW:
+            return Verdict.FUTURE
         self._streams[stream] = timestamp
         self.clock.observe(timestamp)
         return Verdict.SIGNED
@@ -231,6 +239,8 @@ class Verifier:
             stats.bad_signature += 1
         elif verdict is Verdict.REPLAYED:
             stats.replayed += 1
+        elif verdict is Verdict.FUTURE:
+            stats.future += 1
         else:
             stats.stale += 1
         return False
