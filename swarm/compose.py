@@ -60,6 +60,12 @@ class ComposeOptions:
         return f"    secrets: [{names}]"
 
 
+def _comment(text: str) -> str:
+    """Text for a comment line: escaped as in a JSON string, so a newline in a scenario's name
+    or path cannot end the comment and write YAML of its own."""
+    return json.dumps(text, ensure_ascii=False)[1:-1]
+
+
 def _flow(items: list[str]) -> str:
     """A YAML flow sequence (JSON strings are YAML strings; compose interpolates `${...}` in them)."""
     return "[" + ", ".join(json.dumps(item) for item in items) + "]"
@@ -148,9 +154,9 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
     """The whole docker-compose.yml for `scenario`; `generated_by` is the command to regenerate it."""
     n = scenario.aircraft.count
     lines = [
-        f"# fixedwing-swarm in containers: {n} aircraft ({scenario.name}), one vehicle and one",
+        f"# fixedwing-swarm in containers: {n} aircraft ({_comment(scenario.name)}), one vehicle and one",
         "# companion container per aircraft, one ground station. Generated, do not edit:",
-        f"#   {generated_by}",
+        f"#   {_comment(generated_by)}",
         "# Start: docker build -t fixedwing-swarm . && docker compose up (key file: README, Docker).",
         "# Aircraft I: MAVLink tcp:127.0.0.1:5760+10*(I-1) and udp 14600+I; ground station",
         f"# http://127.0.0.1:{options.gcs_port}/ (token: SWARM_GCS_TOKEN, else printed in its log).",
