@@ -208,7 +208,7 @@ class Director:
     def on_ack(self, aircraft_id: int, command_id: int, ok: bool, detail: str, now_s: float) -> None:
         """A member acknowledged a command; ok=False refuses it (the reason fails the command)."""
         tracked = self.commands.get(command_id)
-        if tracked is None or tracked.terminal:
+        if tracked is None or tracked.terminal or aircraft_id not in tracked.members:
             return
         tracked.acked.add(aircraft_id)
         if not ok:
@@ -218,8 +218,8 @@ class Director:
     def on_progress(self, progress: Progress, now_s: float) -> None:
         """A member's progress on a command; folded into the command's state at once."""
         tracked = self.commands.get(progress.command_id)
-        if tracked is None or tracked.issued_s is None:
-            return
+        if tracked is None or tracked.issued_s is None or progress.aircraft_id not in tracked.members:
+            return  # not sent yet, or from an aircraft it was not sent to: it has no say
         tracked.reports[progress.aircraft_id] = progress
         self._fold(tracked, now_s)
 

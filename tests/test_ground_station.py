@@ -187,3 +187,17 @@ def test_an_rtl_cancels_the_queued_flights_but_not_the_networks_faults_and_ends_
     )
     (order,) = station.step(1.0)
     assert (order.command_id, order.kind) == (rtl, "rtl")  # sent at once: it preempts
+
+
+def test_an_aircraft_a_command_was_not_sent_to_has_no_say_in_it() -> None:
+    station = GroundStation([1, 2, 3], TIMING)
+    station.on_message(Beacon(3, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 0, [], Control.CONSOLE), 0.0)
+    command_id = station.submit(V, 0.0)
+    (order,) = station.step(0.0)
+    assert order.members == (1, 2)
+    station.on_message(Progress(3, command_id, "failed", detail="forged or confused"), 1.0)
+    station.on_message(Ack(3, command_id, ok=False, detail="refused by a non-member"), 1.0)
+    assert station.tracked(command_id).state == CommandState.SENT  # type: ignore[union-attr]
+    for i in (1, 2):
+        station.on_message(Progress(i, command_id, "done"), 2.0)
+    assert station.tracked(command_id).state == CommandState.DONE  # type: ignore[union-attr]
