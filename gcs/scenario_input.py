@@ -60,7 +60,8 @@ def parse_scenario_bytes(body: bytes, content_type: str) -> dict[str, Any]:
 
 
 def validate_scenario(data: dict[str, Any]) -> ValidatedScenario:
-    """Validate with the scenario schema; the overlay lists every avoid entry's area and obstacles."""
+    """Validate with the scenario schema; the overlay lists every avoid entry's area and
+    obstacles, and the scenario's geofence (None without one)."""
     try:
         Scenario.model_validate(data)  # for the per-field error list
         scenario = parse_scenario(data, "body")  # the schema's own extra checks (finite numbers)
@@ -81,6 +82,6 @@ def validate_scenario(data: dict[str, Any]) -> ValidatedScenario:
         name=scenario.name,
         data=dumped,
         origin=scenario.origin,
-        overlay={"area": area, "obstacles": obstacles},
+        overlay={"area": area, "obstacles": obstacles, "geofence": dumped.get("geofence")},
         scenario=scenario,
     )

@@ -35,7 +35,7 @@ class GcsState:
     telemetry_arrived: asyncio.Event = field(default_factory=asyncio.Event)  # set by every link's read
     http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
     commands_accepted: Counter[str] = field(default_factory=Counter)
-    overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": []})
+    overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": [], "geofence": None})
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
     links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link

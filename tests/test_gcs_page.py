@@ -46,6 +46,7 @@ origin: {lat: 47.0, lon: 8.0, alt_m: 0}
 aircraft: {count: 2, speed_mps: 30, turn_radius_m: 300, max_turn_deg: 90, altitude_m: 300,
            launch: {point: [0, 0], interval_s: 5, heading_deg: 90}}
 network: {topology: full, loss: 0.05, delay_ms: 0}
+geofence: {polygon: [[-2000, -2000], [14000, -2000], [14000, 12000], [-2000, 12000]], max_alt_m: 1000}
 timeline:
   - {command: assemble, point: [0, 2000], formation: {shape: inverted_v, spacing_m: 100, half_angle_deg: 45}}
   - {command: avoid, area: {center: [7000, 5000], length_m: 10000, width_m: 10000},
@@ -153,6 +154,7 @@ def test_live_map_shows_motion_and_sends_commands(tmp_path: Path, page: Page) ->
             # the panel: without a bus both failed at once, with the reason
             expect_row(page, formation_id, "failed", "not delivered: the ground station has no swarm bus")
             ids = start_waiting_scenario(served.url)
+            expect(page.locator("#overlay polygon.geofence")).to_have_count(1)  # the scenario's fence
             expect_row(page, ids["start"], "executing", "")
             expect_row(page, ids["faults"], "queued", "next in queue")
             expect_row(page, ids["assemble"], "queued", f"queued behind #{ids['faults']}")

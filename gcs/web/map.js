@@ -63,6 +63,15 @@ function drawOverlay(overlay, box) {
   for (const o of overlay.obstacles || []) {
     el("circle", { class: "obstacle", cx: o.center[0], cy: -o.center[1], r: o.radius_m, "stroke-width": sw }, group);
   }
+  const fence = overlay.geofence;
+  if (fence && fence.polygon) {
+    el("polygon", {
+      class: "geofence", points: fence.polygon.map((p) => `${p[0]},${-p[1]}`).join(" "), "stroke-width": sw * 2,
+    }, group);
+  } else if (fence && fence.circle) {
+    const [cx, cy] = fence.circle.center;
+    el("circle", { class: "geofence", cx, cy: -cy, r: fence.circle.radius_m, "stroke-width": sw * 2 }, group);
+  }
 }
 
 function drawGrid(box) {
