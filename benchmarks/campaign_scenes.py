@@ -50,6 +50,8 @@ SCENES: dict[str, tuple[list[dict[str, Any]], tuple[str, ...]]] = {
     "preempt": ([SWITCH], ("superseded", "done")),
 }
 
+# round every scene with room for its turns, holds and the slot lines flown after it
+FENCE = {"polygon": [[-3000, -2500], [16000, -2500], [16000, 6500], [-3000, 6500]], "max_alt_m": 600}
 JITTER = {"delay_ms": 150, "jitter_ms": 100}  # each frame delayed U(150, 250) ms: 200 ms +- 50 ms
 
 
@@ -63,6 +65,7 @@ class Level:
     target_done: float = 0.99  # share of commands done within tolerance
     target_median_rounds: float | None = None
     then: list[dict[str, Any]] = field(default_factory=list)  # timeline entries after the scene's
+    geofence: dict[str, Any] | None = None  # the scenario's geofence
 
 
 def _levels() -> list[Level]:
@@ -87,6 +90,8 @@ def _levels() -> list[Level]:
         Level("companion-lost", process_faults=[{"at_s": 30, "aircraft": 3, "fault": "companion_lost"}]),
         # after the scene, every member home on its own layer, at 20 % loss
         Level("rtl-loss0.20", {"loss": 0.2}, then=[{"command": "rtl"}]),
+        # every scene inside a geofence, at 10 % loss: planned inside, flown without a breach
+        Level("fence-loss0.10", {"loss": 0.1}, geofence=FENCE),
     ]
 
 
@@ -123,6 +128,7 @@ def scenario(scene: str, level: str) -> Scenario:
             "network": lv.network,
             "timeline": timeline,
             "process_faults": lv.process_faults,
+            **({"geofence": lv.geofence} if lv.geofence is not None else {}),
         },
         f"{scene}/{level}",
     )
@@ -186,6 +192,7 @@ def fly(task: RunTask) -> dict[str, Any]:
             obstacle_violations=report["obstacle_violations"],
             min_obstacle_clearance_m=report["min_obstacle_clearance_m"],
             network=report["network"],
+            fence_breaches=sum(node.endpoint.fence_breaches for node in run.nodes),
         )
     except (Exception, RunTimeout) as exc:  # recorded, and the sweep goes on
         row.update(wall_s=round(time.perf_counter() - t0, 2), exception=exception_info(exc))

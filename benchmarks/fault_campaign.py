@@ -2,11 +2,12 @@
 
 Four scenes (benchmarks/campaign_scenes.py: six aircraft switching from an inverted V to a V;
 then an obstacle crossing; or a drop-out re-forming line abreast; or a second switch posted
-with preempt 20 s into the first) at 17 levels: uniform loss 0, 5, 10, 20, 30 %, each without
+with preempt 20 s into the first) at 18 levels: uniform loss 0, 5, 10, 20, 30 %, each without
 and with delay (150 ms + U(0, 100 ms) jitter: 150-250 ms, 200 ms on average, frames reorder);
 the paper's 18 %/9 % loss by round; bursty loss; an aircraft lost and a companion restarted
 mid-switch; a console taking an aircraft over, a companion lost for good (its vehicle fails
-safe), and an rtl after the scene at 20 % loss. Seeds 1..7 each: 4 x 17 x 7 = 476 runs. Runs go to a process pool, one process per
+safe), an rtl after the scene at 20 % loss, and every scene inside a geofence at 10 % loss.
+Seeds 1..7 each: 4 x 18 x 7 = 504 runs. Runs go to a process pool, one process per
 run, each with a wall-time budget; a run that raises, times out or kills its process is a row
 with the exception's type, and the sweep goes on. One JSON line per run goes to --out
 (--resume skips the runs already there, failed ones too: delete their lines to fly them
@@ -45,7 +46,7 @@ TOL_FORMATION_M = 10.0
 TOL_SPREAD_S = 0.3
 MIN_SEPARATION_M = 30.0
 QUICK_LEVELS = ("loss0.00", "loss0.20+jitter")
-DEFAULT_SEEDS = 7  # 4 scenes x 17 levels x 7 seeds = 476 runs
+DEFAULT_SEEDS = 7  # 4 scenes x 18 levels x 7 seeds = 504 runs
 
 
 def plan(seeds: int, quick: bool, airframe: str, hold_s: float, timeout_s: float) -> list[RunTask]:
@@ -194,6 +195,7 @@ def summarise(level: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "not_terminal": sum(s.not_terminal for s in scores),
         "collisions": sum(r["collisions"] for r in ok),
         "obstacle_violations": sum(r["obstacle_violations"] for r in ok),
+        "fence_breaches": sum(r.get("fence_breaches", 0) for r in ok),
         "min_separation_m": round(min(seps), 1) if seps else None,
         "done_within_tolerance": round(share, 4),
         "median_rounds": statistics.median(rounds) if rounds else None,
@@ -207,6 +209,7 @@ def summarise(level: str, rows: list[dict[str, Any]]) -> dict[str, Any]:
         and out["not_terminal"] == 0
         and out["collisions"] == 0
         and out["obstacle_violations"] == 0
+        and out["fence_breaches"] == 0
         and out["min_separation_m"] is not None
         and out["min_separation_m"] >= MIN_SEPARATION_M
     )
@@ -244,8 +247,8 @@ def print_table(rows: list[dict[str, Any]], levels: Iterable[str]) -> None:
             f"{'yes' if s['met'] else 'NO'}"
         )
     print(
-        f"(invariants at every level: 0 exceptions, 0 non-terminal, 0 collisions and obstacle "
-        f"violations, min separation >= {MIN_SEPARATION_M:g} m; done_tol: formation error <= "
+        f"(invariants at every level: 0 exceptions, 0 non-terminal, 0 collisions, obstacle violations "
+        f"and fence breaches, min separation >= {MIN_SEPARATION_M:g} m; done_tol: formation error <= "
         f"{TOL_FORMATION_M:g} m and arrival spread <= {TOL_SPREAD_S:g} s)"
     )
     for s in lines:

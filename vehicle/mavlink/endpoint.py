@@ -138,6 +138,7 @@ class MavlinkEndpoint:
         self._stream_ids = self._telemetry.message_ids()
         self.fence = Fence()
         self.fence_breach = ""  # what is breached now ('' inside the fence)
+        self.fence_breaches = 0  # breaches this flight (each counted when it starts)
         self._fence_due_s = 0.0
         self._mission = MissionProtocol(aircraft, mav, self._telemetry.mission_current, self.fence)
         self._params = ParamProtocol(aircraft.params, mav)
@@ -315,6 +316,7 @@ class MavlinkEndpoint:
         )
         if not self.fence_breach or was:
             return
+        self.fence_breaches += 1
         hold = self.authority.fence_failsafe()
         action = "; RTL" if hold is not None else ""
         self._announce(
