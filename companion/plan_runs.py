@@ -16,7 +16,7 @@ from typing import Any
 from companion.net.commands import Assemble, Avoid, Formation, LaunchOrder, Order
 from companion.planning.obstacles.avoidance import AvoidanceInfeasible
 from companion.planning.routes import RouteInfeasible
-from companion.planning.separation import layer_offset_m
+from companion.planning.separation import VERTICAL_MIN_M, layer_offset_m
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import PlanRun
 from companion.shared_work import SharedWork
@@ -100,6 +100,7 @@ def task_of(run: PlanRun) -> Task:
         formation=run.formation,
         kin=run.kin,
         safe_distance_m=50.0 if setup is None else setup.safe_distance_m,
+        vertical_separation_m=VERTICAL_MIN_M if setup is None else setup.vertical_separation_m,
         reference_xy=spec.point if isinstance(spec, Assemble) else None,
         launch=setup.launch if assemble and setup is not None else None,
         avoid=spec if isinstance(spec, Avoid) else None,

@@ -34,7 +34,14 @@ from companion.planning.obstacles.avoidance import AvoidancePlan, plan_avoidance
 from companion.planning.obstacles.model import Area, Circle
 from companion.planning.plan import FormationPlan, mean_heading_deg, plan_formation
 from companion.planning.routes import plan_synchronised_routes
-from companion.planning.separation import Separation, altitude_layers, layer_offset_m, route_separation
+from companion.planning.separation import (
+    VERTICAL_MIN_M,
+    ClimbOut,
+    Separation,
+    altitude_layers,
+    layer_offset_m,
+    route_separation,
+)
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import Estimate
 
@@ -56,6 +63,7 @@ class Task:
     formation: Formation
     kin: Kinematics
     safe_distance_m: float = 50.0
+    vertical_separation_m: float = VERTICAL_MIN_M  # or this far apart vertically (the layers)
     reference_xy: tuple[float, float] | None = None  # assembly: the formation's slot 0 here
     launch: LaunchOrder | None = None  # assembly: launch order and interval
     avoid: Avoid | None = None  # an obstacle crossing
@@ -98,6 +106,12 @@ class SwarmRoutes:
     offsets_m: list[float]
     settle_m: float = SETTLE_M
     notes: tuple[str, ...] = ()  # what the layer assignment could not do (pairs left short)
+    short: int = 0  # pairs the layers leave closer than the vertical minimum in their conflict
+
+    @property
+    def common_length_m(self) -> float:
+        """Every member's committed length plus its route (equal for all: synchronised)."""
+        return self.offsets_m[0] + self.routes[0].length_m if self.routes else 0.0
 
     def flown(self, k: int) -> Route:
         """Member k's route with its settling leg: what its mission flies."""
@@ -172,6 +186,7 @@ def _plan_formation(task: Task, poses: dict[int, Pose], complete: bool) -> Swarm
         reference_xy=None if task.reference_xy is None else np.asarray(task.reference_xy, dtype=float),
         offsets_m=task.offsets_m(ids),
         safe_distance_m=task.safe_distance_m,
+        vertical_separation_m=task.vertical_separation_m,
         assign_layers=False,
     )
     rel = to_plane(slot_offsets(task.spec, len(ids)), fp.heading_deg)
@@ -182,8 +197,53 @@ def _plan_formation(task: Task, poses: dict[int, Pose], complete: bool) -> Swarm
     if fp.sides is not None:  # the sides the planner chose to keep routes apart
         est.sides = {u.id: float(v) for u, v in zip(fp.uavs, fp.sides, strict=True)}
     routes, separation = member_routes(task, est, poses)
+    if routes.short and climb_out(task, routes.offsets_m) is not None:
+        est, routes, separation = _climb_out_order(task, est, poses, (routes, separation))
     est.layers = dict(zip(routes.ids, routes.layers, strict=True))
     return SwarmPlan(est, routes, separation, formation=fp)
+
+
+def alternating_orders(rel: FloatArray, heading_deg: float) -> list[list[int]]:
+    """Slot orders for a launch (the k-th launched takes slot order[k]) in which consecutive
+    launches take slots on opposite sides of the formation's centre line wherever the slots
+    allow: by along offset (both ways), each next slot the first of the rest on the other side
+    (a slot on the line counts as either), and the slot index order and its reverse."""
+    lateral = np.sign(np.round(rel @ unit(heading_deg + 90.0), 6))
+    along = rel @ unit(heading_deg)
+    out: list[list[int]] = []
+    for key in (-along, along):
+        rest = [int(k) for k in np.argsort(key, kind="stable")]
+        order: list[int] = []
+        while rest:
+            side = lateral[order[-1]] if order else 0.0
+            pick = next((k for k in rest if side == 0.0 or lateral[k] != side), rest[0])
+            order.append(pick)
+            rest.remove(pick)
+        out.append(order)
+    n = len(rel)
+    return [*out, list(range(n)), list(range(n))[::-1]]
+
+
+def _climb_out_order(
+    task: Task, est: Estimate, poses: dict[int, Pose], planned: tuple[SwarmRoutes, Separation]
+) -> tuple[Estimate, SwarmRoutes, Separation]:
+    """An assembly whose climb-out leaves pairs closer than the vertical minimum: aircraft
+    launched one interval apart climb too close together for any layers to part them (one
+    interval at the climb rate), so where their routes meet in the climb the launch order must
+    change. The `alternating_orders` are tried; the plan with the fewest pairs left short, then
+    the shortest common length, is flown (the planner's own order first on ties)."""
+    assert task.launch is not None
+    launched = [i for i in task.launch.order if i in est.slots]
+    rel = to_plane(slot_offsets(task.spec, len(est.slots)), est.heading_deg)
+    best = (planned[0].short, planned[0].common_length_m, est, *planned)
+    for order in alternating_orders(rel, est.heading_deg):
+        slots = {i: order[k] for k, i in enumerate(launched)}
+        trial = Estimate(est.reference_xy, est.heading_deg, est.forward_m, 0.0, slots, est.complete)
+        routes, separation = member_routes(task, trial, poses)
+        trial.common_length_m = routes.common_length_m
+        if (routes.short, routes.common_length_m) < best[:2]:
+            best = (routes.short, routes.common_length_m, trial, routes, separation)
+    return best[2], best[3], best[4]
 
 
 def member_routes(
@@ -214,13 +274,28 @@ def member_routes(
     planned = SwarmRoutes(ids, list(sync.routes), slot_xy, est.heading_deg, [0] * len(ids), offsets)
     separation = _separation(task, planned)
     notes: tuple[str, ...] = ()
+    short = 0
     if est.layers and all(i in est.layers for i in ids):
         layers = [est.layers[i] for i in ids]
     else:  # from where each member is now: a layer it cannot reach in time keeps no one apart
-        assigned = altitude_layers(len(ids), separation.windows, [p.alt_offset_m for p in starts])
-        layers, notes = assigned.layers, tuple(assigned.notes(ids))
-    routes = SwarmRoutes(ids, planned.routes, slot_xy, est.heading_deg, layers, offsets, notes=notes)
+        alts = [p.alt_offset_m for p in starts]
+        climb = climb_out(task, offsets)
+        vmin = task.vertical_separation_m
+        assigned = altitude_layers(len(ids), separation.windows, alts, vertical_min_m=vmin, climb_out=climb)
+        layers, notes, short = assigned.layers, tuple(assigned.notes(ids)), len(assigned.short)
+    routes = SwarmRoutes(
+        ids, planned.routes, slot_xy, est.heading_deg, layers, offsets, notes=notes, short=short
+    )
     return routes, separation
+
+
+def climb_out(task: Task, offsets_m: list[float]) -> ClimbOut | None:
+    """An assembly's climb-out from the catapult (each member from its launch, the offsets'
+    delays after the plan starts), when the launch says how high the formation flies."""
+    launch = task.launch
+    if launch is None or launch.climb_m is None:
+        return None
+    return ClimbOut(tuple(o / task.kin.speed_mps for o in offsets_m), -launch.climb_m)
 
 
 def _separation(task: Task, routes: SwarmRoutes) -> Separation:

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from gcs.settings import Origin
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name, telemetry_signing
 
@@ -47,6 +49,21 @@ class Fleet:
         (An aircraft not heard yet is not known to be there.)"""
         states = [t.state for t in self.aircraft.values()]
         return bool(states) and all(s.mode_number is not None and not s.armed for s in states)
+
+    def airborne_positions(self) -> tuple[list[int], np.ndarray]:
+        """The armed aircraft with a fix (ids ascending) and their (k, 3) positions: x east,
+        y north in the local plane, altitude above mean sea level (m); none without an origin.
+        Armed is airborne here: an aircraft waits on its catapult disarmed."""
+        origin = self.origin()
+        ids: list[int] = []
+        rows: list[tuple[float, float, float]] = []
+        for ident, telemetry in self.aircraft.items():
+            s = telemetry.state
+            if origin is None or not s.armed or s.lat is None or s.lon is None or s.alt_msl_m is None:
+                continue
+            ids.append(ident)
+            rows.append((*local_xy_m(s.lat, s.lon, s.alt_msl_m, origin), s.alt_msl_m))
+        return ids, np.array(rows, dtype=float).reshape(-1, 3)
 
     def view(self, now_s: float) -> list[dict[str, Any]]:
         origin = self.origin()

@@ -24,7 +24,7 @@ from typing import Any
 
 from fastapi.concurrency import run_in_threadpool
 
-from companion.net.commands import CommandSpec
+from companion.net.commands import CommandSpec, Setup
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.wire import Envelope
 from gcs.scenario_input import validate_scenario
@@ -32,6 +32,7 @@ from gcs.state import GcsState
 from gcs.store import CommandRecord, ScenarioRecord
 from station.director import Timing
 from station.ground import CommandChange, GroundStation
+from station.separation import SeparationMonitor
 
 log = logging.getLogger(__name__)
 TICK_S = 0.1  # wall seconds between steps when nothing arrives
@@ -53,6 +54,9 @@ class CommandRunner:
         members = (a.id for a in state.settings.aircraft)
         self.station = GroundStation(members, timing, first_id=state.store.next_command_id())
         state.companion_errors = self.station.companion_errors  # what /metrics shows
+        # the separation rule as the telemetry shows it, per running command (station/separation.py)
+        default = Setup()
+        self.separation = SeparationMonitor(default.safe_distance_m, default.vertical_separation_m)
         self._wake = asyncio.Event()
 
     # ------------------------------------------------------------------ commands in
@@ -83,6 +87,8 @@ class CommandRunner:
         validated = await run_in_threadpool(validate_scenario, record.body)
         state.fleet.set_origin(validated.origin)
         state.overlay = validated.overlay
+        aircraft = validated.scenario.aircraft
+        self.separation.set_minimums(aircraft.safe_distance_m, aircraft.vertical_separation_m)
         body = {"scenario_id": record.id, "scenario": record.body}
         start = self.station.start(
             validated.scenario, self.clock(), scenario_id=record.id, body=body, wait_for_swarm=True
@@ -111,6 +117,7 @@ class CommandRunner:
             while True:
                 self._wake.clear()
                 self._step()
+                self.observe_separation()
                 await self._persist()
                 with contextlib.suppress(TimeoutError):
                     async with asyncio.timeout(TICK_S):
@@ -125,6 +132,16 @@ class CommandRunner:
             error = self.state.sink.send(order)
             if error is not None:
                 self.station.undeliverable(order, error, now)
+
+    def observe_separation(self) -> None:
+        """The fleet's airborne positions now, to the separation monitor, for the running command."""
+        ids, positions = self.state.fleet.airborne_positions()
+        self.separation.observe(self.clock(), ids, positions, self.station.director.active)
+
+    def separation_of(self, command_id: int) -> dict[str, Any] | None:
+        """The separation rule's figures over the ticks `command_id` was running (None: never)."""
+        figures = self.separation.by_command.get(command_id)
+        return None if figures is None else figures.report()
 
     # ------------------------------------------------------------------ store
     async def _settle(self, command_id: int) -> CommandRecord:

@@ -67,7 +67,14 @@ class Aircraft(Model):
     turn_radius_m: float = Field(default=300.0, gt=0)
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)
     altitude_m: float = Field(default=300.0, gt=0)
-    safe_distance_m: float = Field(default=50.0, ge=0, description="separation the planner must keep")
+    safe_distance_m: float = Field(
+        default=50.0, ge=0, description="horizontal separation the planner must keep (or the vertical one)"
+    )
+    vertical_separation_m: float = Field(
+        default=30.0,
+        ge=0,
+        description="vertical separation that also separates two aircraft (DESIGN.md: the separation rule)",
+    )
     launch: Launch | None = None
     initial: Initial | None = None
 
@@ -92,11 +99,16 @@ class ProcessFault(Model):
     `aircraft_lost`: vehicle and companion are gone at once (a crash, or a drop nobody
     commanded). `vehicle_silent`: the vehicle stops answering; its companion runs on and falls
     silent on the bus. `companion_restart`: the companion process dies and comes back fresh
-    (no memory, a new bus identity) `restart_after_s` later; its vehicle flies on meanwhile."""
+    (no memory, a new bus identity) `restart_after_s` later; its vehicle flies on meanwhile.
+    `companion_lost`: the companion dies for good (its vehicle flies its companion-loss
+    failsafe). `console_takeover`: a console (system 255) puts the vehicle in LOITER, which
+    takes it over (docs/autopilot.md)."""
 
     at_s: float = Field(ge=0)
     aircraft: AircraftId
-    fault: Literal["aircraft_lost", "vehicle_silent", "companion_restart"]
+    fault: Literal[
+        "aircraft_lost", "vehicle_silent", "companion_restart", "companion_lost", "console_takeover"
+    ]
     restart_after_s: float = Field(default=0.0, ge=0, description="companion_restart: how long it is down")
 
 
@@ -116,12 +128,14 @@ class Scenario(Model):
         ac = self.aircraft
         launch = None
         if ac.launch is not None:
-            launch = LaunchOrder(**ac.launch.model_dump(), order=list(range(1, ac.count + 1)))
+            order = list(range(1, ac.count + 1))
+            launch = LaunchOrder(**ac.launch.model_dump(), order=order, climb_m=ac.altitude_m)
         return Setup(
             speed_mps=ac.speed_mps,
             turn_radius_m=ac.turn_radius_m,
             max_turn_deg=ac.max_turn_deg,
             safe_distance_m=ac.safe_distance_m,
+            vertical_separation_m=ac.vertical_separation_m,
             launch=launch,
             geofence=self.geofence,
             altitude_m=None if self.geofence is None else ac.altitude_m,

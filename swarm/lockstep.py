@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
@@ -39,19 +40,23 @@ from companion.swarm_plan import formation_spec
 from station.director import Director, Timing, Tracked
 from station.ground import GroundStation
 from station.scenario import ProcessFault, Scenario
+from station.separation import SeparationMonitor
 from swarm.metrics import formation_errors, mean_track_deg
 from vehicle.aircraft import Aircraft
+from vehicle.control import Control
 from vehicle.geo import LocalFrame
 from vehicle.kinematic import KinematicAircraft
 from vehicle.mavlink.endpoint import MavlinkEndpoint
 from vehicle.mavlink.framing import split_frames
 from vehicle.mavlink.signing import LinkSigning, SigningMode, key_from_passphrase
 from vehicle.mavlink.tlog import RotatingTlog
-from vehicle.model import InitialState
+from vehicle.model import InitialState, Mode
 
 COLLISION_M = 5.0  # closer than this (3-D, about a wingspan plus margin) counts as a collision
 COMPANION_LINK = "companion"
 TLOG_LINK = "tlog"
+CONSOLE_LINK = "console"  # a console's link to a vehicle (process fault `console_takeover`)
+CONSOLE_COMPONENT = 190  # MAV_COMP_ID_MISSIONPLANNER, as QGroundControl and MAVProxy send
 LOCKSTEP_KEY = b"lockstep-run-key-not-secret"
 LOCKSTEP_MAVLINK_KEY = key_from_passphrase("lockstep-mavlink-passphrase-not-secret")
 TLOG_MAX_BYTES = 1 << 30  # per aircraft and run; hours of telemetry, a cap should a run go on
@@ -134,6 +139,8 @@ class LockstepRun:
         self.samples: list[tuple[float, np.ndarray]] = []  # (time, n x 3 positions, NaN when gone)
         self.min_separation_m = float("inf")
         self.close_pairs: set[tuple[int, int]] = set()  # pairs that came within COLLISION_M
+        # the separation rule (horizontal or vertical minimum), overall and per command in effect
+        self.separation = SeparationMonitor(ac.safe_distance_m, ac.vertical_separation_m)
         self.obstacles = np.zeros((0, 3))  # (x, y, radius) of the active avoid command
         self.min_clearance_m = float("inf")
         self.violations: set[tuple[int, int]] = set()  # (aircraft, obstacle) that met inside
@@ -235,6 +242,10 @@ class LockstepRun:
             self.schedule(fault.at_s, lambda run: run.lose_aircraft(i))
         elif fault.fault == "vehicle_silent":
             self.schedule(fault.at_s, lambda run: run.fail_vehicle(i))
+        elif fault.fault == "companion_lost":
+            self.schedule(fault.at_s, lambda run: run.stop_companion(i))
+        elif fault.fault == "console_takeover":
+            self.schedule(fault.at_s, lambda run: run.console_takeover(i))
         else:
             self.schedule(fault.at_s, lambda run: run.stop_companion(i))
             self.schedule(fault.at_s + fault.restart_after_s, lambda run: run.restart_companion(i))
@@ -250,6 +261,27 @@ class LockstepRun:
         node = self.nodes[aircraft_id - 1]
         node.companion_alive = False
         node.bus.close()
+
+    def console_takeover(self, aircraft_id: int, mode: Mode = Mode.LOITER) -> None:
+        """A console (system 255, component 190) on a link of its own puts the vehicle in `mode`:
+        a takeover, as a pilot's mode change from QGroundControl is (what it answers is dropped)."""
+        node = self.nodes[aircraft_id - 1]
+        node.endpoint.open_link(CONSOLE_LINK)  # idempotent
+        console = mavlink2.MAVLink(None, GCS_ID, CONSOLE_COMPONENT)
+        set_mode = console.command_long_encode(
+            aircraft_id,
+            1,
+            mavlink2.MAV_CMD_DO_SET_MODE,
+            0,
+            mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+            int(mode),
+            0,
+            0,
+            0,
+            0,
+            0,
+        )
+        node.endpoint.receive(CONSOLE_LINK, bytes(set_mode.pack(console)), self.now_s)
 
     def fail_vehicle(self, aircraft_id: int) -> None:
         """The vehicle stops answering (frozen, silent); its companion keeps running."""
@@ -292,7 +324,7 @@ class LockstepRun:
                     if link == COMPANION_LINK:
                         if node.companion_alive:
                             node.agent.on_vehicle(data, t)
-                    elif node.tlog is not None:
+                    elif link == TLOG_LINK and node.tlog is not None:
                         node.tlog.write(data, epoch + t)
             if node.companion_alive:
                 to_vehicle, messages = node.agent.step(t)
@@ -315,14 +347,13 @@ class LockstepRun:
     def _check_safety(self, positions: np.ndarray) -> None:
         live = np.flatnonzero(~np.isnan(positions[:, 0]))
         p = positions[live]
-        if len(p) >= 2:
-            d = p[:, None, :] - p[None, :, :]
-            dist = np.sqrt((d * d).sum(axis=2))
-            np.fill_diagonal(dist, np.inf)
-            self.min_separation_m = min(self.min_separation_m, float(dist.min()))
-            for a, b in zip(*np.nonzero(dist < COLLISION_M), strict=True):
-                if a < b:
-                    self.close_pairs.add((int(live[a]) + 1, int(live[b]) + 1))
+        in_effect = self.records[-1].tracked.command_id if self.records else None
+        pairs = self.separation.observe(self.now_s, live + 1, p, in_effect)
+        if pairs is not None:  # the same pairs' 3-D distances: least separation and collisions
+            dist2 = pairs.horizontal2_m2 + pairs.vertical2_m2
+            self.min_separation_m = min(self.min_separation_m, float(np.sqrt(dist2.min())))
+            for q in np.flatnonzero(dist2 < COLLISION_M * COLLISION_M):
+                self.close_pairs.add((int(live[pairs.a[q]]) + 1, int(live[pairs.b[q]]) + 1))
         if len(self.obstacles) and len(p):
             c = self.obstacles
             gap = np.hypot(p[:, None, 0] - c[None, :, 0], p[:, None, 1] - c[None, :, 1]) - c[None, :, 2]
@@ -384,7 +415,9 @@ class LockstepRun:
             return []
         heading = rec.formation.heading_deg
         spec = formation_spec(rec.formation)
-        states = [n.aircraft.state() for n in self.nodes if n.alive and n.id in rec.members]
+        flown = [n for n in self.nodes if n.alive and n.id in rec.members]
+        # an aircraft a console or its own failsafe flies is not in the swarm's formation
+        states = [n.aircraft.state() for n in flown if n.endpoint.authority.control == Control.SWARM]
         if not states or (spec.shape == "custom" and len(spec.offsets) < len(states)):
             return []  # none in the swarm's hands, or no slot for every member: nothing to measure
         xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])

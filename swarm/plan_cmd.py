@@ -115,6 +115,7 @@ def _task(scn: Scenario, formation: Formation, cmd: object, launching: bool) -> 
         formation=formation,
         kin=kinematics(scn),
         safe_distance_m=setup.safe_distance_m,
+        vertical_separation_m=setup.vertical_separation_m,
         reference_xy=cmd.point if isinstance(cmd, Assemble) else None,
         launch=setup.launch if launching else None,
         avoid=cmd if isinstance(cmd, Avoid) else None,

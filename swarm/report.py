@@ -70,7 +70,14 @@ def mavlink_signing_report(run: LockstepRun) -> dict[str, dict[str, int]]:
     return report
 
 
-def command_report(rec: CommandRecord) -> dict[str, Any]:
+def separation_report(run: LockstepRun, command_id: int | None = None) -> dict[str, Any]:
+    """The separation rule's figures (station/separation.py): the whole run's, or a command's
+    (while it was the command in effect: from its issue until the next command's)."""
+    monitor = run.separation
+    return (monitor.overall if command_id is None else monitor.command(command_id)).report()
+
+
+def command_report(rec: CommandRecord, run: LockstepRun) -> dict[str, Any]:
     """One entry of report.json's "commands"."""
     tracked = rec.tracked
     progress = [p for i, p in sorted(tracked.reports.items()) if i in tracked.members]
@@ -90,6 +97,7 @@ def command_report(rec: CommandRecord) -> dict[str, Any]:
         "started_at_s": tracked.issued_s,
         "completed_at_s": rec.completed_at_s,
         "members": list(rec.members),
+        "separation": separation_report(run, tracked.command_id),
     }
 
 
@@ -106,7 +114,8 @@ def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> di
         "min_obstacle_clearance_m": _finite_or_none(run.min_clearance_m),
         "collisions": len(run.close_pairs),
         "obstacle_violations": len(run.violations),
-        "commands": [command_report(rec) for rec in run.records],
+        "separation": separation_report(run),
+        "commands": [command_report(rec, run) for rec in run.records],
         "network": network_report(run),
         "companion_errors": companion_errors(run),
         "mavlink_signing": mavlink_signing_report(run) if run.options.mavlink_signing else None,

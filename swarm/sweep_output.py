@@ -92,7 +92,7 @@ def summary_table(groups: list[GroupSummary], axes: list[str]) -> Table:
     """The printed table: one line per scenario and axes' values."""
     table = Table(show_edge=False, pad_edge=False, caption="med/p95: median and 95th percentile (sep: p5)")
     heads = ("scenario", *axes, "runs", "success % [95 % CI]", "errors", "form. err m", "spread s", "rounds")
-    for name in (*heads, "min sep m"):
+    for name in (*heads, "min sep m", "sep. viol. runs"):
         table.add_column(name, justify="left" if name == "scenario" else "right", no_wrap=True)
     for g in groups:
         rate = f"{100 * g.success_rate:.0f} [{100 * g.success_lo:.0f}, {100 * g.success_hi:.0f}]"
@@ -106,5 +106,6 @@ def summary_table(groups: list[GroupSummary], axes: list[str]) -> Table:
             f"{_fmt(g.arrival_spread_median_s, 2)}/{_fmt(g.arrival_spread_p95_s, 2)}",
             f"{_fmt(g.rounds_median, 0)}/{_fmt(g.rounds_p95, 0)}",
             f"{_fmt(g.min_separation_median_m)}/{_fmt(g.min_separation_p5_m)}",
+            str(g.violation_runs),
         )
     return table

@@ -19,7 +19,8 @@ from swarm.sweep_spec import Point, Success
 
 Z95 = 1.959963984540054  # two-sided 95 % normal quantile
 SUCCESS_RULE = (
-    "success = every judged command done, 0 collisions, formation_error_max_m <= {tol:g} m{spread}{which}; "
+    "success = every judged command done, 0 collisions, 0 separation violations, "
+    "formation_error_max_m <= {tol:g} m{spread}{which}; "
     "a run that raised, timed out or crashed is not a success"
 )
 
@@ -86,6 +87,7 @@ class GroupSummary:
     rounds_p95: float | None
     min_separation_median_m: float | None
     min_separation_p5_m: float | None  # the low tail is the dangerous one
+    violation_runs: int  # runs with a separation violation (the rule: horizontal or vertical)
 
     def as_record(self) -> dict[str, Scalar]:
         out: dict[str, Scalar] = {"scenario": self.scenario, **dict(self.axes)}
@@ -134,6 +136,7 @@ def summarise(rows: list[RunRow]) -> list[GroupSummary]:
                 rounds_p95=_quantile(rounds, 95),
                 min_separation_median_m=_quantile(sep, 50),
                 min_separation_p5_m=_quantile(sep, 5),
+                violation_runs=sum(o.separation_violations > 0 for o in outcomes),
             )
         )
     return out

@@ -51,6 +51,11 @@ class Outcome(Frozen):
     arrival_spread_s: float | None  # the largest arrival_spread_s
     comm_rounds: int | None  # the most rounds
     min_separation_m: float | None
+    # the separation rule over the whole run (report.json's `separation`, docs/swarm-run.md)
+    separation_violations: int = 0  # violation episodes: any is not a success
+    closest_pair: tuple[int, int] | None = None  # by the rule's ratio
+    closest_horizontal_m: float | None = None
+    closest_vertical_m: float | None = None
 
 
 class RunRow(Frozen):
@@ -79,8 +84,9 @@ def _max(values: list[Any]) -> Any:
 
 
 def judge(report: dict[str, Any], success: Success) -> Outcome:
-    """Success: every judged command done, 0 collisions, formation error (and arrival spread,
-    if the SPEC bounds it) within tolerance; a figure never measured is not within tolerance."""
+    """Success: every judged command done, 0 collisions, 0 separation violations (the whole
+    run's, as collisions), formation error (and arrival spread, if the SPEC bounds it) within
+    tolerance; a figure never measured is not within tolerance."""
     commands = report["commands"]
     if success.command is not None:
         commands = commands[success.command : success.command + 1]
@@ -93,7 +99,11 @@ def judge(report: dict[str, Any], success: Success) -> Outcome:
         ok_spread = success.arrival_spread_s is None or (s is not None and s <= success.arrival_spread_s)
         return e is not None and e <= success.formation_error_m and ok_spread
 
-    ok = bool(commands) and done == len(commands) and report["collisions"] == 0 and all(map(within, commands))
+    separation = report["separation"]
+    violations = separation["violations"]
+    safe = report["collisions"] == 0 and violations == 0
+    ok = bool(commands) and done == len(commands) and safe and all(map(within, commands))
+    pair = separation["closest_pair"]
     return Outcome(
         success=ok,
         commands_done=done,
@@ -103,6 +113,10 @@ def judge(report: dict[str, Any], success: Success) -> Outcome:
         arrival_spread_s=spread,
         comm_rounds=_max([c["comm_rounds"] for c in commands]),
         min_separation_m=report["min_separation_m"],
+        separation_violations=violations,
+        closest_pair=None if pair is None else (pair[0], pair[1]),
+        closest_horizontal_m=separation["horizontal_m"],
+        closest_vertical_m=separation["vertical_m"],
     )
 
 

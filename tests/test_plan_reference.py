@@ -2,7 +2,9 @@
 
 The references in tests/data/plans/ were printed by `swarm plan --json --command K` before the
 planner was made to scale (without planning_ms); a faster planner must plan the same routes
-(to 1e-6 m), lengths, slots, altitude layers, separation figures and notes.
+(to 1e-6 m), lengths, slots, altitude layers, separation figures and notes. paper-6.1-scene2's
+were printed again when the assembly's climb-out was planned (docs/planning.md, "Climb-out"):
+its launch order changed.
 """
 
 from __future__ import annotations

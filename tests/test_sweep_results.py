@@ -21,10 +21,12 @@ def _command(status: str = "done", error: float | None = 2.0, spread: float | No
     }
 
 
-def _report(*commands: dict[str, Any], collisions: int = 0) -> dict[str, Any]:
+def _report(*commands: dict[str, Any], collisions: int = 0, violations: int = 0) -> dict[str, Any]:
+    separation = {"closest_pair": [1, 2], "horizontal_m": 40.0, "vertical_m": 45.0, "violations": violations}
     return {
         "collisions": collisions,
         "min_separation_m": 80.0,
+        "separation": separation,
         "commands": list(commands),
         "wall_time_s": 3.0,
     }
@@ -44,6 +46,7 @@ def test_success_needs_every_command_done_no_collision_and_errors_within_toleran
     assert judge(_report(_command(), _command()), rule).success
     assert not judge(_report(_command(), _command("failed")), rule).success
     assert not judge(_report(_command(), collisions=1), rule).success
+    assert not judge(_report(_command(), violations=1), rule).success  # the separation rule broken
     assert not judge(_report(_command(error=10.5)), rule).success
     assert not judge(_report(_command(error=None)), rule).success  # never measured
     assert judge(_report(_command(spread=0.5)), rule).success

@@ -380,16 +380,25 @@ class LaunchOrder(Launch):
     """The launch of an assembly: the scenario's launch and the aircraft ids in launch order."""
 
     order: list[AircraftId] = Field(min_length=1)
+    climb_m: float | None = Field(
+        default=None,
+        ge=0,
+        description="the formation altitude above the catapult: the climb-out the layers are planned "
+        "with (none: planned as if launched at the formation altitude)",
+    )
 
 
 class Setup(Model):
     """What every member plans a command with besides the command: the scenario's kinematics,
-    the separation to keep, and (assembly) the launch."""
+    the separation to keep (two aircraft are separated `safe_distance_m` apart horizontally or
+    `vertical_separation_m` vertically; a message without the latter decodes with 30 m), and
+    (assembly) the launch."""
 
     speed_mps: float = Field(default=30.0, gt=0)
     turn_radius_m: float = Field(default=300.0, gt=0)
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)
     safe_distance_m: float = Field(default=50.0, ge=0)
+    vertical_separation_m: float = Field(default=30.0, ge=0)
     launch: LaunchOrder | None = None
     geofence: Geofence | None = None
     altitude_m: float | None = Field(

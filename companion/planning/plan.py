@@ -24,7 +24,7 @@ from companion.planning.consensus import Fill, simulate_consensus
 from companion.planning.formations import FormationSpec, formation_error, slot_positions
 from companion.planning.geometry import unit
 from companion.planning.routes import STRAIGHT_AHEAD_M, min_forward_m, plan_synchronised_routes
-from companion.planning.separation import Separation, altitude_layers, route_separation
+from companion.planning.separation import VERTICAL_MIN_M, Separation, altitude_layers, route_separation
 from companion.planning.types import FloatArray, Kinematics, Pose, Route
 
 # Starts this close together are one launch point (the reported positions of aircraft waiting
@@ -128,6 +128,7 @@ def plan_formation(
     fill: Fill = "drop",
     seed: int = 0,
     safe_distance_m: float = 50.0,
+    vertical_separation_m: float = VERTICAL_MIN_M,
     tol_m: float = 1.0,
     max_rounds: int = 50,
     margin_m: float | None = None,
@@ -225,7 +226,8 @@ def plan_formation(
     layers = [0] * n
     resolution = fix if first_conflicts and not sep.conflicts else "none"
     if sep.conflicts and assign_layers:
-        assigned = altitude_layers(n, sep.windows, [p.alt_offset_m for p in starts])
+        alts = [p.alt_offset_m for p in starts]
+        assigned = altitude_layers(n, sep.windows, alts, vertical_min_m=vertical_separation_m)
         layers = assigned.layers
         resolution = "altitude_layers"
         notes.append(

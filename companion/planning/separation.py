@@ -20,6 +20,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from companion.planning.geometry import FlownPath
 from companion.planning.near_pairs import candidate_pairs
@@ -27,12 +28,18 @@ from companion.planning.types import FloatArray, Route
 
 LAYER_STEP_M = 45.0  # between layers: 0, +45, -45, +90, ... (one step is more than VERTICAL_MIN_M)
 # A conflicting pair must be this far apart vertically while horizontally in conflict: the
-# swarm's least 3-D separation (the paper's targets, the fault tests' invariant).
+# separation rule's vertical minimum (scenario `aircraft.vertical_separation_m`, default 30 m;
+# the paper's targets, the fault tests' invariant). Layers are LAYER_STEP_M apart, so a minimum
+# above that is met only by layers two or more steps apart.
 VERTICAL_MIN_M = 30.0
 # The altitude model of the autopilot stepping its demand at a waypoint (docs/planning.md):
 CLIMB_MPS = 3.0  # rate planned with: TECS clips its demand at 4 m/s; the airframe sinks ~3 m/s at idle
 ALT_TIME_CONST_S = 5.0  # TECS's altitude time constant: the last metres are a first-order approach
 ALT_LAG_S = 1.5  # from the new demand to the aircraft's altitude starting to move (pitch response)
+# The climb-out from a catapult (docs/planning.md, "Climb-out"): TECS climbs at its 4 m/s clip
+# after the take-off's first 30 m; the rates the planner checks the vertical distances at, the
+# same for every aircraft of a swarm (one airframe), the least distance over them counting.
+CLIMB_OUT_RATES_MPS = (3.5, 4.0)
 ALT_SNAP_M = 5.0  # a start this close to a layer is on it: MAVLink quantisation, a few m of tracking
 ROUNDING_M = 1e-6  # vertical distances this close count as equal (floating-point rounding)
 LAYER_NODE_BUDGET = 10_000  # search nodes per assignment (<= ~30 ms): bounds planning time on every member
@@ -119,19 +126,52 @@ def altitude_profile(
     start_m: FloatArray | float,
     target_m: FloatArray | float,
     lag_s: float = ALT_LAG_S,
+    climb_mps: float = CLIMB_MPS,
 ) -> FloatArray:
     """Altitude t_s after the demand steps from start_m to target_m (arrays broadcast): held for
-    `lag_s`, then a climb or sink at `CLIMB_MPS` until within CLIMB_MPS * tau of the target, then
+    `lag_s`, then a climb or sink at `climb_mps` until within climb_mps * tau of the target, then
     the first-order approach with tau = `ALT_TIME_CONST_S` (TECS demands clip(error / tau, +-rate))."""
     t = np.maximum(np.asarray(t_s, dtype=float) - lag_s, 0.0)
     target = np.asarray(target_m, dtype=float)
     start = np.asarray(start_m, dtype=float)
     size = np.abs(target - start)
-    knee = CLIMB_MPS * ALT_TIME_CONST_S
-    ramp_s = np.maximum(size - knee, 0.0) / CLIMB_MPS
+    knee = climb_mps * ALT_TIME_CONST_S
+    ramp_s = np.maximum(size - knee, 0.0) / climb_mps
     tail = np.minimum(size, knee) * np.exp(-np.maximum(t - ramp_s, 0.0) / ALT_TIME_CONST_S)
-    out: FloatArray = target - np.sign(target - start) * np.where(t < ramp_s, size - CLIMB_MPS * t, tail)
+    out: FloatArray = target - np.sign(target - start) * np.where(t < ramp_s, size - climb_mps * t, tail)
     return out
+
+
+@dataclass(frozen=True, slots=True)
+class ClimbOut:
+    """An assembly's climb-out: aircraft i leaves the catapult `start_s[i]` after the plan
+    starts, `from_m` (negative: the formation altitude above the catapult) below the formation
+    altitude, and climbs to its layer at one of `rates_mps` (the same for all)."""
+
+    start_s: tuple[float, ...]
+    from_m: float
+    rates_mps: tuple[float, ...] = CLIMB_OUT_RATES_MPS
+
+
+def _vertical_m(
+    t_s: FloatArray,
+    sides: tuple[NDArray[np.int_], NDArray[np.int_]],
+    start: Sequence[float],
+    offsets: FloatArray,
+    climb: ClimbOut | None,
+) -> FloatArray:
+    """(layers x layers x samples) vertical distance of each sample's aircraft `sides[0]` on a
+    layer and `sides[1]` on a layer at the sample times `t_s`."""
+    if climb is None:
+        ha, hb = (altitude_profile(t_s, np.asarray(start)[i], offsets[:, None]) for i in sides)
+        out: FloatArray = np.abs(ha[:, None, :] - hb[None, :, :])
+        return out
+    since = [t_s - np.asarray(climb.start_s)[i] for i in sides]
+    least = np.full((len(offsets), len(offsets), len(t_s)), np.inf)
+    for rate in climb.rates_mps:
+        ha, hb = (altitude_profile(dt, climb.from_m, offsets[:, None], climb_mps=rate) for dt in since)
+        least = np.minimum(least, np.abs(ha[:, None, :] - hb[None, :, :]))
+    return least
 
 
 @dataclass(frozen=True, slots=True)
@@ -140,13 +180,14 @@ class LayerAssignment:
 
     layers: list[int]
     margins_m: dict[Pair, float] = field(default_factory=dict)
-    kept: bool = True  # every pair VERTICAL_MIN_M apart, or as far apart as the climb allows yet
+    kept: bool = True  # every pair vertical_min_m apart, or as far apart as the climb allows yet
     exhausted: bool = False  # the node budget ran out: the best layers found, not proven best
+    vertical_min_m: float = VERTICAL_MIN_M  # the vertical minimum the layers were chosen for
 
     @property
     def short(self) -> dict[Pair, float]:
-        """The pairs closer than `VERTICAL_MIN_M` vertically at some time in their window."""
-        return {p: m for p, m in self.margins_m.items() if m < VERTICAL_MIN_M}
+        """The pairs closer than `vertical_min_m` vertically at some time in their window."""
+        return {p: m for p, m in self.margins_m.items() if m < self.vertical_min_m}
 
     def notes(self, ids: Sequence[int]) -> list[str]:
         """What the planner's notes say about the layers (nothing when every pair is kept apart)."""
@@ -154,7 +195,7 @@ class LayerAssignment:
         if self.short:
             pairs = ", ".join(f"{ids[a]} and {ids[b]} {m:.1f} m" for (a, b), m in sorted(self.short.items()))
             why = "as far apart as the climb allows" if self.kept else "no layers keep every pair apart"
-            out.append(f"altitude layers: closer than {VERTICAL_MIN_M:g} m vertically ({why}): {pairs}")
+            out.append(f"altitude layers: closer than {self.vertical_min_m:g} m vertically ({why}): {pairs}")
         return out
 
 
@@ -164,12 +205,16 @@ def altitude_layers(
     start_alt_m: Sequence[float] | None = None,
     step_s: float = 0.5,
     budget: int = LAYER_NODE_BUDGET,
+    vertical_min_m: float = VERTICAL_MIN_M,
+    climb_out: ClimbOut | None = None,
 ) -> LayerAssignment:
-    """Layers (0 = the formation altitude) that keep every conflicting pair `VERTICAL_MIN_M` apart
-    vertically over its conflict window (times from the plan start), each flying
-    `altitude_profile` from its start altitude (m above the formation altitude, snapped to a
-    layer within `ALT_SNAP_M`). Where a window starts before any layers could have the pair
-    30 m apart, the pair must be as far apart as any layers could have it then.
+    """Layers (0 = the formation altitude) that keep every conflicting pair `vertical_min_m`
+    (the scenario's `vertical_separation_m`) apart vertically over its conflict window (times
+    from the plan start), each flying `altitude_profile` from its start altitude (m above the
+    formation altitude, snapped to a layer within `ALT_SNAP_M`). Where a window starts before
+    any layers could have the pair that far apart, the pair must be as far apart as any layers
+    could have it then. With `climb_out` (an assembly) every aircraft flies the climb from the
+    catapult instead, from its launch; the layers are still preferred by `start_alt_m`.
 
     A pure function of its arguments, so every member computes the same layers. UAVs in no
     conflict stay on 0. The others prefer the layer nearest their start altitude, then the
@@ -186,17 +231,17 @@ def altitude_layers(
     busy = [i for i in range(n) if adj[i]]
     layers = [0] * n
     if not busy:
-        return LayerAssignment(layers)
+        return LayerAssignment(layers, vertical_min_m=vertical_min_m)
     offsets = np.array([layer_offset_m(k) for k in range(candidate_layers(adj, start) + 1)])
     # every window's samples side by side (one profile per side for all pairs at once), then the
     # least over each window by segment: (layer of a, layer of b, pair)
     pairs = list(windows)
     times = [np.arange(t0, t1 + step_s / 2.0, step_s) for t0, t1 in windows.values()]
     t = np.concatenate(times)
-    side = [np.repeat([start[p[k]] for p in pairs], [len(x) for x in times]) for k in (0, 1)]
-    ha, hb = (altitude_profile(t, s, offsets[:, None]) for s in side)
-    dv = np.abs(ha[:, None, :] - hb[None, :, :])
-    need = np.minimum(dv.max(axis=(0, 1)), VERTICAL_MIN_M)  # 30 m, or as far apart as can be yet
+    counts = [len(x) for x in times]
+    sides = (np.repeat([p[0] for p in pairs], counts), np.repeat([p[1] for p in pairs], counts))
+    dv = _vertical_m(t, sides, start, offsets, climb_out)
+    need = np.minimum(dv.max(axis=(0, 1)), vertical_min_m)  # the minimum, or as far apart as can be yet
     due = need > ROUNDING_M  # (a pair at one altitude before the lag: nothing is due yet)
     got = np.where(due, (dv + ROUNDING_M) / np.where(due, need, 1.0), np.inf)
     cuts = np.cumsum([0] + [len(x) for x in times[:-1]])
@@ -221,7 +266,7 @@ def altitude_layers(
         for i, k in found.items():
             layers[i] = k
     margins = {(a, b): float(vertical[layers[a], layers[b], q]) for q, (a, b) in enumerate(pairs)}
-    return LayerAssignment(layers, margins, kept, exhausted)
+    return LayerAssignment(layers, margins, kept, exhausted, vertical_min_m)
 
 
 def candidate_layers(adj: Sequence[set[int]], start_alt_m: Sequence[float]) -> int:

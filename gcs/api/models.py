@@ -52,6 +52,22 @@ class CommandAccepted(BaseModel):
     queued_behind: int | None = Field(description="while queued: the command it waits for")
 
 
+class SeparationOut(BaseModel):
+    """The separation rule over a command's flight as the ground station's telemetry showed it
+    (docs/swarm-run.md's `separation`): two airborne aircraft are separated `safe_distance_m`
+    apart horizontally or `vertical_separation_m` vertically."""
+
+    closest_pair: list[int] | None = Field(description="ids of the pair with the least separation ratio")
+    horizontal_m: float | None
+    vertical_m: float | None
+    ratio: float | None = Field(
+        description="max(h / safe_distance_m, v / vertical_separation_m); < 1 violates"
+    )
+    at_s: float | None = Field(description="swarm time of the closest approach")
+    violations: int = Field(description="violation episodes: a pair closer than both, once per run of ticks")
+    violation_pair_s: float = Field(description="pair-seconds in violation")
+
+
 class CommandOut(BaseModel):
     id: int
     kind: CommandKind
@@ -67,6 +83,11 @@ class CommandOut(BaseModel):
     scenario_id: str | None
     created_unix_s: float
     updated_unix_s: float
+    separation: SeparationOut | None = Field(
+        default=None,
+        description="GET /api/commands/{id}: the separation rule while it ran, from the telemetry "
+        "(null: it has not run since the ground station started)",
+    )
 
 
 class LinkOut(BaseModel):

@@ -59,6 +59,7 @@ async def avoid(body: AvoidCommand, gcs: GcsDep, runner: RunnerDep) -> CommandAc
     """Cross an obstacle field in sub-formations, then reform; the map shows the obstacles."""
     accepted = await _accept(runner, body)
     gcs.overlay = {
+        **gcs.overlay,  # the started scenario's geofence stays
         "area": body.area.model_dump(mode="json"),
         "obstacles": [o.model_dump(mode="json") for o in body.obstacles],
     }
@@ -99,11 +100,13 @@ async def list_commands(gcs: GcsDep) -> list[CommandOut]:
 
 
 @router.get("/{command_id:int}", responses=NOT_FOUND)
-async def get_command(command_id: CommandId, gcs: GcsDep) -> CommandOut:
+async def get_command(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> CommandOut:
     record = await run_in_threadpool(gcs.store.get_command, command_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")
-    return CommandOut.model_validate(record, from_attributes=True)
+    out = CommandOut.model_validate(record, from_attributes=True)
+    separation = runner.separation_of(command_id)
+    return out if separation is None else out.model_copy(update={"separation": separation})
 
 
 @router.delete(
