@@ -275,7 +275,9 @@ class Agreement:
             self._fail(run, outcome, now_s)
             return
         energy = self.energy
-        refusal = "" if energy is None else energy.refusal(outcome.route.length_m, run.kin.speed_mps)
+        # what it flies until its planned arrival (the route goes on past its slot, flown on)
+        to_arrival_m = max(0.0, outcome.arrival_s - now_s) * run.kin.speed_mps
+        refusal = "" if energy is None else energy.refusal(to_arrival_m, run.kin.speed_mps)
         if refusal:
             self._fail(run, refusal, now_s)
             return

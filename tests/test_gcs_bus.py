@@ -85,10 +85,10 @@ def test_commands_cross_the_bus_and_progress_updates_status(
             final = await wait_status(client, accepted["id"], "done")
             assert final["comm_rounds"] == 7
             assert final["metrics"]["formation_error_max_m"] == 2.0  # worst of the latest reports
-            # an aircraft refusing a command fails it
+            # a member refusing a command fails it (the dropped aircraft 2 is no member of its drop)
             refused = (await client.post("/api/commands/drop", json={"aircraft": [2]})).json()
             assert order_of(await next_command(two, refused["id"])).spec == Drop(aircraft=[2])
-            two.send(Ack(2, refused["id"], ok=False, detail="not in swarm"), time.time())
+            one.send(Ack(1, refused["id"], ok=False, detail="cannot re-form"), time.time())
             await wait_status(client, refused["id"], "failed")
             # progress signed with the wrong key is rejected: the genuine report after it wins
             faults = (await client.post("/api/commands/faults", json={"loss": 0.2})).json()

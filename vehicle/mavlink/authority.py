@@ -36,6 +36,7 @@ from vehicle.params import PARAM_SPECS
 
 M = mavlink2
 Sender = tuple[int, int]  # (system id, component id) of a frame
+MIN_SILENCE_S = 2.5  # runtime seconds (wall, live) a companion must be silent to be lost
 FS_ACTIONS = {1: Mode.RTL, 2: Mode.LOITER}  # FS_COMP_ACTION -> mode; 0: no failsafe
 # BATT_FS_LOW_ACT / BATT_FS_CRT_ACT -> mode: 1 RTL; 2 land, which ArduPlane flies as RTL when the
 # mission has no landing sequence (ours never has: no landing); 0: no action
@@ -96,6 +97,7 @@ class ControlAuthority:
         self.companion: Sender = (system_id, COMPANION_COMPONENT)
         self.control = Control.SWARM
         self.companion_heard_s: float | None = None  # newest frame of the companion (None: never)
+        self.companion_heard_runtime_s = -math.inf  # the same, on the runtime's clock
         self._params = params
         declared = {spec.name for spec in params.specs()}
         self._own = {name for name in _PARAMS if name in declared}
@@ -108,10 +110,12 @@ class ControlAuthority:
     def is_companion(self, sender: Sender) -> bool:
         return sender == self.companion
 
-    def heard(self, sender: Sender, now_s: float) -> None:
-        """Any frame received (after signing checks); only the companion's count."""
+    def heard(self, sender: Sender, now_s: float, runtime_s: float) -> None:
+        """Any frame received (after signing checks) at simulated `now_s` and the runtime's own
+        clock `runtime_s` (wall seconds live); only the companion's count."""
         if sender == self.companion:
             self.companion_heard_s = now_s
+            self.companion_heard_runtime_s = runtime_s
 
     # commands ---------------------------------------------------------------------------------
     def refusal(self, sender: Sender) -> tuple[bool, str]:
@@ -152,10 +156,14 @@ class ControlAuthority:
             return math.inf
         return heard + self.param("FS_COMP_TIMEOUT")
 
-    def failsafe(self, now_s: float, state: VehicleState) -> LayerHold | None:
+    def failsafe(self, now_s: float, state: VehicleState, runtime_s: float) -> LayerHold | None:
         """Trip the companion-loss failsafe if it is due and the aircraft is armed in the air:
-        control becomes FAILSAFE and the answer is what to fly (None: nothing to do)."""
+        control becomes FAILSAFE and the answer is what to fly (None: nothing to do). Due is
+        FS_COMP_TIMEOUT simulated seconds, and at least `MIN_SILENCE_S` on the runtime's clock:
+        a companion its host stalled for a moment at a high speedup is not lost."""
         if not (now_s >= self.failsafe_due_s() and state.armed and state.in_air):
+            return None
+        if runtime_s - self.companion_heard_runtime_s < MIN_SILENCE_S:
             return None
         mode = FS_ACTIONS.get(int(self.param("FS_COMP_ACTION")))
         if mode is None:

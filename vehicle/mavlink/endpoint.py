@@ -200,7 +200,9 @@ class MavlinkEndpoint:
             if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
                 continue  # counted by the verifier
             self.stats.frames_in += 1
-            self.authority.heard((msg.get_srcSystem(), msg.get_srcComponent()), self._aircraft.sim_time_s)
+            self.authority.heard(
+                (msg.get_srcSystem(), msg.get_srcComponent()), self._aircraft.sim_time_s, now_s
+            )
             if not self._addressed_to_us(msg):
                 continue
             handler = self._handlers.get(msg.get_msgId())
@@ -229,7 +231,7 @@ class MavlinkEndpoint:
         """
         sim_s = self._aircraft.sim_time_s  # the failsafe counts simulated seconds, as the swarm does
         if sim_s >= self.authority.failsafe_due_s():
-            self._failsafe(sim_s)
+            self._failsafe(sim_s, now_s)
         if sim_s >= self._battery_due_s:
             self._check_battery(sim_s)
         if sim_s >= self._fence_due_s:
@@ -264,9 +266,9 @@ class MavlinkEndpoint:
         return self._next_stream_due_s if self._links else math.inf
 
     # control ----------------------------------------------------------------------------------
-    def _failsafe(self, sim_s: float) -> None:
+    def _failsafe(self, sim_s: float, now_s: float) -> None:
         """Companion lost (armed, in the air): fly the failsafe action on this aircraft's layer."""
-        hold = self.authority.failsafe(sim_s, self._aircraft.state())
+        hold = self.authority.failsafe(sim_s, self._aircraft.state(), now_s)
         if hold is None:
             return
         self._announce("failsafe: companion lost", M.MAV_SEVERITY_WARNING)
