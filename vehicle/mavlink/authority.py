@@ -36,7 +36,7 @@ from vehicle.params import PARAM_SPECS
 
 M = mavlink2
 Sender = tuple[int, int]  # (system id, component id) of a frame
-MIN_SILENCE_S = 2.5  # runtime seconds (wall, live) a companion must be silent to be lost
+MIN_SILENCE_S = 5.0  # runtime seconds (wall, live) a companion must be silent to be lost
 FS_ACTIONS = {1: Mode.RTL, 2: Mode.LOITER}  # FS_COMP_ACTION -> mode; 0: no failsafe
 # BATT_FS_LOW_ACT / BATT_FS_CRT_ACT -> mode: 1 RTL; 2 land, which ArduPlane flies as RTL when the
 # mission has no landing sequence (ours never has: no landing); 0: no action
