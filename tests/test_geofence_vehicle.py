@@ -31,9 +31,22 @@ def _fence_item(flight: Flight, seq: int, xy: tuple[float, float], command: int 
     lat, lon = LocalFrame(*flight.home).to_geodetic(*xy)
     mav = flight.console.mav
     return mav.mission_item_int_encode(
-        flight.vehicle_id, 1, seq, M.MAV_FRAME_GLOBAL_INT, command, 0, 1, param1, 0, 0, 0,
-        round(lat * 1e7), round(lon * 1e7), 0.0, M.MAV_MISSION_TYPE_FENCE,
-    )  # fmt: skip
+        flight.vehicle_id,
+        1,
+        seq,
+        M.MAV_FRAME_GLOBAL_INT,
+        command,
+        0,
+        1,
+        param1,
+        0,
+        0,
+        0,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        0.0,
+        M.MAV_MISSION_TYPE_FENCE,
+    )
 
 
 def upload_fence(flight: Flight, points: list[tuple[float, float]], param1: float | None = None) -> list[Any]:
@@ -103,10 +116,21 @@ def _goto(flight: Flight, xy: tuple[float, float], alt_m: float = 300.0) -> None
     mav = flight.console.mav
     got = flight.console.send(
         mav.command_int_encode(
-            flight.vehicle_id, 1, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
-            -1, 0, 0, 0, round(lat * 1e7), round(lon * 1e7), alt_m,
+            flight.vehicle_id,
+            1,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_DO_REPOSITION,
+            0,
+            0,
+            -1,
+            0,
+            0,
+            0,
+            round(lat * 1e7),
+            round(lon * 1e7),
+            alt_m,
         )
-    )  # fmt: skip
+    )
     assert of_type(got, "COMMAND_ACK")[0].result == M.MAV_RESULT_ACCEPTED
 
 
