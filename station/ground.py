@@ -85,12 +85,11 @@ class CommandChange:
 
 @dataclass(slots=True)
 class Start:
-    """A started scenario: the ids of its timeline's commands, and how it stands."""
+    """A running scenario start: its record's id and the ids of its timeline's commands (how it
+    ends goes to the store as a change record)."""
 
     command_id: int
     entry_ids: list[int]
-    state: CommandState = CommandState.EXECUTING
-    reason: str = ""
 
 
 class GroundStation:
@@ -249,7 +248,6 @@ class GroundStation:
         return command_id
 
     def _end_start(self, start: Start, state: CommandState, reason: str) -> CommandChange:
-        start.state, start.reason = state, reason
         del self.starts[start.command_id]
         count = {"commands": float(len(start.entry_ids))}
         return CommandChange(start.command_id, CommandKind.START, state, reason, metrics=count)
