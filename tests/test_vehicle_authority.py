@@ -102,7 +102,8 @@ class Flight:
         self.home = (47.0, 8.0)
         initial = InitialState(*self.home, 400.0, heading_deg, airborne_alt_rel_m=airborne_alt_m)
         self.aircraft = KinematicAircraft(initial)
-        self.endpoint = MavlinkEndpoint(self.aircraft, vehicle_id)
+        self.notices: list[str] = []  # what the runtime's log gets
+        self.endpoint = MavlinkEndpoint(self.aircraft, vehicle_id, notice=self.notices.append)
         self.vehicle_id = vehicle_id
         self.t = 0.0
         self.console = Peer(self, "console", 255, 190)
@@ -247,6 +248,8 @@ def test_release_hands_control_back_and_the_companion_commands_again(flight: Fli
     assert texts(got) == ["control: swarm (released by 255/190)"]
     assert control_values(got) == [int(Control.SWARM)]
     assert "control: swarm (released by 255/190)" in texts(flight.companion.received)
+    # every control change also reaches the runtime's log, once
+    assert flight.notices == ["takeover: LOITER by 255/190", "control: swarm (released by 255/190)"]
     result, got = flight.companion.do_set_mode(Mode.RTL)
     assert result == M.MAV_RESULT_ACCEPTED and flight.aircraft.state().mode == Mode.RTL
     assert flight.control == Control.SWARM and texts(got) == ["Mode RTL"]

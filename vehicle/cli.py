@@ -185,7 +185,11 @@ def _run(args: argparse.Namespace, link_signing: LinkSigning | None) -> int:
     # Aircraft.params is a Params (a ParamStore); the Protocol declares the attribute mutable, so
     # mypy holds it invariant. The cast states what is true at run time; see docs/vehicle.md.
     control = cast(LiveAircraft, aircraft)
-    endpoint = MavlinkEndpoint(control, args.id, 1, signing=link_signing)
+
+    def notice(text: str) -> None:  # control changes and failsafes, in the vehicle's own log
+        print(f"vehicle {args.id}: t={aircraft.sim_time_s:.1f}s {text}", flush=True)
+
+    endpoint = MavlinkEndpoint(control, args.id, 1, signing=link_signing, notice=notice)
     config = LiveConfig(args.id, args.speedup, args.bind, list(args.out), args.status_every)
     vehicle = LiveVehicle(control, endpoint, config)
     try:

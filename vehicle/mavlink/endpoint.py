@@ -120,8 +120,10 @@ class MavlinkEndpoint:
         *,
         epoch_unix_s: float = 0.0,
         signing: LinkSigning | None = None,
+        notice: Callable[[str], None] = lambda text: None,
     ) -> None:
         self.signing = signing
+        self._notice = notice  # every control change and failsafe, for the runtime's own log
         self._encoder = Encoder(system_id, component_id, None if signing is None else signing.signer)
         mav = self._encoder.mav
         self._mav = mav
@@ -338,6 +340,7 @@ class MavlinkEndpoint:
         """A control change: its STATUSTEXT and (`control`) SW_CTRL at once to every link ('' = no change)."""
         if not text:
             return
+        self._notice(text)
         msgs = [statustext(self._mav, severity, text)]
         if control:
             msgs.append(self._telemetry.control_value())
