@@ -54,6 +54,22 @@ from vehicle.model import Mode
 PERIODIC_ROUND = 65535  # beacons outside any communication event
 LIVENESS_CHECK_S = 0.5  # how often the swarm alive is compared with the formation flown
 PROGRESS_REPEAT_PERIODS = 2.0  # beacon periods between repeats of the latest Progress
+# A command's `issued_s` is the instant every member's rounds and plan start from: one further
+# from this companion's swarm clock than these was stamped on another clock (or forged), and
+# planning from it would predict the aircraft hours away. A retransmission reaching a member
+# that was cut off for minutes is still within the age.
+COMMAND_MAX_AGE_S = 600.0
+COMMAND_MAX_AHEAD_S = 60.0
+
+
+def issued_off_clock(issued_s: float, now_s: float) -> str:
+    """Why a command issued at `issued_s` is refused at `now_s` (swarm seconds), or ''."""
+    if issued_s < now_s - COMMAND_MAX_AGE_S or issued_s > now_s + COMMAND_MAX_AHEAD_S:
+        return (
+            f"issued_s {issued_s:.1f} is {issued_s - now_s:+.0f} s from this companion's swarm clock "
+            f"(accepted: {-COMMAND_MAX_AGE_S:g} to +{COMMAND_MAX_AHEAD_S:g} s)"
+        )
+    return ""
 
 
 class CompanionAgent:
@@ -167,6 +183,10 @@ class CompanionAgent:
             order = order_of(cmd)
         except CommandError as exc:  # refused: the ground station fails the command with why
             self._outbox.append(Ack(self.id, cmd.command_id, ok=False, detail=str(exc)[:200]))
+            return
+        off_clock = issued_off_clock(order.issued_s, now_s)
+        if off_clock:  # its schedule would start from the wrong instant: refused, not flown
+            self._outbox.append(Ack(self.id, cmd.command_id, ok=False, detail=off_clock))
             return
         agreement.seen_commands.add(cmd.command_id)
         self._outbox.append(Ack(self.id, cmd.command_id))

@@ -46,6 +46,10 @@ from companion.planning.types import FloatArray, Kinematics, Pose, Route
 from companion.rounds import Estimate
 
 SETTLE_M = 300.0
+# Every pose and target of one plan lies within this distance of each other: a fixed-wing
+# formation's work is kilometres, and the planner's time grows with the routes' length, so a
+# pose or point from a bad clock or a typo (1e6 m blocks a companion for seconds) is refused.
+MAX_PLAN_SPAN_M = 50_000.0
 TRACKING_MARGIN_M = 40.0  # routes are planned this much further apart than the safety distance
 
 
@@ -146,6 +150,7 @@ def formation_heading_deg(task: Task, poses: dict[int, Pose]) -> float:
 def plan_swarm(task: Task, poses: dict[int, Pose], complete: bool = True) -> SwarmPlan:
     """Plan the command for every member in `poses` (ValueError, RouteInfeasible or
     AvoidanceInfeasible when it cannot be planned, with the reason)."""
+    check_span(task, poses)
     plan = (
         _plan_avoid(task, poses, complete)
         if task.avoid is not None
@@ -153,6 +158,27 @@ def plan_swarm(task: Task, poses: dict[int, Pose], complete: bool = True) -> Swa
     )
     check_fence(task, plan.routes)
     return plan
+
+
+def check_span(task: Task, poses: dict[int, Pose]) -> None:
+    """ValueError unless every pose and target of the plan (the assembly point, the avoidance
+    area's corners) is finite and all lie within `MAX_PLAN_SPAN_M` of each other."""
+    points = [(p.x_m, p.y_m) for p in poses.values()]
+    if task.reference_xy is not None:
+        points.append(task.reference_xy)
+    if task.avoid is not None:
+        area = task.avoid.area
+        (cx, cy), half = area.center, (area.length_m / 2.0, area.width_m / 2.0)
+        points += [(cx - half[0], cy - half[1]), (cx + half[0], cy + half[1])]
+    xy = np.asarray(points, dtype=float).reshape(-1, 2)
+    if not np.isfinite(xy).all():
+        raise ValueError("a pose or target of the plan is not a finite position")
+    span = float(np.hypot(*(xy.max(axis=0) - xy.min(axis=0)))) if len(xy) else 0.0
+    if span > MAX_PLAN_SPAN_M:
+        raise ValueError(
+            f"the poses and targets of the plan span {span / 1000.0:.0f} km; "
+            f"the planner plans within {MAX_PLAN_SPAN_M / 1000.0:.0f} km"
+        )
 
 
 def check_fence(task: Task, routes: SwarmRoutes) -> None:
