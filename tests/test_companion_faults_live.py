@@ -61,12 +61,12 @@ async def _exchange(port: int) -> dict[str, Any]:
     try:
         await until(lambda: PEER in companion.agent.liveness.heard_s, "the peer's beacons")
         cut = {"links": [{"between": [PEER, ME], "loss": 1.0}]}
-        gcs.send(Command(1, "faults", cut), clock())
+        gcs.send(Command(1, "faults", cut, clock()), clock())
         await until(lambda: final(1) is not None, "the faults command's progress")
         last_heard = companion.agent.liveness.heard_s[PEER]
-        gcs.send(Command(2, "faults", {"loss": 7}), clock())  # bad: refused, nothing changes
+        gcs.send(Command(2, "faults", {"loss": 7}, clock()), clock())  # bad: refused, nothing changes
         await until(lambda: bool(heard.get(2)), "the bad command's answer")
-        gcs.send(Command(3, "faults", {"delay_ms": 0}), clock())  # its report carries the drop count
+        gcs.send(Command(3, "faults", {"delay_ms": 0}, clock()), clock())  # its report carries the drop count
         await until(lambda: final(3) is not None, "a later progress")
         return {
             "cut": final(1),

@@ -125,16 +125,15 @@ async def _fly(ctx: dict) -> dict:
                             elif m.status == "done" and m.aircraft_id in replanned:
                                 done_after_kill.add(m.aircraft_id)
                 if not sent_faults and seen >= set(IDS):  # the paper's 6.3.2 losses, live
-                    gcs.send(Command(FAULTS_ID, "faults", {"loss_by_round": [0.18, 0.09]}), now)
+                    gcs.send(Command(FAULTS_ID, "faults", {"loss_by_round": [0.18, 0.09]}, now), now)
                     sent_faults = True
                 if not sent_command and faults_done >= set(IDS):
-                    gcs.send(
-                        Command(SWITCH_ID, "switch", {"formation": {"shape": "v", "spacing_m": 100.0}}), now
-                    )
+                    switch = {"formation": {"shape": "v", "spacing_m": 100.0}}
+                    gcs.send(Command(SWITCH_ID, "switch", switch, now), now)
                     sent_command = True
                 if killed_at is None and all(i in status and status[i].status == "executing" for i in IDS):
                     # lift the losses (the re-plan after a lost peer is the next part), kill 44 mid-switch
-                    gcs.send(Command(CLEAR_ID, "faults", {"loss_by_round": []}), now)
+                    gcs.send(Command(CLEAR_ID, "faults", {"loss_by_round": []}, now), now)
                     ctx["procs"]["companion-44"].send_signal(signal.SIGKILL)
                     killed_at = now
                     ctx["killed_wall_s"] = time.monotonic()
