@@ -122,6 +122,23 @@ def test_guard_matches_a_reference_model_of_the_counter_window(counters: list[in
             newest = max(newest, c)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.integers(1, 2**62), min_size=1, max_size=50), st.integers(0, 2**62))
+def test_huge_counter_jumps_keep_the_window_exact_and_small(jumps: list[int], base: int) -> None:
+    """Counters far apart (a sender's, or a signed frame's, jump of 2^30 or more) are judged
+    as the reference model says, and the window stays REORDER_WINDOW bits: no shift by the jump."""
+    guard = ReplayGuard(WINDOW_S)
+    seen: set[int] = set()
+    newest = 0
+    for c in [base + j for j in jumps] + [base + j - 1 for j in jumps]:
+        expected = "stale_counter" if newest - c >= REORDER_WINDOW else "replayed" if c in seen else None
+        assert guard.check(3, 1, c, 0.0, 0.0) == expected
+        if expected is None:
+            seen.add(c)
+            newest = max(newest, c)
+        assert guard._senders[3].seen.bit_length() <= REORDER_WINDOW
+
+
 def test_epoch_is_milliseconds_of_the_boot_clock() -> None:
     assert epoch_at(0.0) == 0
     assert epoch_at(1.2345) == 1234

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 REORDER_WINDOW = 64
 DEFAULT_WINDOW_S = 10.0
+_WINDOW_MASK = (1 << REORDER_WINDOW) - 1
 
 
 def epoch_at(now_s: float) -> int:
@@ -70,7 +71,9 @@ class ReplayGuard:
             return "old_epoch"
         if counter > state.newest:
             shift = counter - state.newest
-            state.seen = ((state.seen << shift) | 1) & ((1 << REORDER_WINDOW) - 1)
+            # a jump past the window leaves only this counter: no shift by 2^30 bits (0.2 s, 286 MB)
+            kept = (state.seen << shift) & _WINDOW_MASK if shift < REORDER_WINDOW else 0
+            state.seen = kept | 1
             state.newest = counter
         else:
             age = state.newest - counter
