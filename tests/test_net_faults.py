@@ -307,3 +307,29 @@ def test_the_udp_transport_delivers_duplicates_and_reorders_by_jitter() -> None:
         late.close()
 
     asyncio.run(asyncio.wait_for(scenario(), 5.0))
+
+
+def test_with_the_key_a_forged_frame_gets_no_timer_duplicate_or_duplicate_id_warning() -> None:
+    """Under delay and duplication, only frames whose tag verifies are scheduled: forged ones (a
+    wrong key, one flipped byte, one in the receiver's own name) are refused at once."""
+
+    async def scenario() -> None:
+        faults = FaultModel(FaultConfig(delay_s=5.0, duplicate=1.0), random.Random(1))
+        rx = UdpBroadcastTransport(2, faults=faults, clock=lambda: 0.0, own_epoch=7, key=KEY)
+        genuine = sealed(1)[0]
+        wrong_key = BusNode(1, b"another-key-of-the-same-size-123", boot_s=0.0)
+        beacons = [Beacon(1, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, k) for k in range(50)]
+        forged = [wrong_key.seal(b, 0.0) for b in beacons]
+        flipped = bytearray(genuine)
+        flipped[-1] ^= 0x01
+        in_our_name = BusNode(2, b"another-key-of-the-same-size-123", boot_s=99.0)
+        impostor = in_our_name.seal(Beacon(2, 0.0, 0.0, 0.0, 300.0, 30.0, 0.0, 90.0, 0, 0), 0.0)
+        for frame in [*forged, bytes(flipped), impostor]:
+            rx.datagram_received(frame, ADDR)
+        assert rx._timers == {} and rx.receive_due() == []
+        assert rx.stats.rejected_by == {"bad_signature": 51}  # the impostor is dropped as our own echo
+        rx.datagram_received(genuine, ADDR)
+        assert len(rx._timers) == 2  # the genuine frame and its duplicate wait on their delay
+        rx.close()
+
+    asyncio.run(asyncio.wait_for(scenario(), 5.0))

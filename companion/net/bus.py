@@ -102,6 +102,7 @@ class SwarmBus:
             clock=clock,
             speedup=speedup,
             own_epoch=node.epoch,
+            key=key,
         )
         return cls(node, transport)
 

@@ -14,8 +14,10 @@ in-memory medium: each copy of a broadcast is dropped, delayed or duplicated ind
 as on a radio; delayed frames wait on their own timers, so jitter reorders them. A
 range-limited link is judged from the sender's position in the beacon itself, or for other
 messages from its last verified beacon (SwarmBus keeps `positions` current). A node ignores
-its own broadcasts (the kernel loops them back); a frame with its id but another epoch
-means a second process runs with the same id: rejected as "duplicate_id".
+its own broadcasts (the kernel loops them back); a frame with its id but another epoch, whose
+tag verifies, means a second process runs with the same id: rejected as "duplicate_id". With
+the swarm key the transport checks a frame's tag before any fault decision, so a forged frame
+gets no delay timer nor duplicate ("bad_signature" at once).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, cast
 
 from companion.net.stats import BusStats
-from companion.net.wire import WireError, peek, peek_position
+from companion.net.wire import WireError, authentic, peek, peek_position
 from vehicle.ports import BUS_PORT
 
 if TYPE_CHECKING:  # the fault models pull in pydantic; the container health check needs none of it
@@ -92,6 +94,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         clock: Callable[[], float] = time.time,
         speedup: float = 1.0,
         own_epoch: int | None = None,
+        key: bytes | None = None,
     ) -> None:
         if not speedup > 0:
             raise ValueError("speedup must be positive")
@@ -103,6 +106,7 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         self._clock = clock
         self._speedup = speedup
         self._own_epoch = own_epoch
+        self._key = key  # checks a frame's tag before a fault timer or a duplicate-id warning
         self._queue: asyncio.Queue[bytes] = asyncio.Queue(MAX_QUEUED_FRAMES)
         self._transport: asyncio.DatagramTransport | None = None
         self._timers: dict[int, asyncio.TimerHandle] = {}  # delayed deliveries by token
@@ -133,11 +137,14 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
             self._ready(data)  # the node rejects and counts it
             return
         if header.sender_id == self.node_id and self.node_id != 0:
-            if self._own_epoch is not None and header.epoch != self._own_epoch:
+            if self._own_epoch is not None and header.epoch != self._own_epoch and self._authentic(data):
                 self._duplicate_id(header.epoch)
-            return  # our own broadcast, looped back
+            return  # our own broadcast, looped back (or a forgery in our name: dropped)
         if self.faults is None or self.faults.perfect:
-            self._ready(data)
+            self._ready(data)  # the node verifies it
+            return
+        if not self._authentic(data):  # no timer, no duplicate for a forged frame
+            self.stats.reject("bad_signature")
             return
         now_s = self._clock()
         positions: Mapping[int, tuple[float, float]] = self.positions
@@ -186,6 +193,10 @@ class UdpBroadcastTransport(asyncio.DatagramProtocol):
         if self._transport is not None:
             self._transport.close()
             self._transport = None
+
+    def _authentic(self, data: bytes) -> bool:
+        """The tag verifies (True without a key: the node alone judges)."""
+        return self._key is None or authentic(data, self._key)
 
     def _duplicate_id(self, epoch: int) -> None:
         """Another process sends with our id (or replays our old frames): count it, say it once."""

@@ -119,6 +119,14 @@ def sign(key: bytes, data: bytes) -> bytes:
     return hmac.digest(key, data, "sha256")  # the one-shot OpenSSL path, faster than hmac.new
 
 
+def authentic(frame: bytes, key: bytes) -> bool:
+    """Whether the frame's tag verifies under `key` (nothing else checked): what a transport
+    asks before it spends a timer or a warning on a frame."""
+    if len(frame) < MIN_FRAME_BYTES or len(frame) > MAX_FRAME_BYTES:
+        return False
+    return hmac.compare_digest(frame[-TAG_BYTES:], sign(key, frame[:-TAG_BYTES]))
+
+
 def peek(frame: bytes) -> Header:
     """Read the header without verifying anything; WireError on size or version problems."""
     if len(frame) > MAX_FRAME_BYTES:
