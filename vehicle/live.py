@@ -33,6 +33,9 @@ MAX_TICK_SIM_S = 0.1
 CHUNK_S = 0.1  # most simulated seconds stepped before yielding to the sockets
 MAX_LAG_S = 2.0  # simulated seconds of backlog before the clock is rebased instead of catching up
 UDP_PEER_IDLE_S = 60.0  # forget a UDP peer that has sent nothing for this long
+# UDP peers served at once (consoles, ground stations); a new one beyond it replaces the one
+# heard least recently, so a flood of sources cannot grow the vehicle's memory or its output
+MAX_UDP_PEERS = 16
 TCP_MAX_BUFFER_B = 1 << 20  # a TCP client this far behind is disconnected
 
 
@@ -182,9 +185,10 @@ class LiveVehicle:
                 if not stats.handler_errors
                 else f" handler errors {stats.handler_errors} (last {stats.last_handler_error})"
             )
+            refused = f" udp refused {stats.links_refused}" if stats.links_refused else ""
             self._log(
                 f"vehicle {self._config.vehicle_id}: t={sim:.1f}s ({rate:.1f}x) {state} "
-                f"links={len(self._endpoint.links)}{counts}{errors}"
+                f"links={len(self._endpoint.links)}{refused}{counts}{errors}"
             )
 
     # I/O ----------------------------------------------------------------------------------------
@@ -211,11 +215,19 @@ class LiveVehicle:
             asyncio.get_running_loop().call_soon(self.flush)
 
     def on_udp(self, data: bytes, addr: tuple[str, int]) -> None:
-        host, port = addr[0], addr[1]
+        """A datagram: a peer not yet served gets a link only for a valid (with signing
+        required, signed) MAVLink frame; the peer table holds at most MAX_UDP_PEERS."""
+        peer = (addr[0], addr[1])
         now = self._endpoint_now_s()
-        if (host, port) not in self._udp_fixed:
-            self._udp_seen[(host, port)] = now
-        self._endpoint.receive(("udp", host, port), data, now)
+        if not self._endpoint.receive(("udp", *peer), data, now, admit_only_valid=True):
+            return  # garbage from a stranger: no link, no answer (counted as links_refused)
+        if peer not in self._udp_fixed:
+            self._udp_seen.pop(peer, None)
+            self._udp_seen[peer] = now  # insertion order = least recently heard first
+            if len(self._udp_seen) > MAX_UDP_PEERS:
+                oldest = next(iter(self._udp_seen))
+                del self._udp_seen[oldest]
+                self._endpoint.close_link(("udp", *oldest))
         self._flush_soon()
 
     def _expire_udp_peers(self) -> None:

@@ -107,6 +107,7 @@ class EndpointStats:
     handler_errors: int = 0
     last_handler_error: str = ""  # message type and exception of the newest handler error
     setup_signing_ignored: int = 0
+    links_refused: int = 0  # datagrams from an unknown peer without one acceptable frame: no link
 
 
 class MavlinkEndpoint:
@@ -171,9 +172,11 @@ class MavlinkEndpoint:
     def open_link(self, link_id: LinkId) -> None:
         """Start serving a link (idempotent); telemetry flows to it at the default rates."""
         if link_id not in self._links:
-            parser = FrameParser(self.system_id, self.component_id)
-            self._links[link_id] = _Link(parser, LinkStreams())
-            self._next_stream_due_s = -math.inf
+            self._add_link(link_id, _Link(FrameParser(self.system_id, self.component_id), LinkStreams()))
+
+    def _add_link(self, link_id: LinkId, link: _Link) -> None:
+        self._links[link_id] = link
+        self._next_stream_due_s = -math.inf
 
     def close_link(self, link_id: LinkId) -> None:
         if self._links.pop(link_id, None) is not None:
@@ -187,17 +190,31 @@ class MavlinkEndpoint:
         return tuple(self._links)
 
     # input ------------------------------------------------------------------------------------
-    def receive(self, link_id: LinkId, data: bytes, now_s: float) -> None:
-        """Bytes from a link (opened on first use). Garbage is counted and skipped, never raised."""
+    def receive(self, link_id: LinkId, data: bytes, now_s: float, *, admit_only_valid: bool = False) -> bool:
+        """Bytes from a link (opened on first use). Garbage is counted and skipped, never raised.
+
+        `admit_only_valid` (a datagram from a peer not yet served): the link opens only if the
+        bytes hold a valid MAVLink frame that signing admits, so garbage or, with signing
+        required, an unsigned peer is not served telemetry. Whether the link is open after."""
         link = self._links.get(link_id)
+        trial = link is None and admit_only_valid
         if link is None:
-            self.open_link(link_id)
-            link = self._links[link_id]
+            link = _Link(FrameParser(self.system_id, self.component_id), LinkStreams())
+            if not trial:
+                self._add_link(link_id, link)
         parser = link.parser
         bad_before = parser.frames_bad
         messages = parser.feed(data)
         self.stats.frames_bad += parser.frames_bad - bad_before
         verifier = None if self.signing is None else self.signing.verifier
+        if trial:
+            if verifier is not None:  # the rejected are counted by the verifier
+                messages = [m for m in messages if verifier.admit(m.get_msgbuf(), m.get_msgId())]
+                verifier = None  # admitted already
+            if not messages:
+                self.stats.links_refused += 1
+                return False
+            self._add_link(link_id, link)
         for msg in messages:
             if verifier is not None and not verifier.admit(msg.get_msgbuf(), msg.get_msgId()):
                 continue  # counted by the verifier
@@ -214,6 +231,7 @@ class MavlinkEndpoint:
                 except Exception as exc:  # a handler bug must not take the aircraft down; tests assert 0
                     self.stats.handler_errors += 1
                     self.stats.last_handler_error = f"{msg.get_type()}: {exc!r}"
+        return True
 
     def _addressed_to_us(self, msg: Message) -> bool:
         """Targeted at us (or broadcast), and not our own frames echoed back by a loop."""
