@@ -119,6 +119,18 @@ def test_set_message_interval_is_per_link(setup) -> None:
     assert of_type(got, "MESSAGE_INTERVAL")[0].interval_us == 500_000
 
 
+@pytest.mark.parametrize("interval_us", [math.inf, -math.inf, math.nan, 2.0**31, 3.4e38, -2.0])
+def test_an_interval_beyond_what_can_be_reported_is_refused_and_get_still_answers(setup, interval_us) -> None:
+    _aircraft, endpoint, client = setup
+    msg_id = M.MAVLINK_MSG_ID_ATTITUDE
+    got = client.exchange(_command(client, M.MAV_CMD_SET_MESSAGE_INTERVAL, msg_id, interval_us), 0)
+    assert _ack(got, M.MAV_CMD_SET_MESSAGE_INTERVAL) == M.MAV_RESULT_DENIED
+    got = client.exchange(_command(client, M.MAV_CMD_GET_MESSAGE_INTERVAL, msg_id), 0.1)
+    assert _ack(got, M.MAV_CMD_GET_MESSAGE_INTERVAL) == M.MAV_RESULT_ACCEPTED
+    assert of_type(got, "MESSAGE_INTERVAL")[0].interval_us == 200_000  # the default 5 Hz kept
+    assert endpoint.stats.handler_errors == 0
+
+
 def test_request_data_stream(setup) -> None:
     aircraft, _endpoint, client = setup
     client.exchange(client.mav.request_data_stream_encode(7, 1, M.MAV_DATA_STREAM_ALL, 0, 0), 0)

@@ -95,9 +95,13 @@ class LinkStreams:
         return min(self.next_due_s.values(), default=math.inf)
 
 
+MAX_INTERVAL_US = 2**31 - 1  # what MESSAGE_INTERVAL.interval_us (int32) can report back
+
+
 def interval_request_s(msg_id: int, interval_us: float) -> float | None:
-    """SET_MESSAGE_INTERVAL param2 to seconds: -1 off, 0 default, > 0 microseconds; None if invalid."""
-    if math.isnan(interval_us):
+    """SET_MESSAGE_INTERVAL param2 to seconds: -1 off, 0 default, > 0 microseconds; None if
+    invalid (not finite, or beyond MESSAGE_INTERVAL's int32 microseconds: 35 minutes)."""
+    if not math.isfinite(interval_us) or interval_us > MAX_INTERVAL_US:
         return None
     if interval_us == -1:
         return 0.0
