@@ -219,7 +219,9 @@ def test_burst_ending_on_a_block_boundary_ends_with_an_eof_nak_and_small_blocks_
     peer = Peer(server)
     (opened,) = peer.send(1, OPEN, PARAM_FILE)
     size = struct.unpack("<I", opened.data)[0]
-    block = next(b for b in range(100, 2, -1) if size % b == 0 and size // b <= ftp.BURST_CHUNK - 1)
+    block = next(
+        b for b in range(239, ftp.MIN_BURST_BLOCK - 1, -1) if size % b == 0 and size // b <= ftp.BURST_CHUNK - 1
+    )
     peer.send(2, BURST, size=block)
     packets = peer.poll(1.0)
     assert [p.opcode for p in packets] == [ACK] * (size // block) + [NAK]
@@ -318,12 +320,42 @@ def test_sessions_are_per_client_reset_and_bounded() -> None:
     server.close_link("b")
     assert other_link.send(5, READ, size=10)[0].error == ERR_SESSION
     server, _ = server_for()
-    busy = Peer(server, link="c")
-    opened = [busy.send(1, OPEN, PARAM_FILE, session=s, now=1.0)[0] for s in range(ftp.MAX_SESSIONS + 1)]
+    clients = [Peer(server, link="c", component=c) for c in range(ftp.MAX_SESSIONS // ftp.MAX_CLIENT_SESSIONS)]
+    opened = [
+        peer.send(1, OPEN, PARAM_FILE, session=s, now=1.0)[0]
+        for peer in clients
+        for s in range(ftp.MAX_CLIENT_SESSIONS)
+    ]
     assert [r.opcode for r in opened].count(ACK) == ftp.MAX_SESSIONS
-    assert opened[-1].error == ERR_NO_SESSIONS
+    busy = Peer(server, link="d")
+    assert busy.send(1, OPEN, PARAM_FILE, session=0, now=1.0)[0].error == ERR_NO_SESSIONS
     late = busy.send(1, OPEN, PARAM_FILE, session=200, now=1.0 + ftp.SESSION_BUSY_S)
     assert late[0].opcode == ACK  # an idle session makes room
+
+
+def test_one_client_opening_every_session_locks_nobody_else_out() -> None:
+    server, _ = server_for()
+    greedy, other = Peer(server, link="g", component=1), Peer(server, link="g", component=2)
+    opened = [greedy.send(1, OPEN, PARAM_FILE, session=s, now=1.0)[0] for s in range(2 * ftp.MAX_SESSIONS)]
+    assert all(r.opcode == ACK for r in opened)  # each replaces the client's own oldest
+    assert other.send(1, OPEN, PARAM_FILE, session=0, now=1.0)[0].opcode == ACK
+    assert greedy.send(2, READ, session=0, size=10, now=1.0)[0].error == ERR_SESSION  # its oldest went
+    newest = 2 * ftp.MAX_SESSIONS - 1
+    assert greedy.send(2, READ, session=newest, size=10, now=1.0)[0].opcode == ACK
+
+
+def test_a_burst_of_size_one_sends_no_more_packets_than_min_block_allows() -> None:
+    server, _ = server_for()
+    peer = Peer(server)
+    (opened,) = peer.send(1, OPEN, PARAM_FILE)
+    size = struct.unpack("<I", opened.data)[0]
+    peer.send(2, BURST, size=1)
+    packets, now = [], 0.0
+    while server.busy:
+        now += ftp.BURST_INTERVAL_S
+        packets += peer.poll(now)
+    assert len(packets) <= size // ftp.MIN_BURST_BLOCK + 2  # before: one packet per byte
+    assert b"".join(p.data for p in packets) == peer.download()
 
 
 def test_list_directory_and_crc() -> None:

@@ -48,6 +48,8 @@ PARAM_FILE = "@PARAM/param.pck"
 BURST_CHUNK = 10  # packets per burst per poll
 BURST_INTERVAL_S = 0.02  # between chunks of one burst
 MAX_SESSIONS = 16  # session entries (open files and remembered replies) across all links
+MAX_CLIENT_SESSIONS = 4  # of those one client (link, system, component) holds: its oldest goes
+MIN_BURST_BLOCK = 64  # a smaller requested packet size is raised to this (bounds a burst's packets)
 SESSION_BUSY_S = 3.0  # an open session younger than this is not taken over
 SESSION_EXPIRE_S = 20.0  # idle entries are forgotten
 EINVAL = 22
@@ -233,7 +235,9 @@ class FtpServer:
             return self._nak(req, M.MAV_FTP_ERR_INVALIDSESSION)
         if req.offset >= len(file):
             return self._nak(req, M.MAV_FTP_ERR_EOF, offset=req.offset)
-        block = req.size or DATA_MAX  # ArduPilot: the size asks for smaller packets (slow radios)
+        # ArduPilot: the size asks for smaller packets (slow radios); not below MIN_BURST_BLOCK,
+        # so one request of size 1 cannot ask for a packet per byte of the file
+        block = max(req.size, MIN_BURST_BLOCK) if req.size else DATA_MAX
         self._bursts[key] = _Burst((req.seq + 1) & 0xFFFF, req.offset, block, now_s)
         return None
 
@@ -316,7 +320,12 @@ class FtpServer:
     # sessions ---------------------------------------------------------------------------------
     def _claim(self, key: SessionKey, now_s: float) -> _Session | None:
         """A new entry; when the table is full the least recently used entry without an open file,
-        else one idle for SESSION_BUSY_S, makes room. None: every entry is an open, busy session."""
+        else one idle for SESSION_BUSY_S, makes room. None: every entry is an open, busy session.
+        A client already holding MAX_CLIENT_SESSIONS gives up its own least recently used one,
+        so one client cannot lock the table for everyone."""
+        own = [k for k in self._sessions if k[:3] == key[:3]]
+        if len(own) >= MAX_CLIENT_SESSIONS:
+            self._drop(own[0])
         if len(self._sessions) >= MAX_SESSIONS:
             victims = [k for k, s in self._sessions.items() if s.file is None]
             victims += [k for k, s in self._sessions.items() if now_s - s.active_s >= SESSION_BUSY_S]
