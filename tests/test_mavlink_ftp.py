@@ -219,9 +219,8 @@ def test_burst_ending_on_a_block_boundary_ends_with_an_eof_nak_and_small_blocks_
     peer = Peer(server)
     (opened,) = peer.send(1, OPEN, PARAM_FILE)
     size = struct.unpack("<I", opened.data)[0]
-    block = next(
-        b for b in range(239, ftp.MIN_BURST_BLOCK - 1, -1) if size % b == 0 and size // b <= ftp.BURST_CHUNK - 1
-    )
+    blocks = range(239, ftp.MIN_BURST_BLOCK - 1, -1)
+    block = next(b for b in blocks if size % b == 0 and size // b <= ftp.BURST_CHUNK - 1)
     peer.send(2, BURST, size=block)
     packets = peer.poll(1.0)
     assert [p.opcode for p in packets] == [ACK] * (size // block) + [NAK]
@@ -320,7 +319,8 @@ def test_sessions_are_per_client_reset_and_bounded() -> None:
     server.close_link("b")
     assert other_link.send(5, READ, size=10)[0].error == ERR_SESSION
     server, _ = server_for()
-    clients = [Peer(server, link="c", component=c) for c in range(ftp.MAX_SESSIONS // ftp.MAX_CLIENT_SESSIONS)]
+    count = ftp.MAX_SESSIONS // ftp.MAX_CLIENT_SESSIONS
+    clients = [Peer(server, link="c", component=c) for c in range(count)]
     opened = [
         peer.send(1, OPEN, PARAM_FILE, session=s, now=1.0)[0]
         for peer in clients
