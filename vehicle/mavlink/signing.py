@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import enum
 import hashlib
+import hmac
 import struct
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -207,7 +208,7 @@ class Verifier:
             return Verdict.BAD_SIGNATURE
         h = hashlib.sha256(self.key)
         h.update(frame[:-6])
-        if h.digest()[:6] != bytes(frame[-6:]):
+        if not hmac.compare_digest(h.digest()[:6], bytes(frame[-6:])):  # no timing to learn from
             return Verdict.BAD_SIGNATURE
         link_id, low, high = _SIG_PREFIX.unpack_from(frame, len(frame) - SIGNATURE_LEN)
         timestamp = low | high << 32
