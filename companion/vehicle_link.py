@@ -24,6 +24,7 @@ as MAV_MISSION_TYPE_FENCE, a transfer of its own (the vehicle runs one per missi
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from enum import Enum
@@ -41,6 +42,7 @@ AUTOPILOT_COMPONENT_ID = 1
 RETRY_S = 1.0
 MAX_RETRIES = 5
 HEARTBEAT_PERIOD_S = 1.0
+REACHED_KEPT = 64  # MISSION_ITEM_REACHED seqs remembered (a long flight must not grow them)
 # Telemetry the companion needs, and how often (Hz); 0 turns off a default stream it never reads,
 # which saves the vehicle encoding it and the companion parsing it.
 STREAMS_HZ = {
@@ -146,7 +148,7 @@ class VehicleLink:
         self._mission_pending: _Pending | None = None
         self.mission_status = TransferStatus.IDLE
         self.mission_error = ""
-        self.reached: list[int] = []
+        self.reached: deque[int] = deque(maxlen=REACHED_KEPT)  # newest MISSION_ITEM_REACHED seqs
         self.control = Control.SWARM  # who controls the vehicle, as it last said
         self.battery_params: dict[str, float] = {}  # BATTERY_PARAMS as the vehicle last sent them
         self._fence: list[MissionItem] = []

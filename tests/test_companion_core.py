@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
 from companion.net.commands import Formation, Order, Switch
 from companion.planning.formations import FormationSpec
 from companion.planning.types import Kinematics, Pose, Route
 from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
-from companion.vehicle_link import TransferStatus, VehicleLink
+from companion.vehicle_link import REACHED_KEPT, TransferStatus, VehicleLink
 from vehicle.aircraft import Aircraft
 from vehicle.geo import LocalFrame
 from vehicle.mavlink.endpoint import MavlinkEndpoint
@@ -159,3 +160,12 @@ def test_vehicle_link_uploads_a_mission_the_real_autopilot_flies() -> None:
     assert 1 in link.reached  # the first waypoint was reached
     x, y = frame.to_local(link.state.lat_deg, link.state.lon_deg)
     assert x > 1200.0 and y > 300.0  # turned north toward the second waypoint
+
+
+def test_the_link_remembers_a_bounded_number_of_reached_items() -> None:
+    link = VehicleLink(7)
+    vehicle = mavlink2.MAVLink(None, 7, 1)
+    for seq in range(10 * REACHED_KEPT):
+        link.receive(bytes(vehicle.mission_item_reached_encode(seq % 65536).pack(vehicle)), seq * 0.1)
+    assert len(link.reached) == REACHED_KEPT and link.reached[-1] == 10 * REACHED_KEPT - 1
+    assert link.state.last_reached == 10 * REACHED_KEPT - 1
