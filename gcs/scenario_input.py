@@ -7,13 +7,12 @@ runs it through the one scenario schema. Errors come back as pydantic-style erro
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
 from pydantic import ValidationError
 
+from station.documents import DocumentError, load_json, load_yaml
 from station.scenario import Origin, Scenario, ScenarioError, parse_scenario
 
 JSON_TYPES = ("application/json",)
@@ -49,11 +48,9 @@ def parse_scenario_bytes(body: bytes, content_type: str) -> dict[str, Any]:
     except UnicodeDecodeError as exc:
         raise _error((), f"body is not UTF-8: {exc.reason}", "value_error.encoding") from exc
     try:
-        data = json.loads(text) if media in JSON_TYPES else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise _error(
-            (), f"body is not valid {'JSON' if media in JSON_TYPES else 'YAML'}: {exc}", "parse"
-        ) from exc
+        data = load_json(text) if media in JSON_TYPES else load_yaml(text)
+    except DocumentError as exc:
+        raise _error((), f"body: {exc}", "parse") from None
     if not isinstance(data, dict):
         raise _error((), "a scenario must be a mapping (object) at the top level", "type_error.mapping")
     return data

@@ -13,7 +13,6 @@ import json
 from pathlib import Path
 from typing import Literal
 
-import yaml
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from companion.net.commands import (
@@ -31,6 +30,7 @@ from companion.net.commands import (
     TimelineEntry,
     describe,
 )
+from station.documents import DocumentError, load_json, load_yaml
 from vehicle.ports import MAX_AIRCRAFT_ID
 
 DEFAULT_COUNT = 12  # aircraft of the default scenario
@@ -193,13 +193,9 @@ def load_scenario(path: str | Path) -> Scenario:
     except OSError as exc:
         raise ScenarioError(f"{p}: cannot read ({exc.strerror or exc})") from None
     try:
-        data = json.loads(text) if p.suffix.lower() == ".json" else yaml.safe_load(text)
-    except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        mark = getattr(exc, "problem_mark", None)
-        lineno = exc.lineno if isinstance(exc, json.JSONDecodeError) else (mark.line + 1 if mark else None)
-        line = f" at line {lineno}" if lineno is not None else ""
-        kind = "JSON" if p.suffix.lower() == ".json" else "YAML"
-        raise ScenarioError(f"{p}: not valid {kind}{line}") from None
+        data = load_json(text) if p.suffix.lower() == ".json" else load_yaml(text)
+    except DocumentError as exc:
+        raise ScenarioError(f"{p}: {exc}") from None
     return parse_scenario(data, str(p))
 
 

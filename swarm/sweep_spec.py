@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, ValidationError, field_validator
 
 from companion.net.commands import Model, describe
+from station.documents import DocumentError, load_yaml
 from station.scenario import Scenario, ScenarioError, parse_scenario, published_schema
 
 RUN_PREFIX = "run."  # axes under this prefix set run options, the others scenario fields
@@ -202,12 +202,11 @@ def apply_run_overrides(base: RunSettings, overrides: tuple[Override, ...]) -> R
 
 def _read_yaml(path: Path, what: str) -> Any:
     try:
-        return yaml.safe_load(path.read_text(encoding="utf-8"))
+        return load_yaml(path.read_text(encoding="utf-8"))
     except OSError as exc:
         raise SweepError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise SweepError(f"{path}: not valid YAML{f' at line {mark.line + 1}' if mark else ''}") from None
+    except DocumentError as exc:
+        raise SweepError(f"{path}: {exc}") from None
 
 
 def parse_spec(data: object, source: str) -> SweepSpec:

@@ -45,8 +45,9 @@ def _out(record: ScenarioRecord) -> ScenarioOut:
 async def create_scenario(request: Request, gcs: GcsDep) -> ScenarioCreated:
     """Validate and store a scenario; 422 names the offending field."""
     raw = await request.body()
-    try:
-        scenario = validate_scenario(parse_scenario_bytes(raw, request.headers.get("content-type", "")))
+    content_type = request.headers.get("content-type", "")
+    try:  # off the event loop: a 256 KiB body takes a while to validate, and the loop serves telemetry
+        scenario = await run_in_threadpool(lambda: validate_scenario(parse_scenario_bytes(raw, content_type)))
     except ScenarioInputError as exc:
         raise RequestValidationError(exc.errors) from exc
     record = await run_in_threadpool(gcs.store.add_scenario, scenario.name, scenario.data)
