@@ -37,6 +37,11 @@ _ADVANCED = {
 }
 
 
+# The longest flight a command may plan (swarm seconds): 50 km of planning span flown at a
+# slow 15 m/s is under an hour.
+MAX_FLIGHT_S = 3600.0
+
+
 @dataclass(frozen=True, slots=True)
 class Timing:
     """The swarm's schedule (the companions'), from which deadlines follow, and the director's own
@@ -56,9 +61,11 @@ class Timing:
         return issued_s + rounds + self.margin_s
 
     def flight_deadline_s(self, issued_s: float, planned_arrival_s: float) -> float:
-        """By when a command whose latest planned arrival is `planned_arrival_s` must be done."""
-        flight_s = max(0.0, planned_arrival_s - issued_s)
-        return planned_arrival_s + self.schedule.settle_s + self.margin_s + self.margin_share * flight_s
+        """By when a command whose latest planned arrival is `planned_arrival_s` must be done. An
+        arrival further than MAX_FLIGHT_S from the issue counts as that far: one member's
+        report (a bug, a bad clock) cannot move the deadline out of reach."""
+        flight_s = min(max(0.0, planned_arrival_s - issued_s), MAX_FLIGHT_S)
+        return issued_s + flight_s + self.schedule.settle_s + self.margin_s + self.margin_share * flight_s
 
     def deadline_cap_s(self, issued_s: float, first_deadline_s: float) -> float:
         """The latest a command's deadline may move to as re-plans push its arrival back: twice the

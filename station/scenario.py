@@ -16,6 +16,7 @@ from typing import Literal
 from pydantic import BaseModel, Field, ValidationError, model_validator
 
 from companion.net.commands import (
+    MAX_TIME_S,
     AircraftId,
     Assemble,
     Drop,
@@ -63,16 +64,20 @@ class Aircraft(Model):
         le=MAX_AIRCRAFT_ID,
         description=f"aircraft ids 1..count (MAVLink system ids), at most {MAX_AIRCRAFT_ID}",
     )
-    speed_mps: float = Field(default=30.0, gt=0)
-    turn_radius_m: float = Field(default=300.0, gt=0)
+    speed_mps: float = Field(default=30.0, gt=0, le=200)
+    turn_radius_m: float = Field(default=300.0, gt=0, le=10_000)
     max_turn_deg: float = Field(default=90.0, gt=0, le=120)
-    altitude_m: float = Field(default=300.0, gt=0)
+    altitude_m: float = Field(default=300.0, gt=0, le=10_000)
     safe_distance_m: float = Field(
-        default=50.0, ge=0, description="horizontal separation the planner must keep (or the vertical one)"
+        default=50.0,
+        ge=0,
+        le=5000,
+        description="horizontal separation the planner must keep (or the vertical one)",
     )
     vertical_separation_m: float = Field(
         default=30.0,
         ge=0,
+        le=1000,
         description="vertical separation that also separates two aircraft (DESIGN.md: the separation rule)",
     )
     launch: Launch | None = None
@@ -104,12 +109,14 @@ class ProcessFault(Model):
     failsafe). `console_takeover`: a console (system 255) puts the vehicle in LOITER, which
     takes it over (docs/autopilot.md)."""
 
-    at_s: float = Field(ge=0)
+    at_s: float = Field(ge=0, le=MAX_TIME_S)
     aircraft: AircraftId
     fault: Literal[
         "aircraft_lost", "vehicle_silent", "companion_restart", "companion_lost", "console_takeover"
     ]
-    restart_after_s: float = Field(default=0.0, ge=0, description="companion_restart: how long it is down")
+    restart_after_s: float = Field(
+        default=0.0, ge=0, le=MAX_TIME_S, description="companion_restart: how long it is down"
+    )
 
 
 class Scenario(Model):

@@ -354,3 +354,17 @@ def test_any_sequence_of_inputs_ends_every_command_in_one_terminal_state(events:
         d.step(now)
     assert all(t.state in TERMINAL_STATES for t in d.commands.values())
     assert d.idle
+
+
+def test_an_arrival_out_of_reach_cannot_move_the_deadline_past_the_longest_flight() -> None:
+    from station.director import MAX_FLIGHT_S
+
+    d = Director([1, 2], TIMING)
+    d.submit(1, V, 0.0)
+    d.step(0.0)
+    report(d, [2], 1, "executing", 1.0, planned_arrival_s=1e300)  # a bug, or a bad clock, first
+    report(d, [1], 1, "executing", 1.0, planned_arrival_s=100.0)
+    deadline = d.commands[1].deadline_s
+    assert deadline == 0.0 + MAX_FLIGHT_S + 5.0 + 10.0  # issued + longest flight + settle + margin
+    d.step(deadline + 0.1)
+    assert d.commands[1].state == "failed" and "deadline passed" in d.commands[1].reason

@@ -111,3 +111,24 @@ def test_shipped_paper_scenarios_load() -> None:
     files = sorted((ROOT / "scenarios" / "paper").glob("*.yaml"))
     for f in files:
         load_scenario(f)
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "field"),
+    [
+        ("timeline.3.at_s", 1e308, "timeline.3.drop.at_s"),
+        ("network.delay_ms", 1e300, "network.delay_ms"),
+        ("network.jitter_ms", 1e6, "network.jitter_ms"),
+        ("timeline.0.point", [1e12, 0], "timeline.0.assemble.point.0"),
+        ("timeline.2.area.length_m", 1e9, "timeline.2.avoid.area.length_m"),
+        ("timeline.2.obstacles.0.radius_m", 1e7, "timeline.2.avoid.obstacles.0.radius_m"),
+        ("timeline.1.formation.spacing_m", 1e6, "timeline.1.switch.formation.spacing_m"),
+        ("aircraft.speed_mps", 1e5, "aircraft.speed_mps"),
+        ("aircraft.launch.interval_s", 1e9, "aircraft.launch.interval_s"),
+    ],
+)
+def test_numbers_beyond_their_documented_range_are_refused(path: str, value: object, field: str) -> None:
+    """Every number has an upper bound the planner and the timers can honour (docs/scenario.md)."""
+    with pytest.raises(ScenarioError, match="less than or equal") as info:
+        parse_scenario(_with(path, value), "f.yaml")
+    assert field in str(info.value)

@@ -33,7 +33,15 @@ from companion.net.kinds import BUS_KINDS
 from companion.net.messages import GCS_ID, Command
 from vehicle.ports import MAX_AIRCRAFT_ID
 
-Point = tuple[float, float]
+# The ranges every number of a command or scenario is held to: what the planner and the timers
+# can honour (docs/scenario.md, "Ranges"). Positions are metres in the local plane.
+MAX_COORD_M = 100_000.0  # a point's |x| and |y|; the planner plans within 50 km of each other
+MAX_LENGTH_M = 50_000.0  # spacings, areas, radii, ranges
+MAX_TIME_S = 86_400.0  # scenario times: a day of swarm time
+MAX_DELAY_MS = 10_000.0  # bus delay and jitter: the replay window is 10 s
+Coordinate = Annotated[float, Field(ge=-MAX_COORD_M, le=MAX_COORD_M)]
+Length = Annotated[float, Field(gt=0, le=MAX_LENGTH_M)]
+Point = tuple[Coordinate, Coordinate]
 
 
 def _bus_id(value: int) -> int:
@@ -71,7 +79,7 @@ class Formation(Model):
     """A target formation: shape, spacing (the paper's x interval), V half angle, heading."""
 
     shape: Shape
-    spacing_m: float = Field(default=100.0, gt=0)
+    spacing_m: float = Field(default=100.0, gt=0, le=MAX_LENGTH_M)
     half_angle_deg: float = Field(default=45.0, ge=0, lt=90)
     heading_deg: float | None = Field(default=None, description="direction of flight; default: keep current")
     offsets: list[Point] | None = Field(default=None, description="custom shape: (along, lateral) per slot")
@@ -88,29 +96,31 @@ class Area(Model):
     """The rectangular obstacle-avoidance area (centre, length along x, width along y)."""
 
     center: Point
-    length_m: float = Field(gt=0)
-    width_m: float = Field(gt=0)
+    length_m: Length
+    width_m: Length
 
 
 class Obstacle(Model):
     """A circular obstacle."""
 
     center: Point
-    radius_m: float = Field(gt=0)
+    radius_m: Length
 
 
 class Launch(Model):
     """Aircraft launched one by one from a point, interval_s apart, all on one heading."""
 
     point: Point = (0.0, 0.0)
-    interval_s: float = Field(default=5.0, ge=0)
+    interval_s: float = Field(default=5.0, ge=0, le=3600)
     heading_deg: float = 90.0
 
 
 class Bursts(Model):
     """Bursty loss: each directed link a two-state (Gilbert-Elliott) chain, good or bad."""
 
-    mean_burst_frames: float = Field(ge=1, description="mean run of consecutive frames sent in the bad state")
+    mean_burst_frames: float = Field(
+        ge=1, le=1e6, description="mean run of consecutive frames sent in the bad state"
+    )
     bad_share: float = Field(ge=0, lt=1, description="long-run share of frames sent in the bad state")
     bad_loss: float = Field(default=1.0, ge=0, le=1, description="loss in the bad state")
 
@@ -152,8 +162,8 @@ class Partition(Model):
     by default). In a scenario they count from the run's start, in a faults command from its sending."""
 
     ids: list[BusId] = Field(min_length=1)
-    start_s: float = Field(default=0.0, ge=0)
-    end_s: float | None = Field(default=None, description="heals here; null: never")
+    start_s: float = Field(default=0.0, ge=0, le=MAX_TIME_S)
+    end_s: float | None = Field(default=None, ge=0, le=MAX_TIME_S, description="heals here; null: never")
 
     @model_validator(mode="after")
     def _ends_after_start(self) -> Partition:
@@ -167,14 +177,17 @@ class Network(Model):
 
     topology: Literal["full", "range", "random"] = "full"
     loss: float = Field(default=0.0, ge=0, le=1, description="chance any frame is lost on a link")
-    delay_ms: float = Field(default=0.0, ge=0)
+    delay_ms: float = Field(default=0.0, ge=0, le=MAX_DELAY_MS)
     jitter_ms: float = Field(
-        default=0.0, ge=0, description="extra delay, uniform in [0, jitter_ms]: frames reorder"
+        default=0.0,
+        ge=0,
+        le=MAX_DELAY_MS,
+        description="extra delay, uniform in [0, jitter_ms]: frames reorder",
     )
     loss_by_round: list[Annotated[float, Field(ge=0, le=1)]] = Field(
         default_factory=list, description="loss of a frame of consensus round k instead of `loss`"
     )
-    range_m: float | None = Field(default=None, gt=0, description="link range for topology 'range'")
+    range_m: float | None = Field(default=None, gt=0, le=1e6, description="link range for topology 'range'")
     bursts: Bursts | None = None
     duplicate: float = Field(default=0.0, ge=0, le=1, description="chance a frame arrives twice")
     links: list[Link] = Field(default_factory=list, description="extra loss on given links")
@@ -276,7 +289,7 @@ class Drop(Model):
 
     command: Literal["drop"] = "drop"
     aircraft: list[AircraftId] = Field(min_length=1)
-    at_s: float = Field(default=0.0, ge=0)
+    at_s: float = Field(default=0.0, ge=0, le=MAX_TIME_S)
     formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
 
     @property
@@ -334,7 +347,7 @@ class FenceCircle(Model):
     """A circular inclusion zone."""
 
     center: Point
-    radius_m: float = Field(gt=0)
+    radius_m: Length
 
 
 class Geofence(Model):
