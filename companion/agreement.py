@@ -24,6 +24,7 @@ from companion.plan_runs import PlanExecutor, launch_at_s, launch_pose
 from companion.planning.types import Pose
 from companion.reporter import PlanFacts, Reporter
 from companion.rounds import Estimate, PlanRun, poses_body, poses_from_body
+from vehicle.strict import strict
 
 REQUEST_ROUND = 65534  # a plan message asking the members for a run's agreed plan
 REFORM_BACKOFF_ROUNDS = 5  # round periods before a failed re-plan is tried again
@@ -189,6 +190,8 @@ class Agreement:
         try:
             self._decide(run, now_s)
         except Exception as exc:  # a plan that cannot be computed fails the run, not the companion
+            if strict():
+                raise
             self.reporter.count(f"planning: {type(exc).__name__}", exc)
             self._fail(run, f"internal error while planning ({type(exc).__name__}: {exc})", now_s)
             return

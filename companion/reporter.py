@@ -15,6 +15,7 @@ from dataclasses import dataclass
 
 from companion.agent_config import Status
 from companion.net.messages import MAX_COUNTED_REASONS, MAX_TEXT_CHARS, Progress
+from vehicle.strict import strict
 
 
 @dataclass(frozen=True, slots=True)
@@ -89,8 +90,10 @@ class Reporter:
         self.last_error = reason if exc is None else f"{reason}: {exc!r}"
 
     def guarded(self, where: str, handler: Callable[..., None], *args: object) -> None:
-        """Run one handler; anything it raises is counted, never propagated."""
+        """Run one handler; anything it raises is counted, never propagated (raised in strict mode)."""
         try:
             handler(*args)
         except Exception as exc:
+            if strict():
+                raise
             self.count(f"{where}: {type(exc).__name__}", exc)

@@ -32,6 +32,11 @@ from companion.planning.formations import FormationSpec
 from swarm.metrics import formation_errors
 from vehicle.geo import LocalFrame
 from vehicle.ports import tcp_port
+from vehicle.strict import STRICT_ENV
+
+# Strict mode (vehicle.strict): a handler exception the flight code would count and swallow
+# fails the test instead; the live tests' subprocesses inherit it.
+os.environ.setdefault(STRICT_ENV, "1")
 
 ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "scenarios" / "paper"

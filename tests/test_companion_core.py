@@ -169,3 +169,18 @@ def test_the_link_remembers_a_bounded_number_of_reached_items() -> None:
         link.receive(bytes(vehicle.mission_item_reached_encode(seq % 65536).pack(vehicle)), seq * 0.1)
     assert len(link.reached) == REACHED_KEPT and link.reached[-1] == 10 * REACHED_KEPT - 1
     assert link.state.last_reached == 10 * REACHED_KEPT - 1
+
+
+def test_a_guarded_step_counts_in_flight_and_raises_in_strict_mode(monkeypatch: pytest.MonkeyPatch) -> None:
+    from companion.reporter import Reporter
+
+    def broken() -> None:
+        raise KeyError("a bug")
+
+    reporter = Reporter(3, 1.0)
+    monkeypatch.setenv("SWARM_STRICT", "1")
+    with pytest.raises(KeyError):
+        reporter.guarded("step", broken)
+    monkeypatch.setenv("SWARM_STRICT", "0")
+    reporter.guarded("step", broken)
+    assert reporter.errors == {"step: KeyError": 1}

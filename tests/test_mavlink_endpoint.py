@@ -119,6 +119,18 @@ def test_set_message_interval_is_per_link(setup) -> None:
     assert of_type(got, "MESSAGE_INTERVAL")[0].interval_us == 500_000
 
 
+def test_strict_mode_raises_what_a_handler_raises(setup, monkeypatch) -> None:
+    aircraft, _endpoint, client = setup
+    monkeypatch.setenv("SWARM_STRICT", "1")
+
+    def broken(mode: object) -> None:
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(aircraft, "set_mode", broken)
+    with pytest.raises(RuntimeError, match="a bug"):
+        client.exchange(client.mav.set_mode_encode(7, 1, 15), 0)
+
+
 @pytest.mark.parametrize("interval_us", [math.inf, -math.inf, math.nan, 2.0**31, 3.4e38, -2.0])
 def test_an_interval_beyond_what_can_be_reported_is_refused_and_get_still_answers(setup, interval_us) -> None:
     _aircraft, endpoint, client = setup
@@ -383,6 +395,7 @@ def test_a_handler_that_raises_is_counted_and_named_and_the_aircraft_still_serve
     def broken(mode: Mode) -> None:
         raise RuntimeError("mode table corrupt")
 
+    monkeypatch.delenv("SWARM_STRICT", raising=False)  # flight behaviour: counted, not raised
     monkeypatch.setattr(aircraft, "set_mode", broken)
     client.send(_command(client, M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 5), 1.0)
     assert not of_type(client.exchange(None, 1.0), "COMMAND_ACK")

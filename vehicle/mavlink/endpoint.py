@@ -42,6 +42,7 @@ from vehicle.mavlink.signing import LinkSigning
 from vehicle.mavlink.streams import STREAM_GROUPS, LinkStreams, interval_request_s
 from vehicle.mavlink.telemetry import TelemetrySource
 from vehicle.model import AircraftControl, Event, MissionItemReached, Mode, StatusText
+from vehicle.strict import strict
 
 M = mavlink2
 LinkId = Hashable
@@ -228,7 +229,9 @@ class MavlinkEndpoint:
             if handler is not None:
                 try:
                     handler(link_id, msg, now_s)
-                except Exception as exc:  # a handler bug must not take the aircraft down; tests assert 0
+                except Exception as exc:  # a handler bug must not take the aircraft down (strict: raise)
+                    if strict():
+                        raise
                     self.stats.handler_errors += 1
                     self.stats.last_handler_error = f"{msg.get_type()}: {exc!r}"
         return True
