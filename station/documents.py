@@ -35,6 +35,13 @@ class _NoAliasLoader(yaml.SafeLoader):
         super().__init__(stream)
         self._depth = 0
 
+    def fetch_flow_collection_start(self, token_class: Any) -> None:
+        """`[` or `{`: refused beyond MAX_DEPTH as the scanner reads it (its look-ahead over open
+        flow levels grows with their number: 100,000 of them took a quarter second)."""
+        if self.flow_level >= MAX_DEPTH:
+            raise DocumentError(f"nested deeper than {MAX_DEPTH} levels (line {self.line + 1})")
+        super().fetch_flow_collection_start(token_class)
+
     def compose_node(self, parent: Any, index: Any) -> Any:
         if self.check_event(yaml.AliasEvent):
             mark = self.peek_event().start_mark
