@@ -9,6 +9,7 @@ seconds, and the next switch is done without it.
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -107,3 +108,52 @@ def fly(ctx: dict[str, Any], up: Any) -> None:
         line = switch(client, "line_abreast")
         record = wait_for(lambda: command_done(client, line["id"]), 120, "the line without aircraft 2", up)
         assert record["metrics"]["reporting_aircraft"] <= 3, record
+
+
+def _pairs_apart_m(rows: list[dict[str, Any]]) -> float:
+    """The least altitude difference between two aircraft (m)."""
+    alts = sorted(float(r["alt_m"]) for r in rows)
+    return min(b - a for a, b in itertools.pairwise(alts))
+
+
+@pytest.mark.slow
+def test_hold_then_rtl_from_rest(swarm_up: dict[str, Any]) -> None:
+    """`swarm up -n 4`: after the assembly, POST /api/commands/hold ends `done` with every
+    aircraft circling in LOITER a layer apart; POST /api/commands/rtl then ends `done` with
+    every aircraft in RTL circling its home, still a layer apart."""
+    up = swarm_up["up"]
+    try:
+        hold_then_rtl(swarm_up, up)
+    except AssertionError as exc:
+        logs = "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}"
+            for p in sorted((swarm_up["data"] / "logs").glob("*.log"))
+        )
+        raise AssertionError(f"{exc}\n{logs}") from None
+
+
+def hold_then_rtl(ctx: dict[str, Any], up: Any) -> None:
+    with httpx.Client(base_url=ctx["url"], headers=AUTH, timeout=10) as client:
+
+        def assembled() -> dict[str, Any] | None:
+            try:
+                commands = client.get("/api/commands").json()
+            except httpx.TransportError:
+                return None
+            return next((c for c in commands if c["kind"] == "assemble" and c["status"] == "done"), None)
+
+        wait_for(assembled, 240, "the startup assembly done", up)
+        ids = range(1, 5)
+        for kind, mode in (("hold", "LOITER"), ("rtl", "RTL")):
+            posted = client.post(f"/api/commands/{kind}")
+            assert posted.status_code == 202, posted.text
+            command_id = posted.json()["id"]
+            wait_for(lambda c=command_id: command_done(client, c), 120, f"the {kind} done", up)
+            rows = [aircraft(client, i) for i in ids]
+            assert [r["mode"] for r in rows] == [mode] * 4, rows
+            assert all(r["control"] == "swarm" for r in rows)  # the swarm's own command, no failsafe
+            # FS_LAYER_M (30 m) apart, less a few metres of altitude tracking
+            assert _pairs_apart_m(rows) >= 25.0, [r["alt_m"] for r in rows]
+        home = [(float(r["x_m"]), float(r["y_m"])) for r in rows]
+        # circling its home: within LOITER_RADIUS (200 m) and the tracking of the circle
+        assert all(x * x + y * y <= 300.0**2 for x, y in home), home
