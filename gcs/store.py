@@ -69,6 +69,16 @@ class ScenarioRecord:
 
 
 @dataclass(slots=True, frozen=True)
+class ScenarioEntry:
+    """A stored scenario without its body: what a listing shows (no body is parsed for it)."""
+
+    id: str
+    name: str
+    created_unix_s: float
+    started_unix_s: list[float]
+
+
+@dataclass(slots=True, frozen=True)
 class CommandRecord:
     id: int
     kind: str
@@ -139,16 +149,23 @@ class Store:
             ).fetchall()
         return _scenario(row, [s[0] for s in starts])
 
-    def list_scenarios(self) -> list[ScenarioRecord]:
+    def list_scenarios(self) -> list[ScenarioEntry]:
+        """Every stored scenario, oldest first, without reading a body (200 bodies of 164 KB
+        took 2.2 s to parse for a listing that shows none of them)."""
         with self._lock:
-            rows = self._db.execute("SELECT * FROM scenarios ORDER BY created_unix_s").fetchall()
+            rows = self._db.execute(
+                "SELECT id, name, created_unix_s FROM scenarios ORDER BY created_unix_s"
+            ).fetchall()
             starts = self._db.execute(
                 "SELECT scenario_id, started_unix_s FROM scenario_starts ORDER BY id"
             ).fetchall()
         by_id: dict[str, list[float]] = {}
         for sid, started in starts:
             by_id.setdefault(sid, []).append(started)
-        return [_scenario(row, by_id.get(row["id"], [])) for row in rows]
+        return [
+            ScenarioEntry(row["id"], row["name"], row["created_unix_s"], by_id.get(row["id"], []))
+            for row in rows
+        ]
 
     def record_start(self, scenario_id: str, command_id: int) -> float:
         started = time.time()

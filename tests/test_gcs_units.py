@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import math
+import sqlite3
 import subprocess
 import sys
 from pathlib import Path
@@ -151,6 +152,20 @@ def test_tlog_rotates_under_a_size_cap(tmp_path: Path) -> None:
     first = log.recv_match()
     assert first is not None and first.get_srcSystem() == 7 and first._timestamp > 1_700_000_000
     log.close()
+
+
+def test_listing_scenarios_reads_no_body(tmp_path: Path) -> None:
+    store = Store(tmp_path / "db.sqlite3")
+    kept = store.add_scenario("kept", {"name": "kept"})
+    store.record_start(kept.id, store.add_command("start", {}, kept.id).id)
+    broken = store.add_scenario("broken", {"name": "broken"})
+    db = sqlite3.connect(tmp_path / "db.sqlite3")  # a body no parser could read
+    db.execute("UPDATE scenarios SET body = '{not json' WHERE id = ?", (broken.id,))
+    db.commit()
+    db.close()
+    listed = store.list_scenarios()
+    assert [(e.name, len(e.started_unix_s)) for e in listed] == [("kept", 1), ("broken", 0)]
+    store.close()
 
 
 def test_store_persists_and_uses_wal(tmp_path: Path) -> None:
