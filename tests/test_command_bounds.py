@@ -88,7 +88,7 @@ def test_a_plan_spanning_more_than_the_planner_plans_is_refused(poses: dict[int,
         Task(
             formation=TASK.formation,
             kin=KIN,
-            avoid=Avoid(area=Area(center=(3000.0, 0.0), length_m=1e9, width_m=500.0), reform=TASK.formation),
+            avoid=Avoid(area=Area(center=(40e3, 0.0), length_m=49e3, width_m=500.0), reform=TASK.formation),
         ),
     ],
     ids=["assembly point", "avoidance area"],
