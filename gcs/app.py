@@ -11,7 +11,7 @@ from __future__ import annotations
 import asyncio
 import time
 from collections import Counter
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Awaitable, Callable
 from contextlib import asynccontextmanager
 from typing import Any
 
@@ -41,6 +41,7 @@ from gcs.settings import GcsSettings, resolve_token
 from gcs.sink import CommandSink, UnwiredSink
 from gcs.state import GcsState
 from gcs.store import Store
+from gcs.supervise import supervised
 from station.director import Timing
 from station.scenario import Scenario
 from vehicle.mavlink.signing import read_key_file
@@ -153,11 +154,16 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
             app.state.autostart = await run_autostart(state, runner, autostart)
         try:
             async with asyncio.TaskGroup() as group:
-                tasks = [group.create_task(link.run()) for link in links]
-                tasks.append(group.create_task(telemetry.broadcast_frames(state)))
-                tasks.append(group.create_task(runner.run()))
-                if isinstance(state.sink, BusSink):  # ours or the caller's: its receiver runs here
-                    tasks.append(group.create_task(state.sink.run(runner.on_envelope)))
+                restarts = state.task_restarts
+                jobs: dict[str, Callable[[], Awaitable[None]]] = {
+                    f"link-{link.endpoint.id}": link.run for link in links
+                }
+                jobs["telemetry"] = lambda: telemetry.broadcast_frames(state)
+                jobs["runner"] = runner.run
+                bus = state.sink
+                if isinstance(bus, BusSink):  # ours or the caller's: its receiver runs here
+                    jobs["bus"] = lambda: bus.run(runner.on_envelope)
+                tasks = [group.create_task(supervised(name, job, restarts)) for name, job in jobs.items()]
                 try:
                     yield
                 finally:

@@ -159,6 +159,9 @@ class HealthOut(BaseModel):
     ws_clients: int
     sink: str
     origin: OriginOut | None
+    task_restarts: dict[str, int] = Field(
+        default_factory=dict, description="background task -> times it raised and was started again"
+    )
 
 
 class ScenarioStarted(BaseModel):

@@ -25,6 +25,7 @@ async def healthz(gcs: GcsDep) -> HealthOut:
         ws_clients=len(gcs.fanout.subscribers),
         sink=getattr(gcs.sink, "name", type(gcs.sink).__name__),
         origin=None if origin is None else OriginOut(**origin.model_dump()),
+        task_restarts=dict(gcs.task_restarts),
     )
 
 
