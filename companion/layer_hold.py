@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 from companion.net.commands import Hold, Rtl
-from companion.vehicle_link import VehicleLink
+from companion.vehicle_link import OwnState, VehicleLink
 from vehicle.control import HOLD_ON_LAYER_COMMAND
 from vehicle.geo import LocalFrame
 from vehicle.model import Mode
@@ -35,6 +35,10 @@ ON_CIRCLE_M = 25.0  # at most this far off the circle it flies
 ON_ALTITUDE_M = 5.0  # and off the layer's altitude
 SETTLED_S = 10.0  # for this long (a quarter turn on a 200 m circle at 30 m/s), to count as circling
 NAV_FRESH_S = 2.0  # guidance older than this says nothing
+# ... or than this many of its own periods: a live vehicle streams at wall-clock rates, so at
+# --speedup 10 its 2 Hz comes every 5 swarm seconds, and guidance that is as fresh as the stream
+# can be must count
+NAV_FRESH_PERIODS = 2.5
 CLIMB_MPS = 2.0  # the arrival estimate's climb (or descent) rate to the layer
 MIN_GROUND_MPS = 10.0  # and its ground speed at the least
 CIRCLE_ENTRY_S = 30.0  # turning onto a circle: a half turn of a 300 m circle at 30 m/s
@@ -66,7 +70,7 @@ class LayerHold:
         with the entry onto its circle and `SETTLED_S`. None until guidance and home are heard."""
         s = link.state
         home_m = _distance_home_m(link)
-        if not self.arrival_due or now_s - s.nav_s > NAV_FRESH_S or home_m is None:
+        if not self.arrival_due or not _nav_fresh(s, now_s) or home_m is None:
             return None
         self.arrival_due = False
         ground_mps = max(s.groundspeed_mps, MIN_GROUND_MPS)
@@ -103,10 +107,15 @@ class LayerHold:
         s = link.state
         return (
             s.mode == self.flying
-            and now_s - s.nav_s <= NAV_FRESH_S
+            and _nav_fresh(s, now_s)
             and abs(s.xtrack_error_m) <= ON_CIRCLE_M
             and abs(s.alt_error_m) <= ON_ALTITUDE_M
         )
+
+
+def _nav_fresh(s: OwnState, now_s: float) -> bool:
+    """Guidance heard, and within NAV_FRESH_S or NAV_FRESH_PERIODS of its own stream's period."""
+    return s.nav_s >= 0.0 and now_s - s.nav_s <= max(NAV_FRESH_S, NAV_FRESH_PERIODS * s.nav_period_s)
 
 
 def _distance_home_m(link: VehicleLink) -> float | None:

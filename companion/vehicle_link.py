@@ -62,6 +62,7 @@ STREAM_REFRESH_S = 10.0
 # What a plan run's energy check reads (companion.endurance), asked for when a run starts
 BATTERY_PARAMS = ("BATT_CAPACITY", "BATT_LOW_MAH", "BATT_CRT_MAH")
 NAV_WATCH_HZ = 2.0  # NAV_CONTROLLER_OUTPUT while circling on the layer (`watch_nav`)
+NAV_PERIOD_DECAY = 0.9  # per message: the longest recent interval, forgotten this slowly
 WATCHED = (mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT, mavlink.MAVLINK_MSG_ID_HOME_POSITION)
 
 
@@ -110,6 +111,7 @@ class OwnState:
     heartbeat_s: float = -1.0
     # guidance, while it is watched (`watch_nav`): off the circle it flies, off its altitude
     nav_s: float = -1.0
+    nav_period_s: float = 0.0  # NAV_CONTROLLER_OUTPUT's period (companion clock), slowly forgotten
     xtrack_error_m: float = 0.0
     alt_error_m: float = 0.0
     wp_dist_m: float = 0.0  # to the waypoint, or the centre of the circle it flies
@@ -266,6 +268,8 @@ class VehicleLink:
         self, msg: mavlink.MAVLink_nav_controller_output_message, now_s: float
     ) -> None:
         s = self.state
+        if s.nav_s >= 0.0:  # two messages read at once must not make the period look short
+            s.nav_period_s = max(now_s - s.nav_s, NAV_PERIOD_DECAY * s.nav_period_s)
         s.nav_s, s.xtrack_error_m, s.alt_error_m = now_s, msg.xtrack_error, msg.alt_error
         s.wp_dist_m = msg.wp_dist
 

@@ -96,3 +96,17 @@ def test_a_plan_spanning_more_than_the_planner_plans_is_refused(poses: dict[int,
 def test_a_target_beyond_the_span_is_refused(task: Task) -> None:
     with pytest.raises(ValueError, match="span"):
         plan_swarm(task, _poses(0.0, 100.0, 200.0))
+
+
+def test_guidance_as_fresh_as_a_slow_stream_counts() -> None:
+    """A live vehicle streams at wall-clock rates: at --speedup 10 its 2 Hz guidance comes every
+    5 swarm seconds, which must still count as fresh (else a hold never ends done)."""
+    from companion.layer_hold import NAV_FRESH_S, _nav_fresh
+    from companion.vehicle_link import OwnState
+
+    s = OwnState()
+    assert not _nav_fresh(s, 10.0)  # never heard
+    s.nav_s, s.nav_period_s = 100.0, 0.5  # lockstep: 2 Hz of swarm time
+    assert _nav_fresh(s, 100.0 + NAV_FRESH_S) and not _nav_fresh(s, 100.1 + NAV_FRESH_S)
+    s.nav_period_s = 5.0  # live at 10x
+    assert _nav_fresh(s, 112.0) and not _nav_fresh(s, 113.0)  # 2.5 periods, no more
