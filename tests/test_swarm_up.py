@@ -51,12 +51,18 @@ def alive(pid: int) -> bool:
 
 @pytest.fixture
 def swarm_up(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    yield from run_swarm_up(tmp_path)
+
+
+def run_swarm_up(tmp_path: Path, *extra: str) -> Iterator[dict[str, Any]]:
+    """`swarm up -n 4` (plus `extra` arguments) on free ports until the generator is closed."""
     with free_socket() as sock:
         gcs_port = sock.getsockname()[1]
     bus_port = free_udp_port()
     env = {**os.environ, "SWARM_KEY": "swarm-up-test-key-0123456789", "SWARM_GCS_TOKEN": TOKEN}
     out = (tmp_path / "up.out").open("wb")
     args = ["-n", "4", "--speedup", str(SPEEDUP), "--gcs-port", str(gcs_port), "--bus-port", str(bus_port)]
+    args += extra
     up = subprocess.Popen(
         [sys.executable, "-m", "swarm", "up", *args, "--data-dir", str(tmp_path / "data")],
         stdout=out,

@@ -15,14 +15,17 @@ import os
 import signal
 import socket
 import time
+from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import httpx
 import pytest
 from conftest import SPEEDUP
 from consoles import M, UdpConsole, acks_of
-from test_swarm_up import AUTH, command_done, swarm_up, wait_for
+from test_swarm_up import AUTH, command_done, run_swarm_up, swarm_up, wait_for
 
+from vehicle.geo import LocalFrame
 from vehicle.mavlink.authority import MIN_SILENCE_S
 from vehicle.ports import udp_port
 
@@ -37,6 +40,31 @@ def aircraft(client: httpx.Client, ident: int) -> dict[str, Any]:
     return row
 
 
+def wait_assembled(client: httpx.Client, up: Any) -> None:
+    """Until the startup assembly is done (the swarm is in formation)."""
+
+    def assembled() -> dict[str, Any] | None:
+        try:
+            commands = client.get("/api/commands").json()
+        except httpx.TransportError:
+            return None
+        return next((c for c in commands if c["kind"] == "assemble" and c["status"] == "done"), None)
+
+    wait_for(assembled, 240, "the startup assembly done", up)
+
+
+def with_logs(ctx: dict[str, Any], flight: Any) -> None:
+    """Fly `flight(ctx, up)`; a failed assertion carries the tail of every process log."""
+    try:
+        flight(ctx, ctx["up"])
+    except AssertionError as exc:
+        logs = "\n".join(
+            f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}"
+            for p in sorted((ctx["data"] / "logs").glob("*.log"))
+        )
+        raise AssertionError(f"{exc}\n{logs}") from None
+
+
 def switch(client: httpx.Client, shape: str) -> dict[str, Any]:
     posted: dict[str, Any] = client.post("/api/commands/switch", json={"formation": {"shape": shape}}).json()
     return posted
@@ -44,28 +72,12 @@ def switch(client: httpx.Client, shape: str) -> dict[str, Any]:
 
 @pytest.mark.slow
 def test_a_console_takeover_and_a_dead_companion(swarm_up: dict[str, Any]) -> None:
-    up = swarm_up["up"]
-    try:
-        fly(swarm_up, up)
-    except AssertionError as exc:
-        logs = "\n".join(
-            f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}"
-            for p in sorted((swarm_up["data"] / "logs").glob("*.log"))
-        )
-        raise AssertionError(f"{exc}\n{logs}") from None
+    with_logs(swarm_up, fly)
 
 
 def fly(ctx: dict[str, Any], up: Any) -> None:
     with httpx.Client(base_url=ctx["url"], headers=AUTH, timeout=10) as client:
-
-        def assembled() -> dict[str, Any] | None:
-            try:
-                commands = client.get("/api/commands").json()
-            except httpx.TransportError:
-                return None
-            return next((c for c in commands if c["kind"] == "assemble" and c["status"] == "done"), None)
-
-        wait_for(assembled, 240, "the startup assembly done", up)
+        wait_assembled(client, up)
         assert all(aircraft(client, i)["control"] == "swarm" for i in range(1, 5))
 
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
@@ -121,28 +133,12 @@ def test_hold_then_rtl_from_rest(swarm_up: dict[str, Any]) -> None:
     """`swarm up -n 4`: after the assembly, POST /api/commands/hold ends `done` with every
     aircraft circling in LOITER a layer apart; POST /api/commands/rtl then ends `done` with
     every aircraft in RTL circling its home, still a layer apart."""
-    up = swarm_up["up"]
-    try:
-        hold_then_rtl(swarm_up, up)
-    except AssertionError as exc:
-        logs = "\n".join(
-            f"--- {p.name}\n{p.read_text(errors='replace')[-1500:]}"
-            for p in sorted((swarm_up["data"] / "logs").glob("*.log"))
-        )
-        raise AssertionError(f"{exc}\n{logs}") from None
+    with_logs(swarm_up, hold_then_rtl)
 
 
 def hold_then_rtl(ctx: dict[str, Any], up: Any) -> None:
     with httpx.Client(base_url=ctx["url"], headers=AUTH, timeout=10) as client:
-
-        def assembled() -> dict[str, Any] | None:
-            try:
-                commands = client.get("/api/commands").json()
-            except httpx.TransportError:
-                return None
-            return next((c for c in commands if c["kind"] == "assemble" and c["status"] == "done"), None)
-
-        wait_for(assembled, 240, "the startup assembly done", up)
+        wait_assembled(client, up)
         ids = range(1, 5)
         for kind, mode in (("hold", "LOITER"), ("rtl", "RTL")):
             posted = client.post(f"/api/commands/{kind}")
@@ -157,3 +153,73 @@ def hold_then_rtl(ctx: dict[str, Any], up: Any) -> None:
         home = [(float(r["x_m"]), float(r["y_m"])) for r in rows]
         # circling its home: within LOITER_RADIUS (200 m) and the tracking of the circle
         assert all(x * x + y * y <= 300.0**2 for x, y in home), home
+
+
+# The default start (4 aircraft from the catapult at (0, 0) eastbound, assembled at (0, 2000))
+# inside a fence that leaves the formation minutes of slot line to the east.
+FENCED = {
+    "name": "fenced-4",
+    "aircraft": {"count": 4, "launch": {}},
+    "geofence": {"polygon": [[-4000, -3000], [25000, -3000], [25000, 6000], [-4000, 6000]], "action": "rtl"},
+    "timeline": [{"command": "assemble", "point": [0.0, 2000.0], "formation": {"shape": "inverted_v"}}],
+}
+
+
+@pytest.fixture
+def fenced_swarm(tmp_path: Path) -> Iterator[dict[str, Any]]:
+    scenario = tmp_path / "fenced.json"
+    scenario.write_text(json.dumps(FENCED))
+    yield from run_swarm_up(tmp_path, "--scenario", str(scenario))
+
+
+@pytest.mark.slow
+def test_a_console_goto_out_of_the_fence_is_stopped_by_the_vehicle(fenced_swarm: dict[str, Any]) -> None:
+    """Aircraft 3 sent by a console 12 km south (a takeover: the swarm leaves it alone) breaches
+    the fence: its vehicle says so (STATUSTEXT) and flies RTL under its failsafe."""
+    with_logs(fenced_swarm, breach_by_console)
+
+
+def breach_by_console(ctx: dict[str, Any], up: Any) -> None:
+    frame = LocalFrame(47.0, 8.0)
+    with httpx.Client(base_url=ctx["url"], headers=AUTH, timeout=10) as client:
+        wait_assembled(client, up)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.bind(("127.0.0.1", 0))
+            sock.settimeout(0.05)
+            console = UdpConsole(sock)
+            console.peers[3] = ("127.0.0.1", udp_port(3))
+            lat, lon = frame.to_geodetic(0.0, -10_000.0)
+            goto = M.MAVLink_command_int_message(
+                3,
+                1,
+                M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+                M.MAV_CMD_DO_REPOSITION,
+                0,
+                0,
+                -1,
+                M.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE,
+                0,
+                0,
+                round(lat * 1e7),
+                round(lon * 1e7),
+                300.0,
+            )
+            console.send(goto)
+            received = console.receive(2.0)
+            assert any(m.get_type() == "STATUSTEXT" and "takeover" in m.text for m in received)
+            wait_for(
+                lambda: aircraft(client, 3)["control"] == "console", 20, "aircraft 3 under the console", up
+            )
+
+            def breached() -> bool:
+                row = aircraft(client, 3)
+                return row["control"] == "failsafe" and row["mode"] == "RTL"
+
+            wait_for(breached, 60, "aircraft 3 in RTL under its fence failsafe", up)
+            row = aircraft(client, 3)
+            assert row["y_m"] < -2900.0, row  # it got to the fence line (3000 m south of the origin)
+        # what it announced (STATUSTEXT), as its log has every announcement
+        log = (ctx["data"] / "logs" / "vehicle-3.log").read_text()
+        assert "takeover: GUIDED by 255/190" in log and "fence breach" in log and "; RTL" in log, log
+        others = [aircraft(client, i) for i in (1, 2, 4)]
+        assert all(r["control"] == "swarm" for r in others), others  # nobody else breached
