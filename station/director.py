@@ -18,6 +18,7 @@ station's `gcs.runner` and the lockstep runtime `swarm.lockstep`) drive that one
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
@@ -40,6 +41,9 @@ _ADVANCED = {
 # The longest flight a command may plan (swarm seconds): 50 km of planning span flown at a
 # slow 15 m/s is under an hour.
 MAX_FLIGHT_S = 3600.0
+
+
+MAX_ENDED_KEPT = 256  # ended commands the director holds (pinned ones always among them)
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,6 +140,8 @@ class Director:
         self.liveness = Liveness(GCS_ID, self.timing.schedule.peer_timeout_s)  # as the companions see it
         self.last_end_s = -math.inf
         self._changed: list[int] = []
+        self._ended: deque[int] = deque()  # ended commands still held, in the order they ended
+        self.pinned: set[int] = set()  # ended or not, never forgotten (a running start's entries)
         self._bus_heard_s: float | None = None  # when the first beacon of anyone was heard
         self.controls: dict[int, int] = {}  # aircraft -> who controls it, as its latest beacon says
 
@@ -309,9 +315,19 @@ class Director:
         self._requeue()
 
     def drain_changes(self) -> list[Tracked]:
-        """The commands whose state, reports or figures changed since the last call, once each."""
+        """The commands whose state, reports or figures changed since the last call, once each.
+        Then it holds at most MAX_ENDED_KEPT ended commands, the pinned ones and the newest of
+        the others: the older are forgotten (the store keeps every one; late reports for them are
+        ignored), so a ground station up for weeks holds a bounded number."""
         ids, self._changed = dict.fromkeys(self._changed), []
-        return [self.commands[i] for i in ids]
+        changed = [self.commands[i] for i in ids]
+        if len(self._ended) > MAX_ENDED_KEPT:
+            old = [i for i in self._ended if i not in self.pinned]
+            gone = set(old[: len(self._ended) - MAX_ENDED_KEPT])
+            for command_id in gone:
+                del self.commands[command_id]
+            self._ended = deque(i for i in self._ended if i not in gone)
+        return changed
 
     @property
     def idle(self) -> bool:
@@ -409,6 +425,8 @@ class Director:
         return why
 
     def _end(self, tracked: Tracked, state: CommandState, now_s: float, reason: str = "") -> None:
+        if not tracked.terminal:
+            self._ended.append(tracked.command_id)
         tracked.state = state
         tracked.reason = reason
         tracked.ended_s = now_s

@@ -176,6 +176,7 @@ class GroundStation:
         director.submit_timeline(entries, now_s, start_s=start_s, wait_for_swarm=wait_for_swarm)
         start = Start(start_id, [command_id for command_id, _, _ in entries])
         self.starts[start_id] = start
+        director.pinned |= set(start.entry_ids)  # read until the start ends (drain_changes)
         return start
 
     def on_message(self, message: Message, now_s: float) -> bool:
@@ -249,6 +250,7 @@ class GroundStation:
 
     def _end_start(self, start: Start, state: CommandState, reason: str) -> CommandChange:
         del self.starts[start.command_id]
+        self.director.pinned -= set(start.entry_ids)
         count = {"commands": float(len(start.entry_ids))}
         return CommandChange(start.command_id, CommandKind.START, state, reason, metrics=count)
 

@@ -368,3 +368,22 @@ def test_an_arrival_out_of_reach_cannot_move_the_deadline_past_the_longest_fligh
     assert deadline == 0.0 + MAX_FLIGHT_S + 5.0 + 10.0  # issued + longest flight + settle + margin
     d.step(deadline + 0.1)
     assert d.commands[1].state == "failed" and "deadline passed" in d.commands[1].reason
+
+
+def test_ended_commands_beyond_the_newest_kept_are_forgotten_but_pinned_ones_stay() -> None:
+    from station.director import MAX_ENDED_KEPT
+
+    d = Director([1], TIMING)
+    d.pinned.add(1)  # e.g. an entry of a start still running
+    count = MAX_ENDED_KEPT + 50
+    for command_id in range(1, count + 1):
+        d.submit(command_id, V, float(command_id))
+        d.step(float(command_id))
+        report(d, [1], command_id, "done", float(command_id) + 0.5)
+        d.drain_changes()
+    assert all(t.terminal for t in d.commands.values())
+    assert 1 in d.commands  # pinned
+    assert len(d.commands) == MAX_ENDED_KEPT  # the pinned one among them
+    assert set(d.commands) == {1, *range(count - MAX_ENDED_KEPT + 2, count + 1)}  # and the newest
+    d.on_progress(Progress(1, 2, "failed", 1), float(count))  # a late report of a forgotten one
+    assert 2 not in d.commands and d.drain_changes() == []
