@@ -40,9 +40,8 @@ class GcsState:
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
     links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link
     ws_refused: int = 0  # telemetry WebSocket handshakes refused (token or origin)
-    task_restarts: Counter[str] = field(
-        default_factory=Counter
-    )  # background task -> restarts (gcs.supervise)
+    # background task -> times it raised and was started again (gcs.supervise)
+    task_restarts: Counter[str] = field(default_factory=Counter)
 
 
 def get_state(connection: HTTPConnection) -> GcsState:

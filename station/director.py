@@ -41,8 +41,6 @@ _ADVANCED = {
 # The longest flight a command may plan (swarm seconds): 50 km of planning span flown at a
 # slow 15 m/s is under an hour.
 MAX_FLIGHT_S = 3600.0
-
-
 MAX_ENDED_KEPT = 256  # ended commands the director holds (pinned ones always among them)
 
 

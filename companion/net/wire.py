@@ -166,9 +166,9 @@ def decode(frame: bytes, key: bytes) -> Envelope:
     Replay and time-window checks need per-sender state and a clock: see replay.ReplayGuard.
     """
     header = peek(frame)
-    signed, tag = frame[:-TAG_BYTES], frame[-TAG_BYTES:]
-    if not hmac.compare_digest(tag, sign(key, signed)):
+    if not authentic(frame, key):
         raise WireError("bad_signature")
+    signed = frame[:-TAG_BYTES]
     if header.sender_id == 0:
         raise WireError("bad_sender", "sender id 0")
     try:
