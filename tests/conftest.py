@@ -50,6 +50,15 @@ settings.register_profile("suite", derandomize=True, database=None)
 settings.register_profile("explore", derandomize=False, database=None)
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "suite"))
 
+# The fuzz campaigns' size: a test draws `examples(n)`; the campaign behind the figures in
+# docs/security.md runs the same tests with SWARM_FUZZ_SCALE=20 (and HYPOTHESIS_PROFILE=explore).
+FUZZ_SCALE = max(1, int(os.environ.get("SWARM_FUZZ_SCALE", "1")))
+
+
+def examples(n: int) -> int:
+    """`n` examples in the suite, `n` x SWARM_FUZZ_SCALE in a campaign."""
+    return n * FUZZ_SCALE
+
 
 def free_udp_port() -> int:
     """A UDP port free on the loopback broadcast address (each live test its own swarm bus)."""

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 import schemathesis
+from conftest import examples
 from gcs_support import ServedApp
 from hypothesis import HealthCheck, settings
 
@@ -61,7 +62,7 @@ def test_every_route_is_in_the_schema() -> None:
 
 
 @schema.parametrize()
-@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(15), deadline=None, suppress_health_check=list(HealthCheck))
 def test_no_server_errors_or_schema_violations(case: schemathesis.Case, served: ServedApp) -> None:
     case.call_and_validate(
         base_url=served.url, headers={"Authorization": f"Bearer {TOKEN}"}, excluded_checks=NOT_APPLICABLE
@@ -69,6 +70,6 @@ def test_no_server_errors_or_schema_violations(case: schemathesis.Case, served: 
 
 
 @schema.parametrize()
-@settings(max_examples=3, deadline=None, suppress_health_check=list(HealthCheck))
+@settings(max_examples=examples(3), deadline=None, suppress_health_check=list(HealthCheck))
 def test_without_token_nothing_breaks(case: schemathesis.Case, served: ServedApp) -> None:
     case.call_and_validate(base_url=served.url, excluded_checks=NOT_APPLICABLE)

@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from conftest import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
@@ -83,7 +84,7 @@ def messages(draw: st.DrawFn) -> M.MAVLink_message:
     return cls(*args)
 
 
-@settings(max_examples=300, deadline=None, database=None)
+@settings(max_examples=examples(300), deadline=None, database=None)
 @given(st.lists(messages(), min_size=1, max_size=6))
 def test_no_field_value_of_any_message_raises(batch: list[M.MAVLink_message]) -> None:
     telemetry = AircraftTelemetry(3)

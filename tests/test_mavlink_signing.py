@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+from conftest import examples
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from MAVProxy.modules.mavproxy_signing import SigningModule
@@ -250,7 +251,7 @@ def _noisy_frames() -> st.SearchStrategy[bytes]:
     return st.one_of(real, cut, flipped, forced, spliced, st.binary(max_size=300))
 
 
-@settings(max_examples=500, deadline=None)
+@settings(max_examples=examples(500), deadline=None)
 @given(frames=st.lists(_noisy_frames(), min_size=1, max_size=20), mode=st.sampled_from(list(SigningMode)))
 def test_noisy_input_never_raises_and_only_real_frames_verify(frames: list[bytes], mode: SigningMode) -> None:
     checker, gate = _verifier(mode), _verifier(mode)
@@ -265,3 +266,41 @@ def test_noisy_input_never_raises_and_only_real_frames_verify(frames: list[bytes
     assert verdicts.count(Verdict.SIGNED) <= 1  # the one real frame, once; other copies are replays
     assert gate.stats.signed <= 1
     assert checker.clock.timestamp in (before, _timestamp(_SIGNED))
+
+
+def _edge_stamp(now: int) -> st.SearchStrategy[int]:
+    """Timestamps at the edges of the windows, of the 48-bit field, and anywhere in it."""
+    edges = [0, 1, now - NEW_STREAM_WINDOW - 1, now - NEW_STREAM_WINDOW, now - 1, now, now + 1]
+    edges += [now + FUTURE_WINDOW, now + FUTURE_WINDOW + 1, TIMESTAMP_MAX - 1, TIMESTAMP_MAX]
+    return st.one_of(st.sampled_from(edges), st.integers(0, TIMESTAMP_MAX))
+
+
+@settings(max_examples=examples(200), deadline=None)
+@given(
+    attacks=st.lists(
+        st.tuples(st.integers(0, 20), st.booleans(), st.integers(0, 2)),  # (stamp choice, keyed, link id)
+        min_size=1,
+        max_size=8,
+    ),
+    stamps=st.lists(_edge_stamp(ticks(UNIX_S)), min_size=21, max_size=21),
+)
+def test_edge_timestamps_never_lock_out_a_genuine_peer(attacks: list[tuple[int, bool, int]], stamps: list[int]) -> None:
+    """A genuine console (system 255, link 0, its clock on real time) stays admitted whatever
+    comes between its frames: frames without the key stamped anywhere on its own stream, and
+    correctly signed frames from another system whose clock is anywhere (edges included).
+    Our own clock never runs more than the future window ahead, so our signatures stay fresh
+    for a peer on real time. (A holder of the key writing on the console's own stream can
+    hold it off for up to the window: that is the protocol, not a lock-out.)"""
+    verifier = _verifier()
+    for step, (choice, keyed, link_id) in enumerate(attacks):
+        now_s = UNIX_S + step
+        verifier.clock.advance(now_s)
+        if keyed:
+            mav = _pymavlink(KEY, sign=True, system_id=77, link_id=link_id)
+        else:
+            mav = _pymavlink(OTHER_KEY, sign=True, system_id=255, link_id=0)
+        mav.signing.timestamp = stamps[choice]
+        verifier.admit(_their_frame(mav), M.MAVLINK_MSG_ID_COMMAND_LONG)
+        genuine = _signed_at(ticks(now_s) + 1)
+        assert verifier.admit(genuine, M.MAVLINK_MSG_ID_COMMAND_LONG), (step, stamps[choice], keyed)
+        assert verifier.clock.timestamp <= ticks(now_s) + FUTURE_WINDOW
