@@ -329,7 +329,14 @@ def test_backoff_doubles_within_bounds() -> None:
     ("body", "entry"), [(FormationCommand, Switch), (AvoidCommand, Avoid), (DropCommand, Drop)]
 )
 def test_bodies_are_timeline_entries_without_command(body: type, entry: type) -> None:
+    """The same fields with the same types, defaults and ranges (a body is refused where the
+    command would be: never a 500 when the route builds the command)."""
     assert set(body.model_fields) - {"preempt"} == set(entry.model_fields) - {"command"}
+    for name, field in entry.model_fields.items():
+        if name != "command":
+            theirs = body.model_fields[name]
+            assert (theirs.annotation, theirs.metadata) == (field.annotation, field.metadata), name
+            assert theirs.get_default(call_default_factory=True) == field.get_default(call_default_factory=True)
 
 
 def test_progress_order_covers_the_bus_statuses() -> None:

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pydantic import BaseModel, ConfigDict, Field
 
 from companion.net.commands import (
+    MAX_TIME_S,
     AircraftId,
     Area,
     Avoid,
@@ -62,7 +63,7 @@ class DropCommand(Preemptable):
     """Aircraft lost (ids 1..MAX_AIRCRAFT_ID) at a scenario time; the rest re-plan (`drop`)."""
 
     aircraft: list[AircraftId] = Field(min_length=1)
-    at_s: float = Field(default=0.0, ge=0)
+    at_s: float = Field(default=0.0, ge=0, le=MAX_TIME_S)
     formation: Formation | None = Field(default=None, description="reform into this; default: last formation")
 
     def to_spec(self) -> Drop:
