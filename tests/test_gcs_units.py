@@ -336,7 +336,9 @@ def test_bodies_are_timeline_entries_without_command(body: type, entry: type) ->
         if name != "command":
             theirs = body.model_fields[name]
             assert (theirs.annotation, theirs.metadata) == (field.annotation, field.metadata), name
-            assert theirs.get_default(call_default_factory=True) == field.get_default(call_default_factory=True)
+            assert theirs.get_default(call_default_factory=True) == field.get_default(
+                call_default_factory=True
+            )
 
 
 def test_progress_order_covers_the_bus_statuses() -> None:

@@ -284,7 +284,9 @@ def _edge_stamp(now: int) -> st.SearchStrategy[int]:
     ),
     stamps=st.lists(_edge_stamp(ticks(UNIX_S)), min_size=21, max_size=21),
 )
-def test_edge_timestamps_never_lock_out_a_genuine_peer(attacks: list[tuple[int, bool, int]], stamps: list[int]) -> None:
+def test_edge_timestamps_never_lock_out_a_genuine_peer(
+    attacks: list[tuple[int, bool, int]], stamps: list[int]
+) -> None:
     """A genuine console (system 255, link 0, its clock on real time) stays admitted whatever
     comes between its frames: frames without the key stamped anywhere on its own stream, and
     correctly signed frames from another system whose clock is anywhere (edges included).
