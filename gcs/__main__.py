@@ -43,6 +43,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--aircraft",
         help="aircraft to connect to: ids, or id:host:port entries, comma separated (e.g. 1,2,3)",
     )
+    parser.add_argument(
+        "--watch",
+        help="vehicles to show and log but not command (not in the swarm): ids or id:host:port entries",
+    )
     parser.add_argument("--origin", help="local-plane origin LAT,LON[,ALT_M] (default: first aircraft home)")
     parser.add_argument(
         "--telemetry-rate-hz",
@@ -92,10 +96,11 @@ def settings_from_args(args: argparse.Namespace) -> GcsSettings:
     overrides: dict[str, Any] = {
         key: value
         for key, value in vars(args).items()
-        if value is not None and key not in ("aircraft", "origin")
+        if value is not None and key not in ("aircraft", "watch", "origin")
     }
-    if args.aircraft is not None:
-        overrides["aircraft"] = parse_aircraft_list(args.aircraft)
+    for key in ("aircraft", "watch"):
+        if getattr(args, key) is not None:
+            overrides[key] = parse_aircraft_list(getattr(args, key))
     if args.origin is not None:
         parts = [float(p) for p in args.origin.split(",")]
         if len(parts) not in (2, 3):

@@ -108,9 +108,9 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
         store = Store(settings.data_dir / DB_NAME)
-        fleet = Fleet(
-            [a.id for a in settings.aircraft], settings.origin, settings.link_timeout_s, mavlink_key
-        )
+        watched = tuple(a.id for a in settings.watch)
+        members = [a.id for a in settings.aircraft]
+        fleet = Fleet(members, settings.origin, settings.link_timeout_s, mavlink_key, watched)
         clock = swarm_clock(settings)
         try:
             wants_bus = sink is None and settings.swarm_bus_port
@@ -132,7 +132,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         app.state.runner = runner
         tlogs = [
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
-            for a in settings.aircraft
+            for a in settings.vehicles()
         ]
 
         def arrived(_aircraft: int, _count: int) -> None:
@@ -147,7 +147,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
                 settings.reconnect_max_s,
                 on_messages=arrived,
             )
-            for a, tlog in zip(settings.aircraft, tlogs, strict=True)
+            for a, tlog in zip(settings.vehicles(), tlogs, strict=True)
         ]
         state.links = {link.endpoint.id: link for link in links}
         if autostart is not None:  # before the API takes a command: the launch is queued first

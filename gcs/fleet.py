@@ -24,11 +24,13 @@ class Fleet:
         origin: Origin | None,
         link_timeout_s: float,
         mavlink_key: bytes | None = None,
+        watched_ids: tuple[int, ...] = (),
     ) -> None:
         self.aircraft = {
             ident: AircraftTelemetry(ident, None if mavlink_key is None else telemetry_signing(mavlink_key))
-            for ident in sorted(set(aircraft_ids))
+            for ident in sorted({*aircraft_ids, *watched_ids})
         }
+        self.members = frozenset(aircraft_ids)  # the swarm; a watched vehicle decides nothing
         self._origin = origin
         self.link_timeout_s = link_timeout_s
 
@@ -47,19 +49,21 @@ class Fleet:
     def on_catapult(self) -> bool:
         """Every aircraft has reported and none is armed: the whole swarm waits on its catapults.
         (An aircraft not heard yet is not known to be there.)"""
-        states = [t.state for t in self.aircraft.values()]
+        states = [t.state for ident, t in self.aircraft.items() if ident in self.members]
         return bool(states) and all(s.mode_number is not None and not s.armed for s in states)
 
     def airborne_positions(self) -> tuple[list[int], np.ndarray]:
         """The armed aircraft with a fix (ids ascending) and their (k, 3) positions: x east,
         y north in the local plane, altitude above mean sea level (m); none without an origin.
-        Armed is airborne here: an aircraft waits on its catapult disarmed."""
+        Armed is airborne here: an aircraft waits on its catapult disarmed. Members only."""
         origin = self.origin()
         ids: list[int] = []
         rows: list[tuple[float, float, float]] = []
         for ident, telemetry in self.aircraft.items():
             s = telemetry.state
-            if origin is None or not s.armed or s.lat is None or s.lon is None or s.alt_msl_m is None:
+            if ident not in self.members or origin is None or not s.armed:
+                continue
+            if s.lat is None or s.lon is None or s.alt_msl_m is None:
                 continue
             ids.append(ident)
             rows.append((*local_xy_m(s.lat, s.lon, s.alt_msl_m, origin), s.alt_msl_m))
@@ -67,17 +71,25 @@ class Fleet:
 
     def view(self, now_s: float) -> list[dict[str, Any]]:
         origin = self.origin()
-        return [aircraft_view(t, origin, now_s, self.link_timeout_s) for t in self.aircraft.values()]
+        return [
+            aircraft_view(t, origin, now_s, self.link_timeout_s, member=ident in self.members)
+            for ident, t in self.aircraft.items()
+        ]
 
     def view_one(self, aircraft_id: int, now_s: float) -> dict[str, Any] | None:
         telemetry = self.aircraft.get(aircraft_id)
         if telemetry is None:
             return None
-        return aircraft_view(telemetry, self.origin(), now_s, self.link_timeout_s)
+        member = aircraft_id in self.members
+        return aircraft_view(telemetry, self.origin(), now_s, self.link_timeout_s, member=member)
 
 
 def aircraft_view(
-    telemetry: AircraftTelemetry, origin: Origin | None, now_s: float, link_timeout_s: float
+    telemetry: AircraftTelemetry,
+    origin: Origin | None,
+    now_s: float,
+    link_timeout_s: float,
+    member: bool = True,
 ) -> dict[str, Any]:
     """One aircraft as the API shows it; x/y are None until both a fix and an origin exist."""
     s, link = telemetry.state, telemetry.link
@@ -87,6 +99,7 @@ def aircraft_view(
     age_s = None if link.last_seen_now_s is None else max(0.0, now_s - link.last_seen_now_s)
     return {
         "id": telemetry.aircraft_id,
+        "member": member,
         "lat": s.lat,
         "lon": s.lon,
         "alt_m": s.alt_m,

@@ -10,7 +10,7 @@ import secrets
 from pathlib import Path
 from typing import Annotated
 
-from pydantic import BaseModel, Field, SecretStr, field_validator
+from pydantic import BaseModel, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
 from station.scenario import Origin
@@ -57,6 +57,10 @@ class GcsSettings(BaseSettings):
     token: SecretStr | None = None
     data_dir: Path = Path("gcs-data")
     aircraft: Annotated[list[AircraftEndpoint], NoDecode] = Field(default_factory=list)
+    watch: Annotated[list[AircraftEndpoint], NoDecode] = Field(
+        default_factory=list,
+        description="vehicles shown on the map and logged but not in the swarm (a chase plane, a SITL)",
+    )
     origin: Origin | None = None
     telemetry_rate_hz: float = Field(default=20.0, gt=0, le=100)  # the most frames a second
     max_body_bytes: int = Field(default=256 * 1024, ge=1024)
@@ -94,12 +98,23 @@ class GcsSettings(BaseSettings):
         " swarm up runs); without it a restarted ground station leaves a started scenario alone",
     )
 
-    @field_validator("aircraft", mode="before")
+    @field_validator("aircraft", "watch", mode="before")
     @classmethod
     def _aircraft_from_text(cls, value: object) -> object:
         if isinstance(value, str):
             return parse_aircraft_list(value)
         return value
+
+    @model_validator(mode="after")
+    def _watched_are_not_members(self) -> GcsSettings:
+        both = {a.id for a in self.aircraft} & {a.id for a in self.watch}
+        if both:
+            raise ValueError(f"aircraft {sorted(both)}: in the swarm and watched; an id is one or the other")
+        return self
+
+    def vehicles(self) -> list[AircraftEndpoint]:
+        """Every vehicle the ground station connects to: the swarm's, then the watched."""
+        return [*self.aircraft, *self.watch]
 
 
 def resolve_token(settings: GcsSettings) -> tuple[str, bool]:

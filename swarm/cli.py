@@ -144,6 +144,14 @@ def up(
         ),
     ] = None,
     no_gcs_udp: Annotated[bool, typer.Option("--no-gcs-udp", help="push MAVLink nowhere")] = False,
+    gcs_watch: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--gcs-watch",
+            metavar="ID:HOST:PORT",
+            help="the ground station also shows and logs this vehicle (MAVLink TCP); not flown (repeatable)",
+        ),
+    ] = None,
     mavlink_signing: Annotated[
         bool,
         typer.Option(
@@ -153,10 +161,11 @@ def up(
 ) -> None:
     """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it."""
     from swarm.up import run_up
-    from swarm.up_plan import GCS_UDP, UpError, UpOptions, parse_udp_address
+    from swarm.up_plan import GCS_UDP, UpError, UpOptions, parse_udp_address, parse_watch
 
     try:
         pushes = () if no_gcs_udp else tuple(parse_udp_address(a) for a in gcs_udp or []) or (GCS_UDP,)
+        watched = tuple(parse_watch(a) for a in gcs_watch or [])
         if no_gcs_udp and gcs_udp:
             raise UpError("--gcs-udp and --no-gcs-udp exclude each other")
     except UpError as exc:
@@ -174,6 +183,7 @@ def up(
         insecure=insecure,
         gcs_udp=pushes,
         mavlink_signing=mavlink_signing,
+        gcs_watch=watched,
     )
     raise typer.Exit(run_up(options))
 

@@ -35,6 +35,7 @@ from swarm.up_plan import (
     UpError,
     UpOptions,
     check_options,
+    check_watch,
     mavlink_key_path,
     ports_in_use_plan,
     process_specs,
@@ -184,6 +185,7 @@ def prepare(options: UpOptions, env: dict[str, str]) -> Scenario:
     """Everything checked before any process starts; UpError (one line) on the first problem."""
     check_options(options)
     scenario = resolve_scenario(options)
+    check_watch(scenario, options)
     try:
         resolve_key(str(options.key_file) if options.key_file else None, env=env, insecure=options.insecure)
     except (MissingKeyError, OSError, ValueError) as exc:

@@ -19,7 +19,7 @@ from pathlib import Path
 
 from station.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from vehicle.geo import LocalFrame
-from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT, tcp_port, udp_port
+from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT, MAX_AIRCRAFT_ID, tcp_port, udp_port
 
 HOST = "127.0.0.1"
 MAX_PORT = 65535
@@ -42,6 +42,7 @@ class UpOptions:
     insecure: bool = False
     gcs_udp: tuple[tuple[str, int], ...] = (GCS_UDP,)  # every vehicle pushes its MAVLink to these
     mavlink_signing: bool = False
+    gcs_watch: tuple[tuple[int, str, int], ...] = ()  # (id, host, TCP port): shown and logged, not flown
 
 
 MAVLINK_KEY_NAME = "mavlink-signing.key"  # in the data dir, 0600, for the run's lifetime
@@ -67,6 +68,25 @@ def parse_udp_address(text: str) -> tuple[str, int]:
     if not host or not port_text.isdigit() or not 1 <= int(port_text) <= MAX_PORT:
         raise UpError(f"--gcs-udp {text!r}: expected HOST:PORT, e.g. 127.0.0.1:14550")
     return host, int(port_text)
+
+
+def parse_watch(text: str) -> tuple[int, str, int]:
+    """ID:HOST:PORT of `--gcs-watch`: a vehicle outside the swarm; UpError names the bad value."""
+    fields = text.split(":")
+    if len(fields) != 3 or not fields[0].isdigit() or not fields[1] or not fields[2].isdigit():
+        raise UpError(f"--gcs-watch {text!r}: expected ID:HOST:PORT, e.g. 200:10.0.0.5:5760")
+    ident, port = int(fields[0]), int(fields[2])
+    if not 1 <= ident <= MAX_AIRCRAFT_ID or not 1 <= port <= MAX_PORT:
+        raise UpError(f"--gcs-watch {text!r}: id 1..{MAX_AIRCRAFT_ID}, port 1..{MAX_PORT}")
+    return ident, fields[1], port
+
+
+def check_watch(scenario: Scenario, options: UpOptions) -> None:
+    """A watched vehicle's id is not one of the swarm's."""
+    for ident, host, port in options.gcs_watch:
+        if ident <= scenario.aircraft.count:
+            given = f"{ident}:{host}:{port}"
+            raise UpError(f"--gcs-watch {given}: aircraft {ident} is in the swarm; pick an id above it")
 
 
 def check_options(options: UpOptions) -> None:
@@ -187,6 +207,8 @@ def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> lis
     ]
     ids = ",".join(str(i) for i in range(1, n + 1))
     gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
+    if options.gcs_watch:
+        gcs += ["--watch", ",".join(f"{i}:{host}:{port}" for i, host, port in options.gcs_watch)]
     autostart = ["--autostart", str(scenario_path(options)), "--autostart-again"]
     specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *autostart, *shared, *signs)))
     return specs

@@ -257,3 +257,23 @@ def test_a_ground_station_that_does_not_answer_a_launch_post_is_one_error_line(
         api = up.GcsApi(f"http://127.0.0.1:{silent.getsockname()[1]}", "token")
         with pytest.raises(UpError, match=r"did not answer POST /api/scenarios within 0.3 s"):
             api.post("/api/scenarios", {"name": "x"})
+
+
+def test_bad_gcs_watch_is_refused(tmp_path: Path) -> None:
+    assert_refused(
+        swarm_up(tmp_path, "--gcs-watch", "9", env=KEY_ENV), tmp_path, "--gcs-watch", "ID:HOST:PORT"
+    )
+    assert_refused(swarm_up(tmp_path, "--gcs-watch", "0:h:5760", env=KEY_ENV), tmp_path, "--gcs-watch")
+    member = swarm_up(tmp_path, "-n", "3", "--gcs-watch", "3:127.0.0.1:5900", env=KEY_ENV)
+    assert_refused(member, tmp_path, "--gcs-watch", "aircraft 3 is in the swarm")
+
+
+def test_watched_vehicles_are_handed_to_the_ground_station() -> None:
+    options = UpOptions(insecure=True, gcs_watch=((9, "127.0.0.1", 5900), (12, "10.0.0.5", 5760)))
+    (gcs,) = [s for s in process_specs(default_scenario(3), options, 0.0) if s.name == "gcs"]
+    assert gcs.args[gcs.args.index("--watch") + 1] == "9:127.0.0.1:5900,12:10.0.0.5:5760"
+    assert gcs.args[gcs.args.index("--aircraft") + 1] == "1,2,3"
+    (plain,) = [
+        s for s in process_specs(default_scenario(3), UpOptions(insecure=True), 0.0) if s.name == "gcs"
+    ]
+    assert "--watch" not in plain.args

@@ -111,6 +111,7 @@ class AircraftOut(BaseModel):
     """Latest MAVLink state of one aircraft; None until the field's message has arrived."""
 
     id: int
+    member: bool = Field(description="in the swarm; false for a vehicle the ground station only watches")
     lat: float | None
     lon: float | None
     alt_m: float | None = Field(description="height above home, m")
