@@ -82,6 +82,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="start it even if a scenario of that name was started before (a fresh swarm)",
     )
     parser.add_argument(
+        "--tile-url",
+        help="basemap tile URL template for the live map, e.g. http://tiles.local/{z}/{x}/{y}.png"
+        " (default: none, the local plane in metres)",
+    )
+    parser.add_argument(
         "--insecure",
         dest="insecure_demo_key",
         action="store_true",

@@ -28,8 +28,8 @@ from companion.net.messages import GCS_ID
 from companion.net.schedule import Schedule
 from companion.net.udp import UdpBusConfig
 from gcs import errors
-from gcs.api.routes import aircraft, commands, health, page, scenarios, telemetry
-from gcs.api.routes.page import WEB_DIR
+from gcs.api.routes import aircraft, commands, health, logs, page, scenarios, telemetry
+from gcs.api.routes.page import LEAFLET_DIR, WEB_DIR
 from gcs.autostart import autostart_scenario, run_autostart
 from gcs.bus_sink import BusSink
 from gcs.fanout import FanOut
@@ -185,11 +185,13 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     )
     app.add_exception_handler(RequestValidationError, errors.validation_error)
     app.add_exception_handler(StarletteHTTPException, errors.http_error)
-    routers = [m.router for m in (scenarios, aircraft, commands, telemetry, health, page)]
+    routers = [m.router for m in (scenarios, aircraft, commands, logs, telemetry, health, page)]
     for router in routers:
         app.include_router(router)
     app.openapi = lambda: openapi_with_scenario(app)  # type: ignore[method-assign]
     app.state.route_methods = errors.route_methods([r for router in routers for r in router.routes])
+    # before /static, which would otherwise take /static/leaflet/... for one of the page's own files
+    app.mount("/static/leaflet", StaticFiles(directory=LEAFLET_DIR), name="leaflet")
     app.mount("/static", StaticFiles(directory=WEB_DIR), name="static")
     app.add_middleware(BodyLimit, max_bytes=settings.max_body_bytes)
     app.add_middleware(CountRequests, counter=http_requests)

@@ -97,6 +97,11 @@ class GcsSettings(BaseSettings):
         description="start it even when a scenario of that name was started before (a fresh swarm, as"
         " swarm up runs); without it a restarted ground station leaves a started scenario alone",
     )
+    tile_url: str | None = Field(
+        default=None,
+        description="basemap tile URL template for the live map ({z}/{x}/{y}); None = no basemap:"
+        " the local plane in metres, nothing fetched from outside",
+    )
 
     @field_validator("aircraft", "watch", mode="before")
     @classmethod

@@ -50,6 +50,8 @@ def test_every_route_is_in_the_schema() -> None:
         "/api/scenarios/{scenario_id}/start",
         "/api/aircraft",
         "/api/aircraft/{aircraft_id}",
+        "/api/aircraft/{aircraft_id}/tlog",
+        "/api/tlogs.zip",
         "/api/commands/formation",
         "/api/commands/avoid",
         "/api/commands/drop",

@@ -21,8 +21,10 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 from companion.net.commands import Avoid, Drop, Switch
 from companion.net.kinds import PROGRESS_ORDER
 from companion.net.messages import PROGRESS_STATUSES, Progress
+from gcs.__main__ import build_parser, settings_from_args
 from gcs.api.bodies import AvoidCommand, DropCommand, FormationCommand
 from gcs.api.models import CommandOut
+from gcs.api.routes.page import live_map
 from gcs.api.routes.telemetry import RECENT_COMMANDS, build_frame, recent_commands
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
@@ -399,3 +401,19 @@ def test_the_streams_the_ground_station_asks_for_feed_its_state_at_a_third_of_ev
     assert {"HEARTBEAT", "SYS_STATUS", "HOME_POSITION", "GPS_RAW_INT", "BATTERY_STATUS"} <= set(counts)
     assert sum(counts.values()) / 10.0 < 40.0, counts  # every group at 10 Hz was 111 a second
     assert telemetry.state.home is not None and telemetry.state.battery_remaining_pct is not None
+
+
+def test_the_tile_url_reaches_the_page_escaped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """None by default (the map is the local plane, nothing fetched from outside); set by
+    SWARM_GCS_TILE_URL or --tile-url, and the page carries it in data-tile-url, HTML-escaped."""
+    assert GcsSettings().tile_url is None
+    monkeypatch.setenv("SWARM_GCS_TILE_URL", "http://env.example/{z}/{x}/{y}.png")
+    assert GcsSettings().tile_url == "http://env.example/{z}/{x}/{y}.png"
+    url = 'http://tiles.local/{z}/{x}/{y}.png?key=a&style="x"'
+    settings = settings_from_args(build_parser().parse_args(["--tile-url", url, "--data-dir", str(tmp_path)]))
+    assert settings.tile_url == url
+    store = Store(tmp_path / "db.sqlite3")
+    state = GcsState(settings, "t", store, Fleet([], None, 3.0), FanOut(8), UnwiredSink())
+    page = bytes(live_map(state).body).decode()
+    store.close()
+    assert 'data-tile-url="http://tiles.local/{z}/{x}/{y}.png?key=a&amp;style=&quot;x&quot;"' in page

@@ -90,6 +90,22 @@ class CommandOut(BaseModel):
     )
 
 
+class IntervalOut(BaseModel):
+    """The wall-clock span a command covers, as the store knows it (Unix seconds)."""
+
+    start_s: float = Field(description="when it was stored (queued); the store keeps no send time")
+    end_s: float | None = Field(description="when it reached its final state; null while it is not final")
+
+
+class CommandDetail(CommandOut):
+    """GET /api/commands/{id}: the command, the interval it covers and its members' tlogs of it."""
+
+    interval: IntervalOut
+    tlogs: dict[str, str] = Field(
+        description="swarm member id -> path of its tlog cut to the interval (GET, needs the token)"
+    )
+
+
 class LinkOut(BaseModel):
     connected: bool
     healthy: bool = Field(description="connected and heard from within the link timeout")

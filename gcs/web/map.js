@@ -1,115 +1,244 @@
-// Live map of the swarm: telemetry frames from WS /api/telemetry drawn as SVG (x east, y north, m).
-// No external assets. The token for commands comes from the input or the URL fragment #token=...
-// The frame's `commands` (newest first) fill the Commands panel; a queued one can be cancelled.
+// Live map of the swarm: telemetry frames from WS /api/telemetry drawn with Leaflet, which the ground
+// station serves itself (/static/leaflet, the xstatic-leaflet package): no external assets.
+// Without a basemap the map is the local plane in metres: L.CRS.Simple, 1 unit = 1 m, x east,
+// y north (Leaflet's [lat, lng] is [y, x]). With the ground station's tile_url (data-tile-url) and
+// a known origin it is Web Mercator with that tile layer, local metres converted around the origin.
+// The view is fitted to the swarm once, at the first frame with a position (and by the fit button),
+// so the user's pan and zoom stick. The token for commands comes from the input or the URL
+// fragment #token=... The frame's `commands` (newest first) fill the Commands panel; a queued one
+// can be cancelled.
 "use strict";
 
-const SVG_NS = "http://www.w3.org/2000/svg";
 const TRAIL_POINTS = 300;
 const TRAIL_EVERY_S = 0.2; // one trail point per aircraft at most this often: 60 s of trail at any frame rate
-const trails = new Map(); // aircraft id -> [[x, y], ...]
+const FIT_PAD_M = 300; // a fitted view shows at least this much around the swarm
+const TILE_URL = document.body.dataset.tileUrl || "";
+const WGS84_A = 6378137, WGS84_E2 = 6.69437999014e-3;
+const trails = new Map(); // aircraft id -> [[x, y, unix_s], ...] in local metres (survives a map rebuild)
 const commandRows = new Map(); // command id -> { row, key }: a row is rebuilt only when it changes
 const ENDED_WITH_REASON = new Set(["failed", "superseded", "cancelled"]);
 let latest = null;
+let plans = []; // the last drawPlans input, drawn again when the map is rebuilt
+let view = null; // the Leaflet map and what is drawn on it (buildMap)
 
-function el(name, attrs, parent) {
-  const node = document.createElementNS(SVG_NS, name);
-  for (const [k, v] of Object.entries(attrs)) node.setAttribute(k, v);
-  if (parent) parent.appendChild(node);
-  return node;
-}
+const finite = (v) => typeof v === "number" && Number.isFinite(v); // frames carry null for non-finite
+const isPoint = (p) => Array.isArray(p) && finite(p[0]) && finite(p[1]);
+const hasFix = (a) => finite(a.x_m) && finite(a.y_m);
 
 function tokenFromFragment() {
   const match = /(?:^|&)token=([^&]+)/.exec(location.hash.slice(1));
   return match ? decodeURIComponent(match[1]) : "";
 }
 
-function viewBox(points) {
-  if (points.length === 0) return [-1000, -1000, 2000, 2000];
-  const xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
-  const pad = 300;
-  const minX = Math.min(...xs) - pad, maxX = Math.max(...xs) + pad;
-  const minY = Math.min(...ys) - pad, maxY = Math.max(...ys) + pad;
-  const size = Math.max(maxX - minX, maxY - minY);
-  const cx = (minX + maxX) / 2, cy = (minY + maxY) / 2;
-  return [cx - size / 2, -(cy + size / 2), size, size]; // SVG y grows down: draw at -y
+function textElement(text) { // tooltip content as text, never parsed as HTML
+  const node = document.createElement("div");
+  node.textContent = text;
+  return node;
+}
+
+// Local metres [x east, y north] -> LatLng. Without a basemap the plane is the CRS itself. On a
+// basemap: flat earth around the origin, with the ellipsoid's radii of curvature there; within the
+// few km a swarm spans this is well under a metre from the ENU x/y the ground station computes.
+function toLatLng(p) {
+  const geo = view.geo;
+  if (!geo) return L.latLng(p[1], p[0]);
+  const phi = (geo.lat * Math.PI) / 180, w = 1 - WGS84_E2 * Math.sin(phi) ** 2;
+  const north = (WGS84_A * (1 - WGS84_E2)) / w ** 1.5, east = (WGS84_A / Math.sqrt(w)) * Math.cos(phi);
+  return L.latLng(geo.lat + (p[1] / north) * (180 / Math.PI), geo.lon + (p[0] / east) * (180 / Math.PI));
+}
+
+const FitControl = L.Control.extend({
+  options: { position: "topleft" },
+  onAdd() {
+    const button = L.DomUtil.create("button", "leaflet-bar fit-view");
+    button.id = "fit-view";
+    button.type = "button";
+    button.textContent = "fit";
+    button.title = "fit the view to the swarm";
+    L.DomEvent.disableClickPropagation(button);
+    L.DomEvent.on(button, "click", () => fitSwarm(latest));
+    return button;
+  },
+});
+
+// (Re)build the map: the local plane (geo null) or Web Mercator with the tile layer around `geo`.
+function buildMap(geo) {
+  if (view) view.map.remove();
+  const options = geo ? { zoomSnap: 0.25 } : { crs: L.CRS.Simple, minZoom: -8, maxZoom: 4, zoomSnap: 0.25 };
+  const map = L.map("map", options);
+  const layers = {
+    aircraft: L.layerGroup(), trails: L.layerGroup(), obstacles: L.layerGroup(), fence: L.layerGroup(),
+    origin: L.layerGroup(), plans: L.layerGroup(),
+  };
+  view = { map, layers, geo, markers: new Map(), trailLines: new Map(), overlayKey: null, fitted: false };
+  const overlays = {
+    aircraft: layers.aircraft, trails: layers.trails, "obstacles and areas": layers.obstacles,
+    fence: layers.fence, origin: layers.origin, "planned routes": layers.plans,
+  };
+  if (geo) {
+    overlays.basemap = L.tileLayer(TILE_URL, { maxZoom: 19 }).addTo(map);
+  } else {
+    view.grid = L.polyline([], { className: "grid", color: "#cfd6dc", weight: 1, interactive: false });
+    overlays.grid = view.grid.addTo(map);
+    map.on("moveend", drawGrid);
+    map.attributionControl.addAttribution("local plane: x east, y north, metres");
+  }
+  for (const layer of Object.values(layers)) layer.addTo(map);
+  L.control.layers(null, overlays).addTo(map);
+  L.control.scale({ metric: true, imperial: false }).addTo(map);
+  new FitControl().addTo(map);
+  fitTo([]);
+  drawPlans(plans);
+}
+
+function drawGrid() { // lines every power of ten metres, 2 to 20 across the view
+  const b = view.map.getBounds();
+  const step = Math.pow(10, Math.floor(Math.log10((b.getEast() - b.getWest()) / 2)));
+  const lines = [];
+  for (let x = Math.ceil(b.getWest() / step) * step; x <= b.getEast(); x += step)
+    lines.push([[b.getSouth(), x], [b.getNorth(), x]]);
+  for (let y = Math.ceil(b.getSouth() / step) * step; y <= b.getNorth(); y += step)
+    lines.push([[y, b.getWest()], [y, b.getEast()]]);
+  view.grid.setLatLngs(lines);
 }
 
 function overlayPoints(overlay) {
   const points = [];
   if (!overlay) return points;
-  if (overlay.area) {
-    const [cx, cy] = overlay.area.center, l = overlay.area.length_m, w = overlay.area.width_m;
+  const area = overlay.area;
+  if (area && isPoint(area.center) && finite(area.length_m) && finite(area.width_m)) {
+    const [cx, cy] = area.center, l = area.length_m, w = area.width_m;
     points.push([cx - l / 2, cy - w / 2], [cx + l / 2, cy + w / 2]);
   }
   for (const o of overlay.obstacles || []) {
+    if (!o || !isPoint(o.center) || !finite(o.radius_m)) continue;
     const [cx, cy] = o.center, r = o.radius_m;
     points.push([cx - r, cy - r], [cx + r, cy + r]);
   }
   return points;
 }
 
-function drawOverlay(overlay, box) {
-  const group = document.getElementById("overlay");
-  group.replaceChildren();
+// Fit the view to these local points with FIT_PAD_M around them (the origin when there are none).
+function fitTo(points) {
+  const all = points.length ? points : [[0, 0]];
+  const xs = all.map((p) => p[0]), ys = all.map((p) => p[1]);
+  const corners = [
+    [Math.min(...xs) - FIT_PAD_M, Math.min(...ys) - FIT_PAD_M],
+    [Math.max(...xs) + FIT_PAD_M, Math.max(...ys) + FIT_PAD_M],
+  ];
+  view.map.fitBounds(L.latLngBounds(corners.map(toLatLng)), { animate: false });
+}
+
+function fitSwarm(frame) {
+  if (!frame) return fitTo([]);
+  fitTo((frame.aircraft || []).filter(hasFix).map((a) => [a.x_m, a.y_m]).concat(overlayPoints(frame.overlay)));
+}
+
+function drawOverlay(overlay) {
+  const { obstacles, fence } = view.layers;
+  obstacles.clearLayers();
+  fence.clearLayers();
   if (!overlay) return;
-  const sw = box[2] / 400;
-  if (overlay.area) {
-    const [cx, cy] = overlay.area.center, l = overlay.area.length_m, w = overlay.area.width_m;
-    el("rect", {
-      class: "area", x: cx - l / 2, y: -(cy + w / 2), width: l, height: w,
-      "stroke-width": sw, "stroke-dasharray": `${sw * 6} ${sw * 4}`,
-    }, group);
+  const area = overlay.area;
+  if (area && isPoint(area.center) && finite(area.length_m) && finite(area.width_m)) {
+    const [cx, cy] = area.center, l = area.length_m / 2, w = area.width_m / 2;
+    const corners = [[cx - l, cy - w], [cx + l, cy - w], [cx + l, cy + w], [cx - l, cy + w]];
+    L.polygon(corners.map(toLatLng), {
+      className: "area", color: "#c08000", weight: 2, dashArray: "8 5", fill: false, interactive: false,
+    }).addTo(obstacles);
   }
   for (const o of overlay.obstacles || []) {
-    el("circle", { class: "obstacle", cx: o.center[0], cy: -o.center[1], r: o.radius_m, "stroke-width": sw }, group);
+    if (!o || !isPoint(o.center) || !finite(o.radius_m)) continue;
+    L.circle(toLatLng(o.center), {
+      radius: o.radius_m, className: "obstacle", color: "#d03030", weight: 1.5, fillOpacity: 0.25,
+    }).bindTooltip(textElement(`obstacle at ${o.center.join(", ")} m, radius ${o.radius_m} m`)).addTo(obstacles);
   }
-  const fence = overlay.geofence;
-  if (fence && fence.polygon) {
-    el("polygon", {
-      class: "geofence", points: fence.polygon.map((p) => `${p[0]},${-p[1]}`).join(" "), "stroke-width": sw * 2,
-    }, group);
-  } else if (fence && fence.circle) {
-    const [cx, cy] = fence.circle.center;
-    el("circle", { class: "geofence", cx, cy: -cy, r: fence.circle.radius_m, "stroke-width": sw * 2 }, group);
+  const geofence = overlay.geofence;
+  const style = { className: "geofence", color: "#7c3aed", weight: 2.5, dashArray: "12 6", fill: false, interactive: false };
+  if (geofence && Array.isArray(geofence.polygon)) {
+    L.polygon(geofence.polygon.filter(isPoint).map(toLatLng), style).addTo(fence);
+  } else if (geofence && geofence.circle && isPoint(geofence.circle.center) && finite(geofence.circle.radius_m)) {
+    L.circle(toLatLng(geofence.circle.center), { ...style, radius: geofence.circle.radius_m }).addTo(fence);
   }
 }
 
-function drawGrid(box) {
-  const group = document.getElementById("grid");
-  group.replaceChildren();
-  group.setAttribute("class", "grid");
-  const step = Math.pow(10, Math.floor(Math.log10(box[2] / 2)));
-  const sw = box[2] / 800;
-  for (let x = Math.ceil(box[0] / step) * step; x < box[0] + box[2]; x += step)
-    el("line", { x1: x, x2: x, y1: box[1], y2: box[1] + box[3], "stroke-width": sw }, group);
-  for (let y = Math.ceil(box[1] / step) * step; y < box[1] + box[3]; y += step)
-    el("line", { y1: y, y2: y, x1: box[0], x2: box[0] + box[2], "stroke-width": sw }, group);
-  document.getElementById("scale").textContent = `grid ${step} m · x east, y north`;
+function drawOrigin(origin) {
+  const group = view.layers.origin;
+  group.clearLayers();
+  const where = origin && finite(origin.lat) && finite(origin.lon)
+    ? `origin ${origin.lat.toFixed(6)}, ${origin.lon.toFixed(6)}` : "origin (not known yet)";
+  L.circleMarker(toLatLng([0, 0]), { className: "origin", radius: 5, color: "#1d2330", weight: 2, fillOpacity: 0 })
+    .bindTooltip(textElement(`${where} · x 0, y 0`)).addTo(group);
 }
 
-function drawAircraft(aircraft, box) {
-  const group = document.getElementById("aircraft");
-  const trailGroup = document.getElementById("trails");
-  group.replaceChildren();
-  trailGroup.replaceChildren();
-  const size = box[2] / 60;
+/**
+ * Draw planned routes on the "planned routes" layer, replacing the ones drawn before.
+ * plans: [{aircraft_id, points: [[x, y], ...], slot: [x, y]}] in local metres: each route as a
+ * dashed line, its slot as a ring. Nothing calls it yet (the frames carry no plans); it is
+ * window.gcsMap.drawPlans for when they do.
+ */
+function drawPlans(next) {
+  plans = next || [];
+  const group = view.layers.plans;
+  group.clearLayers();
+  for (const plan of plans) {
+    const route = (plan.points || []).filter(isPoint).map(toLatLng);
+    const style = { className: "plan", color: "#0d9488", weight: 2, interactive: false };
+    if (route.length >= 2) L.polyline(route, { ...style, dashArray: "6 4" }).addTo(group);
+    if (isPoint(plan.slot)) {
+      L.circleMarker(toLatLng(plan.slot), { ...style, className: "slot", radius: 6, interactive: true })
+        .bindTooltip(textElement(`slot of aircraft ${plan.aircraft_id}`)).addTo(group);
+    }
+  }
+}
+
+function aircraftText(a) {
+  return `aircraft ${a.id} · ${a.mode || "–"} · control ${a.control || "–"} · ` +
+    `alt ${fmt(a.alt_m)} m · IAS ${fmt(a.airspeed_mps, 1)} m/s · hdg ${fmt(a.heading_deg)}°`;
+}
+
+// The marker's element exists only while its layer is shown: paint it now and whenever it is added.
+function paintMarker(marker) {
+  const node = marker.getElement(), a = marker.aircraft;
+  if (!node) return;
+  node.classList.toggle("stale", !(a.link && a.link.healthy));
+  Object.assign(node.dataset, { id: a.id, control: a.control || "", x: a.x_m.toFixed(1), y: a.y_m.toFixed(1) });
+  node.firstElementChild.style.transform = `rotate(${finite(a.heading_deg) ? a.heading_deg : 0}deg)`;
+}
+
+function drawAircraft(aircraft) {
+  const seen = new Set();
   for (const a of aircraft) {
-    if (a.x_m === null || a.y_m === null) continue;
+    if (!hasFix(a)) continue;
+    seen.add(a.id);
     const trail = trails.get(a.id) || [];
-    el("polyline", {
-      class: "trail", "stroke-width": size / 6,
-      points: trail.map((p) => `${p[0]},${-p[1]}`).join(" "),
-    }, trailGroup);
-    const g = el("g", {
-      class: "aircraft" + (a.link.healthy ? "" : " stale") + (a.control ? ` control-${a.control}` : ""),
-      "data-id": a.id, "data-control": a.control || "", "data-x": a.x_m.toFixed(1), "data-y": a.y_m.toFixed(1),
-      transform: `translate(${a.x_m},${-a.y_m})`,
-    }, group);
-    el("polygon", {
-      points: `0,${-size} ${size * 0.6},${size * 0.7} 0,${size * 0.35} ${-size * 0.6},${size * 0.7}`,
-      transform: `rotate(${a.heading_deg || 0})`, "stroke-width": size / 10,
-    }, g);
-    el("text", { x: size * 0.9, y: -size * 0.6, "font-size": size * 1.1 }, g).textContent = String(a.id);
+    let line = view.trailLines.get(a.id);
+    if (!line) {
+      line = L.polyline([], { className: "trail", color: "#1f5fbf", opacity: 0.45, weight: 2, interactive: false });
+      view.trailLines.set(a.id, line.addTo(view.layers.trails));
+    }
+    line.setLatLngs(trail.map(toLatLng));
+    let marker = view.markers.get(a.id);
+    if (!marker) {
+      const icon = L.divIcon({
+        className: "aircraft", iconSize: [24, 24], iconAnchor: [12, 12],
+        html: `<svg viewBox="-12 -12 24 24" width="24" height="24"><polygon points="0,-10 7,8 0,4 -7,8"/></svg>` +
+          `<span class="label">${Number(a.id)}</span>`,
+      });
+      marker = L.marker(toLatLng([a.x_m, a.y_m]), { icon, keyboard: false });
+      marker.tip = textElement("");
+      marker.bindTooltip(marker.tip, { direction: "right", offset: [14, 0] });
+      marker.on("add", () => paintMarker(marker));
+      view.markers.set(a.id, marker);
+    }
+    marker.aircraft = a;
+    marker.tip.textContent = aircraftText(a);
+    marker.setLatLng(toLatLng([a.x_m, a.y_m]));
+    if (!view.layers.aircraft.hasLayer(marker)) view.layers.aircraft.addLayer(marker);
+    paintMarker(marker);
+  }
+  for (const [id, marker] of view.markers) { // no position (any more): not drawn
+    if (!seen.has(id)) { view.layers.aircraft.removeLayer(marker); view.markers.delete(id); }
   }
 }
 
@@ -121,15 +250,17 @@ function drawTable(aircraft) {
   for (const a of aircraft) {
     const row = document.createElement("tr");
     row.dataset.id = a.id;
-    const cells = [a.id, a.mode || "–", a.control || "–", a.armed ? "yes" : "no", fmt(a.x_m), fmt(a.y_m),
+    const link = a.link || {};
+    const armed = a.armed === null || a.armed === undefined ? "–" : a.armed ? "yes" : "no";
+    const cells = [a.id, a.mode || "–", a.control || "–", armed, fmt(a.x_m), fmt(a.y_m),
       fmt(a.alt_m), fmt(a.airspeed_mps, 1), fmt(a.heading_deg),
-      a.link.healthy ? "ok" : (a.link.connected ? "stale" : "down")];
+      link.healthy ? "ok" : (link.connected ? "stale" : "down")];
     for (const c of cells) {
       const td = document.createElement("td");
       td.textContent = c;
       row.appendChild(td);
     }
-    row.lastChild.className = a.link.healthy ? "good" : "bad";
+    row.lastChild.className = link.healthy ? "good" : "bad";
     row.children[2].className = "control" + (a.control && a.control !== "swarm" ? " bad" : "");
     const action = document.createElement("td");
     if (a.control === "console" || a.control === "failsafe") {  // hand it back to the swarm
@@ -218,8 +349,14 @@ function drawCommands(commands) {
 
 function render(frame) {
   latest = frame;
-  for (const a of frame.aircraft) {
-    if (a.x_m === null || a.y_m === null) continue;
+  const origin = frame.origin;
+  if (TILE_URL && origin && finite(origin.lat) && finite(origin.lon)) { // a basemap needs the origin
+    if (!view.geo) buildMap(origin);
+    view.geo = origin; // a started scenario may move it
+  }
+  const aircraft = frame.aircraft || [];
+  for (const a of aircraft) {
+    if (!hasFix(a)) continue;
     const trail = trails.get(a.id) || [];
     const last = trail[trail.length - 1];
     const moved = !last || last[0] !== a.x_m || last[1] !== a.y_m;
@@ -227,14 +364,18 @@ function render(frame) {
     if (trail.length > TRAIL_POINTS) trail.shift();
     trails.set(a.id, trail);
   }
-  const points = [];
-  for (const t of trails.values()) points.push(...t);
-  const box = viewBox(points.concat(overlayPoints(frame.overlay)));
-  document.getElementById("map").setAttribute("viewBox", box.join(" "));
-  drawGrid(box);
-  drawOverlay(frame.overlay, box);
-  drawAircraft(frame.aircraft, box);
-  drawTable(frame.aircraft);
+  const overlayKey = JSON.stringify([frame.overlay, origin]);
+  if (overlayKey !== view.overlayKey) { // redrawn only when it changes
+    view.overlayKey = overlayKey;
+    drawOverlay(frame.overlay);
+    drawOrigin(origin);
+  }
+  drawAircraft(aircraft);
+  if (!view.fitted && aircraft.some(hasFix)) { // once: from then on the view is the user's
+    view.fitted = true;
+    fitSwarm(frame);
+  }
+  drawTable(aircraft);
   drawCommands(frame.commands || []);
 }
 
@@ -353,4 +494,12 @@ document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
 }));
 document.getElementById("send-rtl").addEventListener("click", guarded(() => postCommand("rtl", {})));
 document.getElementById("send-hold").addEventListener("click", guarded(() => postCommand("hold", {})));
+buildMap(null); // the local plane until a frame brings the origin a basemap needs
+// for the console and the page test; drawPlans for when frames carry planned routes
+window.gcsMap = {
+  get map() { return view.map; },
+  get layers() { return view.layers; },
+  drawPlans,
+  fit: () => fitSwarm(latest),
+};
 connect();

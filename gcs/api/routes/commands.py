@@ -16,8 +16,9 @@ from gcs.api.bodies import (
     HoldCommand,
     RtlCommand,
 )
-from gcs.api.models import CommandAccepted, CommandOut
+from gcs.api.models import CommandAccepted, CommandDetail, CommandOut
 from gcs.api.routes.common import CONFLICT, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, RunnerDep
+from gcs.api.routes.logs import command_logs
 from gcs.auth import Authorized
 from gcs.runner import CannotFlyYet
 from gcs.state import GcsDep
@@ -100,13 +101,18 @@ async def list_commands(gcs: GcsDep) -> list[CommandOut]:
 
 
 @router.get("/{command_id:int}", responses=NOT_FOUND)
-async def get_command(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> CommandOut:
+async def get_command(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> CommandDetail:
+    """One command, the wall-clock interval it covers and where its members' tlogs of it are."""
     record = await run_in_threadpool(gcs.store.get_command, command_id)
     if record is None:
         raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")
     out = CommandOut.model_validate(record, from_attributes=True)
+    interval, tlogs = command_logs(record, [a.id for a in gcs.settings.aircraft])
     separation = runner.separation_of(command_id)
-    return out if separation is None else out.model_copy(update={"separation": separation})
+    update: dict[str, Any] = {"interval": interval, "tlogs": tlogs}
+    if separation is not None:
+        update["separation"] = separation
+    return CommandDetail.model_validate({**dict(out), **update})
 
 
 @router.delete(
