@@ -38,3 +38,5 @@ class Status:
     detail: str = ""
     planned_arrival_s: float | None = None  # when this aircraft's plan arrives (swarm time)
     plan_complete: bool = False  # planned from every member's pose
+    route: list[tuple[float, float]] = field(default_factory=list)  # the planned route's waypoints
+    slot: tuple[float, float] | None = None  # where that route ends

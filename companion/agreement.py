@@ -287,7 +287,10 @@ class Agreement:
         self.pilot.fly(outcome, launch_at_s(run, self.id), now_s)
         self.last_run = run
         metrics = {"planning_ms": run.planning_ms, "plan_repairs": float(run.repairs)}
-        plan = PlanFacts(outcome.arrival_s, run.estimate is not None and run.estimate.complete)
+        complete = run.estimate is not None and run.estimate.complete
+        waypoints = tuple((float(x), float(y)) for x, y in outcome.route.waypoints)
+        slot = (float(outcome.slot_xy[0]), float(outcome.slot_xy[1]))
+        plan = PlanFacts(outcome.arrival_s, complete, waypoints, slot)
         self._report(run.command_id, "executing", run.rounds_used(), now_s, metrics, plan=plan)
 
     def _fail(self, run: PlanRun, reason: str, now_s: float) -> None:

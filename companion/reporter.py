@@ -14,17 +14,19 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from companion.agent_config import Status
-from companion.net.messages import MAX_COUNTED_REASONS, MAX_TEXT_CHARS, Progress
+from companion.net.messages import MAX_COUNTED_REASONS, MAX_ROUTE_POINTS, MAX_TEXT_CHARS, Progress
 from vehicle.strict import strict
 
 
 @dataclass(frozen=True, slots=True)
 class PlanFacts:
     """What the ground station's deadline rests on: when the plan arrives, and whether it was
-    planned from every member's pose."""
+    planned from every member's pose; and what its map draws: the route and where it ends."""
 
     planned_arrival_s: float
     complete: bool
+    route: tuple[tuple[float, float], ...] = ()
+    slot: tuple[float, float] | None = None
 
 
 class Reporter:
@@ -60,6 +62,9 @@ class Reporter:
         if plan is not None:
             self.status.planned_arrival_s = plan.planned_arrival_s
             self.status.plan_complete = plan.complete
+            # a route too long to carry is not shown rather than shown cut short
+            self.status.route = list(plan.route) if len(plan.route) <= MAX_ROUTE_POINTS else []
+            self.status.slot = plan.slot
         self._next_repeat_s = now_s + self.repeat_s
         return self.progress()
 
@@ -76,6 +81,8 @@ class Reporter:
             s.planned_arrival_s,
             s.plan_complete,
             errors,
+            s.route,
+            s.slot,
         )
 
     def repeat(self, now_s: float) -> Progress | None:

@@ -158,7 +158,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
                 jobs: dict[str, Callable[[], Awaitable[None]]] = {
                     f"link-{link.endpoint.id}": link.run for link in links
                 }
-                jobs["telemetry"] = lambda: telemetry.broadcast_frames(state)
+                jobs["telemetry"] = lambda: telemetry.broadcast_frames(state, clock)
                 jobs["runner"] = runner.run
                 bus = state.sink
                 if isinstance(bus, BusSink):  # ours or the caller's: its receiver runs here

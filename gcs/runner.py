@@ -88,6 +88,7 @@ class CommandRunner:
         state.fleet.set_origin(validated.origin)
         state.overlay = validated.overlay
         aircraft = validated.scenario.aircraft
+        state.turn_radius_m = aircraft.turn_radius_m
         self.separation.set_minimums(aircraft.safe_distance_m, aircraft.vertical_separation_m)
         body = {"scenario_id": record.id, "scenario": record.body}
         start = self.station.start(

@@ -15,6 +15,7 @@ from typing import Annotated, Any
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
+from companion.planning.types import Kinematics
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink
@@ -36,6 +37,7 @@ class GcsState:
     http_requests: Counter[tuple[str, int]] = field(default_factory=Counter)
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": [], "geofence": None})
+    turn_radius_m: float = Kinematics().turn_radius_m  # the started scenario's: planned routes drawn with it
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
     links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link

@@ -11,7 +11,7 @@ import sqlite3
 import threading
 import time
 import uuid
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,8 @@ CREATE TABLE IF NOT EXISTS commands (
     queued_behind INTEGER,
     deadline_s REAL,
     planned_arrival_s REAL,
-    plan_complete INTEGER NOT NULL DEFAULT 0
+    plan_complete INTEGER NOT NULL DEFAULT 0,
+    members TEXT NOT NULL DEFAULT '[]'
 );
 """
 # Columns added since the first store format: a store written before them gains them at open.
@@ -55,6 +56,7 @@ ADDED_COLUMNS = {
     "deadline_s": "REAL",
     "planned_arrival_s": "REAL",
     "plan_complete": "INTEGER NOT NULL DEFAULT 0",
+    "members": "TEXT NOT NULL DEFAULT '[]'",
 }
 TERMINAL = tuple(sorted(TERMINAL_STATES))
 
@@ -94,6 +96,7 @@ class CommandRecord:
     deadline_s: float | None = None  # swarm time by which it ends, once sent
     planned_arrival_s: float | None = None  # the latest arrival its members planned
     plan_complete: bool = False  # every member that planned did so from every pose
+    members: list[int] = field(default_factory=list)  # the aircraft it was sent to
 
 
 def new_id() -> str:
@@ -249,7 +252,7 @@ class Store:
                     self._db.execute(
                         "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds), metrics = ?,"
                         " reason = ?, queued_behind = ?, deadline_s = ?, planned_arrival_s = ?,"
-                        " plan_complete = ?, updated_unix_s = ? WHERE id = ?",
+                        " plan_complete = ?, members = ?, updated_unix_s = ? WHERE id = ?",
                         (
                             c.state.value,
                             c.comm_rounds,
@@ -259,6 +262,7 @@ class Store:
                             c.deadline_s,
                             c.planned_arrival_s,
                             int(c.plan_complete),
+                            json.dumps(list(c.members)),
                             now,
                             c.command_id,
                         ),
@@ -312,4 +316,5 @@ def _command(row: sqlite3.Row) -> CommandRecord:
         deadline_s=row["deadline_s"],
         planned_arrival_s=row["planned_arrival_s"],
         plan_complete=bool(row["plan_complete"]),
+        members=json.loads(row["members"]),
     )

@@ -80,6 +80,7 @@ class CommandChange:
     deadline_s: float | None = None
     planned_arrival_s: float | None = None
     plan_complete: bool = False
+    members: tuple[int, ...] = ()  # the aircraft it was sent to (none before it is sent)
     new: NewCommand | None = None
 
 
@@ -267,4 +268,5 @@ class GroundStation:
             t.deadline_s,
             t.planned_arrival_s,
             t.plan_complete,
+            tuple(sorted(t.members)),
         )

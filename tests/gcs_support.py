@@ -13,7 +13,8 @@ import math
 import socket
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any
 
 import uvicorn
@@ -21,6 +22,7 @@ from fastapi import FastAPI
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from gcs.app import SERVER_OPTIONS
+from gcs.settings import AircraftEndpoint, GcsSettings
 
 ORIGIN_LAT, ORIGIN_LON = 47.0, 8.0
 METRES_PER_DEG_LAT = 111_132.0
@@ -43,6 +45,13 @@ def free_socket() -> socket.socket:
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     sock.bind(("127.0.0.1", 0))
     return sock
+
+
+def bus_settings(data_dir: Path, bus_port: int, ids: Iterable[int], **extra: Any) -> GcsSettings:
+    """A ground station on the swarm bus whose aircraft have no MAVLink peer (their links retry):
+    bus nodes in the test stand in for the companions."""
+    aircraft = [AircraftEndpoint(id=i, port=1) for i in ids]
+    return GcsSettings(data_dir=data_dir, swarm_bus_port=bus_port, aircraft=aircraft, **extra)
 
 
 class ServedApp:

@@ -14,7 +14,7 @@ from pathlib import Path
 import httpx
 import pytest
 from conftest import free_udp_port
-from gcs_support import ServedApp
+from gcs_support import ServedApp, bus_settings
 
 from companion.net.bus import SwarmBus
 from companion.net.commands import Drop, order_of
@@ -22,7 +22,6 @@ from companion.net.messages import Ack, Command, Progress
 from companion.net.udp import UdpBusConfig
 from companion.net.wire import MAX_FRAME_BYTES
 from gcs.app import create_app
-from gcs.settings import AircraftEndpoint, GcsSettings
 
 TOKEN = "bus-test-token"
 AUTH = {"Authorization": f"Bearer {TOKEN}"}
@@ -45,12 +44,7 @@ def test_commands_cross_the_bus_and_progress_updates_status(
 ) -> None:
     monkeypatch.setenv("SWARM_KEY", KEY.decode())
     port = free_udp_port()
-    settings = GcsSettings(
-        data_dir=tmp_path,
-        swarm_bus_port=port,
-        # two aircraft expected; no MAVLink peer needed for this test (links just retry)
-        aircraft=[AircraftEndpoint(id=1, port=1), AircraftEndpoint(id=2, port=1)],
-    )
+    settings = bus_settings(tmp_path, port, (1, 2))  # two aircraft expected, no MAVLink peer
 
     async def scenario(url: str) -> None:
         config = UdpBusConfig(port=port)

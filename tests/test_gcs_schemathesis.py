@@ -57,6 +57,7 @@ def test_every_route_is_in_the_schema() -> None:
         "/api/commands/drop",
         "/api/commands/faults",
         "/api/commands/{command_id}",
+        "/api/commands/{command_id}/plan",
         "/healthz",
         "/metrics",
         "/",

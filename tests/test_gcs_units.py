@@ -241,6 +241,8 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
             "reason": "",
             "queued_behind": running.id,
             "comm_rounds": None,
+            "planned_arrival_s": None,
+            "members": [],
             "reporting_aircraft": None,
             "scenario_id": None,
         },
@@ -251,6 +253,8 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
             "reason": "",
             "queued_behind": None,
             "comm_rounds": 3,
+            "planned_arrival_s": None,
+            "members": [],
             "reporting_aircraft": 2,
             "scenario_id": "scenario-1",
         },
@@ -261,6 +265,8 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
             "reason": "not delivered: no bus",
             "queued_behind": None,
             "comm_rounds": 0,
+            "planned_arrival_s": None,
+            "members": [],
             "reporting_aircraft": None,
             "scenario_id": None,
         },
@@ -277,8 +283,9 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
         fanout=FanOut(8),
         sink=UnwiredSink(),
     )
-    frame = build_frame(state, 7, 0.0, 100.0, rows)
-    assert list(frame) == ["type", "seq", "unix_s", "origin", "aircraft", "overlay", "commands"]
+    frame = build_frame(state, 7, 0.0, 100.0, rows, swarm_s=42.0)
+    assert list(frame) == ["type", "seq", "unix_s", "swarm_s", "origin", "aircraft", "overlay", "commands"]
+    assert frame["swarm_s"] == 42.0
     assert json.loads(json.dumps(frame))["commands"] == rows
     assert build_frame(state, 8, 0.0, 100.0)["commands"] == []
     store.close()

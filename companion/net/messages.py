@@ -34,6 +34,8 @@ PROGRESS_STATUSES: frozenset[str] = frozenset(ProgressStatus)
 
 MAX_TEXT_CHARS = 256
 MAX_COUNTED_REASONS = 64  # error reasons one Progress may carry
+MAX_ROUTE_POINTS = 64  # waypoints one Progress may carry (a planned route has a handful)
+MAX_ROUTE_COORD_M = 200_000.0  # |x|, |y| of a reported waypoint: planned within 50 km of points within 100 km
 
 
 class MessageError(ValueError):
@@ -129,6 +131,11 @@ class Progress:
     every member's pose) and `errors` (cases the companion could not handle, by reason).
     `metrics` holds only figures to show, with units in the name: planning_ms, arrival_s,
     slot_error_m, plan_repairs, ...
+
+    What the map draws: `route`, the waypoints (local x east, y north, m) of the route this
+    aircraft flies for the plan (flown with tangent arcs of its turn radius), and `slot`,
+    where that route ends (its place in the formation at the planned arrival); empty and
+    None without a planned route (hold and rtl circle, they have none).
     """
 
     KIND: ClassVar[int] = 5
@@ -141,6 +148,8 @@ class Progress:
     planned_arrival_s: float | None = None
     plan_complete: bool = False
     errors: dict[str, int] = field(default_factory=dict)
+    route: list[tuple[float, float]] = field(default_factory=list)
+    slot: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -272,6 +281,25 @@ def _fit_optional_float(name: str, value: Any) -> float | None:
     return None if value is None else _fit_float(name, value)
 
 
+def _fit_point(name: str, value: Any) -> tuple[float, float]:
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise MessageError(f"{name} must be an (x, y) pair")
+    x, y = _fit_float(f"{name} x", value[0]), _fit_float(f"{name} y", value[1])
+    if max(abs(x), abs(y)) > MAX_ROUTE_COORD_M:
+        raise MessageError(f"{name} ({x}, {y}) is more than {MAX_ROUTE_COORD_M:.0f} m out")
+    return x, y
+
+
+def _fit_optional_point(name: str, value: Any) -> tuple[float, float] | None:
+    return None if value is None else _fit_point(name, value)
+
+
+def _fit_points(name: str, value: Any) -> list[tuple[float, float]]:
+    if not isinstance(value, list | tuple) or len(value) > MAX_ROUTE_POINTS:
+        raise MessageError(f"{name} must be a list of at most {MAX_ROUTE_POINTS} (x, y) pairs")
+    return [_fit_point(f"{name}[{k}]", point) for k, point in enumerate(value)]
+
+
 _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "int": _fit_uint,
     "float": _fit_float,
@@ -283,6 +311,8 @@ _FITTERS: dict[str, Callable[[str, Any], Any]] = {
     "float | None": _fit_optional_float,
     "list[int]": _fit_ids,
     "list[tuple[int, float]]": _fit_heard,
+    "list[tuple[float, float]]": _fit_points,
+    "tuple[float, float] | None": _fit_optional_point,
 }
 
 

@@ -1,9 +1,9 @@
 """The swarm-bus frame: a fixed header, a msgpack body and an HMAC-SHA256 tag.
 
-Layout of protocol version 3 (big-endian, 27-byte header, 32-byte tag):
+Layout of protocol version 4 (big-endian, 27-byte header, 32-byte tag):
 
     offset size  field
-    0      1     version      VERSION (3); any other value is rejected unread
+    0      1     version      VERSION (4); any other value is rejected unread
     1      1     kind         message type (messages.MESSAGE_TYPES)
     2      1     sender       1..250 aircraft companion (MAX_AIRCRAFT_ID), 255 ground station
     3      4     round        communication round, 0xFFFFFFFF for none (fault injection reads it)
@@ -37,7 +37,7 @@ from companion.net.messages import (
     to_fields,
 )
 
-VERSION = 3
+VERSION = 4
 HEADER = struct.Struct(">BBBIQId")
 HEADER_BYTES = HEADER.size
 TAG_BYTES = 32

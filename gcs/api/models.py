@@ -78,6 +78,7 @@ class CommandOut(BaseModel):
     deadline_s: float | None = Field(description="swarm time by which it ends at the latest, once sent")
     planned_arrival_s: float | None = Field(description="the latest arrival its members planned (swarm time)")
     plan_complete: bool = Field(description="every member that planned did so from every member's pose")
+    members: list[int] = Field(description="the aircraft it was sent to; empty before it is sent")
     metrics: dict[str, Any] = Field(description="figures to show (errors, spreads, times); never decided on")
     body: dict[str, Any]
     scenario_id: str | None
@@ -88,6 +89,30 @@ class CommandOut(BaseModel):
         description="GET /api/commands/{id}: the separation rule while it ran, from the telemetry "
         "(null: it has not run since the ground station started)",
     )
+
+
+class RouteOut(BaseModel):
+    """One member's planned route, as its companion reported it."""
+
+    aircraft_id: int
+    waypoints: list[tuple[float, float]] = Field(
+        description="local x east, y north (m); flown with tangent arcs of the turn radius"
+    )
+    path: list[tuple[float, float]] = Field(description="points along the route as flown, at most 25 m apart")
+    slot: tuple[float, float] | None = Field(
+        description="where the route ends: the aircraft's place in the formation at its planned arrival"
+    )
+    planned_arrival_s: float | None = Field(description="swarm time this member's plan arrives")
+
+
+class PlanOut(BaseModel):
+    """GET /api/commands/{id}/plan: what the swarm planned, from its members' reports (never guessed)."""
+
+    command_id: int
+    members: list[int] = Field(description="the aircraft it was sent to; empty before it is sent")
+    planned_arrival_s: float | None = Field(description="the latest arrival its members planned (swarm time)")
+    turn_radius_m: float = Field(description="the turn radius `path` was drawn with (the started scenario's)")
+    routes: list[RouteOut] = Field(description="every member that has reported a route, ascending ids")
 
 
 class IntervalOut(BaseModel):

@@ -6,7 +6,8 @@
 // The view is fitted to the swarm once, at the first frame with a position (and by the fit button),
 // so the user's pan and zoom stick. The token for commands comes from the input or the URL
 // fragment #token=... The frame's `commands` (newest first) fill the Commands panel; a queued one
-// can be cancelled.
+// can be cancelled. The flight command being flown (the newest one sent) has its plan drawn: every
+// member's route and slot as its companion reported it (GET /api/commands/{id}/plan), never a guess.
 "use strict";
 
 const TRAIL_POINTS = 300;
@@ -19,6 +20,11 @@ const commandRows = new Map(); // command id -> { row, key }: a row is rebuilt o
 const ENDED_WITH_REASON = new Set(["failed", "superseded", "cancelled"]);
 let latest = null;
 let plans = []; // the last drawPlans input, drawn again when the map is rebuilt
+// the plan drawn: its command row's key, how many routes it had, when it was fetched (ms)
+const planShown = { key: null, routes: 0, at: -Infinity, fetching: false };
+const FLIGHT_KINDS = new Set(["assemble", "switch", "avoid", "drop", "rtl", "hold"]);
+const FLOWN = new Set(["sent", "planning", "executing", "done"]);
+const PLAN_RETRY_MS = 2000; // while members have not all reported a route, fetch again this often
 let view = null; // the Leaflet map and what is drawn on it (buildMap)
 
 const finite = (v) => typeof v === "number" && Number.isFinite(v); // frames carry null for non-finite
@@ -173,9 +179,8 @@ function drawOrigin(origin) {
 
 /**
  * Draw planned routes on the "planned routes" layer, replacing the ones drawn before.
- * plans: [{aircraft_id, points: [[x, y], ...], slot: [x, y]}] in local metres: each route as a
- * dashed line, its slot as a ring. Nothing calls it yet (the frames carry no plans); it is
- * window.gcsMap.drawPlans for when they do.
+ * plans: [{aircraft_id, points: [[x, y], ...], slot: [x, y], planned_arrival_s}] in local metres:
+ * each route as a dashed line, its slot as a ring (its tooltip says when the aircraft arrives).
  */
 function drawPlans(next) {
   plans = next || [];
@@ -184,11 +189,55 @@ function drawPlans(next) {
   for (const plan of plans) {
     const route = (plan.points || []).filter(isPoint).map(toLatLng);
     const style = { className: "plan", color: "#0d9488", weight: 2, interactive: false };
-    if (route.length >= 2) L.polyline(route, { ...style, dashArray: "6 4" }).addTo(group);
-    if (isPoint(plan.slot)) {
-      L.circleMarker(toLatLng(plan.slot), { ...style, className: "slot", radius: 6, interactive: true })
-        .bindTooltip(textElement(`slot of aircraft ${plan.aircraft_id}`)).addTo(group);
+    if (route.length >= 2) {
+      const line = L.polyline(route, { ...style, dashArray: "6 4" }).addTo(group);
+      line.aircraftId = plan.aircraft_id; // read back by planDrawn()
+      line.points = plan.points.filter(isPoint);
     }
+    if (isPoint(plan.slot)) {
+      const when = finite(plan.planned_arrival_s) ? ` · arrives at swarm t ${fmt(plan.planned_arrival_s)} s` : "";
+      L.circleMarker(toLatLng(plan.slot), { ...style, className: "slot", radius: 6, interactive: true })
+        .bindTooltip(textElement(`slot of aircraft ${plan.aircraft_id}${when}`)).addTo(group);
+    }
+  }
+}
+
+// The routes drawn, as [{aircraft_id, points}] in local metres (for the page test and the console).
+function planDrawn() {
+  const out = [];
+  view.layers.plans.eachLayer((layer) => { if (layer.points) out.push({ aircraft_id: layer.aircraftId, points: layer.points }); });
+  return out.sort((a, b) => a.aircraft_id - b.aircraft_id);
+}
+
+// The flight command being flown: the newest flight command sent (the rows come newest first).
+function planTarget(commands) {
+  return commands.find((c) => FLIGHT_KINDS.has(c.kind) && FLOWN.has(c.status)) || null;
+}
+
+// Fetch and draw the plan of the command being flown when its row changes, and again every
+// PLAN_RETRY_MS while some member has not reported its route yet.
+async function refreshPlan(commands) {
+  const c = planTarget(commands);
+  if (!c) {
+    if (planShown.key !== null) { planShown.key = null; drawPlans([]); }
+    return;
+  }
+  const key = JSON.stringify([c.id, c.status, c.planned_arrival_s, c.comm_rounds, c.reporting_aircraft]);
+  const missing = planShown.routes < (c.members || []).length && performance.now() - planShown.at > PLAN_RETRY_MS;
+  if (planShown.fetching || (key === planShown.key && !missing)) return;
+  planShown.fetching = true;
+  planShown.at = performance.now();
+  try {
+    const response = await fetch(`/api/commands/${c.id}/plan`);
+    if (!response.ok) return;
+    const plan = await response.json();
+    planShown.key = key;
+    planShown.routes = plan.routes.length;
+    drawPlans(plan.routes.map((r) => ({
+      aircraft_id: r.aircraft_id, points: r.path, slot: r.slot, planned_arrival_s: r.planned_arrival_s,
+    })));
+  } finally {
+    planShown.fetching = false;
   }
 }
 
@@ -306,7 +355,11 @@ function commandRow(c) {
   text.title = text.textContent;
   detail.appendChild(text);
   cell(c.reporting_aircraft === null ? "–" : fmt(c.comm_rounds), "rounds"); // 0 until someone reports
-  cell(fmt(c.reporting_aircraft), "reporting");
+  const arrives = cell("–", "arrives");
+  if (finite(c.planned_arrival_s)) arrives.dataset.arrival = c.planned_arrival_s; // counted down each frame
+  const members = c.members || [];
+  const reporting = cell(`${fmt(c.reporting_aircraft)}/${members.length || "–"}`, "reporting");
+  reporting.title = members.length ? `members ${members.join(", ")}` : "not sent yet";
   const action = cell("", "action");
   if (c.status === "queued") {
     const button = document.createElement("button");
@@ -317,6 +370,14 @@ function commandRow(c) {
     action.appendChild(button);
   }
   return row;
+}
+
+// A planned arrival against the swarm clock of the latest frame: "in 42 s", "12 s ago".
+function arrivalText(arrival_s) {
+  const now = latest && latest.swarm_s;
+  if (!finite(now)) return `t ${fmt(arrival_s)} s`;
+  const dt = arrival_s - now;
+  return dt >= 0 ? `in ${fmt(dt)} s` : `${fmt(-dt)} s ago`;
 }
 
 function drawCommands(commands) {
@@ -342,6 +403,7 @@ function drawCommands(commands) {
   for (const [id, entry] of commandRows) {
     if (!seen.has(id)) { entry.row.remove(); commandRows.delete(id); }
   }
+  for (const td of body.querySelectorAll("td.arrives[data-arrival]")) td.textContent = arrivalText(Number(td.dataset.arrival));
   const queued = commands.filter((c) => c.status === "queued").length;
   document.getElementById("commands-count").textContent = commands.length ? `(${queued} queued)` : "";
   document.getElementById("commands-empty").hidden = commands.length > 0;
@@ -377,6 +439,7 @@ function render(frame) {
   }
   drawTable(aircraft);
   drawCommands(frame.commands || []);
+  refreshPlan(frame.commands || []).catch((error) => console.warn("plan fetch failed", error));
 }
 
 function connect() {
@@ -495,11 +558,12 @@ document.getElementById("avoid-form").addEventListener("submit", guarded(() => {
 document.getElementById("send-rtl").addEventListener("click", guarded(() => postCommand("rtl", {})));
 document.getElementById("send-hold").addEventListener("click", guarded(() => postCommand("hold", {})));
 buildMap(null); // the local plane until a frame brings the origin a basemap needs
-// for the console and the page test; drawPlans for when frames carry planned routes
+// for the console and the page test
 window.gcsMap = {
   get map() { return view.map; },
   get layers() { return view.layers; },
   drawPlans,
+  planDrawn,
   fit: () => fitSwarm(latest),
 };
 connect();

@@ -16,12 +16,13 @@ from gcs.api.bodies import (
     HoldCommand,
     RtlCommand,
 )
-from gcs.api.models import CommandAccepted, CommandDetail, CommandOut
+from gcs.api.models import CommandAccepted, CommandDetail, CommandOut, PlanOut, RouteOut
 from gcs.api.routes.common import CONFLICT, NOT_FOUND, TOO_LARGE, UNAUTHORIZED, UNPARSEABLE, RunnerDep
 from gcs.api.routes.logs import command_logs
 from gcs.auth import Authorized
 from gcs.runner import CannotFlyYet
 from gcs.state import GcsDep
+from station.plans import CommandPlan, plan_of
 
 router = APIRouter(prefix="/api/commands", tags=["commands"])
 MAX_COMMAND_ID = 2**32 - 1  # the swarm bus carries command ids as u32
@@ -113,6 +114,39 @@ async def get_command(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> 
     if separation is not None:
         update["separation"] = separation
     return CommandDetail.model_validate({**dict(out), **update})
+
+
+@router.get("/{command_id:int}/plan", responses=NOT_FOUND)
+async def get_plan(command_id: CommandId, gcs: GcsDep, runner: RunnerDep) -> PlanOut:
+    """Every member's planned route and slot as its companion reported it (none before it plans;
+    none either for a command from before this ground station started)."""
+    record = await run_in_threadpool(gcs.store.get_command, command_id)
+    if record is None:
+        raise HTTPException(status.HTTP_404_NOT_FOUND, f"no command {command_id}")
+    tracked = runner.station.tracked(command_id)
+    plan = plan_of(tracked) if tracked is not None else CommandPlan(command_id, (), None, ())
+    return await run_in_threadpool(_plan_out, plan, gcs.turn_radius_m)
+
+
+def _plan_out(plan: CommandPlan, turn_radius_m: float) -> PlanOut:
+    """The plan with each route's flown path drawn (off the event loop: a big swarm has many)."""
+    routes = [
+        RouteOut(
+            aircraft_id=r.aircraft_id,
+            waypoints=list(r.waypoints),
+            path=r.path(turn_radius_m),
+            slot=r.slot,
+            planned_arrival_s=r.planned_arrival_s,
+        )
+        for r in plan.routes
+    ]
+    return PlanOut(
+        command_id=plan.command_id,
+        members=list(plan.members),
+        planned_arrival_s=plan.planned_arrival_s,
+        turn_radius_m=turn_radius_m,
+        routes=routes,
+    )
 
 
 @router.delete(

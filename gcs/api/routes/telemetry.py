@@ -19,7 +19,7 @@ import logging
 import math
 import sqlite3
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 from urllib.parse import urlsplit
 
@@ -50,6 +50,8 @@ def command_row(record: CommandRecord) -> dict[str, Any]:
         "reason": record.reason,
         "queued_behind": record.queued_behind,
         "comm_rounds": record.comm_rounds,
+        "planned_arrival_s": record.planned_arrival_s,
+        "members": record.members,
         "reporting_aircraft": None if reporting is None else int(reporting),
         "scenario_id": record.scenario_id,
     }
@@ -79,15 +81,22 @@ def _finite(value: Any) -> Any:
 
 
 def build_frame(
-    gcs: GcsState, seq: int, now_s: float, unix_s: float, commands: Sequence[dict[str, Any]] = ()
+    gcs: GcsState,
+    seq: int,
+    now_s: float,
+    unix_s: float,
+    commands: Sequence[dict[str, Any]] = (),
+    swarm_s: float | None = None,
 ) -> dict[str, Any]:
     """One telemetry frame: every aircraft as GET /api/aircraft shows it, origin, map overlay and
-    the recent command rows (`recent_commands`)."""
+    the recent command rows (`recent_commands`); `swarm_s`, the swarm clock, puts the rows'
+    planned arrivals in time."""
     origin = gcs.fleet.origin()
     return {
         "type": "telemetry",
         "seq": seq,
         "unix_s": unix_s,
+        "swarm_s": swarm_s,
         "origin": None if origin is None else origin.model_dump(),
         "aircraft": gcs.fleet.view(now_s),
         "overlay": gcs.overlay,
@@ -95,7 +104,7 @@ def build_frame(
     }
 
 
-async def broadcast_frames(gcs: GcsState) -> None:
+async def broadcast_frames(gcs: GcsState, swarm_clock: Callable[[], float] | None = None) -> None:
     """Publish a frame as soon as new telemetry has arrived, but at most telemetry_rate_hz frames a
     second (what arrives meanwhile shares the next frame), and at least every IDLE_FRAME_S so
     ages and link health move on a silent link; the command rows are re-read every
@@ -123,7 +132,8 @@ async def broadcast_frames(gcs: GcsState) -> None:
                 commands = await run_in_threadpool(recent_commands, gcs.store)
             except sqlite3.Error:  # the frames go on with the rows read last
                 log.exception("reading the recent commands for the telemetry frame failed")
-        frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands)
+        swarm_s = None if swarm_clock is None else swarm_clock()
+        frame = build_frame(gcs, seq, time.monotonic(), time.time(), commands, swarm_s)
         gcs.fanout.publish(strict_json(frame))
         seq += 1
 
