@@ -36,12 +36,11 @@ from companion.net.memory import MemoryMedium
 from companion.net.messages import GCS_ID
 from companion.planning.types import Kinematics
 from companion.shared_work import SharedWork
-from companion.swarm_plan import formation_spec
 from station.director import Director, Timing, Tracked
+from station.figures import formation_error
 from station.ground import GroundStation
 from station.scenario import ProcessFault, Scenario
 from station.separation import SeparationMonitor
-from swarm.metrics import formation_errors, mean_track_deg
 from vehicle.aircraft import Aircraft
 from vehicle.control import Control
 from vehicle.geo import LocalFrame
@@ -411,16 +410,10 @@ class LockstepRun:
         self.records.append(CommandRecord(self.director.commands[order.command_id], formation))
 
     def _formation_errors(self, rec: CommandRecord) -> list[float]:
-        if rec.formation is None:
-            return []
-        heading = rec.formation.heading_deg
-        spec = formation_spec(rec.formation)
         flown = [n for n in self.nodes if n.alive and n.id in rec.members]
         # an aircraft a console or its own failsafe flies is not in the swarm's formation
         states = [n.aircraft.state() for n in flown if n.endpoint.authority.control == Control.SWARM]
-        if not states or (spec.shape == "custom" and len(spec.offsets) < len(states)):
-            return []  # none in the swarm's hands, or no slot for every member: nothing to measure
-        xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states])
-        v = np.array([[s.ve_mps, s.vn_mps] for s in states])
-        errors = formation_errors(xy, spec, heading if heading is not None else mean_track_deg(v))
-        return [float(e) for e in errors]
+        xy = np.array([self.frame.to_local(s.lat_deg, s.lon_deg) for s in states]).reshape(-1, 2)
+        v = np.array([[s.ve_mps, s.vn_mps] for s in states]).reshape(-1, 2)
+        errors = formation_error(xy, v, rec.formation)  # None: nothing to measure
+        return [] if errors is None else [float(e) for e in errors]

@@ -29,7 +29,7 @@ from pymavlink import mavutil
 
 from companion.net.udp import LOOPBACK_BROADCAST
 from companion.planning.formations import FormationSpec
-from swarm.metrics import formation_errors
+from station.figures import formation_errors
 from vehicle.geo import LocalFrame
 from vehicle.ports import tcp_port
 from vehicle.strict import STRICT_ENV

@@ -25,7 +25,7 @@ from companion.net.clock import SwarmClock
 from companion.net.messages import Beacon, Command, Progress
 from companion.net.udp import UdpBusConfig
 from companion.planning.formations import FormationSpec
-from swarm.metrics import formation_errors
+from station.figures import formation_errors
 from vehicle.geo import LocalFrame
 
 IDS = (41, 42, 43, 44)

@@ -8,9 +8,9 @@ import pytest
 from conftest import PAPER
 
 from companion.planning.formations import FormationSpec
+from station.figures import formation_errors
 from station.scenario import load_scenario, parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.metrics import formation_errors
 
 
 def _four_in_line_abreast() -> LockstepRun:

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from companion.planning.formations import FormationSpec
+from station.figures import formation_errors
 from station.scenario import parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.metrics import formation_errors
 
 
 @pytest.mark.slow

@@ -16,10 +16,10 @@ import pytest
 from companion.net.messages import MAX_ROUTE_POINTS, MessageError, Progress
 from companion.net.wire import decode, encode
 from companion.planning.formations import FormationSpec
+from station.figures import formation_errors
 from station.plans import MemberRoute, plan_of
 from station.scenario import parse_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.metrics import formation_errors
 
 SCENARIO: dict[str, Any] = {
     "name": "plans",

@@ -12,7 +12,8 @@ from conftest import PaperRun, swarm_run
 from pymavlink import mavutil
 
 from companion.swarm_plan import formation_spec
-from swarm.metrics import formation_errors, mean_track_deg, min_pair_distance
+from station.figures import formation_errors, mean_track_deg
+from swarm.metrics import min_pair_distance
 from vehicle.geo import LocalFrame
 
 ROOT = Path(__file__).resolve().parents[1]
