@@ -32,6 +32,7 @@ from companion.net.commands import (
     describe,
 )
 from station.documents import DocumentError, load_json, load_yaml
+from station.environment import Environment
 from vehicle.ports import MAX_AIRCRAFT_ID
 
 DEFAULT_COUNT = 12  # aircraft of the default scenario
@@ -129,6 +130,9 @@ class Scenario(Model):
     timeline: list[TimelineEntry] = Field(default_factory=list)
     process_faults: list[ProcessFault] = Field(default_factory=list, description="lockstep runs only")
     geofence: Geofence | None = Field(default=None, description="where the swarm may fly (docs/scenario.md)")
+    environment: Environment = Field(
+        default_factory=Environment, description="wind and turbulence (docs/scenario.md)"
+    )
 
     def setup(self) -> Setup:
         """What the companions plan this scenario's commands with (the bus `Setup`)."""

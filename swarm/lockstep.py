@@ -126,6 +126,9 @@ class LockstepRun:
         ac = scenario.aircraft
         self.kin = Kinematics(ac.speed_mps, ac.turn_radius_m, ac.max_turn_deg)
         self.frame = LocalFrame(scenario.origin.lat, scenario.origin.lon)
+        # the run option, when given, overrides the scenario's wind
+        given = options.wind_ned_mps
+        self.wind_ned_mps = given if any(given) else scenario.environment.wind_ned_mps()
         self.medium = MemoryMedium(FaultModel(rng=random.Random(options.seed)))  # faults: by command
         self.gcs = SwarmBus.memory(self.medium, node_id=GCS_ID, key=LOCKSTEP_KEY, boot_s=0.0)
         self.now_s = 0.0
@@ -171,8 +174,11 @@ class LockstepRun:
                 speed_mps=ac.speed_mps,
             )
         )
-        if any(self.options.wind_ned_mps):
-            aircraft.set_wind_ned(*self.options.wind_ned_mps)
+        if any(self.wind_ned_mps):
+            aircraft.set_wind_ned(*self.wind_ned_mps)
+        turbulence = sc.environment.turbulence
+        if turbulence is not None:
+            aircraft.set_turbulence(turbulence.for_aircraft(aircraft_id, self.options.seed))
         epoch = self.options.epoch_unix_s
         endpoint = MavlinkEndpoint(aircraft, aircraft_id, epoch_unix_s=epoch, signing=self._mavlink_signing())
         endpoint.open_link(COMPANION_LINK)

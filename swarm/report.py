@@ -120,6 +120,28 @@ def build_report(run: LockstepRun, scenario_name: str, wall_time_s: float) -> di
         "companion_errors": companion_errors(run),
         "mavlink_signing": mavlink_signing_report(run) if run.options.mavlink_signing else None,
         "options": {"toa_loop": run.options.toa_loop, "wind_ned_mps": list(run.options.wind_ned_mps)},
+        "environment": environment_report(run),
+    }
+
+
+def environment_report(run: LockstepRun) -> dict[str, Any]:
+    """The air the run flew in: the wind every vehicle had (the run option, else the scenario's),
+    the scenario's turbulence block and what each vehicle got of it (its seed derives from the
+    block's or the run's seed and its id)."""
+    turbulence = run.scenario.environment.turbulence
+    vehicles = {}
+    if turbulence is not None:
+        for node in run.nodes:
+            got = turbulence.for_aircraft(node.id, run.options.seed)
+            vehicles[str(node.id)] = {
+                "severity": got.severity,
+                "wind_20ft_mps": got.wind_20ft_mps,
+                "seed": got.seed,
+            }
+    return {
+        "wind_ned_mps": list(run.wind_ned_mps),
+        "turbulence": None if turbulence is None else turbulence.model_dump(mode="json"),
+        "vehicles": vehicles,
     }
 
 

@@ -154,7 +154,20 @@ def vehicle_args(scenario: Scenario, aircraft_id: int) -> list[str]:
     lat, lon = LocalFrame(origin.lat, origin.lon).to_geodetic(x, y)
     args = ["-m", "vehicle", "--id", str(aircraft_id), "--lat", repr(lat), "--lon", repr(lon)]
     args += ["--alt", repr(origin.alt_m), "--heading", repr(heading), "--speed", repr(ac.speed_mps)]
-    return [*args, *airborne]
+    return [*args, *airborne, *environment_args(scenario, aircraft_id)]
+
+
+def environment_args(scenario: Scenario, aircraft_id: int) -> list[str]:
+    """The scenario's wind and turbulence as `python -m vehicle` flags; a live swarm has no run
+    seed, so the gusts are seeded from the block's `seed` (0 when absent) and the id."""
+    environment = scenario.environment
+    north, east, _ = environment.wind_ned_mps()
+    args = ["--wind-north", repr(north), "--wind-east", repr(east)] if north or east else []
+    if environment.turbulence is not None:
+        t = environment.turbulence.for_aircraft(aircraft_id, run_seed=0)
+        args += ["--turbulence", t.model, "--turbulence-severity", str(t.severity)]
+        args += ["--turbulence-wind20", repr(t.wind_20ft_mps), "--turbulence-seed", str(t.seed)]
+    return args
 
 
 def companion_args(scenario: Scenario, aircraft_id: int, bus_port: int) -> list[str]:

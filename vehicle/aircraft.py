@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from vehicle.air import Turbulence
 from vehicle.autopilot.core import SEV_INFO, SEV_WARNING, Autopilot
 from vehicle.autopilot.shell import CATAPULT_EXIT_HEIGHT_M, GROUND_CONTACT_M, MOTOR_POWER_W, AutopilotShell
 from vehicle.autopilot.types import NavInput
@@ -143,6 +144,10 @@ class Aircraft(AutopilotShell):
             if not math.isfinite(v) or abs(v) > 40.0:
                 raise ValueError(f"wind component {v} m/s is not plausible")
         self.fdm.set_wind_ned(north_mps, east_mps, down_mps)
+
+    def set_turbulence(self, turbulence: Turbulence) -> None:
+        """JSBSim turbulence (vehicle/air.py) from now on, through later starts too."""
+        self.fdm.set_turbulence(turbulence)
 
     # ------------------------------------------------------------------ stepping
     def step(self, now_s: float) -> None:

@@ -18,6 +18,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import cast
 
+from vehicle.air import TURBULENCE_MODELS, Turbulence
 from vehicle.live import LiveAircraft, LiveConfig, LiveVehicle, install_signal_handlers
 from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.model import InitialState
@@ -68,6 +69,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="start in flight this many metres above home (default: on the catapult, disarmed)",
     )
     parser.add_argument("--params-file", type=Path, default=None, help="JSON file the parameters persist in")
+    parser.add_argument("--wind-north", type=float, default=0.0, metavar="M/S", help="wind toward north")
+    parser.add_argument("--wind-east", type=float, default=0.0, metavar="M/S", help="wind toward east")
+    parser.add_argument(
+        "--turbulence",
+        choices=sorted(TURBULENCE_MODELS),
+        default=None,
+        help="JSBSim turbulence model (default: none); docs/vehicle.md",
+    )
+    parser.add_argument(
+        "--turbulence-severity", type=int, default=4, metavar="N", help="severity index 0..7 (4: moderate)"
+    )
+    parser.add_argument(
+        "--turbulence-wind20", type=float, default=15.4, metavar="M/S", help="wind 20 ft above ground"
+    )
+    parser.add_argument("--turbulence-seed", type=int, default=0, metavar="S", help="seed of the gusts")
     parser.add_argument(
         "--out",
         type=_out_address,
@@ -125,6 +141,20 @@ def check(args: argparse.Namespace) -> None:
         raise ArgumentError(f"--params-file: directory {args.params_file.parent} does not exist")
     if args.signing is not None and args.signing_key_file is None:
         raise ArgumentError("--signing needs --signing-key-file")
+    for name in ("wind_north", "wind_east"):
+        if abs(getattr(args, name)) > 40.0:
+            raise ArgumentError(f"--{name.replace('_', '-')} must be within +-40 m/s")
+    try:
+        turbulence(args)
+    except ValueError as exc:
+        raise ArgumentError(f"--turbulence: {exc}") from None
+
+
+def turbulence(args: argparse.Namespace) -> Turbulence | None:
+    """The turbulence the flags ask for; ValueError naming what is out of range."""
+    if args.turbulence is None:
+        return None
+    return Turbulence(args.turbulence, args.turbulence_severity, args.turbulence_wind20, args.turbulence_seed)
 
 
 def signing(args: argparse.Namespace) -> LinkSigning | None:
@@ -182,6 +212,11 @@ def _run(args: argparse.Namespace, link_signing: LinkSigning | None) -> int:
         aircraft = Aircraft(initial_state(args), params_path=args.params_file)
     except (OSError, ValueError, RuntimeError) as exc:
         return _fail(f"cannot build the aircraft: {exc}", 1)
+    if args.wind_north or args.wind_east:
+        aircraft.set_wind_ned(args.wind_north, args.wind_east, 0.0)
+    gusts = turbulence(args)
+    if gusts is not None:
+        aircraft.set_turbulence(gusts)
     # Aircraft.params is a Params (a ParamStore); the Protocol declares the attribute mutable, so
     # mypy holds it invariant. The cast states what is true at run time; see docs/vehicle.md.
     control = cast(LiveAircraft, aircraft)

@@ -14,6 +14,7 @@ from typing import NamedTuple
 import jsbsim
 
 from jsbsim_models import FDM_RATE_HZ, MODEL_NAME, ROOT
+from vehicle.air import Turbulence
 from vehicle.properties import Prop, PropertyNodes
 
 FT_PER_M = 1.0 / 0.3048
@@ -70,6 +71,7 @@ class Fdm:
         self.nodes = PropertyNodes(self.exec)
         self.run = self.exec.run  # bound once: the hot loop calls it directly
         self._wind_ned_mps = (0.0, 0.0, 0.0)
+        self._turbulence: Turbulence | None = None
 
     def _set_ic(self, ic: _LevelIC) -> None:
         n = self.nodes
@@ -137,7 +139,7 @@ class Fdm:
                 failure = str(exc)
         else:
             raise FdmError(f"JSBSim trim failed at {airspeed_mps} m/s: {failure}")
-        self.set_wind_ned(*self._wind_ned_mps)  # the trim clears the wind too
+        self._apply_air()  # the trim clears the wind too
         return TrimResult(
             airspeed_mps=n.get(Prop.VT_FPS) * M_PER_FT,
             alpha_deg=n.get(Prop.ALPHA_DEG),
@@ -148,9 +150,37 @@ class Fdm:
         )
 
     def _run_ic(self) -> None:
-        """Apply the initial conditions; JSBSim's run_ic clears the wind, so it is set again."""
+        """Apply the initial conditions; JSBSim's run_ic clears the wind, so it is set again.
+        Gusts stay off until the trim is done: JSBSim cannot trim in turbulence."""
+        if self._turbulence is not None:
+            self.nodes.set(Prop.TURB_TYPE, 0.0)
         self.exec.run_ic()
         self.set_wind_ned(*self._wind_ned_mps)
+
+    def _apply_air(self) -> None:
+        """The wind, and the gusts from their seed: each start meets the same gusts."""
+        self.set_wind_ned(*self._wind_ned_mps)
+        if self._turbulence is not None:
+            self.set_turbulence(self._turbulence)
+
+    def set_turbulence(self, turbulence: Turbulence) -> None:
+        """JSBSim's turbulence (vehicle/air.py), kept for later starts like the wind; the seed is
+        set first so the same seed gives the same gusts."""
+        self._turbulence = turbulence
+        n = self.nodes
+        n.set(Prop.RANDOM_SEED, turbulence.seed)
+        n.set(Prop.TURB_TYPE, turbulence.turb_type)
+        n.set(Prop.TURB_WIND_20FT_FPS, turbulence.wind_20ft_mps * FT_PER_M)
+        n.set(Prop.TURB_SEVERITY, turbulence.severity)
+
+    def total_wind_ned_mps(self) -> tuple[float, float, float]:
+        """The wind the aircraft meets now, steady plus gusts (m/s NED)."""
+        n = self.nodes
+        return (
+            n.get(Prop.TOTAL_WIND_NORTH_FPS) * M_PER_FT,
+            n.get(Prop.TOTAL_WIND_EAST_FPS) * M_PER_FT,
+            n.get(Prop.TOTAL_WIND_DOWN_FPS) * M_PER_FT,
+        )
 
     def set_wind_ned(self, north_mps: float, east_mps: float, down_mps: float) -> None:
         """Steady wind through JSBSim's atmosphere (direction the air moves toward); it survives

@@ -35,6 +35,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from vehicle.air import Turbulence
 from vehicle.autopilot.core import SEV_WARNING, Autopilot
 from vehicle.autopilot.lateral import GRAVITY_MPS2
 from vehicle.autopilot.shell import CATAPULT_EXIT_HEIGHT_M, GROUND_CONTACT_M, MOTOR_POWER_W, AutopilotShell
@@ -259,6 +260,10 @@ class KinematicAircraft(AutopilotShell):
         b = self.body
         b.wind_ned_mps = (float(north_mps), float(east_mps), float(down_mps))
         b.refresh_velocities()
+
+    def set_turbulence(self, turbulence: Turbulence) -> None:
+        """The point mass has no gusts: a run that asks for turbulence needs the JSBSim airframe."""
+        raise ValueError("turbulence needs the JSBSim airframe; the kinematic one flies steady wind only")
 
     # ------------------------------------------------------------------ stepping
     def step(self, now_s: float) -> None:

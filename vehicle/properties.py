@@ -70,6 +70,14 @@ class Prop(StrEnum):
     WIND_NORTH_FPS = "atmosphere/wind-north-fps"
     WIND_EAST_FPS = "atmosphere/wind-east-fps"
     WIND_DOWN_FPS = "atmosphere/wind-down-fps"
+    # atmosphere: turbulence (vehicle/air.py); the seed first, the model starts from it
+    RANDOM_SEED = "atmosphere/randomseed"
+    TURB_TYPE = "atmosphere/turb-type"
+    TURB_WIND_20FT_FPS = "atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"
+    TURB_SEVERITY = "atmosphere/turbulence/milspec/severity"
+    TOTAL_WIND_NORTH_FPS = "atmosphere/total-wind-north-fps"
+    TOTAL_WIND_EAST_FPS = "atmosphere/total-wind-east-fps"
+    TOTAL_WIND_DOWN_FPS = "atmosphere/total-wind-down-fps"
     # simulation
     SIM_TIME_S = "simulation/sim-time-sec"
     DO_SIMPLE_TRIM = "simulation/do_simple_trim"
