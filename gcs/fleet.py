@@ -7,12 +7,36 @@ the caller passes, and returns the fields docs/architecture.md lists for `GET /a
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from gcs.settings import Origin
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name, telemetry_signing
+from vehicle.control import Control
+
+
+@dataclass(frozen=True, slots=True)
+class Airborne:
+    """The airborne members at one instant (ids ascending), row for row: (k, 3) positions (x
+    east, y north, altitude MSL; m), (k, 2) ground velocities (east, north; m/s) and whether the
+    swarm controls each (a vehicle that has not said is taken to be the swarm's)."""
+
+    ids: list[int]
+    positions: np.ndarray
+    velocities_xy: np.ndarray
+    swarm_controlled: np.ndarray
+
+
+def ground_velocity(groundspeed_mps: float | None, heading_deg: float | None) -> tuple[float, float]:
+    """(east, north) m/s from groundspeed and heading; (0, 0) until both are known, so an
+    aircraft not heard from yet adds nothing to the swarm's mean ground track."""
+    if groundspeed_mps is None or heading_deg is None:
+        return 0.0, 0.0
+    h = math.radians(heading_deg)
+    return groundspeed_mps * math.sin(h), groundspeed_mps * math.cos(h)
 
 
 class Fleet:
@@ -56,9 +80,16 @@ class Fleet:
         """The armed aircraft with a fix (ids ascending) and their (k, 3) positions: x east,
         y north in the local plane, altitude above mean sea level (m); none without an origin.
         Armed is airborne here: an aircraft waits on its catapult disarmed. Members only."""
+        airborne = self.airborne()
+        return airborne.ids, airborne.positions
+
+    def airborne(self) -> Airborne:
+        """The aircraft of `airborne_positions`, with their ground velocities and who controls them."""
         origin = self.origin()
         ids: list[int] = []
         rows: list[tuple[float, float, float]] = []
+        velocities: list[tuple[float, float]] = []
+        swarm: list[bool] = []
         for ident, telemetry in self.aircraft.items():
             s = telemetry.state
             if ident not in self.members or origin is None or not s.armed:
@@ -67,7 +98,14 @@ class Fleet:
                 continue
             ids.append(ident)
             rows.append((*local_xy_m(s.lat, s.lon, s.alt_msl_m, origin), s.alt_msl_m))
-        return ids, np.array(rows, dtype=float).reshape(-1, 3)
+            velocities.append(ground_velocity(s.groundspeed_mps, s.heading_deg))
+            swarm.append(s.control in (None, Control.SWARM))
+        return Airborne(
+            ids,
+            np.array(rows, dtype=float).reshape(-1, 3),
+            np.array(velocities, dtype=float).reshape(-1, 2),
+            np.array(swarm, dtype=bool),
+        )
 
     def view(self, now_s: float) -> list[dict[str, Any]]:
         origin = self.origin()

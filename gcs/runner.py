@@ -20,19 +20,23 @@ import asyncio
 import contextlib
 import logging
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any
 
+import numpy as np
 from fastapi.concurrency import run_in_threadpool
 
 from companion.net.commands import CommandSpec, Setup
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.wire import Envelope
+from gcs.fleet import Airborne
 from gcs.scenario_input import validate_scenario
-from gcs.state import GcsState
+from gcs.state import GcsState, LiveFigures
 from gcs.store import CommandRecord, ScenarioRecord
 from station.director import Timing
-from station.ground import CommandChange, GroundStation
-from station.separation import SeparationMonitor
+from station.figures import instant_figures
+from station.ground import CommandChange, FlightInEffect, GroundStation
+from station.separation import PairDistances, SeparationMonitor
 
 log = logging.getLogger(__name__)
 TICK_S = 0.1  # wall seconds between steps when nothing arrives
@@ -135,9 +139,15 @@ class CommandRunner:
                 self.station.undeliverable(order, error, now)
 
     def observe_separation(self) -> None:
-        """The fleet's airborne positions now, to the separation monitor, for the running command."""
-        ids, positions = self.state.fleet.airborne_positions()
-        self.separation.observe(self.clock(), ids, positions, self.station.director.active)
+        """The fleet's airborne positions now, to the separation monitor, for the running command;
+        and the figures of this instant (formation error, closest pair) for the telemetry frame."""
+        airborne = self.state.fleet.airborne()
+        monitor = self.separation
+        pairs = monitor.observe(self.clock(), airborne.ids, airborne.positions, self.station.director.active)
+        flight = self.station.flight_in_effect()
+        self.state.figures = live_figures(
+            airborne, flight, pairs, monitor.safe_distance_m, monitor.vertical_separation_m
+        )
 
     def separation_of(self, command_id: int) -> dict[str, Any] | None:
         """The separation rule's figures over the ticks `command_id` was running (None: never)."""
@@ -158,6 +168,33 @@ class CommandRunner:
         if changes:
             await run_in_threadpool(self.state.store.write, changes)
             _log_ends(changes)
+
+
+def live_figures(
+    airborne: Airborne,
+    flight: FlightInEffect | None,
+    pairs: PairDistances | None,
+    safe_distance_m: float,
+    vertical_separation_m: float,
+) -> LiveFigures:
+    """One instant's figures (pure): the closest pair among every airborne member (`pairs`, the
+    separation monitor's for the same positions), the formation error among those the flight
+    in effect was sent to and the swarm controls (a dropped aircraft flying home, or one a
+    console took over, is not in the formation), against that flight's formation."""
+    minimums = (safe_distance_m, vertical_separation_m)
+    v = airborne.velocities_xy
+    closest = instant_figures(airborne.ids, airborne.positions, v, None, pairs, *minimums)
+    if flight is None or flight.formation is None:
+        return LiveFigures(closest, *minimums, None if flight is None else flight.command_id)
+    flown = np.array([i in flight.members for i in airborne.ids], dtype=bool) & airborne.swarm_controlled
+    ids = [i for i, f in zip(airborne.ids, flown, strict=True) if f]
+    shape = instant_figures(ids, airborne.positions[flown], v[flown], flight.formation, None, *minimums)
+    figures = replace(
+        closest,
+        formation_error_max_m=shape.formation_error_max_m,
+        formation_error_rms_m=shape.formation_error_rms_m,
+    )
+    return LiveFigures(figures, *minimums, flight.command_id)
 
 
 def _log_ends(changes: list[CommandChange]) -> None:

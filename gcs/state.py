@@ -15,6 +15,7 @@ from typing import Annotated, Any
 from fastapi import Depends
 from starlette.requests import HTTPConnection
 
+from companion.net.commands import Setup
 from companion.planning.types import Kinematics
 from gcs.fanout import FanOut
 from gcs.fleet import Fleet
@@ -22,6 +23,27 @@ from gcs.mavlink_client import MavlinkLink
 from gcs.settings import GcsSettings
 from gcs.sink import CommandSink
 from gcs.store import Store
+from station.figures import InstantFigures
+
+
+@dataclass(frozen=True, slots=True)
+class LiveFigures:
+    """The swarm's figures at the runner's latest tick (the plots' data), with the separation
+    minimums they were measured against and the flight command whose formation was measured."""
+
+    figures: InstantFigures = field(default_factory=InstantFigures)
+    safe_distance_m: float = Setup().safe_distance_m
+    vertical_separation_m: float = Setup().vertical_separation_m
+    command_id: int | None = None
+
+    def report(self) -> dict[str, Any]:
+        """A telemetry frame's `figures`."""
+        return {
+            **self.figures.report(),
+            "safe_distance_m": self.safe_distance_m,
+            "vertical_separation_m": self.vertical_separation_m,
+            "command_id": self.command_id,
+        }
 
 
 @dataclass
@@ -38,6 +60,7 @@ class GcsState:
     commands_accepted: Counter[str] = field(default_factory=Counter)
     overlay: dict[str, Any] = field(default_factory=lambda: {"area": None, "obstacles": [], "geofence": None})
     turn_radius_m: float = Kinematics().turn_radius_m  # the started scenario's: planned routes drawn with it
+    figures: LiveFigures = field(default_factory=LiveFigures)  # the runner's, each tick (gcs.runner)
     # (aircraft, reason) -> cases its companion could not handle, as its latest Progress says
     companion_errors: dict[tuple[int, str], int] = field(default_factory=dict)
     links: dict[int, MavlinkLink] = field(default_factory=dict)  # aircraft id -> its MAVLink link

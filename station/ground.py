@@ -14,6 +14,9 @@ A started scenario is a `start` record whose timeline (its network faults first,
 command, then every timeline entry with its `at_s`) is queued with it; it is `executing` until
 each entry has ended, then `done`, or `failed` with the first failed entry's reason. A newer
 start supersedes an older one: its queued entries are cancelled, its running one superseded.
+
+`formation_in_effect()` is the formation the swarm should be in now, from the flight commands
+sent (what the ground station's plots measure the formation error against).
 """
 
 from __future__ import annotations
@@ -22,7 +25,18 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.net.commands import Assemble, Avoid, CommandSpec, Drop, Faults, Hold, Order, Rtl, Switch
+from companion.net.commands import (
+    Assemble,
+    Avoid,
+    CommandSpec,
+    Drop,
+    Faults,
+    Formation,
+    Hold,
+    Order,
+    Rtl,
+    Switch,
+)
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.messages import Ack, Beacon, Message, Progress
 from station.director import Director, Timing, Tracked
@@ -84,6 +98,32 @@ class CommandChange:
     new: NewCommand | None = None
 
 
+@dataclass(frozen=True, slots=True)
+class FlightInEffect:
+    """The newest flight command sent and what it leaves the swarm flying: `formation` (None
+    while it circles), `members` the aircraft it was sent to, `circling` after an rtl or hold
+    (a drop then re-plans nothing: each companion stays on its circle)."""
+
+    command_id: int
+    formation: Formation | None
+    members: frozenset[int]
+    circling: bool = False
+
+
+def flight_after(before: FlightInEffect | None, order: Order) -> FlightInEffect:
+    """What the swarm flies once `order` (a flight command, sent for the first time) is out."""
+    spec, members = order.spec, frozenset(order.members)
+    if isinstance(spec, Rtl | Hold):
+        return FlightInEffect(order.command_id, None, members, circling=True)
+    if isinstance(spec, Drop):
+        if before is not None and before.circling:
+            return FlightInEffect(order.command_id, None, members, circling=True)
+        kept = None if before is None else before.formation
+        return FlightInEffect(order.command_id, spec.formation or kept, members)
+    assert not isinstance(spec, Faults)
+    return FlightInEffect(order.command_id, spec.final_formation, members)
+
+
 @dataclass(slots=True)
 class Start:
     """A running scenario start: its record's id and the ids of its timeline's commands (how it
@@ -102,6 +142,8 @@ class GroundStation:
         self.companion_errors: dict[tuple[int, str], int] = {}  # (aircraft, reason) -> count
         self._next_id = first_id
         self._pending: list[CommandChange] = []  # created commands and ended starts, in order
+        self._flight: FlightInEffect | None = None  # the newest flight command sent
+        self._flight_before: FlightInEffect | None = None  # and the one before it
 
     # ------------------------------------------------------------------ commands in
     def submit(
@@ -198,11 +240,31 @@ class GroundStation:
     # ------------------------------------------------------------------ orders out
     def step(self, now_s: float) -> list[Order]:
         """Advance to now_s; the orders to put on the bus, in order."""
-        return self.director.step(now_s)
+        orders = self.director.step(now_s)
+        for order in orders:
+            first_time = self._flight is None or order.command_id != self._flight.command_id
+            if not isinstance(order.spec, Faults) and first_time:  # (a repeat is of the newest)
+                self._flight_before, self._flight = self._flight, flight_after(self._flight, order)
+        return orders
 
     def undeliverable(self, order: Order, error: str, now_s: float) -> None:
-        """An order the shell could not put on the bus: its command fails with the reason."""
+        """An order the shell could not put on the bus: its command fails with the reason (and,
+        the first time, never having reached the swarm, leaves it flying what it flew before)."""
         self.director.fail(order.command_id, now_s, error)
+        first_send = order.issued_s == now_s  # a repeat goes out a retransmit period later
+        if first_send and self._flight is not None and self._flight.command_id == order.command_id:
+            self._flight, self._flight_before = self._flight_before, None
+
+    def flight_in_effect(self) -> FlightInEffect | None:
+        """The newest flight command sent (assemble, switch, avoid, drop, rtl, hold), whatever its
+        state now: a failed or superseded one still left the swarm flying towards its formation."""
+        return self._flight
+
+    def formation_in_effect(self) -> Formation | None:
+        """The formation the swarm should be in now: the newest sent flight command's final
+        formation (a drop without one keeps the one before); None while it circles (rtl, hold,
+        and a drop after them: the companions stay on their circles) or before anything was sent."""
+        return None if self._flight is None else self._flight.formation
 
     def settle(self, order: Order, error: str | None, now_s: float) -> None:
         """An order the shell carried out itself (lockstep's medium takes a faults command)."""

@@ -284,7 +284,17 @@ def test_frame_carries_the_recent_commands_newest_first(tmp_path: Path) -> None:
         sink=UnwiredSink(),
     )
     frame = build_frame(state, 7, 0.0, 100.0, rows, swarm_s=42.0)
-    assert list(frame) == ["type", "seq", "unix_s", "swarm_s", "origin", "aircraft", "overlay", "commands"]
+    assert list(frame) == [
+        "type",
+        "seq",
+        "unix_s",
+        "swarm_s",
+        "origin",
+        "aircraft",
+        "overlay",
+        "commands",
+        "figures",
+    ]
     assert frame["swarm_s"] == 42.0
     assert json.loads(json.dumps(frame))["commands"] == rows
     assert build_frame(state, 8, 0.0, 100.0)["commands"] == []

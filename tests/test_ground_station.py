@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from companion.net.commands import Faults, Formation, Rtl, Switch
+from companion.net.commands import Area, Assemble, Avoid, Drop, Faults, Formation, Hold, Rtl, Switch
 from companion.net.kinds import CommandKind, CommandState
 from companion.net.messages import Ack, Beacon, Plan, Progress
 from companion.net.schedule import Schedule
@@ -201,3 +201,87 @@ def test_an_aircraft_a_command_was_not_sent_to_has_no_say_in_it() -> None:
     for i in (1, 2):
         station.on_message(Progress(i, command_id, "done"), 2.0)
     assert station.tracked(command_id).state == CommandState.DONE  # type: ignore[union-attr]
+
+
+def finish(
+    station: GroundStation, command_id: int, now_s: float, members: tuple[int, ...] = (1, 2, 3)
+) -> None:
+    for i in members:
+        station.on_message(Progress(i, command_id, "done"), now_s)
+
+
+def test_the_formation_in_effect_is_the_newest_sent_flight_commands() -> None:
+    station = GroundStation([1, 2, 3], TIMING)
+    assert station.formation_in_effect() is None  # nothing sent
+    column = Formation(shape="column", spacing_m=120.0)
+    assemble = station.submit(Assemble(point=(0.0, 2000.0), formation=column), 0.0)
+    switch = station.submit(V, 0.0)
+    assert station.formation_in_effect() is None  # queued is not sent
+    station.step(0.0)
+    assert station.formation_in_effect() == column
+    for t in (5.0, 10.0):  # repeated while unacknowledged: still the assembly's
+        station.step(t)
+        assert station.formation_in_effect() == column
+    finish(station, assemble, 11.0)
+    assert station.formation_in_effect() == column  # done: the swarm holds it
+    station.step(11.0)
+    assert station.formation_in_effect() == V.formation
+    flight = station.flight_in_effect()
+    assert flight is not None and (flight.command_id, flight.members) == (switch, frozenset({1, 2, 3}))
+    finish(station, switch, 12.0)
+    station.submit(Faults(loss=0.2), 12.0)  # the network, not the flight
+    station.step(12.0)
+    assert station.formation_in_effect() == V.formation
+    drop = station.submit(Drop(aircraft=[3]), 13.0)
+    station.step(13.0)
+    assert station.formation_in_effect() == V.formation  # a drop without formation keeps the one before
+    flight = station.flight_in_effect()
+    assert flight is not None and (flight.command_id, flight.members) == (drop, frozenset({1, 2}))
+    finish(station, drop, 14.0, (1, 2))
+    reform = Drop(aircraft=[2], formation=Formation(shape="line_abreast"))
+    reform_id = station.submit(reform, 14.0)
+    station.step(14.0)
+    assert station.formation_in_effect() == reform.formation  # a drop with one reforms into it
+    finish(station, reform_id, 15.0, (1,))
+    avoid = Avoid(area=Area(center=(0.0, 0.0), length_m=1000.0, width_m=1000.0), reform=column)
+    avoid_id = station.submit(avoid, 16.0)
+    station.step(16.0)
+    assert station.formation_in_effect() == column  # its reform
+    for t in range(17, 400):  # never answered: it fails at its deadline and is still what was flown
+        station.step(float(t))
+    assert station.tracked(avoid_id).state == CommandState.FAILED  # type: ignore[union-attr]
+    assert station.formation_in_effect() == column
+
+
+def test_rtl_and_hold_circle_and_a_drop_after_them_leaves_the_swarm_circling() -> None:
+    for stop in (Rtl(), Hold()):
+        station = GroundStation([1, 2, 3], TIMING)
+        station.submit(V, 0.0)
+        station.step(0.0)
+        assert station.formation_in_effect() == V.formation
+        station.submit(stop, 1.0)
+        station.step(1.0)
+        assert station.formation_in_effect() is None
+        flight = station.flight_in_effect()
+        assert flight is not None and flight.circling
+        station.submit(Drop(aircraft=[3], formation=Formation(shape="column")), 2.0, preempt=True)
+        station.step(2.0)  # each companion on a circle stays on it (companion.agent)
+        assert station.formation_in_effect() is None
+        station.submit(LINE, 3.0, preempt=True)
+        station.step(3.0)
+        assert station.formation_in_effect() == LINE.formation  # flying a formation again
+
+
+def test_an_order_that_never_left_leaves_the_formation_flown_before() -> None:
+    station = GroundStation([1, 2, 3], TIMING)
+    station.submit(V, 0.0)
+    station.step(0.0)
+    station.submit(LINE, 1.0, preempt=True)
+    (order,) = station.step(1.0)
+    station.undeliverable(order, "no bus", 1.0)
+    assert station.formation_in_effect() == V.formation
+    lonely = GroundStation([1], TIMING)
+    lonely.submit(V, 0.0)
+    (order,) = lonely.step(0.0)
+    lonely.undeliverable(order, "no bus", 0.0)
+    assert lonely.formation_in_effect() is None and lonely.flight_in_effect() is None

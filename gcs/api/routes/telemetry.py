@@ -88,9 +88,9 @@ def build_frame(
     commands: Sequence[dict[str, Any]] = (),
     swarm_s: float | None = None,
 ) -> dict[str, Any]:
-    """One telemetry frame: every aircraft as GET /api/aircraft shows it, origin, map overlay and
-    the recent command rows (`recent_commands`); `swarm_s`, the swarm clock, puts the rows'
-    planned arrivals in time."""
+    """One telemetry frame: every aircraft as GET /api/aircraft shows it, origin, map overlay,
+    the recent command rows (`recent_commands`) and the runner's latest figures (the plots');
+    `swarm_s`, the swarm clock, puts the rows' planned arrivals in time."""
     origin = gcs.fleet.origin()
     return {
         "type": "telemetry",
@@ -101,6 +101,7 @@ def build_frame(
         "aircraft": gcs.fleet.view(now_s),
         "overlay": gcs.overlay,
         "commands": list(commands),
+        "figures": gcs.figures.report(),
     }
 
 
@@ -164,8 +165,9 @@ def refusal(websocket: WebSocket, token: str) -> str | None:
 
 @router.websocket("/api/telemetry")
 async def telemetry(websocket: WebSocket, gcs: GcsDep) -> None:
-    """JSON frames {type, seq, unix_s, origin, aircraft: [...], overlay, commands: [...]}; read-only;
-    needs `?token=` and, from a browser, this server's own Origin (else closed before it opens)."""
+    """JSON frames {type, seq, unix_s, swarm_s, origin, aircraft: [...], overlay, commands: [...],
+    figures}; read-only; needs `?token=` and, from a browser, this server's own Origin (else
+    closed before it opens)."""
     why = refusal(websocket, gcs.token)
     if why is not None:
         gcs.ws_refused += 1
