@@ -2,6 +2,8 @@
 
 Flags override SWARM_GCS_* variables. Without SWARM_GCS_TOKEN a token is generated and
 printed once, with the map URL carrying it in the fragment (never sent to the server in logs).
+`--replay DIR` serves only the map page and the replay of a `swarm run` output folder (no
+vehicles, no bus, no store).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pydantic import ValidationError
 
 from companion.net.keys import MissingKeyError, resolve_key
 from gcs.app import SERVER_OPTIONS, create_app
+from gcs.replay_app import create_replay_app
+from gcs.replay_sources import RUN_FLIGHT, RunFolder, RunFolderError
 from gcs.settings import GcsSettings, Origin, parse_aircraft_list, resolve_token
 from station.scenario import ScenarioError
 from vehicle.mavlink.signing import SigningKeyError, read_key_file
@@ -87,6 +91,12 @@ def build_parser() -> argparse.ArgumentParser:
         " (default: none, the local plane in metres)",
     )
     parser.add_argument(
+        "--replay",
+        type=Path,
+        metavar="DIR",
+        help="serve the map page replaying this swarm run output folder (report.json, tlogs/), nothing else",
+    )
+    parser.add_argument(
         "--insecure",
         dest="insecure_demo_key",
         action="store_true",
@@ -101,7 +111,7 @@ def settings_from_args(args: argparse.Namespace) -> GcsSettings:
     overrides: dict[str, Any] = {
         key: value
         for key, value in vars(args).items()
-        if value is not None and key not in ("aircraft", "watch", "origin")
+        if value is not None and key not in ("aircraft", "watch", "origin", "replay")
     }
     for key in ("aircraft", "watch"):
         if getattr(args, key) is not None:
@@ -121,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, ValidationError) as exc:
         print(f"python -m gcs: {exc}", file=sys.stderr)
         return 2
+    if args.replay is not None:
+        return serve_replay(args, settings)
     if settings.swarm_bus_port is not None:
         try:
             resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
@@ -143,6 +155,43 @@ def main(argv: list[str] | None = None) -> int:
     if generated:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
+    logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
+    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", **SERVER_OPTIONS)
+    return 0
+
+
+# flags that make no sense for a replay server (nothing to connect to, nothing to command)
+LIVE_ONLY = (
+    "aircraft",
+    "watch",
+    "swarm_bus_port",
+    "autostart",
+    "origin",
+    "key_file",
+    "mavlink_signing_key_file",
+)
+
+
+def serve_replay(args: argparse.Namespace, settings: GcsSettings) -> int:
+    """`--replay DIR`: the page and the replay API of one run folder (see the module docstring)."""
+    given = [f"--{name.replace('_', '-')}" for name in LIVE_ONLY if getattr(args, name) is not None]
+    if given:
+        print(
+            f"python -m gcs: --replay serves a run folder; {', '.join(given)} not used with it",
+            file=sys.stderr,
+        )
+        return 2
+    try:
+        folder = RunFolder(args.replay)
+    except RunFolderError as exc:
+        print(f"python -m gcs: {exc}", file=sys.stderr)
+        return 2
+    token, generated = resolve_token(settings)
+    app = create_replay_app(folder, token, settings.tile_url)
+    url = f"http://{settings.host}:{settings.port}/"
+    if generated:
+        print(f"replay token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
+    print(f"replay of {folder.entry.name}: {url}#replay={RUN_FLIGHT}&token=<token>", flush=True)
     logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", **SERVER_OPTIONS)
     return 0

@@ -28,7 +28,7 @@ from companion.net.messages import GCS_ID
 from companion.net.schedule import Schedule
 from companion.net.udp import UdpBusConfig
 from gcs import errors
-from gcs.api.routes import aircraft, commands, health, logs, page, scenarios, telemetry
+from gcs.api.routes import aircraft, commands, health, logs, page, replay, scenarios, telemetry
 from gcs.api.routes.page import LEAFLET_DIR, WEB_DIR
 from gcs.autostart import autostart_scenario, run_autostart
 from gcs.bus_sink import BusSink
@@ -36,6 +36,7 @@ from gcs.fanout import FanOut
 from gcs.fleet import Fleet
 from gcs.mavlink_client import MavlinkLink
 from gcs.middleware import BodyLimit, CountRequests
+from gcs.replay_sources import ReplayService, StationSource
 from gcs.runner import CommandRunner
 from gcs.settings import GcsSettings, resolve_token
 from gcs.sink import CommandSink, UnwiredSink
@@ -130,6 +131,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         app.state.gcs = state
         runner = CommandRunner(state, clock, director_timing(clock.speedup))
         app.state.runner = runner
+        app.state.replay = ReplayService(StationSource(state), bearer)  # its recorded flights
         tlogs = [
             RotatingTlog(settings.data_dir / "tlogs", a.id, settings.tlog_max_bytes, settings.tlog_keep_files)
             for a in settings.vehicles()
@@ -185,7 +187,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
     )
     app.add_exception_handler(RequestValidationError, errors.validation_error)
     app.add_exception_handler(StarletteHTTPException, errors.http_error)
-    routers = [m.router for m in (scenarios, aircraft, commands, logs, telemetry, health, page)]
+    routers = [m.router for m in (scenarios, aircraft, commands, logs, telemetry, health, replay, page)]
     for router in routers:
         app.include_router(router)
     app.openapi = lambda: openapi_with_scenario(app)  # type: ignore[method-assign]

@@ -2,6 +2,10 @@
 
 Plain sqlite3 behind a lock; the async routes call it through `asyncio.to_thread`, so a slow
 disk never blocks the event loop. Everything survives a restart of the ground station.
+
+Besides each command as it stands (`commands`), `command_states` keeps every row the Commands
+panel showed of it, with the time it changed (a replay shows the panel as it stood at any
+instant): a change record adds one only when the panel's fields differ from the last one kept.
 """
 
 from __future__ import annotations
@@ -17,6 +21,7 @@ from typing import Any
 
 from companion.net.kinds import TERMINAL_STATES
 from station.ground import CommandChange
+from station.replay import CommandRow
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS scenarios (
@@ -48,6 +53,18 @@ CREATE TABLE IF NOT EXISTS commands (
     plan_complete INTEGER NOT NULL DEFAULT 0,
     members TEXT NOT NULL DEFAULT '[]'
 );
+CREATE TABLE IF NOT EXISTS command_states (
+    command_id INTEGER NOT NULL,
+    unix_s REAL NOT NULL,
+    status TEXT NOT NULL,
+    reason TEXT NOT NULL DEFAULT '',
+    queued_behind INTEGER,
+    comm_rounds INTEGER,
+    planned_arrival_s REAL,
+    members TEXT NOT NULL DEFAULT '[]',
+    reporting_aircraft INTEGER
+);
+CREATE INDEX IF NOT EXISTS command_states_by_command ON command_states (command_id, unix_s);
 """
 # Columns added since the first store format: a store written before them gains them at open.
 ADDED_COLUMNS = {
@@ -78,6 +95,17 @@ class ScenarioEntry:
     name: str
     created_unix_s: float
     started_unix_s: list[float]
+
+
+@dataclass(slots=True, frozen=True)
+class StartRecord:
+    """One scenario start: the scenario, its `start` command and when it was recorded."""
+
+    id: int
+    scenario_id: str
+    name: str
+    command_id: int
+    started_unix_s: float
 
 
 @dataclass(slots=True, frozen=True)
@@ -122,6 +150,7 @@ class Store:
                 self._db.execute(f"ALTER TABLE commands ADD COLUMN {name} {declaration}")
         # One name per command kind: a store that called a switch "formation" is read as the rest are.
         self._db.execute("UPDATE commands SET kind = 'switch' WHERE kind = 'formation'")
+        self._shown: dict[int, tuple[Any, ...]] = {}  # command id -> its last command_states fields
 
     def close(self) -> None:
         with self._lock:
@@ -191,7 +220,8 @@ class Store:
                 " created_unix_s, updated_unix_s) VALUES (?, ?, ?, NULL, '{}', ?, ?, ?)",
                 (kind, json.dumps(body), status, scenario_id, now, now),
             )
-        assert cursor.lastrowid is not None
+            assert cursor.lastrowid is not None
+            self._keep_state(cursor.lastrowid, now, (status, "", None, None, None, (), None))
         return CommandRecord(cursor.lastrowid, kind, body, status, None, {}, scenario_id, now, now)
 
     def update_command(
@@ -219,6 +249,9 @@ class Store:
                     command_id,
                 ),
             )
+            row = self._db.execute("SELECT * FROM commands WHERE id = ?", (command_id,)).fetchone()
+            if row is not None:
+                self._keep_state(command_id, row["updated_unix_s"], _shown_fields(_command(row)))
         return self.get_command(command_id)
 
     def next_command_id(self) -> int:
@@ -248,6 +281,7 @@ class Store:
                                 now,
                             ),
                         )
+                        self._keep_state(c.command_id, now, (c.state.value, "", None, None, None, (), None))
                         continue
                     self._db.execute(
                         "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds), metrics = ?,"
@@ -267,19 +301,62 @@ class Store:
                             c.command_id,
                         ),
                     )
+                    reporting = c.metrics.get("reporting_aircraft")
+                    shown = (
+                        c.state.value,
+                        c.reason,
+                        c.queued_behind,
+                        c.comm_rounds,
+                        c.planned_arrival_s,
+                        tuple(c.members),
+                        None if reporting is None else int(reporting),
+                    )
+                    self._keep_state(c.command_id, now, shown)
                 self._db.execute("COMMIT")
             except BaseException:
                 self._db.execute("ROLLBACK")
+                self._shown.clear()  # what was rolled back was never kept: write the next one again
                 raise
+
+    def _keep_state(self, command_id: int, unix_s: float, shown: tuple[Any, ...]) -> None:
+        """A command_states row when the panel's fields changed (call it holding the lock)."""
+        if self._shown.get(command_id) == shown:
+            return
+        self._shown[command_id] = shown
+        status, reason, behind, rounds, arrival, members, reporting = shown
+        self._db.execute(
+            "INSERT INTO command_states (command_id, unix_s, status, reason, queued_behind, comm_rounds,"
+            " planned_arrival_s, members, reporting_aircraft) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+            (
+                command_id,
+                unix_s,
+                status,
+                reason,
+                behind,
+                rounds,
+                arrival,
+                json.dumps(list(members)),
+                reporting,
+            ),
+        )
 
     def fail_unfinished(self, reason: str) -> int:
         """End every command not in a final state as `failed` with `reason`; how many there were."""
         marks = ",".join("?" * len(TERMINAL))
+        now = time.time()
         with self._lock:
+            self._db.execute(
+                "INSERT INTO command_states (command_id, unix_s, status, reason, queued_behind, comm_rounds,"
+                " planned_arrival_s, members, reporting_aircraft) SELECT id, ?, 'failed', ?, NULL,"
+                " comm_rounds, planned_arrival_s, members, CAST(json_extract(metrics, '$.reporting_aircraft')"
+                f" AS INTEGER) FROM commands WHERE status NOT IN ({marks})",
+                (now, reason, *TERMINAL),
+            )
+            self._shown.clear()
             cursor = self._db.execute(
                 f"UPDATE commands SET status = 'failed', reason = ?, queued_behind = NULL, updated_unix_s = ?"
                 f" WHERE status NOT IN ({marks})",
-                (reason, time.time(), *TERMINAL),
+                (reason, now, *TERMINAL),
             )
         return cursor.rowcount
 
@@ -294,6 +371,64 @@ class Store:
                 "SELECT * FROM commands ORDER BY created_unix_s DESC, id DESC LIMIT ?", (limit,)
             ).fetchall()
         return [_command(row) for row in rows]
+
+    # replay
+    def list_starts(self) -> list[StartRecord]:
+        """Every scenario start, oldest first, with its scenario's name."""
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT s.id, s.scenario_id, c.name, s.command_id, s.started_unix_s FROM scenario_starts s"
+                " JOIN scenarios c ON c.id = s.scenario_id ORDER BY s.id"
+            ).fetchall()
+        return [StartRecord(*row) for row in rows]
+
+    def commands_between(self, first_id: int, before_id: int | None = None) -> list[CommandRecord]:
+        """The commands with ids from `first_id` up to (not including) `before_id`, by id."""
+        end = before_id if before_id is not None else 2**63 - 1
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM commands WHERE id >= ? AND id < ? ORDER BY id", (first_id, end)
+            ).fetchall()
+        return [_command(row) for row in rows]
+
+    def command_states(self, first_id: int, before_id: int | None = None) -> dict[int, list[CommandRow]]:
+        """The state records of those commands, each command's in time order (`t_s`: Unix s)."""
+        end = before_id if before_id is not None else 2**63 - 1
+        with self._lock:
+            rows = self._db.execute(
+                "SELECT * FROM command_states WHERE command_id >= ? AND command_id < ?"
+                " ORDER BY command_id, unix_s, rowid",
+                (first_id, end),
+            ).fetchall()
+        out: dict[int, list[CommandRow]] = {}
+        for row in rows:
+            out.setdefault(row["command_id"], []).append(
+                CommandRow(
+                    t_s=row["unix_s"],
+                    status=row["status"],
+                    reason=row["reason"],
+                    queued_behind=row["queued_behind"],
+                    comm_rounds=row["comm_rounds"],
+                    planned_arrival_s=row["planned_arrival_s"],
+                    members=tuple(json.loads(row["members"])),
+                    reporting_aircraft=row["reporting_aircraft"],
+                )
+            )
+        return out
+
+
+def _shown_fields(record: CommandRecord) -> tuple[Any, ...]:
+    """The Commands panel's fields of a command (what a command_states row keeps)."""
+    reporting = record.metrics.get("reporting_aircraft")
+    return (
+        record.status,
+        record.reason,
+        record.queued_behind,
+        record.comm_rounds,
+        record.planned_arrival_s,
+        tuple(record.members),
+        None if reporting is None else int(reporting),
+    )
 
 
 def _scenario(row: sqlite3.Row, starts: list[float]) -> ScenarioRecord:

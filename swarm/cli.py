@@ -93,6 +93,18 @@ def run(
     raise typer.Exit(code)
 
 
+@app.command("replay")
+def replay(
+    directory: Annotated[Path, typer.Argument(help="a `swarm run` output folder (report.json, tlogs/)")],
+    port: Annotated[int, typer.Option("--port", help="HTTP port of the replay page")] = GCS_HTTP_PORT,
+    host: Annotated[str, typer.Option("--host", help="bind address")] = "127.0.0.1",
+) -> None:
+    """Replay a run on the ground station's map page (python -m gcs --replay DIR); Ctrl-C stops it."""
+    from swarm.replay_cmd import run_replay
+
+    raise typer.Exit(run_replay(directory, host, port, typer.echo))
+
+
 @app.command("sweep")
 def sweep(
     spec: Annotated[str, typer.Argument(help="sweep SPEC (YAML; docs/sweep.md)")],

@@ -145,6 +145,15 @@ def environment_report(run: LockstepRun) -> dict[str, Any]:
     }
 
 
+def write_run_folder(run: LockstepRun, report: dict[str, Any], out_dir: Path) -> None:
+    """A run's output folder, as `swarm run` writes it (its tlogs/ are written while it flies):
+    report.json, scenario.json (the scenario as flown, validated, so a replay knows its origin,
+    formations and separation minimums: docs/replay.md) and trajectories.png."""
+    write_report(report, out_dir / "report.json")
+    write_report(run.scenario.model_dump(mode="json"), out_dir / "scenario.json")
+    plot_trajectories(run, out_dir / "trajectories.png")
+
+
 def write_report(report: dict[str, Any], path: Path) -> None:
     """Write atomically, so an interrupted run never leaves half a report."""
     tmp = path.with_suffix(".json.tmp")

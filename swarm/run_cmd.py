@@ -1,8 +1,9 @@
 """`swarm run`: a scenario flown headless in the lockstep runtime, with its report and logs.
 
-Writes DIR/report.json, DIR/trajectories.png and DIR/tlogs/aircraft-<id>.tlog. Shows the
-simulated time and the active command while it runs. Ctrl-C stops the run and still writes
-the report of what was flown (commands not finished are marked so).
+Writes DIR/report.json, DIR/scenario.json, DIR/trajectories.png and DIR/tlogs/aircraft-<id>.tlog
+(`swarm.report.write_run_folder`). Shows the simulated time and the active command while it
+runs. Ctrl-C stops the run and still writes the report of what was flown (commands not finished
+are marked so).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
 from station.scenario import ScenarioError, load_scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.report import build_report, plot_trajectories, write_report
+from swarm.report import build_report, write_run_folder
 
 
 def run_scenario(
@@ -71,8 +72,7 @@ def run_scenario(
     report = build_report(run, scenario.name, wall)
     if interrupted:
         report["interrupted"] = True
-    write_report(report, out_dir / "report.json")
-    plot_trajectories(run, out_dir / "trajectories.png")
+    write_run_folder(run, report, out_dir)
     ok = all(c["status"] == "done" for c in report["commands"]) and not interrupted
     console.print(
         f"{scenario.name}: {run.now_s:.0f} s simulated in {wall:.1f} s "

@@ -2,8 +2,9 @@
 
 The point arrives with its scenario and run options already validated (swarm.sweep_spec), so
 a worker needs neither the SPEC nor the scenario files. It builds the same LockstepRun and the
-same report.json (swarm.report) as `swarm run`; with a keep folder it writes that run's
-report.json, trajectories.png and tlogs/ there too. A run that raises is a row, not an error.
+same report.json (swarm.report) as `swarm run`; with a keep folder it writes that run's whole
+folder there too (`swarm.report.write_run_folder`, and its tlogs/). A run that raises is a row,
+not an error.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 from station.scenario import Scenario
 from swarm.lockstep import LockstepRun, RunOptions
-from swarm.report import build_report, plot_trajectories, write_report
+from swarm.report import build_report, write_run_folder
 from swarm.sweep_row import RunRow, exception_row, report_row
 from swarm.sweep_spec import Point, RunSettings, Success
 
@@ -56,8 +57,7 @@ def run_point(task: PointTask) -> RunRow:
         wall = time.perf_counter() - wall0
         report = build_report(run, task.scenario.name, wall)
         if out_dir is not None:
-            write_report(report, out_dir / "report.json")
-            plot_trajectories(run, out_dir / "trajectories.png")
+            write_run_folder(run, report, out_dir)
     except Exception as exc:  # recorded, and the sweep goes on
         return exception_row(task.point, "error", exc, time.perf_counter() - wall0)
     return report_row(task.point, report, task.success, wall)

@@ -210,3 +210,92 @@ class ScenarioStarted(BaseModel):
     scenario_id: str
     command_id: int = Field(description="the `start` command recorded for this start")
     status: CommandState
+
+
+class ReplayFlightOut(BaseModel):
+    """A flight that can be replayed (GET /api/replay/flights)."""
+
+    flight: str = Field(description="its id in /api/replay/flights/{flight}: `run`, or `start-<command id>`")
+    name: str = Field(description="the scenario's name")
+    source: Literal["run", "ground-station"]
+    scenario_id: str | None = Field(description="the stored scenario (the ground station's flights)")
+    start_unix_s: float = Field(description="scenario time 0, Unix s")
+    end_unix_s: float
+    duration_s: float
+    aircraft: list[int] = Field(description="the aircraft with telemetry (tlogs) in it")
+
+
+class ReplayAircraftOut(BaseModel):
+    """One aircraft's columns: a value per sample (null: not known yet), discrete fields as changes."""
+
+    id: int
+    member: bool
+    x_m: list[float | None] = Field(description="east of the origin, m (0.1 m)")
+    y_m: list[float | None] = Field(description="north of the origin, m (0.1 m)")
+    alt_m: list[float | None] = Field(description="above home, m")
+    heading_deg: list[float | None]
+    airspeed_mps: list[float | None]
+    groundspeed_mps: list[float | None]
+    last_seen_s: list[float | None] = Field(description="age of its newest message at the sample, s")
+    mode: list[tuple[int, str | None]] = Field(description="[sample, mode] from that sample on")
+    armed: list[tuple[int, bool | None]] = Field(description="[sample, armed] from that sample on")
+    control: list[tuple[int, str | None]] = Field(description="[sample, control] from that sample on")
+
+
+class ReplayCommandRowOut(BaseModel):
+    """A command as the Commands panel shows it, from `t_s` on."""
+
+    t_s: float = Field(description="scenario seconds")
+    status: str
+    reason: str
+    queued_behind: int | None
+    comm_rounds: int | None
+    planned_arrival_s: float | None = Field(description="swarm time, as the live row has it")
+    members: list[int]
+    reporting_aircraft: int | None
+
+
+class ReplayCommandOut(BaseModel):
+    id: int
+    kind: str
+    scenario_id: str | None
+    rows: list[ReplayCommandRowOut] = Field(description="in time order; the first: when it appeared")
+
+
+class ReplayOverlayOut(BaseModel):
+    t_s: float = Field(description="scenario seconds from which this overlay was shown")
+    overlay: dict[str, Any] = Field(description="as the telemetry frame's `overlay`")
+
+
+class ReplayFiguresOut(BaseModel):
+    """The live frame's `figures`, a value per sample."""
+
+    formation_error_max_m: list[float | None]
+    formation_error_rms_m: list[float | None]
+    closest_pair: list[list[int] | None]
+    horizontal_m: list[float | None]
+    vertical_m: list[float | None]
+    ratio: list[float | None]
+    command_id: list[int | None] = Field(description="the flight command whose formation was measured")
+
+
+class ReplayTimelineOut(BaseModel):
+    """GET /api/replay/flights/{flight}: the flight sampled every `dt_s` (docs/gcs.md, Replay)."""
+
+    version: int
+    flight: str
+    name: str
+    source: Literal["run", "ground-station"]
+    start_unix_s: float = Field(description="sample 0 and scenario time 0, Unix s")
+    dt_s: float = Field(description="sample spacing, s (0.5, coarser for very long flights)")
+    count: int = Field(description="samples per aircraft")
+    duration_s: float
+    swarm_clock: bool = Field(description="scenario seconds are the swarm clock (a lockstep run)")
+    origin: OriginOut | None
+    origin_source: Literal["scenario", "home"] | None
+    safe_distance_m: float
+    vertical_separation_m: float
+    overlays: list[ReplayOverlayOut]
+    aircraft: list[ReplayAircraftOut]
+    commands: list[ReplayCommandOut]
+    figures: ReplayFiguresOut

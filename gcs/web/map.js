@@ -14,6 +14,9 @@ const TRAIL_POINTS = 300;
 const TRAIL_EVERY_S = 0.2; // one trail point per aircraft at most this often: 60 s of trail at any frame rate
 const FIT_PAD_M = 300; // a fitted view shows at least this much around the swarm
 const TILE_URL = document.body.dataset.tileUrl || "";
+// Replay mode (replay.js feeds render() a recorded flight's frames; no WebSocket): #replay=<flight>
+// in the URL, or a server that only replays (data-replay on <body>).
+const REPLAY = Boolean(document.body.dataset.replay) || /(?:^|&)replay=/.test(location.hash.slice(1));
 const WGS84_A = 6378137, WGS84_E2 = 6.69437999014e-3;
 const trails = new Map(); // aircraft id -> [[x, y, unix_s], ...] in local metres (survives a map rebuild)
 const commandRows = new Map(); // command id -> { row, key }: a row is rebuilt only when it changes
@@ -439,7 +442,8 @@ function render(frame) {
   }
   drawTable(aircraft);
   drawCommands(frame.commands || []);
-  refreshPlan(frame.commands || []).catch((error) => console.warn("plan fetch failed", error));
+  if (!frame.replay) refreshPlan(frame.commands || []).catch((error) => console.warn("plan fetch failed", error));
+  window.gcsPlots && gcsPlots.update(frame);
 }
 
 function connect() {
@@ -565,5 +569,10 @@ window.gcsMap = {
   drawPlans,
   planDrawn,
   fit: () => fitSwarm(latest),
+  fitTo, // local points [[x, y], ...]: a replay fits the whole flight
+  replay: REPLAY,
+  render,
+  // a replay's trails: id -> [[x, y, unix_s], ...] up to the instant shown, replacing what was drawn
+  resetTrails(entries) { trails.clear(); for (const [id, points] of entries || []) trails.set(id, points); },
 };
-connect();
+if (!REPLAY) connect();
