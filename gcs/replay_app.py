@@ -3,10 +3,14 @@
 No vehicles, no swarm bus, no store: the page (with `data-replay="run"`, so it replays at once
 and opens no WebSocket), Leaflet, the page's files and /api/replay (the token as the ground
 station's: SWARM_GCS_TOKEN, else generated and printed). Built on the same routes as the live
-ground station's replay, so a run folder replays as a recorded flight does.
+ground station's replay, so a run folder replays as a recorded flight does. The timeline is
+built before the server listens, so the page a user opens from the printed URL has it at once.
 """
 
 from __future__ import annotations
+
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
 
 from fastapi import FastAPI
 from fastapi.exceptions import RequestValidationError
@@ -22,13 +26,21 @@ from gcs.replay_sources import RUN_FLIGHT, ReplayService, RunFolder, RunFolderSo
 
 def create_replay_app(folder: RunFolder, token: str, tile_url: str | None = None) -> FastAPI:
     """The replay server of `folder` (already checked: RunFolder raises RunFolderError)."""
+    source = RunFolderSource(folder)
+
+    @asynccontextmanager
+    async def lifespan(_app: FastAPI) -> AsyncIterator[None]:
+        await source.timeline(RUN_FLIGHT)  # built once, kept while the files are unchanged
+        yield
+
     app = FastAPI(
+        lifespan=lifespan,
         title="fixedwing-swarm replay",
         version="0.1.0",
         description=f"Replay of the swarm run in {folder.directory}. The replay routes need "
         "`Authorization: Bearer <token>`.",
     )
-    app.state.replay = ReplayService(RunFolderSource(folder), token)
+    app.state.replay = ReplayService(source, token)
     app.add_exception_handler(RequestValidationError, errors.validation_error)
     app.add_exception_handler(StarletteHTTPException, errors.http_error)
 
