@@ -48,8 +48,10 @@ INSTRUMENT = """() => {
 }"""
 
 
-def start_peers(count: int, rate_hz: float) -> tuple[list[int], asyncio.AbstractEventLoop, asyncio.Event]:
-    """N peers serving in a background event loop; their ports, the loop and its stop event."""
+def start_peers(
+    count: int, rate_hz: float
+) -> tuple[list[int], asyncio.AbstractEventLoop, asyncio.Event, threading.Thread]:
+    """N peers serving in a background event loop: their ports, the loop, its stop event and thread."""
     loop = asyncio.new_event_loop()
     stop = asyncio.Event()
     ports: list[int] = []
@@ -57,22 +59,28 @@ def start_peers(count: int, rate_hz: float) -> tuple[list[int], asyncio.Abstract
 
     async def serve() -> None:
         streams: list[asyncio.Task[None]] = []
+        servers = []
         for i in range(1, count + 1):
-            _server, port = await serve_peer(i, rate_hz, stop, streams)
+            server, port = await serve_peer(i, rate_hz, stop, streams)
+            servers.append(server)
             ports.append(port)
         ready.set()
         await stop.wait()
+        for server in servers:
+            server.close()
+        await asyncio.gather(*streams, return_exceptions=True)  # each ends on the stop event
 
-    threading.Thread(target=loop.run_until_complete, args=(serve(),), daemon=True).start()
+    thread = threading.Thread(target=loop.run_until_complete, args=(serve(),), daemon=True)
+    thread.start()
     ready.wait(30)
-    return ports, loop, stop
+    return ports, loop, stop, thread
 
 
 def summary(values: list[float]) -> dict[str, float]:
     return {
         "p50": round(statistics.median(values), 2),
-        "p95": round(percentile(values, 95), 2),
-        "p99": round(percentile(values, 99), 2),
+        "p95": round(percentile(values, 0.95), 2),
+        "p99": round(percentile(values, 0.99), 2),
         "max": round(max(values), 2),
     }
 
@@ -83,7 +91,7 @@ def main() -> None:
     parser.add_argument("--rate-hz", type=float, default=10.0)
     parser.add_argument("--seconds", type=float, default=20.0)
     args = parser.parse_args()
-    ports, loop, stop = start_peers(args.aircraft, args.rate_hz)
+    ports, loop, stop, peers = start_peers(args.aircraft, args.rate_hz)
     aircraft = ",".join(f"{i}:127.0.0.1:{port}" for i, port in enumerate(ports, start=1))
     http_port = free_port()
     url = f"http://127.0.0.1:{http_port}"
@@ -119,6 +127,7 @@ def main() -> None:
             gcs.terminate()
             gcs.wait(10)
             loop.call_soon_threadsafe(stop.set)
+            peers.join(10)
     raf = bench["raf"][1:]
     print(
         json.dumps(
