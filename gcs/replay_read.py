@@ -22,15 +22,22 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from typing import BinaryIO
 
+from pymavlink.dialects.v20 import ardupilotmega as mavlink2
+
 from gcs.telemetry import AUTOPILOT_COMPONENT_ID, AircraftState, AircraftTelemetry, mode_name
 from station.replay import Grid, Known, Track, TrackBuilder
+from vehicle.mavlink.framing import frame_ids
 from vehicle.mavlink.tlog_read import STAMP_LEN, walk
 
 LEAD_S = 10.0  # records read before the span: the state at its first sample (modes are sent at 1 Hz)
 AFTER_S = 30.0  # records may come a little out of order: the reading stops this far past the span
 CHUNK_BYTES = 1 << 20
 PROBE_BYTES = 640  # more than two whole records: a probe finds the stamp of one
-_HEARTBEAT, _GLOBAL_POSITION_INT, _VFR_HUD, _HOME_POSITION, _NAMED_VALUE_INT = 0, 33, 74, 242, 252
+_HEARTBEAT = mavlink2.MAVLINK_MSG_ID_HEARTBEAT
+_GLOBAL_POSITION_INT = mavlink2.MAVLINK_MSG_ID_GLOBAL_POSITION_INT
+_VFR_HUD = mavlink2.MAVLINK_MSG_ID_VFR_HUD
+_HOME_POSITION = mavlink2.MAVLINK_MSG_ID_HOME_POSITION
+_NAMED_VALUE_INT = mavlink2.MAVLINK_MSG_ID_NAMED_VALUE_INT
 HANDLED = frozenset({_HEARTBEAT, _GLOBAL_POSITION_INT, _VFR_HUD, _HOME_POSITION, _NAMED_VALUE_INT})
 LATEST_ONLY = frozenset({_GLOBAL_POSITION_INT, _VFR_HUD, _HEARTBEAT})  # the newest before a sample tells all
 AUTOPILOT_ONLY = frozenset({_HEARTBEAT, _NAMED_VALUE_INT})  # the live state takes these from component 1 only
@@ -142,14 +149,7 @@ def read_track(sources: Sequence[Source], aircraft_id: int, grid: Grid, member: 
                 next_s = builder.next_unix_s()
             newest_s = unix_s
             f = start + STAMP_LEN
-            if buf[f] == 0xFD:
-                msg_id, system, component = (
-                    buf[f + 7] | buf[f + 8] << 8 | buf[f + 9] << 16,
-                    buf[f + 5],
-                    buf[f + 6],
-                )
-            else:
-                msg_id, system, component = buf[f + 5], buf[f + 3], buf[f + 4]
+            msg_id, system, component = frame_ids(buf, f)
             if msg_id not in HANDLED or system != aircraft_id:
                 continue  # changes nothing the replay shows (another system's: ignored live too)
             if component != AUTOPILOT_COMPONENT_ID and msg_id in AUTOPILOT_ONLY:

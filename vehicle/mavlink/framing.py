@@ -24,14 +24,14 @@ from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from vehicle.mavlink.codec import HEADER_V2, checksum
 
-_STX_V1 = 0xFE
-_STX_V2 = 0xFD
-_HEADER_V1 = 6
-_HEADER_V2 = 10
-_CRC_LEN = 2
-_SIGNATURE_LEN = 13
+STX_V1 = 0xFE
+STX_V2 = 0xFD
+HEADER_V1_LEN = 6
+HEADER_V2_LEN = 10
+CRC_LEN = 2
+SIGNATURE_LEN = 13
 _MAX_BUFFER = 4096  # a frame is at most 280 bytes; more unparsed bytes than this is junk
-_MARKERS = (_STX_V2, _STX_V1)
+_MARKERS = (STX_V2, STX_V1)
 
 
 def _plain(cls: Any) -> bool:
@@ -60,12 +60,12 @@ def _decode_plain(frame: bytearray, cls: Any, template: dict[str, Any]) -> Any:
     """The message of a MAVLink 2 frame of a numbers-only type, or None when its CRC fails:
     what pymavlink's decode gives (fields, header, msgbuf) without its per-field Python."""
     _, length, incompat, compat, seq, system, component, low, high = HEADER_V2.unpack_from(frame)
-    body_end = _HEADER_V2 + length
+    body_end = HEADER_V2_LEN + length
     crc = frame[body_end] | frame[body_end + 1] << 8
     if checksum(bytes(frame[1:body_end]) + bytes((cls.crc_extra,))) != crc:
         return None
     unpacker = cls.unpacker
-    wire = unpacker.unpack(bytes(frame[_HEADER_V2:body_end]).ljust(unpacker.size, b"\0")[: unpacker.size])
+    wire = unpacker.unpack(bytes(frame[HEADER_V2_LEN:body_end]).ljust(unpacker.size, b"\0")[: unpacker.size])
     message = cls.__new__(cls)
     attributes = message.__dict__
     attributes.update(template)
@@ -78,18 +78,26 @@ def _decode_plain(frame: bytearray, cls: Any, template: dict[str, Any]) -> Any:
     return message
 
 
+def frame_ids(buf: bytes | bytearray, pos: int) -> tuple[int, int, int]:
+    """(message id, system id, component id) from the header of the frame whose marker is at
+    `pos` (its whole header must be in `buf`)."""
+    if buf[pos] == STX_V2:
+        return buf[pos + 7] | buf[pos + 8] << 8 | buf[pos + 9] << 16, buf[pos + 5], buf[pos + 6]
+    return buf[pos + 5], buf[pos + 3], buf[pos + 4]
+
+
 def _next_marker(buf: bytearray, start: int, end: int) -> int:
     """Offset of the next start marker at or after `start` (`end` if there is none)."""
-    found = [p for p in (buf.find(_STX_V2, start, end), buf.find(_STX_V1, start, end)) if p >= 0]
+    found = [p for p in (buf.find(STX_V2, start, end), buf.find(STX_V1, start, end)) if p >= 0]
     return min(found) if found else end
 
 
 def _frame_len(buf: bytearray, pos: int) -> int:
     """Length of the frame whose marker is at `pos`, from its header (needs 3 bytes)."""
-    if buf[pos] == _STX_V2:
+    if buf[pos] == STX_V2:
         signed = buf[pos + 2] & mavlink2.MAVLINK_IFLAG_SIGNED
-        return _HEADER_V2 + buf[pos + 1] + _CRC_LEN + (_SIGNATURE_LEN if signed else 0)
-    return _HEADER_V1 + buf[pos + 1] + _CRC_LEN
+        return HEADER_V2_LEN + buf[pos + 1] + CRC_LEN + (SIGNATURE_LEN if signed else 0)
+    return HEADER_V1_LEN + buf[pos + 1] + CRC_LEN
 
 
 def split_frames(data: bytes) -> list[bytes]:
@@ -164,7 +172,7 @@ class FrameParser:
 
     def _decode(self, frame: bytearray) -> mavlink2.MAVLink_message | None:
         """Decode one candidate frame; None when it is not a valid, known, CRC-checked message."""
-        if frame[0] == _STX_V2:
+        if frame[0] == STX_V2:
             if frame[2] & ~mavlink2.MAVLINK_IFLAG_SIGNED:
                 return None  # incompatibility flags we do not understand: drop per spec
             plain = _PLAIN.get(frame[7] | frame[8] << 8 | frame[9] << 16)

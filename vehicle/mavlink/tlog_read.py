@@ -23,16 +23,19 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
 from vehicle.mavlink.codec import checksum
+from vehicle.mavlink.framing import (
+    CRC_LEN,
+    HEADER_V1_LEN,
+    HEADER_V2_LEN,
+    SIGNATURE_LEN,
+    STX_V1,
+    STX_V2,
+    frame_ids,
+)
 
 STAMP = struct.Struct(">Q")  # as RotatingTlog.write stamps
 STAMP_LEN = STAMP.size
 MAX_STAMP_S = float(2**64 // 10**6)  # the latest time a record's u64 microsecond stamp can hold
-_STX_V1 = 0xFE
-_STX_V2 = 0xFD
-_HEADER_V1 = 6
-_HEADER_V2 = 10
-_CRC_LEN = 2
-_SIGNATURE_LEN = 13
 _SIGNED = mavlink2.MAVLINK_IFLAG_SIGNED
 _CRC_EXTRA = {msg_id: bytes((cls.crc_extra,)) for msg_id, cls in mavlink2.mavlink_map.items()}
 READ_CHUNK_BYTES = 1 << 20
@@ -70,22 +73,18 @@ def _record_end(buf: bytes, pos: int, size: int) -> int:
     if frame + 3 > size:
         return -1
     length = buf[frame + 1]
-    if buf[frame] == _STX_V2:
+    if buf[frame] == STX_V2:
         incompat = buf[frame + 2]
         if incompat & ~_SIGNED:
             return 0  # flags no MAVLink 2 peer may set: not a frame
-        header = _HEADER_V2
-        end = frame + header + length + _CRC_LEN + (_SIGNATURE_LEN if incompat & _SIGNED else 0)
+        header = HEADER_V2_LEN
+        end = frame + header + length + CRC_LEN + (SIGNATURE_LEN if incompat & _SIGNED else 0)
     else:
-        header = _HEADER_V1
-        end = frame + header + length + _CRC_LEN
+        header = HEADER_V1_LEN
+        end = frame + header + length + CRC_LEN
     if end > size:
         return -1
-    if header == _HEADER_V2:
-        msg_id = buf[frame + 7] | buf[frame + 8] << 8 | buf[frame + 9] << 16
-    else:
-        msg_id = buf[frame + 5]
-    extra = _CRC_EXTRA.get(msg_id)
+    extra = _CRC_EXTRA.get(frame_ids(buf, frame)[0])
     if extra is None:
         return 0
     body_end = frame + header + length
@@ -96,7 +95,7 @@ def _record_end(buf: bytes, pos: int, size: int) -> int:
 def _next_candidate(buf: bytes, after: int, size: int) -> int:
     """The first record start after `after` whose frame marker is where a record's would be."""
     start = after + 1 + STAMP_LEN
-    found = [p for p in (buf.find(_STX_V2, start, size), buf.find(_STX_V1, start, size)) if p >= 0]
+    found = [p for p in (buf.find(STX_V2, start, size), buf.find(STX_V1, start, size)) if p >= 0]
     return (min(found) if found else size) - STAMP_LEN
 
 
@@ -108,7 +107,7 @@ def walk(buf: bytes, final: bool) -> tuple[list[Record], int]:
     out: list[Record] = []
     pos = 0
     while pos + STAMP_LEN < size:
-        if buf[pos + STAMP_LEN] in (_STX_V2, _STX_V1):
+        if buf[pos + STAMP_LEN] in (STX_V2, STX_V1):
             end = _record_end(buf, pos, size)
             if end > 0:
                 out.append((STAMP.unpack_from(buf, pos)[0], pos, end))
