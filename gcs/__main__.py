@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import uvicorn
+from fastapi import FastAPI
 from pydantic import ValidationError
 
 from companion.net.keys import MissingKeyError, resolve_key
@@ -155,6 +156,11 @@ def main(argv: list[str] | None = None) -> int:
     if generated:
         print(f"ground station token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"ground station: {url}  (live map: {url}#token=<token>, API docs: {url}docs)", flush=True)
+    return serve(app, settings)
+
+
+def serve(app: FastAPI, settings: GcsSettings) -> int:
+    """Serve until stopped (health probes kept out of the access log)."""
     logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
     uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", **SERVER_OPTIONS)
     return 0
@@ -192,9 +198,7 @@ def serve_replay(args: argparse.Namespace, settings: GcsSettings) -> int:
     if generated:
         print(f"replay token (set SWARM_GCS_TOKEN to choose one): {token}", flush=True)
     print(f"replay of {folder.entry.name}: {url}#replay={RUN_FLIGHT}&token=<token>", flush=True)
-    logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
-    uvicorn.run(app, host=settings.host, port=settings.port, log_level="info", **SERVER_OPTIONS)
-    return 0
+    return serve(app, settings)
 
 
 if __name__ == "__main__":

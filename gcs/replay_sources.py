@@ -329,17 +329,7 @@ def station_commands(
             rows = tuple(dataclasses.replace(s, t_s=s.t_s - start_unix_s) for s in kept)
         else:
             first = "executing" if r.kind == CommandKind.START else "queued"
-            reporting = r.metrics.get("reporting_aircraft")
-            now = CommandRow(
-                max(r.updated_unix_s, r.created_unix_s) - start_unix_s,
-                r.status,
-                r.reason,
-                r.queued_behind,
-                r.comm_rounds,
-                r.planned_arrival_s,
-                tuple(r.members),
-                None if reporting is None else int(reporting),
-            )
+            now = r.panel(max(r.updated_unix_s, r.created_unix_s) - start_unix_s)
             rows = (CommandRow(r.created_unix_s - start_unix_s, first), now)
         out.append(CommandHistory(r.id, r.kind, r.scenario_id, rows, _spec(r)))
     return out

@@ -10,6 +10,7 @@ instant): a change record adds one only when the panel's fields differ from the 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sqlite3
 import threading
@@ -126,6 +127,20 @@ class CommandRecord:
     plan_complete: bool = False  # every member that planned did so from every pose
     members: list[int] = field(default_factory=list)  # the aircraft it was sent to
 
+    def panel(self, t_s: float) -> CommandRow:
+        """The command as the Commands panel shows it now, stamped `t_s`."""
+        reporting = self.metrics.get("reporting_aircraft")
+        return CommandRow(
+            t_s,
+            self.status,
+            self.reason,
+            self.queued_behind,
+            self.comm_rounds,
+            self.planned_arrival_s,
+            tuple(self.members),
+            None if reporting is None else int(reporting),
+        )
+
 
 def new_id() -> str:
     """A scenario id: uuid4 hex, so ids never collide across restarts or data directories."""
@@ -150,7 +165,7 @@ class Store:
                 self._db.execute(f"ALTER TABLE commands ADD COLUMN {name} {declaration}")
         # One name per command kind: a store that called a switch "formation" is read as the rest are.
         self._db.execute("UPDATE commands SET kind = 'switch' WHERE kind = 'formation'")
-        self._shown: dict[int, tuple[Any, ...]] = {}  # command id -> its last command_states fields
+        self._shown: dict[int, CommandRow] = {}  # command id -> its last command_states row (t_s 0)
 
     def close(self) -> None:
         with self._lock:
@@ -221,7 +236,7 @@ class Store:
                 (kind, json.dumps(body), status, scenario_id, now, now),
             )
             assert cursor.lastrowid is not None
-            self._keep_state(cursor.lastrowid, now, (status, "", None, None, None, (), None))
+            self._keep_state(cursor.lastrowid, CommandRow(now, status))
         return CommandRecord(cursor.lastrowid, kind, body, status, None, {}, scenario_id, now, now)
 
     def update_command(
@@ -251,7 +266,7 @@ class Store:
             )
             row = self._db.execute("SELECT * FROM commands WHERE id = ?", (command_id,)).fetchone()
             if row is not None:
-                self._keep_state(command_id, row["updated_unix_s"], _shown_fields(_command(row)))
+                self._keep_state(command_id, _command(row).panel(row["updated_unix_s"]))
         return self.get_command(command_id)
 
     def next_command_id(self) -> int:
@@ -281,7 +296,7 @@ class Store:
                                 now,
                             ),
                         )
-                        self._keep_state(c.command_id, now, (c.state.value, "", None, None, None, (), None))
+                        self._keep_state(c.command_id, CommandRow(now, c.state.value))
                         continue
                     self._db.execute(
                         "UPDATE commands SET status = ?, comm_rounds = COALESCE(?, comm_rounds), metrics = ?,"
@@ -302,7 +317,8 @@ class Store:
                         ),
                     )
                     reporting = c.metrics.get("reporting_aircraft")
-                    shown = (
+                    shown = CommandRow(
+                        now,
                         c.state.value,
                         c.reason,
                         c.queued_behind,
@@ -311,32 +327,33 @@ class Store:
                         tuple(c.members),
                         None if reporting is None else int(reporting),
                     )
-                    self._keep_state(c.command_id, now, shown)
+                    self._keep_state(c.command_id, shown)
                 self._db.execute("COMMIT")
             except BaseException:
                 self._db.execute("ROLLBACK")
                 self._shown.clear()  # what was rolled back was never kept: write the next one again
                 raise
 
-    def _keep_state(self, command_id: int, unix_s: float, shown: tuple[Any, ...]) -> None:
-        """A command_states row when the panel's fields changed (call it holding the lock)."""
-        if self._shown.get(command_id) == shown:
+    def _keep_state(self, command_id: int, shown: CommandRow) -> None:
+        """A command_states row (stamped `shown.t_s`, Unix s) when the panel's fields changed
+        (call it holding the lock)."""
+        fields = dataclasses.replace(shown, t_s=0.0)
+        if self._shown.get(command_id) == fields:
             return
-        self._shown[command_id] = shown
-        status, reason, behind, rounds, arrival, members, reporting = shown
+        self._shown[command_id] = fields
         self._db.execute(
             "INSERT INTO command_states (command_id, unix_s, status, reason, queued_behind, comm_rounds,"
             " planned_arrival_s, members, reporting_aircraft) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
             (
                 command_id,
-                unix_s,
-                status,
-                reason,
-                behind,
-                rounds,
-                arrival,
-                json.dumps(list(members)),
-                reporting,
+                shown.t_s,
+                shown.status,
+                shown.reason,
+                shown.queued_behind,
+                shown.comm_rounds,
+                shown.planned_arrival_s,
+                json.dumps(list(shown.members)),
+                shown.reporting_aircraft,
             ),
         )
 
@@ -415,20 +432,6 @@ class Store:
                 )
             )
         return out
-
-
-def _shown_fields(record: CommandRecord) -> tuple[Any, ...]:
-    """The Commands panel's fields of a command (what a command_states row keeps)."""
-    reporting = record.metrics.get("reporting_aircraft")
-    return (
-        record.status,
-        record.reason,
-        record.queued_behind,
-        record.comm_rounds,
-        record.planned_arrival_s,
-        tuple(record.members),
-        None if reporting is None else int(reporting),
-    )
 
 
 def _scenario(row: sqlite3.Row, starts: list[float]) -> ScenarioRecord:

@@ -42,19 +42,9 @@ IDLE_FRAME_S = 1.0  # with no telemetry arriving, a frame still goes out this of
 
 def command_row(record: CommandRecord) -> dict[str, Any]:
     """A frame's row for one command: GET /api/commands without body, times and the other metrics."""
-    reporting = record.metrics.get("reporting_aircraft")
-    return {
-        "id": record.id,
-        "kind": record.kind,
-        "status": record.status,
-        "reason": record.reason,
-        "queued_behind": record.queued_behind,
-        "comm_rounds": record.comm_rounds,
-        "planned_arrival_s": record.planned_arrival_s,
-        "members": record.members,
-        "reporting_aircraft": None if reporting is None else int(reporting),
-        "scenario_id": record.scenario_id,
-    }
+    panel = record.panel(record.updated_unix_s).to_json()
+    del panel["t_s"]
+    return {"id": record.id, "kind": record.kind, **panel, "scenario_id": record.scenario_id}
 
 
 def recent_commands(store: Store, limit: int = RECENT_COMMANDS) -> list[dict[str, Any]]:
