@@ -7,7 +7,6 @@ the caller passes, and returns the fields docs/architecture.md lists for `GET /a
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -15,6 +14,7 @@ import numpy as np
 
 from gcs.settings import Origin
 from gcs.telemetry import AircraftTelemetry, local_xy_m, mode_name, telemetry_signing
+from station.figures import ground_velocity
 from vehicle.control import Control
 
 
@@ -28,15 +28,6 @@ class Airborne:
     positions: np.ndarray
     velocities_xy: np.ndarray
     swarm_controlled: np.ndarray
-
-
-def ground_velocity(groundspeed_mps: float | None, heading_deg: float | None) -> tuple[float, float]:
-    """(east, north) m/s from groundspeed and heading; (0, 0) until both are known, so an
-    aircraft not heard from yet adds nothing to the swarm's mean ground track."""
-    if groundspeed_mps is None or heading_deg is None:
-        return 0.0, 0.0
-    h = math.radians(heading_deg)
-    return groundspeed_mps * math.sin(h), groundspeed_mps * math.cos(h)
 
 
 class Fleet:

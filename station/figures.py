@@ -34,6 +34,15 @@ def mean_track_deg(velocities_xy: FloatArray) -> float:
     return float(np.degrees(np.arctan2(v[0], v[1])) % 360.0)
 
 
+def ground_velocity(groundspeed_mps: float | None, heading_deg: float | None) -> tuple[float, float]:
+    """(east, north) m/s from groundspeed and heading; (0, 0) until both are known, so an
+    aircraft not heard from yet adds nothing to the swarm's mean ground track."""
+    if groundspeed_mps is None or heading_deg is None:
+        return 0.0, 0.0
+    h = math.radians(heading_deg)
+    return groundspeed_mps * math.sin(h), groundspeed_mps * math.cos(h)
+
+
 def formation_errors(positions_xy: FloatArray, spec: FormationSpec, heading_deg: float) -> FloatArray:
     """Per-aircraft distance (m) from its slot of `spec`, the shape fitted to the positions."""
     p = np.asarray(positions_xy, dtype=float)

@@ -35,7 +35,7 @@ import numpy as np
 
 from companion.net.commands import Avoid, CommandSpec, Faults, Order
 from companion.net.kinds import CommandState
-from station.figures import InstantFigures, instant_figures
+from station.figures import InstantFigures, ground_velocity, instant_figures
 from station.ground import FlightInEffect, flight_after
 from station.scenario import Origin
 from station.separation import SeparationMonitor
@@ -419,14 +419,6 @@ def _changes(values: Iterable[Any]) -> list[tuple[int, Any]]:
     return out
 
 
-def ground_velocity(known: Known) -> tuple[float, float]:
-    """(east, north) m/s from groundspeed and heading, as the live figures take it (0 until known)."""
-    if known.groundspeed_mps is None or known.heading_deg is None:
-        return 0.0, 0.0
-    h = math.radians(known.heading_deg)
-    return known.groundspeed_mps * math.sin(h), known.groundspeed_mps * math.cos(h)
-
-
 def _origin_of(
     setting: Setting, tracks: Sequence[Track]
 ) -> tuple[Origin | None, Literal["scenario", "home"] | None]:
@@ -505,7 +497,7 @@ def build_timeline(
                 continue  # stale: the position is the one it had when it fell silent
             ids.append(track.aircraft_id)
             rows.append((p[0], p[1], known.alt_msl_m))
-            velocities.append(ground_velocity(known))
+            velocities.append(ground_velocity(known.groundspeed_mps, known.heading_deg))
             swarm.append(known.control in (None, "swarm"))
         positions = np.array(rows, dtype=float).reshape(-1, 3)
         v = np.array(velocities, dtype=float).reshape(-1, 2)

@@ -20,13 +20,13 @@ from test_gcs_runner import RecordingSink
 from companion.net.commands import Formation, Switch
 from gcs.api.routes.telemetry import build_frame, strict_json
 from gcs.fanout import FanOut
-from gcs.fleet import Airborne, Fleet, ground_velocity
+from gcs.fleet import Airborne, Fleet
 from gcs.runner import CommandRunner, live_figures
 from gcs.settings import AircraftEndpoint, GcsSettings, Origin
 from gcs.state import GcsState, LiveFigures
 from gcs.store import Store
 from station.director import Timing
-from station.figures import InstantFigures
+from station.figures import InstantFigures, ground_velocity
 from station.ground import FlightInEffect
 from station.separation import SeparationMonitor
 from vehicle.control import Control
