@@ -13,10 +13,12 @@ from companion.agent import CompanionAgent
 from companion.agent_config import AgentConfig
 from companion.flight import FlightTuning
 from companion.live import LiveCompanion, install_signal_handlers
+from companion.net.bus_args import add_bus_arguments, bus_config_of
 from companion.net.clock import SwarmClock
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.schedule import Schedule
 from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig
+from companion.net.zenoh_bus import ZenohBusError
 from companion.planning.types import Kinematics
 from vehicle.mavlink.signing import LinkSigning, SigningKeyError, SigningMode, read_key_file
 from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID, tcp_port
@@ -44,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--bus-port", type=int, default=BUS_PORT, help="swarm bus UDP port")
     p.add_argument("--broadcast", default=LOOPBACK_BROADCAST, help="swarm bus broadcast address")
     p.add_argument("--bind", default=None, help="swarm bus bind address (default: the broadcast address)")
+    add_bus_arguments(p)
     p.add_argument("--key-file", default=None, help="file holding the swarm key (else SWARM_KEY)")
     p.add_argument("--insecure", action="store_true", help="demo only: use the public demo key")
     p.add_argument("--speedup", type=float, default=1.0, help="swarm clock rate, simulated s per wall s")
@@ -74,6 +77,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         key = resolve_key(args.key_file, insecure=args.insecure)
         signing_file = args.mavlink_signing_key_file
         mavlink_key = None if signing_file is None else read_key_file(signing_file)
+        bus = bus_config_of(args, UdpBusConfig(args.bus_port, args.broadcast, args.bind))
     except (MissingKeyError, SigningKeyError) as exc:
         print(f"companion: {exc}", file=sys.stderr)
         return 2
@@ -90,7 +94,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         schedule=Schedule().live(args.speedup),
     )
     clock = SwarmClock(time.time() if args.epoch is None else args.epoch, args.speedup)
-    bus = UdpBusConfig(args.bus_port, args.broadcast, args.bind)
     signing = None
     if mavlink_key is not None:
         signing = LinkSigning(mavlink_key, SigningMode.REQUIRED, time.time())
@@ -109,7 +112,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     try:
         asyncio.run(_main())
-    except OSError as exc:
+    except (OSError, ZenohBusError) as exc:
         print(f"companion {args.id}: {exc}", file=sys.stderr)
         return 1
     return 0

@@ -22,11 +22,11 @@ from dataclasses import replace
 
 from companion.agent import CompanionAgent
 from companion.net.bus import SwarmBus
+from companion.net.bus_args import BusConfig
 from companion.net.clock import SwarmClock
 from companion.net.commands import Faults
 from companion.net.faults import FaultModel
 from companion.net.messages import Progress
-from companion.net.udp import UdpBusConfig
 
 # The agent steps every TICK_SWARM_S swarm seconds, as in the lockstep runtime, but never more
 # often than every MIN_TICK_WALL_S nor less often than every MAX_TICK_WALL_S wall seconds (a
@@ -53,7 +53,7 @@ class LiveCompanion:
         *,
         vehicle_host: str,
         vehicle_port: int,
-        bus_config: UdpBusConfig,
+        bus_config: BusConfig,
         log: Callable[[str], None] = lambda text: print(text, flush=True),
     ) -> None:
         self.agent = agent
@@ -87,7 +87,7 @@ class LiveCompanion:
         return self.clock()
 
     async def run(self) -> None:
-        bus = await SwarmBus.udp(
+        bus = await SwarmBus.live(
             node_id=self.agent.id,
             key=self.key,
             boot_s=self.clock(),
@@ -98,7 +98,7 @@ class LiveCompanion:
         )
         self.log(
             f"companion {self.agent.id}: vehicle tcp:{self.vehicle_host}:{self.vehicle_port}, "
-            f"bus udp:{self.bus_config.broadcast_addr}:{self.bus_config.port}"
+            f"bus {self.bus_config.describe()}"
         )
         try:
             async with asyncio.TaskGroup() as tasks:

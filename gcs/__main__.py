@@ -18,7 +18,10 @@ import uvicorn
 from fastapi import FastAPI
 from pydantic import ValidationError
 
+from companion.net.bus_args import BusConfig, add_bus_arguments
 from companion.net.keys import MissingKeyError, resolve_key
+from companion.net.udp import UdpBusConfig, open_broadcast_socket
+from companion.net.zenoh_bus import ZenohBusError, open_session
 from gcs.app import SERVER_OPTIONS, create_app
 from gcs.replay_app import create_replay_app
 from gcs.replay_sources import RUN_FLIGHT, RunFolder, RunFolderError
@@ -67,6 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="join the UDP swarm bus on this port (default: no bus, commands fail as undelivered)",
     )
     parser.add_argument("--swarm-bus-broadcast", help="swarm bus broadcast address (default 127.255.255.255)")
+    add_bus_arguments(parser)
     parser.add_argument("--speedup", type=float, help="swarm clock rate, simulated s per wall s (default 1)")
     parser.add_argument("--epoch", type=float, help="swarm clock anchor, Unix s (as the companions)")
     parser.add_argument("--key-file", type=Path, help="swarm key file (default: SWARM_KEY)")
@@ -134,12 +138,17 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if args.replay is not None:
         return serve_replay(args, settings)
-    if settings.swarm_bus_port is not None:
+    if (bus := settings.bus_config()) is not None:
         try:
             resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
         except MissingKeyError as exc:
             print(f"python -m gcs: {exc}", file=sys.stderr)
             return 2
+        try:
+            probe_bus(bus)
+        except (OSError, ZenohBusError) as exc:
+            print(f"python -m gcs: {exc}", file=sys.stderr)
+            return 1
     if settings.mavlink_signing_key_file is not None:
         try:
             read_key_file(settings.mavlink_signing_key_file)
@@ -159,6 +168,15 @@ def main(argv: list[str] | None = None) -> int:
     return serve(app, settings)
 
 
+def probe_bus(config: BusConfig) -> None:
+    """Open and close the bus once, so an address or endpoint that cannot be used is one line
+    here, not a traceback from the server's startup."""
+    if isinstance(config, UdpBusConfig):
+        open_broadcast_socket(config).close()
+    else:
+        open_session(config).close()
+
+
 def serve(app: FastAPI, settings: GcsSettings) -> int:
     """Serve until stopped (health probes kept out of the access log)."""
     logging.getLogger("uvicorn.access").addFilter(NotHealthProbes())
@@ -171,6 +189,7 @@ LIVE_ONLY = (
     "aircraft",
     "watch",
     "swarm_bus_port",
+    "bus",
     "autostart",
     "origin",
     "key_file",

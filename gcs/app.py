@@ -26,7 +26,6 @@ from companion.net.clock import SwarmClock
 from companion.net.keys import resolve_key
 from companion.net.messages import GCS_ID
 from companion.net.schedule import Schedule
-from companion.net.udp import UdpBusConfig
 from gcs import errors
 from gcs.api.routes import aircraft, commands, health, logs, page, replay, scenarios, telemetry
 from gcs.api.routes.page import LEAFLET_DIR, WEB_DIR
@@ -64,9 +63,9 @@ def swarm_clock(settings: GcsSettings) -> SwarmClock:
 async def open_bus_sink(settings: GcsSettings, clock: SwarmClock) -> BusSink:
     """Join the swarm bus as node 255 on the swarm clock; MissingKeyError without a key."""
     key = resolve_key(settings.key_file, insecure=settings.insecure_demo_key)
-    assert settings.swarm_bus_port is not None
-    config = UdpBusConfig(port=settings.swarm_bus_port, broadcast_addr=settings.swarm_bus_broadcast)
-    bus = await SwarmBus.udp(node_id=GCS_ID, key=key, config=config, clock=clock, speedup=clock.speedup)
+    config = settings.bus_config()
+    assert config is not None
+    bus = await SwarmBus.live(node_id=GCS_ID, key=key, config=config, clock=clock, speedup=clock.speedup)
     return BusSink(bus, clock=clock)
 
 
@@ -97,7 +96,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
 
     `settings.autostart` is resolved here: a scenario that cannot be used raises ScenarioError.
     The MAVLink signing key file too: an unusable one raises SigningKeyError.
-    `sink` replaces the default (the swarm bus when `swarm_bus_port` is set, else UnwiredSink);
+    `sink` replaces the default (the swarm bus when settings give one, else UnwiredSink);
     a BusSink passed in has its receiver run by the lifespan but is closed by its owner.
     """
     bearer = token if token is not None else resolve_token(settings)[0]
@@ -114,7 +113,7 @@ def create_app(settings: GcsSettings, sink: CommandSink | None = None, token: st
         fleet = Fleet(members, settings.origin, settings.link_timeout_s, mavlink_key, watched)
         clock = swarm_clock(settings)
         try:
-            wants_bus = sink is None and settings.swarm_bus_port
+            wants_bus = sink is None and settings.bus_config() is not None
             bus_sink = await open_bus_sink(settings, clock) if wants_bus else None
         except BaseException:
             store.close()

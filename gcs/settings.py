@@ -8,11 +8,13 @@ from __future__ import annotations
 
 import secrets
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, Field, SecretStr, field_validator, model_validator
 from pydantic_settings import BaseSettings, NoDecode, SettingsConfigDict
 
+from companion.net.bus_args import BusConfig, BusKind, bus_config, zenoh_endpoints, zenoh_key
+from companion.net.udp import UdpBusConfig
 from station.scenario import Origin
 from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID, tcp_port
 
@@ -76,6 +78,19 @@ class GcsSettings(BaseSettings):
         description="UDP swarm bus port; None = no bus, commands fail as undelivered",
     )
     swarm_bus_broadcast: str = "127.255.255.255"
+    bus: BusKind | None = Field(
+        default=None, description="swarm bus transport: udp (the default) or zenoh (joins without a port)"
+    )
+    zenoh_mode: Literal["peer", "client"] | None = None
+    zenoh_connect: Annotated[tuple[str, ...] | None, NoDecode] = None
+    zenoh_listen: Annotated[tuple[str, ...] | None, NoDecode] = None
+    zenoh_key: str | None = None
+
+    @field_validator("zenoh_key")
+    @classmethod
+    def _plain_key(cls, value: str | None) -> str | None:
+        return None if value is None else zenoh_key(value)
+
     key_file: Path | None = Field(default=None, description="swarm key file; else SWARM_KEY")
     insecure_demo_key: bool = Field(default=False, description="demo only: the public key anyone can forge")
     mavlink_signing_key_file: Path | None = Field(
@@ -103,12 +118,35 @@ class GcsSettings(BaseSettings):
         " the local plane in metres, nothing fetched from outside",
     )
 
+    @field_validator("zenoh_connect", "zenoh_listen", mode="before")
+    @classmethod
+    def _endpoints_from_text(cls, value: object) -> object:
+        return zenoh_endpoints(value) if isinstance(value, str) else value
+
+    def bus_config(self) -> BusConfig | None:
+        """The swarm bus to join: UDP with a port, Zenoh when chosen, else None (no bus)."""
+        udp = UdpBusConfig(port=self.swarm_bus_port or 0, broadcast_addr=self.swarm_bus_broadcast)
+        chosen = bus_config(
+            self.bus,
+            udp,
+            mode=self.zenoh_mode,
+            connect=self.zenoh_connect,
+            listen=self.zenoh_listen,
+            key=self.zenoh_key,
+        )
+        return None if chosen is udp and self.swarm_bus_port is None else chosen
+
     @field_validator("aircraft", "watch", mode="before")
     @classmethod
     def _aircraft_from_text(cls, value: object) -> object:
         if isinstance(value, str):
             return parse_aircraft_list(value)
         return value
+
+    @model_validator(mode="after")
+    def _bus_is_consistent(self) -> GcsSettings:
+        self.bus_config()  # ValueError: --zenoh-* without --bus zenoh, client without a router
+        return self
 
     @model_validator(mode="after")
     def _watched_are_not_members(self) -> GcsSettings:

@@ -38,8 +38,8 @@ async def _exchange(port: int) -> dict[str, Any]:
         bus_config=config,
         log=lambda _text: None,
     )
-    gcs = await SwarmBus.udp(node_id=GCS, key=KEY, config=config, clock=clock)
-    peer = await SwarmBus.udp(node_id=PEER, key=KEY, config=config, clock=clock)
+    gcs = await SwarmBus.live(node_id=GCS, key=KEY, config=config, clock=clock)
+    peer = await SwarmBus.live(node_id=PEER, key=KEY, config=config, clock=clock)
     running = asyncio.create_task(companion.run())
     heard: dict[int, list[Any]] = {}
 

@@ -88,7 +88,7 @@ async def _fly(ctx: dict) -> dict:
     losses (18 % then 9 % by round), command a switch, lift the losses and kill one companion
     mid-switch."""
     clock = SwarmClock(ctx["epoch"], SPEEDUP)
-    gcs = await SwarmBus.udp(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
+    gcs = await SwarmBus.live(node_id=255, key=KEY.encode(), config=UdpBusConfig(ctx["port"]), clock=clock)
     attacker = subprocess.Popen(
         [sys.executable, str(Path(__file__).with_name("bus_attacker.py")), str(ctx["port"]), "25"],
         stdout=subprocess.PIPE,

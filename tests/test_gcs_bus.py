@@ -1,6 +1,6 @@
 """Commands go onto the real swarm bus (UDP broadcast on loopback) and Progress comes back.
 
-Two bus nodes stand in for the companions (which do not exist yet): real `SwarmBus.udp`
+Two bus nodes stand in for the companions (which do not exist yet): real `SwarmBus.live`
 nodes with the swarm key, receiving the ground station's signed Command and answering
 with Progress. The ground station's stored status follows: sent -> executing -> done.
 """
@@ -48,9 +48,9 @@ def test_commands_cross_the_bus_and_progress_updates_status(
 
     async def scenario(url: str) -> None:
         config = UdpBusConfig(port=port)
-        one = await SwarmBus.udp(node_id=1, key=KEY, config=config)
-        two = await SwarmBus.udp(node_id=2, key=KEY, config=config)
-        forger = await SwarmBus.udp(node_id=1, key=b"wrong-key-wrong-key-wrong", config=config)
+        one = await SwarmBus.live(node_id=1, key=KEY, config=config)
+        two = await SwarmBus.live(node_id=2, key=KEY, config=config)
+        forger = await SwarmBus.live(node_id=1, key=b"wrong-key-wrong-key-wrong", config=config)
         try:
             await exchange(url, one, two, forger)
         finally:

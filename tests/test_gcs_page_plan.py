@@ -62,7 +62,7 @@ class Companions:
 
     async def _run(self) -> None:
         config = UdpBusConfig(port=self.port)
-        nodes = [await SwarmBus.udp(node_id=i, key=KEY, config=config) for i in IDS]
+        nodes = [await SwarmBus.live(node_id=i, key=KEY, config=config) for i in IDS]
         try:
             await asyncio.gather(*(self._answer(ident, bus) for ident, bus in zip(IDS, nodes, strict=True)))
         finally:

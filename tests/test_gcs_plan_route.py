@@ -43,8 +43,8 @@ def test_the_plan_shows_the_routes_members_reported_and_nothing_forged(
 
     async def scenario(url: str) -> None:
         config = UdpBusConfig(port=port)
-        nodes = [await SwarmBus.udp(node_id=i, key=KEY, config=config) for i in (1, 2)]
-        forger = await SwarmBus.udp(node_id=2, key=b"wrong-key-wrong-key-wrong", config=config)
+        nodes = [await SwarmBus.live(node_id=i, key=KEY, config=config) for i in (1, 2)]
+        forger = await SwarmBus.live(node_id=2, key=b"wrong-key-wrong-key-wrong", config=config)
         try:
             async with httpx.AsyncClient(base_url=url, headers=AUTH) as client:
                 await exchange(client, nodes, forger)

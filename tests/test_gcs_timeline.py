@@ -1,6 +1,6 @@
 """The ground station plays a started scenario's timeline on the real swarm bus, on the swarm clock.
 
-Three real `SwarmBus.udp` nodes stand in for companions (the live companions are covered by
+Three real `SwarmBus.live` nodes stand in for companions (the live companions are covered by
 tests/test_swarm_up.py): they beacon, and answer each Command with Progress when the test
 says so. The ground station runs at speedup 10 with an epoch 100 s in the past, so its swarm
 clock is 900 s ahead of the wall clock: a bus node on the wall clock would have every frame
@@ -130,7 +130,7 @@ def served_timeline(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> tuple[Se
 async def with_stand_ins(port: int, clock: SwarmClock, body: Any) -> None:
     config = UdpBusConfig(port=port)
     buses = {
-        i: await SwarmBus.udp(node_id=i, key=KEY, config=config, clock=clock, speedup=SPEEDUP)
+        i: await SwarmBus.live(node_id=i, key=KEY, config=config, clock=clock, speedup=SPEEDUP)
         for i in (1, 2, 3)
     }
     stand_ins = StandIns(buses, clock)

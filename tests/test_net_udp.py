@@ -49,7 +49,7 @@ def run(test: Callable[[UdpBusConfig, ExitStack], Awaitable[None]]) -> None:
 
 async def open_bus(stack: ExitStack, config: UdpBusConfig, node_id: int, **kwargs: Any) -> SwarmBus:
     return stack.enter_context(
-        await SwarmBus.udp(node_id=node_id, key=kwargs.pop("key", KEY), config=config, **kwargs)
+        await SwarmBus.live(node_id=node_id, key=kwargs.pop("key", KEY), config=config, **kwargs)
     )
 
 
@@ -195,6 +195,6 @@ def test_a_second_process_with_the_same_id_is_noticed(caplog: pytest.LogCaptureF
         assert first.stats.rejected_by == {"duplicate_id": 2}  # each hears the other's frames
         assert twin.stats.rejected_by == {"duplicate_id": 2}
 
-    with caplog.at_level("WARNING", logger="companion.net.udp"):
+    with caplog.at_level("WARNING", logger="companion.net.receiver"):
         run(scenario)
     assert "another node sends as id 5" in caplog.text

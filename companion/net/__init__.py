@@ -1,4 +1,4 @@
-"""The swarm bus: signed, versioned wire format, transports (UDP broadcast, in-memory) and fault injection.
+"""The swarm bus: signed, versioned frames, transports (UDP broadcast, Zenoh, in-memory) and faults.
 
 Pieces, each one concern (pure unless noted):
 - messages: typed dataclasses Beacon, Command, Plan, Ack, Progress.
@@ -9,7 +9,10 @@ Pieces, each one concern (pure unless noted):
 - faults: FaultModel.decide -> drop or deliver at t (loss, loss by round, delay, jitter,
   partitions, range), seeded, shared by both transports.
 - memory: in-memory medium for the lockstep runtime (simulated time, deliver_due(now_s)).
+- receiver: the receiving end every live transport shares (own frames, fault injection, delays).
 - udp: UDP broadcast transport for asyncio (I/O edge).
+- zenoh_bus: Zenoh pub/sub transport for routed networks (I/O edge).
+- bus_args: the `--bus udp|zenoh` and `--zenoh-*` flags, parsed into one BusConfig.
 - bus: SwarmBus = BusNode + Transport: send(message, now_s), receive(now_s).
 - stats: BusStats counters, report() -> {"sent", "delivered", "dropped", "rejected"}.
 - __main__: `python -m companion.net listen | send`, a bus monitor and a one-message sender.

@@ -5,7 +5,7 @@
 the ground station and the lockstep runtime share one code path:
 
     bus = SwarmBus.memory(medium, node_id=3, key=key, boot_s=now_s)     # lockstep
-    bus = await SwarmBus.udp(node_id=3, key=key, boot_s=time.time())   # live
+    bus = await SwarmBus.live(node_id=3, key=key, config=UdpBusConfig())  # live: UDP or Zenoh
     bus.send(Beacon(...), now_s)
     for env in bus.receive(now_s): agent.handle(env.message, now_s)
 
@@ -23,10 +23,12 @@ from companion.net.faults import FaultModel
 from companion.net.memory import MemoryMedium
 from companion.net.messages import Beacon, Message
 from companion.net.node import BusNode
+from companion.net.receiver import FrameReceiver
 from companion.net.replay import DEFAULT_WINDOW_S
 from companion.net.stats import BusStats
 from companion.net.udp import UdpBroadcastTransport, UdpBusConfig
 from companion.net.wire import Envelope
+from companion.net.zenoh_bus import ZenohBusConfig, ZenohTransport
 
 
 class Transport(Protocol):
@@ -80,30 +82,29 @@ class SwarmBus:
         return cls(node, medium.attach(node_id, node.stats))
 
     @classmethod
-    async def udp(
+    async def live(
         cls,
         *,
         node_id: int,
         key: bytes,
         boot_s: float | None = None,
-        config: UdpBusConfig | None = None,
+        config: UdpBusConfig | ZenohBusConfig | None = None,
         faults: FaultModel | None = None,
         clock: Callable[[], float] = time.time,
         speedup: float = 1.0,
         window_s: float = DEFAULT_WINDOW_S,
     ) -> SwarmBus:
-        """A node on UDP broadcast (live runtime); `clock` gives the time base of now_s and faults."""
+        """A node of the live runtime, on UDP broadcast (the default) or Zenoh as `config` says;
+        `clock` gives the time base of now_s and faults."""
         node = BusNode(node_id, key, boot_s=clock() if boot_s is None else boot_s, window_s=window_s)
-        transport = await UdpBroadcastTransport.open(
-            node_id,
-            config,
-            stats=node.stats,
-            faults=faults,
-            clock=clock,
-            speedup=speedup,
-            own_epoch=node.epoch,
-            key=key,
-        )
+        receiving = {"stats": node.stats, "faults": faults, "clock": clock, "speedup": speedup}
+        transport: UdpBroadcastTransport | ZenohTransport
+        if isinstance(config, ZenohBusConfig):
+            transport = await ZenohTransport.open(node_id, config, own_epoch=node.epoch, key=key, **receiving)
+        else:
+            transport = await UdpBroadcastTransport.open(
+                node_id, config, own_epoch=node.epoch, key=key, **receiving
+            )
         return cls(node, transport)
 
     def send(self, message: Message, now_s: float) -> None:
@@ -119,9 +120,9 @@ class SwarmBus:
         return [env for env in opened if env is not None]
 
     async def recv(self, clock: Callable[[], float] = time.time) -> Envelope:
-        """Wait for the next verified message (UDP transport only); `clock` gives now_s."""
-        if not isinstance(self.transport, UdpBroadcastTransport):
-            raise TypeError("recv() needs the UDP transport; in lockstep call receive(now_s)")
+        """Wait for the next verified message (live transports only); `clock` gives now_s."""
+        if not isinstance(self.transport, FrameReceiver):
+            raise TypeError("recv() needs a live transport; in lockstep call receive(now_s)")
         while True:
             env = self._opened(await self.transport.recv(), clock())
             if env is not None:
