@@ -2,12 +2,21 @@
 
 from __future__ import annotations
 
+from enum import StrEnum
 from pathlib import Path
 from typing import Annotated
 
 import typer
 
 from vehicle.ports import BUS_PORT, GCS_HTTP_PORT
+
+
+class BusChoice(StrEnum):
+    """`swarm up --bus`: the transports of companion/net (companion.net.bus_args.BusKind)."""
+
+    udp = "udp"
+    zenoh = "zenoh"
+
 
 app = typer.Typer(
     name="swarm",
@@ -170,13 +179,31 @@ def up(
             "--mavlink-signing", help="require MAVLink 2 signing on every vehicle (key file in --data-dir)"
         ),
     ] = False,
+    bus: Annotated[
+        BusChoice,
+        typer.Option(
+            "--bus", help="swarm bus: udp broadcast on loopback, or zenoh through a router on loopback"
+        ),
+    ] = BusChoice.udp,
+    host_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--host-file",
+            help="a swarm over several hosts (docs/multihost.md): start this host's part of it",
+        ),
+    ] = None,
+    host_name: Annotated[
+        str | None,
+        typer.Option("--host", help="which host of --host-file this is (default: this machine's hostname)"),
+    ] = None,
 ) -> None:
-    """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it."""
+    """Start the whole swarm as local processes (vehicles, companions, ground station); Ctrl-C stops it.
+    With --host-file, this host's part of a swarm spread over several hosts."""
     from swarm.up import run_up
-    from swarm.up_plan import GCS_UDP, UpError, UpOptions, parse_udp_address, parse_watch
+    from swarm.up_plan import UpError, UpOptions, parse_udp_address, parse_watch
 
     try:
-        pushes = () if no_gcs_udp else tuple(parse_udp_address(a) for a in gcs_udp or []) or (GCS_UDP,)
+        pushes = () if no_gcs_udp else tuple(parse_udp_address(a) for a in gcs_udp or []) or None
         watched = tuple(parse_watch(a) for a in gcs_watch or [])
         if no_gcs_udp and gcs_udp:
             raise UpError("--gcs-udp and --no-gcs-udp exclude each other")
@@ -196,6 +223,9 @@ def up(
         gcs_udp=pushes,
         mavlink_signing=mavlink_signing,
         gcs_watch=watched,
+        bus="zenoh" if bus is BusChoice.zenoh else "udp",
+        host_file=host_file,
+        host_name=host_name,
     )
     raise typer.Exit(run_up(options))
 

@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
-import os
 import shlex
 import sys
 from pathlib import Path
 
 from swarm.compose import ComposeOptions, compose_text, scenario_mount
+from swarm.files import write_atomic
 from swarm.up_plan import UpError, UpOptions, check_options, ports_in_use_plan, resolve_scenario
 from vehicle.ports import BUS_PORT, GCS_HTTP_PORT
 
@@ -56,9 +56,7 @@ def write_compose(count: int | None, scenario_path: Path | None, out: str, optio
         sys.stdout.write(text)
         return 0
     try:
-        tmp = target.with_name(target.name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, target)
+        write_atomic(target, text)
     except OSError as exc:
         print(f"swarm compose: error: cannot write {target}: {exc.strerror or exc}", file=sys.stderr)
         return 2

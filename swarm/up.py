@@ -30,20 +30,25 @@ from typing import Any, TextIO
 
 from companion.net.keys import MissingKeyError, resolve_key
 from station.scenario import Scenario
+from swarm.files import write_atomic
 from swarm.up_plan import (
-    HOST,
+    MAX_LOCAL_COUNT,
+    Placement,
     UpError,
     UpOptions,
     check_options,
     check_watch,
+    loopback_placement,
     mavlink_key_path,
     ports_in_use_plan,
     process_specs,
+    resolve_placement,
     resolve_scenario,
     vehicle_ports,
     write_scenario,
 )
 from swarm.up_procs import Children, Stopped, check_ports
+from vehicle.ports import MAX_AIRCRAFT_ID
 
 READY_TIMEOUT_S = 180.0  # wall seconds for the vehicles to load and the ground station to see them
 POLL_S = 0.2
@@ -115,12 +120,6 @@ def _wait(predicate: Callable[[], bool], what: str, children: Children, stop: th
         stop.wait(POLL_S)
 
 
-def _write_atomic(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
-
-
 def write_signing_key(path: Path) -> None:
     """A fresh random passphrase (URL-safe ASCII, what MAVProxy's `signing key` takes) in a file
     only its owner can read, replaced atomically."""
@@ -132,28 +131,33 @@ def write_signing_key(path: Path) -> None:
     os.replace(tmp, path)
 
 
-def _summary(scenario: Scenario, options: UpOptions, url: str, token: str, out: TextIO) -> dict[str, Any]:
-    n = scenario.aircraft.count
+def _summary(
+    scenario: Scenario, options: UpOptions, placement: Placement, url: str, token: str, out: TextIO
+) -> dict[str, Any]:
+    n, here = scenario.aircraft.count, len(placement.aircraft)
+    counted = f"{n} aircraft" if here == n else f"{here} of {n} aircraft on {placement.bind}"
     lines = [
-        f"swarm up: {n} aircraft ({scenario.name}), speedup {options.speedup:g}, swarm bus "
-        f"udp:127.255.255.255:{options.bus_port}, logs in {options.data_dir / 'logs'}",
-        f"ground station: {url}/  API docs: {url}/docs",
-        f"live map: {url}/#token={token}",
-        f"API token: {token}",
+        f"swarm up: {counted} ({scenario.name}), speedup {options.speedup:g}, swarm bus "
+        f"{placement.bus_description(options.bus_port)}, logs in {options.data_dir / 'logs'}",
     ]
-    if options.gcs_udp:
-        targets = " ".join(f"udp:{host}:{port}" for host, port in options.gcs_udp)
+    if placement.gcs:
+        lines += [f"ground station: {url}/  API docs: {url}/docs", f"live map: {url}/#token={token}"]
+        lines.append(f"API token: {token}")
+    if placement.router is not None:
+        lines.append(f"Zenoh router: {placement.router}")
+    if placement.pushes(options):
+        targets = " ".join(f"udp:{host}:{port}" for host, port in placement.pushes(options))
         lines.append(f"MAVLink of every aircraft pushed to {targets} (QGroundControl: just start it)")
     aircraft = []
-    for i in range(1, n + 1):
+    for i in placement.aircraft:
         tcp, udp = vehicle_ports(i)
-        lines.append(f"aircraft {i}: MAVLink tcp:{HOST}:{tcp} udp:{HOST}:{udp}")
+        lines.append(f"aircraft {i}: MAVLink tcp:{placement.bind}:{tcp} udp:{placement.bind}:{udp}")
         aircraft.append({"id": i, "tcp": tcp, "udp": udp})
     key_path = mavlink_key_path(options)
     if key_path is not None:
         lines.append(f"MAVLink signing required on every vehicle; passphrase in {key_path}")
     print("\n".join(lines), file=out, flush=True)
-    pushes = [f"{host}:{port}" for host, port in options.gcs_udp]
+    pushes = [f"{host}:{port}" for host, port in placement.pushes(options)]
     info = {"url": url, "token": token, "bus_port": options.bus_port, "gcs_udp": pushes, "aircraft": aircraft}
     return info | ({} if key_path is None else {"mavlink_signing_key_file": str(key_path)})
 
@@ -181,17 +185,19 @@ def _install_stop() -> threading.Event:
     return stop
 
 
-def prepare(options: UpOptions, env: dict[str, str]) -> Scenario:
+def prepare(options: UpOptions, env: dict[str, str]) -> tuple[Scenario, Placement]:
     """Everything checked before any process starts; UpError (one line) on the first problem."""
-    check_options(options)
-    scenario = resolve_scenario(options)
+    placement, swarm_count = resolve_placement(options)
+    check_options(options, MAX_LOCAL_COUNT if placement is None else MAX_AIRCRAFT_ID)
+    scenario = resolve_scenario(options, swarm_count)
+    placement = placement or loopback_placement(scenario.aircraft.count, options.bus)
     check_watch(scenario, options)
     try:
         resolve_key(str(options.key_file) if options.key_file else None, env=env, insecure=options.insecure)
     except (MissingKeyError, OSError, ValueError) as exc:
         raise UpError(str(exc).splitlines()[0]) from None
-    check_ports(ports_in_use_plan(scenario, options))
-    return scenario
+    check_ports(ports_in_use_plan(scenario, options, placement), placement.bind)
+    return scenario, placement
 
 
 def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stderr) -> int:
@@ -199,7 +205,7 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
     stop = _install_stop()
     env = dict(os.environ)
     try:
-        scenario = prepare(options, env)
+        scenario, placement = prepare(options, env)
         log_dir = options.data_dir / "logs"
         log_dir.mkdir(parents=True, exist_ok=True)
         key_path = mavlink_key_path(options)
@@ -210,30 +216,34 @@ def run_up(options: UpOptions, out: TextIO = sys.stdout, err: TextIO = sys.stder
         return 2
     token = env.get("SWARM_GCS_TOKEN") or secrets.token_urlsafe(24)
     env["SWARM_GCS_TOKEN"] = token
-    url = f"http://{HOST}:{options.gcs_port}"
+    url = f"http://{placement.bind}:{options.gcs_port}"
     api = GcsApi(url, token)
     children = Children(log_dir, env)
     state_file = options.data_dir / "swarm.json"
     code = 0
     try:
-        epoch_s = time.time()
+        epoch_s = placement.epoch(time.time())
         write_scenario(scenario, options)  # the ground station starts it before its API opens
-        for spec in process_specs(scenario, options, epoch_s):
+        for spec in process_specs(scenario, options, epoch_s, placement):
             children.spawn(spec)
-        n = scenario.aircraft.count
-        print(f"swarm up: starting {n} vehicles, {n} companions and the ground station", file=out, flush=True)
-        _wait(api.reachable, "the ground station", children, stop)
-        _wait(lambda: api.aircraft_with_fix() >= n, "telemetry from every aircraft", children, stop)
-        started = api.started()
-        info = _summary(scenario, options, url, token, out)
+        n, here = scenario.aircraft.count, len(placement.aircraft)
+        gcs = " and the ground station" if placement.gcs else ""
+        print(f"swarm up: starting {here} vehicles, {here} companions{gcs}", file=out, flush=True)
+        started: dict[str, Any] = {}
+        if placement.gcs:
+            _wait(api.reachable, "the ground station", children, stop)
+            _wait(lambda: api.aircraft_with_fix() >= n, "telemetry from every aircraft", children, stop)
+            started = api.started()
+        info = _summary(scenario, options, placement, url, token, out)
         pids = {name: p.pid for name, p in children.procs.items()}
         clock = {"epoch_s": epoch_s, "speedup": options.speedup}
-        _write_atomic(state_file, {**info, **clock, **started, "pids": pids})
+        write_atomic(state_file, json.dumps({**info, **clock, **started, "pids": pids}, indent=2) + "\n")
         shown: dict[int, str] = {}
         while not stop.is_set():
             for notice in children.check():
                 print(f"swarm up: {notice}", file=out, flush=True)
-            _show_progress(api, shown, out)
+            if placement.gcs:
+                _show_progress(api, shown, out)
             stop.wait(PROGRESS_EVERY_S)
     except Stopped:
         pass

@@ -14,16 +14,30 @@ Any problem is an `UpError` whose message is one line.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+import socket
+from dataclasses import dataclass, replace
 from pathlib import Path
 
+from companion.net.bus_args import BusKind
+from companion.net.udp import LOOPBACK_BROADCAST
+from companion.net.zenoh_bus import ZENOH_PORT
 from station.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
+from swarm.hosts import HostFile, HostFileError, load_host_file
 from vehicle.geo import LocalFrame
-from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT, MAX_AIRCRAFT_ID, tcp_port, udp_port
+from vehicle.ports import (
+    BUS_PORT,
+    CONSOLE_PORTS,
+    GCS_HTTP_PORT,
+    MAX_AIRCRAFT_ID,
+    tcp_port,
+    udp_port,
+    zenoh_peer_port,
+)
 
 HOST = "127.0.0.1"
 MAX_PORT = 65535
 GCS_UDP = ("127.0.0.1", CONSOLE_PORTS[0])  # where QGroundControl listens (ArduPilot SITL's push)
+MAX_LOCAL_COUNT = 64  # aircraft of one machine's swarm (swarm up, swarm compose)
 
 
 class UpError(RuntimeError):
@@ -40,9 +54,92 @@ class UpOptions:
     data_dir: Path = Path("swarm-data")
     key_file: Path | None = None
     insecure: bool = False
-    gcs_udp: tuple[tuple[str, int], ...] = (GCS_UDP,)  # every vehicle pushes its MAVLink to these
+    # every vehicle pushes its MAVLink to these; None: UDP 14550 (QGroundControl's) of the ground
+    # station's host, 127.0.0.1 on one machine
+    gcs_udp: tuple[tuple[str, int], ...] | None = None
     mavlink_signing: bool = False
     gcs_watch: tuple[tuple[int, str, int], ...] = ()  # (id, host, TCP port): shown and logged, not flown
+    bus: BusKind = "udp"  # one host: UDP broadcast on loopback, or Zenoh through a router on loopback
+    host_file: Path | None = None  # a swarm over several hosts: which aircraft run where
+    host_name: str | None = None  # which of the host file's hosts this one is
+
+
+@dataclass(frozen=True, slots=True)
+class Placement:
+    """Which of the swarm's processes start on this host and how they reach the others. One
+    machine (no host file) is `loopback_placement`: everything here, on 127.0.0.1."""
+
+    aircraft: tuple[int, ...]  # vehicles and companions started here
+    gcs: bool = True  # the ground station starts here
+    bind: str = HOST  # vehicles and the ground station serve on this address
+    vehicle_hosts: tuple[tuple[int, str], ...] = ()  # (id, address) of every vehicle elsewhere
+    transport: BusKind = "udp"
+    broadcast: str = LOOPBACK_BROADCAST  # udp
+    zenoh_mode: str = "peer"  # zenoh
+    zenoh_connect: str | None = None  # zenoh: the router's endpoint, if the swarm has one
+    router: str | None = None  # the Zenoh router started here: its listen endpoint
+    bus_port: int | None = None  # the host file's bus port (None: the command line's)
+    epoch_s: float | None = None  # the host file's swarm clock anchor (None: now, one machine)
+    gcs_address: str = HOST  # the ground station's host
+
+    def pushes(self, options: UpOptions) -> tuple[tuple[str, int], ...]:
+        """Where every vehicle started here pushes its MAVLink (`--gcs-udp`, or the default)."""
+        return ((self.gcs_address, GCS_UDP[1]),) if options.gcs_udp is None else options.gcs_udp
+
+    def epoch(self, now_s: float) -> float:
+        """The swarm clock's anchor: the host file's (every host the same), else now."""
+        return now_s if self.epoch_s is None else self.epoch_s
+
+    def vehicle_address(self, aircraft_id: int) -> str:
+        return dict(self.vehicle_hosts).get(aircraft_id, self.bind)
+
+    def bus_flags(self, broadcast_flag: str, node_id: int) -> list[str]:
+        """What companion `node_id` (`--broadcast`) or the ground station (0,
+        `--swarm-bus-broadcast`) adds to its bus port to join this swarm's bus. Across hosts a
+        Zenoh peer listens on its own fixed port (vehicle/ports.py), so firewalls can name them."""
+        if self.transport == "zenoh":
+            connect = ["--zenoh-connect", self.zenoh_connect] if self.zenoh_connect else []
+            across_hosts = self.bind != HOST and self.zenoh_mode == "peer"
+            listen = ["--zenoh-listen", f"tcp/{self.bind}:{zenoh_peer_port(node_id)}"] if across_hosts else []
+            return ["--bus", "zenoh", "--zenoh-mode", self.zenoh_mode, *connect, *listen]
+        if self.broadcast == LOOPBACK_BROADCAST:
+            return []
+        return [broadcast_flag, self.broadcast] + (["--bind", ""] if broadcast_flag == "--broadcast" else [])
+
+    def bus_description(self, port: int) -> str:
+        if self.transport == "zenoh":
+            return f"zenoh {self.zenoh_mode} {self.zenoh_connect or 'multicast scouting'}"
+        return f"udp:{self.broadcast}:{self.bus_port or port}"
+
+
+def loopback_placement(count: int, bus: BusKind) -> Placement:
+    """The whole swarm on this machine; a Zenoh bus goes through a router on loopback (Linux's
+    lo carries no multicast, so peers could not scout each other)."""
+    aircraft = tuple(range(1, count + 1))
+    if bus == "udp":
+        return Placement(aircraft)
+    router = f"tcp/{HOST}:{ZENOH_PORT}"
+    return Placement(aircraft, transport="zenoh", zenoh_mode="client", zenoh_connect=router, router=router)
+
+
+def host_placement(hosts: HostFile, name: str) -> Placement:
+    """Host `name`'s part of the host file's swarm (HostFileError for an unknown name)."""
+    here = hosts.host(name)
+    bus = hosts.bus
+    return Placement(
+        tuple(here.aircraft),
+        gcs=here.gcs,
+        bind=here.address,
+        vehicle_hosts=tuple((i, h.address) for h in hosts.hosts if h.name != name for i in h.aircraft),
+        transport=bus.transport,
+        broadcast=bus.broadcast or LOOPBACK_BROADCAST,
+        zenoh_mode=bus.zenoh_mode,
+        zenoh_connect=hosts.router_endpoint(),
+        router=f"tcp/{here.address}:{bus.router_port}" if here.router else None,
+        bus_port=bus.port,
+        epoch_s=hosts.epoch_s,
+        gcs_address=hosts.gcs_host.address,
+    )
 
 
 MAVLINK_KEY_NAME = "mavlink-signing.key"  # in the data dir, 0600, for the run's lifetime
@@ -89,19 +186,52 @@ def check_watch(scenario: Scenario, options: UpOptions) -> None:
             raise UpError(f"--gcs-watch {given}: aircraft {ident} is in the swarm; pick an id above it")
 
 
-def check_options(options: UpOptions) -> None:
-    """Ranges the command line cannot express; UpError names the option."""
+def check_options(options: UpOptions, max_count: int = MAX_LOCAL_COUNT) -> None:
+    """Ranges the command line cannot express; UpError names the option. `max_count`: a swarm
+    on one machine stops at 64; a cluster's (swarm k8s) may use every aircraft id."""
     if not 0 < options.speedup <= 1000:
         raise UpError(f"--speedup {options.speedup:g}: must be in (0, 1000]")
     for flag, port in (("--gcs-port", options.gcs_port), ("--bus-port", options.bus_port)):
         if not 1 <= port <= MAX_PORT:
             raise UpError(f"{flag} {port}: not a port number (1..{MAX_PORT})")
-    if options.count is not None and not 1 <= options.count <= 64:
-        raise UpError(f"-n {options.count}: the swarm has 1..64 aircraft")
+    if options.count is not None and not 1 <= options.count <= max_count:
+        raise UpError(f"-n {options.count}: the swarm has 1..{max_count} aircraft")
 
 
-def resolve_scenario(options: UpOptions) -> Scenario:
-    """The scenario file's (with -n matching its count or omitted), else the default for -n."""
+def resolve_placement(options: UpOptions) -> tuple[Placement | None, int | None]:
+    """This host's part of a host file's swarm and the swarm's size, or (None, None) without one."""
+    if options.host_file is None:
+        if options.host_name is not None:
+            raise UpError("--host names a host of --host-file; give the file")
+        return None, None
+    if options.bus != "udp":
+        raise UpError("--bus: with --host-file the bus is the host file's (bus.transport)")
+    try:
+        hosts = load_host_file(options.host_file)
+        name = options.host_name or this_host(hosts)
+        return host_placement(hosts, name), hosts.aircraft_count
+    except HostFileError as exc:
+        raise UpError(str(exc)) from None
+
+
+def this_host(hosts: HostFile) -> str:
+    """The host file's host named as this machine (HostFileError when none is)."""
+    name = socket.gethostname()
+    if any(h.name == name for h in hosts.hosts):
+        return name
+    raise HostFileError(f"no host of the host file is named {name!r} (this machine); say which: --host NAME")
+
+
+def resolve_scenario(options: UpOptions, swarm_count: int | None = None) -> Scenario:
+    """The scenario file's (with -n matching its count or omitted), else the default for -n;
+    `swarm_count`: the host file's aircraft, which the scenario must match."""
+    if swarm_count is not None:
+        scenario = resolve_scenario(replace(options, count=options.count or swarm_count))
+        if scenario.aircraft.count != swarm_count:
+            raise UpError(
+                f"the host file places {swarm_count} aircraft and the scenario has {scenario.aircraft.count}"
+            )
+        return scenario
     if options.scenario_path is None:
         return default_scenario(options.count if options.count is not None else DEFAULT_COUNT)
     try:
@@ -116,14 +246,22 @@ def resolve_scenario(options: UpOptions) -> Scenario:
     return scenario
 
 
-def ports_in_use_plan(scenario: Scenario, options: UpOptions) -> list[tuple[str, str, int]]:
-    """Every (what, protocol, port) the swarm will bind, for the clash check before starting."""
-    wanted = [("the ground station", "tcp", options.gcs_port), ("the swarm bus", "udp", options.bus_port)]
-    for i in range(1, scenario.aircraft.count + 1):
+def ports_in_use_plan(
+    scenario: Scenario, options: UpOptions, placement: Placement | None = None
+) -> list[tuple[str, str, int]]:
+    """Every (what, protocol, port) this host's part of the swarm will bind, for the clash
+    check before starting."""
+    placement = placement or loopback_placement(scenario.aircraft.count, options.bus)
+    wanted = [("the ground station", "tcp", options.gcs_port)] if placement.gcs else []
+    if placement.transport == "udp":
+        wanted.append(("the swarm bus", "udp", placement.bus_port or options.bus_port))
+    if placement.router is not None:
+        wanted.append(("the Zenoh router", "tcp", int(placement.router.rpartition(":")[2])))
+    for i in placement.aircraft:
         tcp, udp = vehicle_ports(i)
         wanted += [(f"vehicle {i}", "tcp", tcp), (f"vehicle {i}", "udp", udp)]
     seen: dict[tuple[str, int], str] = {}
-    local = {port for host, port in options.gcs_udp if host in (HOST, "localhost")}
+    local = {port for host, port in placement.pushes(options) if host in (HOST, "localhost", placement.bind)}
     for what, proto, port in wanted:
         if proto == "udp" and port in local:
             raise UpError(f"--gcs-udp {HOST}:{port} is the udp port of {what}; pick another port")
@@ -201,27 +339,47 @@ def mavlink_key_path(options: UpOptions) -> Path | None:
     return options.data_dir / MAVLINK_KEY_NAME if options.mavlink_signing else None
 
 
-def process_specs(scenario: Scenario, options: UpOptions, epoch_s: float) -> list[ProcessSpec]:
-    """Vehicles first, then companions, then the ground station, all on loopback."""
+def process_specs(
+    scenario: Scenario, options: UpOptions, epoch_s: float, placement: Placement | None = None
+) -> list[ProcessSpec]:
+    """This host's children: the Zenoh router if it runs here, vehicles, companions, then the
+    ground station; one machine's swarm (no placement) all on loopback."""
     n = scenario.aircraft.count
+    placement = placement or loopback_placement(n, options.bus)
+    bus_port = placement.bus_port or options.bus_port
     clock = ["--speedup", repr(options.speedup)]
     shared = [*clock, "--epoch", repr(epoch_s), *key_args(options)]
     key_path = mavlink_key_path(options)
     signs = [] if key_path is None else ["--mavlink-signing-key-file", str(key_path)]
     vehicle_signs = [] if key_path is None else ["--signing-key-file", str(key_path), "--signing", "required"]
-    push = [arg for host, port in options.gcs_udp for arg in ("--out", f"udp:{host}:{port}")]
-    specs = [
-        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *clock, *push, *vehicle_signs))
-        for i in range(1, n + 1)
-    ]
+    push = [arg for host, port in placement.pushes(options) for arg in ("--out", f"udp:{host}:{port}")]
+    serve = [] if placement.bind == HOST else ["--bind", placement.bind]
+    specs = []
+    if placement.router is not None:
+        specs.append(
+            ProcessSpec("zenoh-router", ("-m", "companion.net", "router", "--listen", placement.router))
+        )
     specs += [
-        ProcessSpec(f"companion-{i}", (*companion_args(scenario, i, options.bus_port), *shared, *signs))
-        for i in range(1, n + 1)
+        ProcessSpec(f"vehicle-{i}", (*vehicle_args(scenario, i), *serve, *clock, *push, *vehicle_signs))
+        for i in placement.aircraft
     ]
-    ids = ",".join(str(i) for i in range(1, n + 1))
-    gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, options.bus_port)
+    for i in placement.aircraft:
+        companion = [*companion_args(scenario, i, bus_port), *placement.bus_flags("--broadcast", i)]
+        if placement.bind != HOST:
+            companion += ["--vehicle", f"{placement.bind}:{vehicle_ports(i)[0]}"]
+        specs.append(ProcessSpec(f"companion-{i}", (*companion, *shared, *signs)))
+    if not placement.gcs:
+        return specs
+    ids = ",".join(
+        str(i)
+        if placement.vehicle_address(i) == HOST
+        else f"{i}:{placement.vehicle_address(i)}:{vehicle_ports(i)[0]}"
+        for i in range(1, n + 1)
+    )
+    gcs = gcs_args(scenario, ids, str(options.data_dir / "gcs"), options.gcs_port, bus_port)
     if options.gcs_watch:
         gcs += ["--watch", ",".join(f"{i}:{host}:{port}" for i, host, port in options.gcs_watch)]
     autostart = ["--autostart", str(scenario_path(options)), "--autostart-again"]
-    specs.append(ProcessSpec("gcs", (*gcs, "--host", HOST, *autostart, *shared, *signs)))
+    where = ["--host", placement.bind, *placement.bus_flags("--swarm-bus-broadcast", 0)]
+    specs.append(ProcessSpec("gcs", (*gcs, *where, *autostart, *shared, *signs)))
     return specs

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import errno
 import os
 import signal
 import socket
@@ -30,8 +31,9 @@ class Stopped(Exception):
     """A SIGINT or SIGTERM asked swarm up to stop."""
 
 
-def check_ports(wanted: Iterable[tuple[str, str, int]]) -> None:
-    """UpError for the first port something else holds (the swarm's children would fail on it)."""
+def check_ports(wanted: Iterable[tuple[str, str, int]], address: str = HOST) -> None:
+    """UpError for the first port something else holds on `address` (the swarm's children would
+    fail on it)."""
     for what, proto, port in wanted:
         kind = socket.SOCK_STREAM if proto == "tcp" else socket.SOCK_DGRAM
         with socket.socket(socket.AF_INET, kind) as sock:
@@ -39,8 +41,10 @@ def check_ports(wanted: Iterable[tuple[str, str, int]]) -> None:
                 sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
                 # the bus listens on the broadcast address: any socket on its port is another swarm
-                sock.bind(("" if what == "the swarm bus" else HOST, port))
-            except OSError:
+                sock.bind(("" if what == "the swarm bus" else address, port))
+            except OSError as exc:
+                if exc.errno == errno.EADDRNOTAVAIL:
+                    raise UpError(f"{address} is not an address of this host (the host file's?)") from None
                 raise UpError(f"{proto} port {port} for {what} is in use (another swarm running?)") from None
 
 

@@ -13,10 +13,12 @@ from vehicle.ports import (
     CONSOLE_PORTS,
     GCS_HTTP_PORT,
     MAX_AIRCRAFT_ID,
+    ZENOH_ROUTER_PORT,
     port_collisions,
     port_plan,
     tcp_port,
     udp_port,
+    zenoh_peer_port,
 )
 
 ALL_IDS = range(1, MAX_AIRCRAFT_ID + 1)
@@ -31,11 +33,14 @@ def test_the_contract_numbers() -> None:
         255,
     )
     assert (tcp_port(1), tcp_port(2), udp_port(1), udp_port(2)) == (5760, 5770, 14601, 14602)
+    assert (ZENOH_ROUTER_PORT, zenoh_peer_port(0), zenoh_peer_port(250)) == (7447, 17447, 17697)
 
 
 def test_every_port_of_the_largest_swarm_is_its_own_and_a_port_number() -> None:
     plan = port_plan(ALL_IDS)
-    assert len(plan) == 2 * MAX_AIRCRAFT_ID + 2 + len(CONSOLE_PORTS)
+    # per aircraft: vehicle TCP and UDP, companion Zenoh; the ground station's HTTP and Zenoh,
+    # the bus, the Zenoh router and the consoles
+    assert len(plan) == 3 * MAX_AIRCRAFT_ID + 4 + len(CONSOLE_PORTS)
     assert port_collisions(plan) == []
 
 

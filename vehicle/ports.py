@@ -6,7 +6,10 @@ TCP 5760 + 10*(id-1) (ArduPilot SITL's numbering) and UDP 14600 + id. The other 
 - 14550, 14551 (UDP): QGroundControl and MAVProxy, where consoles listen (CONSOLE_PORTS);
 - 47474 (UDP): the swarm bus (BUS_PORT);
 - 8400 (TCP): the ground station's HTTP (GCS_HTTP_PORT), above the last vehicle TCP port
-  (8250 for id 250), so no aircraft's port is the ground station's.
+  (8250 for id 250), so no aircraft's port is the ground station's;
+- with the bus over Zenoh across hosts: 7447 (TCP) the Zenoh router, 17447 + id (TCP) where
+  companion `id` listens as a Zenoh peer, 17447 the ground station's (fixed, so a firewall
+  can name the bus's ports), 7446 (UDP multicast) Zenoh's scouting.
 
 MAVLink system ids 251..255 are ground stations by convention (255 is the ground station's id
 on the bus, `companion.net.messages.GCS_ID`), so aircraft ids stop at 250, on the bus and in
@@ -27,6 +30,8 @@ UDP_BASE_PORT = 14600
 CONSOLE_PORTS = (14550, 14551)  # QGroundControl, MAVProxy
 BUS_PORT = 47474
 GCS_HTTP_PORT = 8400
+ZENOH_ROUTER_PORT = 7447  # Zenoh's usual port
+ZENOH_PEER_BASE_PORT = 17447
 
 
 def tcp_port(vehicle_id: int) -> int:
@@ -37,6 +42,11 @@ def udp_port(vehicle_id: int) -> int:
     return UDP_BASE_PORT + vehicle_id
 
 
+def zenoh_peer_port(node_id: int) -> int:
+    """Where bus node `node_id` listens as a Zenoh peer across hosts (0: the ground station)."""
+    return ZENOH_PEER_BASE_PORT + node_id
+
+
 def port_plan(
     aircraft_ids: Iterable[int], gcs_http_port: int = GCS_HTTP_PORT, bus_port: int = BUS_PORT
 ) -> dict[str, int]:
@@ -44,11 +54,13 @@ def port_plan(
 
     TCP and UDP are separate port spaces, but the plan keeps every port distinct anyway, so one
     number names one thing whatever the protocol."""
-    plan = {"gcs/http": gcs_http_port, "bus/udp": bus_port}
+    plan = {"gcs/http": gcs_http_port, "bus/udp": bus_port, "zenoh-router/tcp": ZENOH_ROUTER_PORT}
     plan.update({f"console-{k}/udp": port for k, port in enumerate(CONSOLE_PORTS, start=1)})
+    plan["gcs/zenoh"] = zenoh_peer_port(0)
     for i in aircraft_ids:
         plan[f"vehicle-{i}/tcp"] = tcp_port(i)
         plan[f"vehicle-{i}/udp"] = udp_port(i)
+        plan[f"companion-{i}/zenoh"] = zenoh_peer_port(i)
     return plan
 
 
