@@ -260,5 +260,38 @@ def compose(
     raise typer.Exit(write_compose(count, scenario, out, options))
 
 
+@app.command("k8s")
+def k8s(
+    count: Annotated[
+        int | None,
+        typer.Option("-n", "--count", help="aircraft, 1..250 (default 12; with --scenario: its count)"),
+    ] = None,
+    scenario: Annotated[
+        Path | None, typer.Option("--scenario", help="scenario file the ground station starts (YAML or JSON)")
+    ] = None,
+    out: Annotated[str, typer.Option("--out", "-o", help="file to write, '-' for stdout")] = "swarm-k8s.yaml",
+    image: Annotated[
+        str, typer.Option("--image", help="the image every container runs (built from the Dockerfile)")
+    ] = "fixedwing-swarm:latest",
+    namespace: Annotated[
+        str | None, typer.Option("--namespace", help="namespace of every object (default: kubectl's)")
+    ] = None,
+    speedup: Annotated[float, typer.Option("--speedup", help="simulated seconds per wall second")] = 1.0,
+    mavlink_signing: Annotated[
+        bool,
+        typer.Option(
+            "--mavlink-signing",
+            help="every vehicle requires MAVLink signing (passphrase: the Secret's mavlink-signing)",
+        ),
+    ] = False,
+) -> None:
+    """Write Kubernetes manifests for N aircraft (or a scenario): aircraft, Zenoh router, ground station."""
+    from swarm.k8s import K8sOptions
+    from swarm.k8s_cmd import write_k8s
+
+    options = K8sOptions(image, namespace, speedup, mavlink_signing)
+    raise typer.Exit(write_k8s(count, scenario, out, options))
+
+
 def main() -> None:
     app()
