@@ -21,7 +21,7 @@ from pydantic import ValidationError
 from companion.net.bus_args import BusConfig, add_bus_arguments
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.udp import UdpBusConfig, open_broadcast_socket
-from companion.net.zenoh_bus import ZenohBusError, open_session
+from companion.net.zenoh_bus import ZenohBusError, check_listen
 from gcs.app import SERVER_OPTIONS, create_app
 from gcs.replay_app import create_replay_app
 from gcs.replay_sources import RUN_FLIGHT, RunFolder, RunFolderError
@@ -169,12 +169,12 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def probe_bus(config: BusConfig) -> None:
-    """Open and close the bus once, so an address or endpoint that cannot be used is one line
-    here, not a traceback from the server's startup."""
+    """Bind the bus's UDP socket (or Zenoh's listening ports) once, so an address or endpoint
+    that cannot be used is one line here, not a traceback from the server's startup."""
     if isinstance(config, UdpBusConfig):
         open_broadcast_socket(config).close()
     else:
-        open_session(config).close()
+        check_listen(config)
 
 
 def serve(app: FastAPI, settings: GcsSettings) -> int:

@@ -26,7 +26,7 @@ from companion.net.bus_args import bus_config, zenoh_endpoints
 from companion.net.faults import FaultConfig, FaultModel
 from companion.net.messages import Ack, Beacon, Command
 from companion.net.udp import UdpBusConfig
-from companion.net.zenoh_bus import ZenohBusConfig, ZenohBusError, open_session
+from companion.net.zenoh_bus import ZenohBusConfig, ZenohBusError, check_listen, open_session
 from gcs.settings import GcsSettings
 
 KEY = b"zenoh-loopback-test-key-01234567"
@@ -268,3 +268,6 @@ def test_a_zenoh_endpoint_that_cannot_be_used_is_one_line() -> None:
         taken = f"tcp/127.0.0.1:{hog.getsockname()[1]}"
         with pytest.raises(ZenohBusError, match="cannot open the Zenoh bus"):
             open_session(ZenohBusConfig("peer", listen=(taken,), multicast_scouting=False))
+        with pytest.raises(ZenohBusError, match=f"cannot listen on {taken}: Address already in use"):
+            check_listen(ZenohBusConfig("peer", listen=(taken,)))
+    check_listen(ZenohBusConfig("peer", listen=("tcp/127.0.0.1:0", "udp/127.0.0.1:1")))  # usable

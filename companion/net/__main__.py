@@ -34,7 +34,7 @@ from companion.net.bus_args import BusConfig, add_bus_arguments, bus_config_of, 
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.messages import GCS_ID, MESSAGE_TYPES, Message
 from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig
-from companion.net.zenoh_bus import ZENOH_PORT, ZenohBusConfig, ZenohBusError, open_session
+from companion.net.zenoh_bus import ZENOH_PORT, ZenohBusConfig, ZenohBusError, close_session, open_session
 from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID
 
 TYPES_BY_NAME = {cls.__name__: cls for cls in MESSAGE_TYPES.values()}
@@ -99,7 +99,7 @@ def run_router(listen: tuple[str, ...]) -> int:
     try:
         stop.wait()
     finally:
-        session.close()
+        close_session(session)
     return 0
 
 

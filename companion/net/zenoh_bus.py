@@ -18,6 +18,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import socket
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -133,7 +134,29 @@ class ZenohTransport(FrameReceiver):
         session, self._session = self._session, None
         self._publisher = self._subscriber = None
         if session is not None:
+            close_session(session)
+
+
+def close_session(session: zenoh.Session) -> None:
+    """Close a session; on a lossy link the close can time out, which must not raise into a
+    shutdown (the process is leaving anyway)."""
+    try:
+        session.close()
+    except Exception as exc:  # zenoh.ZError, imported lazily
+        log.warning("closing the Zenoh session: %s", exc)
+
+
+def check_listen(config: ZenohBusConfig) -> None:
+    """ZenohBusError when a TCP endpoint to listen on cannot be bound (in use, not an address
+    of this host): one line before a server starts, not a failure inside it."""
+    for endpoint in config.listen:
+        proto, _, address = endpoint.partition("/")
+        host, _, port = address.partition("#")[0].rpartition(":")
+        if proto != "tcp" or not port.isdigit():
+            continue
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as sock:
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             try:
-                session.close()
-            except Exception as exc:  # closing must not raise into a shutdown
-                log.warning("closing the Zenoh session: %s", exc)
+                sock.bind((host.strip("[]"), int(port)))
+            except OSError as exc:
+                raise ZenohBusError(f"cannot listen on {endpoint}: {exc.strerror or exc}") from None
