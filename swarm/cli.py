@@ -251,12 +251,24 @@ def compose(
             help="every vehicle requires MAVLink signing (passphrase: SWARM_MAVLINK_KEY_FILE)",
         ),
     ] = False,
+    bus: Annotated[
+        BusChoice,
+        typer.Option(
+            "--bus", help="swarm bus: udp broadcast on the compose network, or zenoh via a router service"
+        ),
+    ] = BusChoice.udp,
 ) -> None:
     """Write a docker-compose.yml for N aircraft (or a scenario): vehicles, companions, ground station."""
     from swarm.compose import ComposeOptions
     from swarm.compose_cmd import write_compose
 
-    options = ComposeOptions(gcs_port, bus_port, gcs_udp=not no_gcs_udp, mavlink_signing=mavlink_signing)
+    options = ComposeOptions(
+        gcs_port,
+        bus_port,
+        gcs_udp=not no_gcs_udp,
+        mavlink_signing=mavlink_signing,
+        bus="zenoh" if bus is BusChoice.zenoh else "udp",
+    )
     raise typer.Exit(write_compose(count, scenario, out, options))
 
 

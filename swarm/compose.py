@@ -10,7 +10,8 @@ test keeps them equal).
 Inside the compose network: vehicles serve on 0.0.0.0 and companions reach theirs by service
 name; companions and the ground station share the swarm bus by UDP broadcast to
 255.255.255.255 on the network (no subnet needs to be known); the ground station starts the
-scenario by itself before its API opens (`--autostart`). Every vehicle pushes its
+scenario by itself before its API opens (`--autostart`). With `--bus zenoh` the bus is Zenoh
+instead, through a `zenoh-router` service (clients of it; the same signed frames). Every vehicle pushes its
 MAVLink to the host's UDP 14550 (QGroundControl's port, as `swarm up` does), and every port is
 published on the host's 127.0.0.1 only. Run-time knobs are compose variables: SWARM_SPEEDUP,
 SWARM_EPOCH (a shared swarm-clock anchor; 0 is fine), SWARM_KEY_FILE, SWARM_GCS_TOKEN,
@@ -25,11 +26,14 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from companion.net.bus_args import BusKind
+from companion.net.zenoh_bus import ZENOH_PORT
 from station.scenario import Scenario
 from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
 from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT
 
 BUS_BROADCAST = "255.255.255.255"
+ROUTER_ENDPOINT = f"tcp/zenoh-router:{ZENOH_PORT}"
 KEY_PATH = "/run/secrets/swarm_key"
 MAVLINK_KEY_PATH = "/run/secrets/mavlink_signing"
 SCENARIO_PATH = "/etc/swarm/scenario.yaml"
@@ -49,6 +53,13 @@ class ComposeOptions:
     scenario_mount: str | None = None  # host path of the scenario file (relative to the compose file)
     gcs_udp: bool = True  # vehicles push MAVLink to SWARM_GCS_UDP
     mavlink_signing: bool = False  # vehicles require MAVLink signing with SWARM_MAVLINK_KEY_FILE
+    bus: BusKind = "udp"  # udp: broadcast on the compose network; zenoh: through the zenoh-router service
+
+    def bus_flags(self) -> list[str]:
+        """What a companion and the ground station add to join the bus, beyond its port."""
+        if self.bus == "zenoh":
+            return ["--bus", "zenoh", "--zenoh-mode", "client", "--zenoh-connect", ROUTER_ENDPOINT]
+        return []
 
     def client_signing(self) -> list[str]:
         """What a companion or the ground station adds to sign its MAVLink."""
@@ -110,9 +121,10 @@ def _vehicle(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
 def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]:
     tcp, _ = vehicle_ports(i)
     command = ["python", *companion_args(scenario, i, options.bus_port)]
-    command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
-    command += options.client_signing()
+    command += ["--vehicle", f"vehicle-{i}:{tcp}", "--broadcast", BUS_BROADCAST, *options.bus_flags()]
+    command += [*CLOCK_AND_KEY, *options.client_signing()]
     bus = ["--bus-port", str(options.bus_port), "--broadcast", BUS_BROADCAST, "--key-file", KEY_PATH]
+    bus += options.bus_flags()
     return [
         f"  companion-{i}:",
         "    <<: *swarm",
@@ -120,16 +132,23 @@ def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]
         options.secrets(),
         "    depends_on:",
         f"      vehicle-{i}: {{condition: service_healthy}}",
+        *(["      zenoh-router: {condition: service_started}"] if options.bus == "zenoh" else []),
         *_healthcheck(["companion", str(i), *bus], 60),
     ]
+
+
+def _router() -> list[str]:
+    """The Zenoh router every companion and the ground station connect to (`--bus zenoh`)."""
+    command = ["python", "-m", "companion.net", "router", "--listen", f"tcp/0.0.0.0:{ZENOH_PORT}"]
+    return ["  zenoh-router:", "    <<: *swarm", f"    command: {_flow(command)}"]
 
 
 def _gcs(scenario: Scenario, options: ComposeOptions) -> list[str]:
     n = scenario.aircraft.count
     aircraft = ",".join(f"{i}:vehicle-{i}:{vehicle_ports(i)[0]}" for i in range(1, n + 1))
     command = ["python", *gcs_args(scenario, aircraft, DATA_DIR, options.gcs_port, options.bus_port)]
-    command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *CLOCK_AND_KEY]
-    command += options.client_signing()
+    command += ["--host", "0.0.0.0", "--swarm-bus-broadcast", BUS_BROADCAST, *options.bus_flags()]
+    command += [*CLOCK_AND_KEY, *options.client_signing()]
     volumes = [f"gcs-data:{DATA_DIR}"]
     if options.scenario_mount is None:
         command += ["--autostart", "default"]
@@ -172,6 +191,8 @@ def compose_text(scenario: Scenario, options: ComposeOptions, generated_by: str)
     ]
     for i in range(1, n + 1):
         lines += _vehicle(scenario, i, options)
+    if options.bus == "zenoh":
+        lines += _router()
     for i in range(1, n + 1):
         lines += _companion(scenario, i, options)
     lines += _gcs(scenario, options)

@@ -28,6 +28,8 @@ def generated_by(count: int | None, scenario: Path | None, out: str, options: Co
         args.append("--no-gcs-udp")
     if options.mavlink_signing:
         args.append("--mavlink-signing")
+    if options.bus != "udp":
+        args += ["--bus", options.bus]
     if out != "docker-compose.yml":
         args += ["-o", out]
     return shlex.join(args)
@@ -61,5 +63,6 @@ def write_compose(count: int | None, scenario_path: Path | None, out: str, optio
         print(f"swarm compose: error: cannot write {target}: {exc.strerror or exc}", file=sys.stderr)
         return 2
     n = scenario.aircraft.count
-    print(f"swarm compose: wrote {target} ({n} aircraft, {2 * n + 1} services)")
+    services = 2 * n + 1 + (options.bus == "zenoh")
+    print(f"swarm compose: wrote {target} ({n} aircraft, {services} services)")
     return 0

@@ -7,6 +7,7 @@ installed, by `docker-compose config` itself (no engine needed for that).
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -16,8 +17,15 @@ from typing import Any
 import pytest
 import yaml
 
+from companion.__main__ import build_parser as companion_parser
+from companion.net.bus_args import bus_config_of
+from companion.net.udp import UdpBusConfig
+from companion.net.zenoh_bus import ZenohBusConfig
+from gcs.__main__ import build_parser as gcs_parser
+from gcs.__main__ import settings_from_args
 from swarm.compose import ComposeOptions, compose_text, scenario_mount
 from swarm.compose_cmd import write_compose
+from swarm.healthcheck import build_parser as healthcheck_parser
 from swarm.up_plan import default_scenario, vehicle_ports
 from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID
 
@@ -34,6 +42,11 @@ def swarm_compose(*args: str, cwd: Path = REPO) -> subprocess.CompletedProcess[s
 def services(text: str) -> dict[str, Any]:
     data: dict[str, Any] = yaml.safe_load(text)
     return data["services"]
+
+
+def with_defaults(command: list[str]) -> list[str]:
+    """The command as compose runs it with no variables set: `${VAR:-default}` -> default."""
+    return [re.sub(r"\$\{[A-Z_]+:-([^}]*)\}", r"\1", part) for part in command]
 
 
 def arg(command: list[str], flag: str) -> str:
@@ -156,6 +169,31 @@ def test_mavlink_signing_is_required_by_every_vehicle_and_used_by_every_client(t
     assert passphrase == "${SWARM_MAVLINK_KEY_FILE:-./.swarm/mavlink-signing.key}"
     unsigned = services(compose_text(default_scenario(2), ComposeOptions(), "swarm compose"))
     assert not any("signing" in " ".join(s["command"]) for s in unsigned.values())
+
+
+def test_bus_zenoh_runs_a_router_and_every_node_joins_it(tmp_path: Path) -> None:
+    out = tmp_path / "compose.yml"
+    done = swarm_compose("-n", "2", "--bus", "zenoh", "-o", str(out))
+    assert done.returncode == 0, done.stderr
+    assert "(2 aircraft, 6 services)" in done.stdout
+    svc = services(out.read_text())
+    assert svc["zenoh-router"]["command"][1:] == [
+        "-m",
+        "companion.net",
+        "router",
+        "--listen",
+        "tcp/0.0.0.0:7447",
+    ]
+    router = ZenohBusConfig("client", ("tcp/zenoh-router:7447",))
+    for i in (1, 2):
+        companion = svc[f"companion-{i}"]
+        args = companion_parser().parse_args(with_defaults(companion["command"][3:]))
+        assert bus_config_of(args, UdpBusConfig()) == router
+        assert companion["depends_on"]["zenoh-router"] == {"condition": "service_started"}
+        check = healthcheck_parser().parse_args(companion["healthcheck"]["test"][4:])
+        assert bus_config_of(check, UdpBusConfig()) == router  # the health check listens on Zenoh too
+    gcs = settings_from_args(gcs_parser().parse_args(with_defaults(svc["gcs"]["command"][3:])))
+    assert gcs.bus_config() == router
 
 
 def test_writing_replaces_the_file_whole(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -9,6 +9,7 @@ frames it sends after that from counters taken at that moment.
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
 import os
 import socket
@@ -271,3 +272,42 @@ def test_a_zenoh_endpoint_that_cannot_be_used_is_one_line() -> None:
         with pytest.raises(ZenohBusError, match=f"cannot listen on {taken}: Address already in use"):
             check_listen(ZenohBusConfig("peer", listen=(taken,)))
     check_listen(ZenohBusConfig("peer", listen=("tcp/127.0.0.1:0", "udp/127.0.0.1:1")))  # usable
+
+
+def test_the_companion_health_check_hears_a_companion_on_zenoh() -> None:
+    """`python -m swarm.healthcheck companion I --bus zenoh ...`: healthy for a companion that
+    beacons, not for one that does not (the containers' check on a Zenoh bus)."""
+
+    async def scenario() -> None:
+        async with router() as endpoint:
+            config = ZenohBusConfig("client", (endpoint,), multicast_scouting=False)
+            with await SwarmBus.live(node_id=5, key=KEY, config=config) as companion:
+                env = {**os.environ, "SWARM_KEY": KEY.decode()}
+                flags = ["--bus", "zenoh", "--zenoh-mode", "client", "--zenoh-connect", endpoint]
+                checks = {}
+                for ident in (5, 6):
+                    check = await asyncio.create_subprocess_exec(
+                        sys.executable,
+                        "-m",
+                        "swarm.healthcheck",
+                        "--timeout",
+                        "5",
+                        "companion",
+                        str(ident),
+                        *flags,
+                        cwd=REPO,
+                        env=env,
+                        stdout=asyncio.subprocess.PIPE,
+                    )
+                    checks[ident] = check
+                while any(c.returncode is None for c in checks.values()):
+                    companion.send(beacon(5), time.time())
+                    await asyncio.sleep(0.1)
+                    for c in checks.values():
+                        with contextlib.suppress(TimeoutError):
+                            await asyncio.wait_for(c.wait(), 0.01)
+                outs = {i: (await c.communicate())[0].decode() for i, c in checks.items()}
+                assert (checks[5].returncode, outs[5].strip()) == (0, "companion: healthy")
+                assert checks[6].returncode == 1 and "no verified frame from companion 6 on zenoh" in outs[6]
+
+    asyncio.run(asyncio.wait_for(scenario(), TIMEOUT_S))
