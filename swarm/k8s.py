@@ -20,9 +20,9 @@ What the objects are and why (docs/k8s.md):
 - The Secret holds placeholders every process refuses (a swarm key too short, a signing
   passphrase with a space): a swarm applied without its real keys stops at once instead of
   flying on a key anyone can read in this file. `kubectl create secret` replaces them.
-- The companion has no probe: `swarm.healthcheck companion` listens for the bus's UDP
-  broadcast, which a Zenoh bus does not carry. The vehicle's (a HEARTBEAT on its port) and the
-  ground station's (`GET /healthz`) are probes; the router's is its TCP port.
+- Probes: the vehicle's ask for a HEARTBEAT on its port, the companion's for a frame it signed
+  on the Zenoh bus (`swarm.healthcheck companion I --bus zenoh ...`), the ground station's
+  `GET /healthz`; the router's open its TCP port.
 
 Everything is built as dicts and dumped by PyYAML's safe dumper, so no scenario text (its name
 is an annotation) can become YAML of its own; the one comment is fixed text.
@@ -386,9 +386,21 @@ def _aircraft(
         **_probes(["sh", "-c", f"exec python -m swarm.healthcheck vehicle {AIRCRAFT_ID}"], 180),
     }
     companion_mounts = [config, _mount("keys", KEYS_DIR)]
+    heard = [
+        "python",
+        "-m",
+        "swarm.healthcheck",
+        "--timeout",
+        "8",
+        "companion",
+        AIRCRAFT_ID,
+        "--key-file",
+        KEY_PATH,
+    ]
+    heard += ["--bus", "zenoh", "--zenoh-mode", "client", "--zenoh-connect", ROUTER_ENDPOINT]
     companion = _container(
         "companion", options, ["sh", launch, "companion"], COMPANION_RESOURCES, companion_mounts
-    ) | {"env": [POD_NAME_ENV]}
+    ) | {"env": [POD_NAME_ENV], **_probes(["sh", "-c", "exec " + " ".join(heard)], 120)}
     wait = _container("wait-for-router", options, ["sh", "-c", router_wait_script()], WAIT_RESOURCES, [])
     pod = _pod_spec([vehicle, companion], [_config_volume(), _keys_volume(options)])
     headless = {"clusterIP": "None", "publishNotReadyAddresses": True}  # names resolve before Ready

@@ -26,7 +26,10 @@ import yaml
 from typer.testing import CliRunner
 
 from companion.__main__ import build_parser as companion_parser
+from companion.net.bus_args import bus_config_of
 from companion.net.keys import MissingKeyError, resolve_key
+from companion.net.udp import UdpBusConfig
+from companion.net.zenoh_bus import ZenohBusConfig
 from gcs.__main__ import build_parser as gcs_parser
 from gcs.__main__ import settings_from_args
 from gcs.settings import parse_aircraft_list
@@ -263,6 +266,12 @@ def test_each_pod_runs_its_own_aircraft_whose_companion_dials_127_0_0_1(
         probe = argv(run_sh(vehicle["livenessProbe"]["exec"]["command"], tmp_path, vehicle, pod))
         assert probe == ["-m", "swarm.healthcheck", "vehicle", str(aircraft_id)]
         assert healthcheck_parser().parse_args(probe[2:]).id == aircraft_id
+        heard = argv(run_sh(companion["livenessProbe"]["exec"]["command"], tmp_path, companion, pod))
+        check = healthcheck_parser().parse_args(heard[2:])
+        assert (check.kind, check.id, check.key_file) == ("companion", aircraft_id, Path(KEY_PATH))
+        assert bus_config_of(check, UdpBusConfig()) == ZenohBusConfig(
+            "client", (f"tcp/{ROUTER}:{ZENOH_PORT}",)
+        )
     starts = {tuple(vehicle_command(scenario, i, options)[4:8]) for i in range(1, 9)}
     assert len(starts) == 8  # eight different --lat/--lon: the per-aircraft lines really differ
 
