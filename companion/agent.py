@@ -364,7 +364,11 @@ class CompanionAgent:
         pose = self.own_pose(now_s)
         if pose is None or not self._vehicle_answers(now_s):
             return  # no vehicle, or it stopped answering: fall silent so the others re-form
-        self._next_beacon_s = now_s + self.schedule.beacon_period_s
+        # Beacons come further apart above 51 aircraft (`Schedule.beacon_period_for`), counted by the
+        # peers this companion hears itself, and the Progress repeats with them.
+        period = self.schedule.beacon_period_for(1 + self.liveness.heard_directly(now_s))
+        self._next_beacon_s = now_s + period
+        self.reporter.repeat_s = PROGRESS_REPEAT_PERIODS * period
         s = self.link.state
         flying = self.run or self.last_run  # a run being agreed counts: no restart to detect
         plan_id = flying.plan_id if flying else 0

@@ -23,6 +23,20 @@ LIVE_FLOORS_WALL_S = {
     "retransmit_s": 0.1,
 }
 
+# The most beacons a companion receives per (base) beacon period: every beacon costs its receiver
+# a verification and a decoding, so with more peers than this the swarm beacons less often
+# (`beacon_scale`) rather than each companion's share of a core growing with the swarm's size.
+# 50 leaves every swarm of up to 51 aircraft on the base period.
+BEACON_BUDGET = 50
+
+
+def beacon_scale(n: int) -> float:
+    """How many base beacon periods apart a swarm of `n` aircraft beacons: 1 up to 51 aircraft,
+    then (n - 1) / BEACON_BUDGET, so a companion receives at most BEACON_BUDGET per base period.
+
+    Everything keyed to the beacon period (the peer timeout, the Progress repeats) scales alike."""
+    return max(1.0, (n - 1) / BEACON_BUDGET)
+
 
 @dataclass(frozen=True, slots=True)
 class Schedule:
@@ -43,6 +57,14 @@ class Schedule:
     @property
     def collect_s(self) -> float:
         return self.collect_share * self.round_period_s
+
+    def beacon_period_for(self, n: int) -> float:
+        """The beacon period of a swarm of `n` aircraft (`beacon_scale`)."""
+        return self.beacon_period_s * beacon_scale(n)
+
+    def peer_timeout_for(self, n: int) -> float:
+        """The peer timeout of a swarm of `n` aircraft: the same number of beacon periods."""
+        return self.peer_timeout_s * beacon_scale(n)
 
     def live(self, speedup: float) -> Schedule:
         """The schedule for a live swarm at `speedup`: these swarm seconds, with wall floors."""
