@@ -14,7 +14,7 @@ from multihost_support import SHAPES, fly
 from netns_hosts import usable
 
 LOSS = 0.2
-HOLD_ERROR_MAX_M = 20.0  # the ground station's view, telemetry a few tenths of a second apart (docs/multihost.md)
+HOLD_ERROR_MAX_M = 20.0  # the ground station's view: telemetry a few tenths of a second apart
 
 
 @pytest.mark.slow
