@@ -11,7 +11,7 @@
    reference is eq. 2 without the fixed-wing constraints (any speed, any turn);
 3. how planning grows with the swarm (benchmarks/planning_scale.py): `swarm plan` of a
    line-abreast -> V switch at 12 / 100 / 250 aircraft (planning time, time per aircraft, the
-   targets met or missed) and the planner alone at 250 and 1000 aircraft.
+   targets met or missed) and the planner alone at 250 aircraft (1000 are wider than it plans).
 
 Run: .venv/bin/python benchmarks/planning.py [--seeds 100] [--baseline-seeds 20] [--scale-only]
 """
@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-from planning_scale import bench_cli, bench_planner  # beside this script
+from planning_scale import print_rows  # beside this script
 
 from companion.planning.baselines.consensus_control import consensus_correction, run_consensus_control
 from companion.planning.consensus import Fill, formation_waypoint, link_mask, simulate_consensus
@@ -154,8 +154,7 @@ def main() -> None:
         print(json.dumps(bench_time()), flush=True)
         for n in (12, 6):
             print(json.dumps(bench_rounds(n, args.seeds, args.baseline_seeds)), flush=True)
-    for row in [*bench_cli(repeat=args.repeat), *bench_planner(repeat=args.repeat)]:
-        print(json.dumps(row), flush=True)
+    print_rows(args.repeat)
 
 
 if __name__ == "__main__":

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from companion.planning.near_pairs import candidate_pairs
+from companion.planning import near_pairs
+from companion.planning.near_pairs import candidate_pairs, compared_pairs
 from companion.planning.separation import positions_over_time, route_separation
 from companion.planning.types import Route
 
@@ -79,3 +81,25 @@ def test_far_apart_tracks_are_no_candidates() -> None:
     east = np.stack([V * times, np.zeros_like(times)], axis=1)
     p = np.stack([east, east + np.array([0.0, 100.0]), east + np.array([0.0, 5000.0])])
     assert candidate_pairs(p, 50.0, V * STEP).tolist() == [[0, 1]]  # 0-1 is the least distance
+
+
+@settings(max_examples=60, deadline=None)
+@given(swarms)
+def test_small_swarms_compare_every_pair_and_get_the_index_figures(swarm: list) -> None:
+    routes, start = _routes(swarm)
+    every = route_separation(routes, R, V, 300.0, start)  # up to ALL_PAIRS_MAX: every pair
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(near_pairs, "ALL_PAIRS_MAX", 0)  # the index however small the swarm
+        indexed = route_separation(routes, R, V, 300.0, start)
+    assert (every.min_m, every.pair, every.time_s) == (indexed.min_m, indexed.pair, indexed.time_s)
+    assert every.conflicts == indexed.conflicts
+    assert every.windows == indexed.windows
+
+
+def test_the_index_takes_over_above_the_all_pairs_limit() -> None:
+    times = np.arange(0.0, 60.0, STEP)
+    n = 31  # 465 pairs, above ALL_PAIRS_MAX
+    p = np.stack([np.stack([V * times, np.full_like(times, 1000.0 * i)], axis=1) for i in range(n)])
+    assert len(compared_pairs(p[:30], 50.0, V * STEP)) == 30 * 29 // 2
+    assert compared_pairs(p, 50.0, V * STEP).tolist() == candidate_pairs(p, 50.0, V * STEP).tolist()
+    assert len(compared_pairs(p, 50.0, V * STEP)) < n * (n - 1) // 2

@@ -8,7 +8,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from companion.planning.geometry import flown_length, signed_turns_deg, turn_angles_deg
-from companion.planning.routes import RouteInfeasible, plan_synchronised_routes, route_violations
+from companion.planning.routes import (
+    RouteInfeasible,
+    clear_template_cache,
+    plan_synchronised_routes,
+    route_violations,
+)
+from companion.planning.templates import template, turn_count
 from companion.planning.types import Kinematics, Pose
 
 KIN = Kinematics(speed_mps=30.0, turn_radius_m=300.0, max_turn_deg=90.0)
@@ -143,3 +149,13 @@ def test_a_sliver_turn_does_not_buy_a_route_hundreds_of_km_long(heading_deg: flo
     plan = plan_synchronised_routes(starts, targets, KIN)
     _check(plan, starts, targets)
     assert plan.common_length_m < 3500.0, plan.routes[0].meta
+
+
+def test_clearing_the_template_cache_clears_the_turn_counts_too() -> None:
+    s, t = [Pose(0, 0, 90), Pose(0, 100, 90)], [Pose(3000, 500, 90), Pose(3000, 600, 90)]
+    before = plan_synchronised_routes(s, t, KIN)
+    assert template.cache_info().currsize > 0 and turn_count.cache_info().currsize > 0
+    clear_template_cache()
+    assert template.cache_info().currsize == turn_count.cache_info().currsize == 0
+    after = plan_synchronised_routes(s, t, KIN)  # the same routes, from fresh templates
+    assert [r.waypoints.tolist() for r in after.routes] == [r.waypoints.tolist() for r in before.routes]

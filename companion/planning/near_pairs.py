@@ -22,6 +22,22 @@ IntArray = NDArray[np.int_]
 # are as far apart as that allows. Larger: fewer trees, more candidate pairs to check exactly.
 SLICE_CLOSING_M = 120.0
 _TOL_M = 1e-6  # the tree's distances and the caller's may differ by rounding
+# Up to this many pairs (30 aircraft) every pair is compared: a tree per slice costs more than
+# all pairs' distances there (docs/performance.md, "Planning at scale").
+ALL_PAIRS_MAX = 435
+
+
+def compared_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntArray:
+    """The pairs (i < j, sorted) to compare sample by sample: every pair of a small swarm (at
+    most `ALL_PAIRS_MAX`), else `candidate_pairs`; either gives the same separation figures."""
+    n = len(tracks)
+    return all_pairs(n) if n * (n - 1) // 2 <= ALL_PAIRS_MAX else candidate_pairs(tracks, within_m, step_m)
+
+
+def all_pairs(n: int) -> IntArray:
+    """Every index pair (i < j) of n tracks, sorted."""
+    i, j = np.triu_indices(n, 1)
+    return np.stack([i, j], axis=1)
 
 
 def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntArray:
@@ -52,8 +68,7 @@ def candidate_pairs(tracks: FloatArray, within_m: float, step_m: float) -> IntAr
         elif airborne.sum() >= 2:
             least = min(least, _least_m(cKDTree(tracks[members[airborne], t])))
     if not np.isfinite(least):  # no slice has two aircraft airborne: keep every pair
-        i, j = np.triu_indices(n, 1)
-        return np.stack([i, j], axis=1)
+        return all_pairs(n)
     radius = max(within_m, least) + 2.0 * half * step_m + _TOL_M
     keys = [np.empty(0, dtype=np.int64)]
     for members, tree in trees:

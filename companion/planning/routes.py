@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from companion.planning.geometry import flown_length, signed_turns_deg, unit, wrap_deg
+from companion.planning.geometry import flown_length, signed_turns_deg, wrap_deg
 from companion.planning.templates import (
     BEND_MAX_DEG,
     Template,
@@ -238,7 +238,7 @@ def _prefer(opts: list[_Option], tol_m: float) -> list[_Option]:
 def _build(option: _Option, add: FloatArray, start: Pose, target: Pose, extra_m: float) -> Route:
     tpl = option.tpl
     legs = option.legs + add
-    steps = legs[:, None] * unit(tpl.headings)
+    steps = legs[:, None] * tpl.units
     wps = np.vstack([start.xy, start.xy + np.cumsum(steps, axis=0)])
     wps[-1] = target.xy
     flown = float(legs.sum()) - tpl.cut_m  # legs respect their bounds by construction (the LP)
@@ -365,7 +365,7 @@ def min_forward_m(start: Pose, target: Pose, kin: Kinematics) -> float:
         tpl = template(h, g, phi, side, kin)
         if shortest_legs(tpl, disp) is not None:
             return 0.0
-        u = unit(tpl.headings)
+        u = tpl.units
         r = disp - u.T @ tpl.lower_m
         for ux, uy in u:
             det = ux * (-gy) - uy * (-gx)

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from companion.planning.geometry import FlownPath
-from companion.planning.near_pairs import candidate_pairs
+from companion.planning.geometry import FlownPaths
+from companion.planning.near_pairs import compared_pairs
 from companion.planning.types import FloatArray, Route
 
 LAYER_STEP_M = 45.0  # between layers: 0, +45, -45, +90, ... (one step is more than VERTICAL_MIN_M)
@@ -63,16 +63,12 @@ class Separation:
 def positions_over_time(
     routes: Sequence[Route], turn_radius_m: float, speed_mps: float, times_s: FloatArray, start_s: FloatArray
 ) -> FloatArray:
-    """(n x T x 2) positions; NaN where a UAV has not started yet."""
-    out = np.full((len(routes), len(times_s), 2), np.nan)
-    for i, r in enumerate(routes):
-        path = FlownPath(r.waypoints, turn_radius_m)
-        s = speed_mps * (times_s - start_s[i])
-        live = s >= 0
-        if live.all():  # airborne throughout (every switch): no masked copies
-            out[i] = path.at(s)
-        else:
-            out[i, live] = path.at(s[live])
+    """(n x T x 2) positions; NaN where a UAV has not started yet. All routes in one pass
+    (`FlownPaths`): per route, the numpy calls on a few pieces cost more than the samples."""
+    start = np.asarray(start_s, dtype=float)
+    s = speed_mps * (np.asarray(times_s, dtype=float)[None, :] - start[:, None])
+    out = FlownPaths([r.waypoints for r in routes], turn_radius_m).at(s)
+    out[~(s >= 0)] = np.nan
     return out
 
 
@@ -94,7 +90,7 @@ def route_separation(
     times = np.arange(float(start.min()), end + step_s, step_s)
     p = positions_over_time(routes, turn_radius_m, speed_mps, times, start)
     # only the pairs that can come that close (a spatial index per time slice), then exactly
-    cand = candidate_pairs(p, safe_distance_m, speed_mps * step_s)
+    cand = compared_pairs(p, safe_distance_m, speed_mps * step_s)
     a, b = cand[:, 0], cand[:, 1]
     d = np.hypot(p[b, :, 0] - p[a, :, 0], p[b, :, 1] - p[a, :, 1])
     d = np.where(np.isnan(d), np.inf, d)  # (pairs x T)

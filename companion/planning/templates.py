@@ -17,12 +17,13 @@ length is spread over them and one more leg (`spreads`), which the caller checks
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from itertools import pairwise
 
 import numpy as np
 
+from companion.planning.geometry import unit
 from companion.planning.types import FloatArray, Kinematics
 
 BEND_MAX_DEG = 15.0  # largest overshoot of a whole number of max turns that a bent template absorbs
@@ -43,6 +44,12 @@ class Template:
     # whose negative entries the legs' slack covers is used
     spreads: tuple[tuple[float, ...], ...] = ()
     first_free: bool = True  # the first leg may take excess (it is not nearly parallel to the last)
+    # the LP's fixed part, once per template: sum of u * lower per axis, and every pair of legs
+    # that can be the free pair (not parallel) as (j, k, det, ux[j], uy[j], ux[k], uy[k])
+    low_x: float = 0.0
+    low_y: float = 0.0
+    pairs: tuple[tuple[int, int, float, float, float, float, float], ...] = ()
+    units: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))  # legs' unit vectors, (m + 1, 2)
 
     @property
     def turn_count(self) -> int:
@@ -84,7 +91,9 @@ def keys(h: float, g: float, phi: float, side: float, max_turn_deg: float, bent:
     return [h, out, phi, back, g]
 
 
+@lru_cache(maxsize=4096)
 def turn_count(h: float, g: float, phi: float, side: float, max_turn_deg: float, bent: bool = False) -> int:
+    """Turns of a (phi, side) route; cached, since a swarm's routes share h, g and most phi."""
     return sum(_steps(a, b, max_turn_deg) for a, b in pairwise(keys(h, g, phi, side, max_turn_deg, bent)))
 
 
@@ -144,7 +153,17 @@ def template(h: float, g: float, phi: float, side: float, kin: Kinematics, bent:
     spreads = tuple(_spreads(headings, ux, uy, out_leg, back_leg))
     first_free = abs(wrap1(headings[0] - headings[-1])) > BEND_MAX_DEG or len(headings) < 3
     arrays = np.array(headings), np.array(turns), np.array(lower)
-    return Template(*arrays, cut, name, ux, uy, spreads, first_free)
+    low_x = sum(a * b for a, b in zip(ux, lower, strict=True))
+    low_y = sum(a * b for a, b in zip(uy, lower, strict=True))
+    pairs = tuple(
+        (j, k, det, ux[j], uy[j], ux[k], uy[k])
+        for j in range(len(ux))
+        for k in range(j + 1, len(ux))
+        if abs(det := ux[j] * uy[k] - uy[j] * ux[k]) > 1e-9
+    )
+    u = unit(arrays[0])
+    u.flags.writeable = False  # shared by every route of the template
+    return Template(*arrays, cut, name, ux, uy, spreads, first_free, low_x, low_y, pairs, u)
 
 
 def shortest_legs(tpl: Template, disp: FloatArray) -> FloatArray | None:
@@ -163,29 +182,24 @@ def shortest_legs(tpl: Template, disp: FloatArray) -> FloatArray | None:
 
 def _vertex(tpl: Template, disp: FloatArray, first: int) -> FloatArray | None:
     """The least-excess vertex with free legs from index `first` on (see shortest_legs)."""
-    ux, uy = tpl.ux, tpl.uy
-    low = tpl.lower_m.tolist()
-    rx = float(disp[0]) - sum(a * b for a, b in zip(ux, low, strict=True))
-    ry = float(disp[1]) - sum(a * b for a, b in zip(uy, low, strict=True))
+    rx = float(disp[0]) - tpl.low_x
+    ry = float(disp[1]) - tpl.low_y
     tol = 1e-9 * (1.0 + math.hypot(float(disp[0]), float(disp[1])))
     best: tuple[float, int, int, float, float] | None = None
-    m = len(ux)
-    for j in range(first, m):
-        for k in range(j + 1, m):
-            det = ux[j] * uy[k] - uy[j] * ux[k]
-            if abs(det) <= 1e-9:
-                continue
-            xj = (rx * uy[k] - ry * ux[k]) / det
-            xk = (ux[j] * ry - uy[j] * rx) / det
-            if xj < -tol or xk < -tol:
-                continue
-            total = max(xj, 0.0) + max(xk, 0.0)
-            # the optimum is often a whole face (parallel legs); take its vertex with the latest free
-            # legs, so slack goes to the end of the route and UAVs keep their places while turning
-            if best is None or total < best[0] - 1e-6 * (1.0 + best[0]):
-                best = (total, j, k, xj, xk)
-            elif total <= best[0] + 1e-6 * (1.0 + best[0]) and (k, j) > (best[2], best[1]):
-                best = (min(total, best[0]), j, k, xj, xk)
+    for j, k, det, uxj, uyj, uxk, uyk in tpl.pairs:
+        if j < first:
+            continue
+        xj = (rx * uyk - ry * uxk) / det
+        xk = (uxj * ry - uyj * rx) / det
+        if xj < -tol or xk < -tol:
+            continue
+        total = max(xj, 0.0) + max(xk, 0.0)
+        # the optimum is often a whole face (parallel legs); take its vertex with the latest free
+        # legs, so slack goes to the end of the route and UAVs keep their places while turning
+        if best is None or total < best[0] - 1e-6 * (1.0 + best[0]):
+            best = (total, j, k, xj, xk)
+        elif total <= best[0] + 1e-6 * (1.0 + best[0]) and (k, j) > (best[2], best[1]):
+            best = (min(total, best[0]), j, k, xj, xk)
     if best is None:
         return None
     legs = tpl.lower_m.copy()
@@ -209,5 +223,7 @@ def spread_for(tpl: Template, legs: FloatArray, extra_m: float) -> FloatArray | 
 
 
 def clear_template_cache() -> None:
-    """Forget cached route templates (benchmarks time planning without the cache's help)."""
+    """Forget cached route templates and turn counts (benchmarks time planning without the
+    caches' help)."""
     template.cache_clear()
+    turn_count.cache_clear()
