@@ -8,6 +8,7 @@ JSBSim inner loops; commands (mode, goto, mission...) are methods that answer a
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 
@@ -24,7 +25,19 @@ _DEG = math.pi / 180.0
 # Airborne start / CRUISE: a straight line this far ahead on the current course.
 _HOLD_LINE_M = 100_000.0
 _TAKEOFF_DONE_MARGIN_M = 5.0
-_TAKEOFF_PITCH_MIN_RAD = math.radians(5.0)
+# The climb-out's pitch floor near the ground. 5 deg left the catapult exit (3 m up, 22 m/s) to
+# a down gust: in moderate JSBSim turbulence 8 of 600 seeded launches hit the ground; with
+# 10 deg below 20 m none did, the 1st percentile of the lowest height went from 0.7 m to 1.7 m
+# and the climb to 25 m from 8.3 s to 7.5 s (tests/test_takeoff_turbulence.py). It is TECS's
+# own pitch limit while it holds, so its integrator does not wind down under the floor (and the
+# aircraft sink when the floor goes); from 20 m up the old 5 deg floor (the swarm's climb-out
+# ends at 25 m).
+_TAKEOFF_PITCH_MIN_RAD = math.radians(10.0)
+_TAKEOFF_STEEP_BELOW_M = 20.0
+_TAKEOFF_LEVEL_PITCH_MIN_RAD = math.radians(5.0)
+# Ground track turning slower than this counts as straight (gusts sway it by about 0.5 deg/s in
+# moderate turbulence; a corner arc turns it by 5.7 deg/s).
+_STRAIGHT_TRACK_RATE_RADPS = math.radians(2.0)
 
 
 class Autopilot:
@@ -62,6 +75,7 @@ class Autopilot:
         self._mission_done = False
         self._leading_do_pending = False
         self._last = NavInput()
+        self._last_track_rad: float | None = None  # ground track at the last outer step
 
     # ------------------------------------------------------------------ commands
     def say(self, text: str, severity: int = SEV_INFO) -> None:
@@ -389,15 +403,39 @@ class Autopilot:
         d.roll_rad = lateral.bank_for_accel_rad(accel, tu.roll_limit_rad)
         if self.loiter is not None:
             self.alt_dem_m = self.loiter.alt_rel_m
+        tecs_cfg = tu.tecs
+        steep = nav.alt_rel_m < _TAKEOFF_STEEP_BELOW_M
+        if taking_off and steep and tecs_cfg.pitch_min_rad < _TAKEOFF_PITCH_MIN_RAD:
+            tecs_cfg = dataclasses.replace(tecs_cfg, pitch_min_rad=_TAKEOFF_PITCH_MIN_RAD)
         pitch, thr = self.tecs.update(
-            tu.tecs, dt_s, self.alt_dem_m, self.speed_dem_mps, nav.alt_rel_m, nav.climb_mps, nav.airspeed_mps
+            tecs_cfg,
+            dt_s,
+            self.alt_dem_m,
+            self.speed_dem_mps,
+            nav.alt_rel_m,
+            nav.climb_mps,
+            nav.airspeed_mps,
+            self._straight_ground_speed(nav, dt_s),
         )
         if taking_off:
-            pitch = max(pitch, _TAKEOFF_PITCH_MIN_RAD)
+            pitch = max(pitch, _TAKEOFF_PITCH_MIN_RAD if steep else _TAKEOFF_LEVEL_PITCH_MIN_RAD)
             self._takeoff_check(nav)
         d.pitch_rad = pitch
         d.throttle = thr
         return d
+
+    def _straight_ground_speed(self, nav: NavInput, dt_s: float) -> float | None:
+        """The 3-D speed over ground for TECS's speed rate (`tecs.GUST_TAU_S`) while the ground
+        track is straight; None in a turn, where a steady wind swings the ground speed while the
+        airspeed holds (crabbing onto a line: 0.34 m/s of airspeed error in a 5 m/s wind)."""
+        track = math.atan2(nav.ve_mps, nav.vn_mps)
+        last, self._last_track_rad = self._last_track_rad, track
+        if last is None or dt_s <= 0.0:
+            return None
+        rate = abs((track - last + math.pi) % (2.0 * math.pi) - math.pi) / dt_s
+        if rate > _STRAIGHT_TRACK_RATE_RADPS:
+            return None
+        return math.sqrt(nav.ve_mps**2 + nav.vn_mps**2 + nav.climb_mps**2)
 
     def nav_status(self) -> NavStatus:
         """Guidance state for NAV_CONTROLLER_OUTPUT, computed on request (not every step)."""

@@ -26,6 +26,19 @@ _VDOT_MAX_MPS2 = 1.5
 _STE_RATE_MAX_WPKG = 9.80665 * 6.0
 _STE_RATE_MIN_WPKG = -9.80665 * 3.0
 _VDOT_FILTER = 0.5  # first-order smoothing of the measured airspeed rate (per update)
+# The speed rate the energy loops damp with: the rate of the speed over ground, plus the
+# airspeed's rate less it low-passed with this time constant. A gust changes the airspeed at
+# once and the speed over ground not at all; differentiating the airspeed read a tail gust as
+# a deceleration, and the throttle and pitch damping accelerated the aircraft into it, so the
+# ground speed followed the gusts whatever airspeed the companion asked for (in moderate
+# turbulence slot errors of 10-20 m, docs/turbulence.md). The slow difference (a steady wind
+# seen in a turn, where the ground speed swings and the airspeed does not) still comes from
+# the airspeed. In still air the two rates are equal and nothing changes.
+GUST_TAU_S = 15.0
+# A ground-speed rate beyond this is no acceleration of the airframe (thrust, drag and gravity
+# within the pitch limits give it about 3 m/s^2) but the kinematic airframe's ground speed
+# jumping when its air mass is set moving: that step reads the airspeed's rate alone.
+_GROUND_RATE_MAX_MPS2 = 4.0
 
 
 @dataclass(slots=True)
@@ -50,7 +63,16 @@ def _clip(value: float, lo: float, hi: float) -> float:
 class Tecs:
     """Energy controller state (integrators, previous airspeed)."""
 
-    __slots__ = ("_prev_v", "_vdot", "i_pitch", "i_thr", "pitch_trim_rad", "thr_trim")
+    __slots__ = (
+        "_gust_rate",
+        "_prev_ground",
+        "_prev_v",
+        "_vdot",
+        "i_pitch",
+        "i_thr",
+        "pitch_trim_rad",
+        "thr_trim",
+    )
 
     def __init__(self, pitch_trim_rad: float, thr_trim: float) -> None:
         self.pitch_trim_rad = pitch_trim_rad
@@ -58,13 +80,17 @@ class Tecs:
         self.i_thr = 0.0
         self.i_pitch = 0.0
         self._prev_v: float | None = None
+        self._prev_ground: float | None = None
         self._vdot = 0.0
+        self._gust_rate = 0.0  # low-passed airspeed rate less inertial speed rate
 
     def reset(self) -> None:
         self.i_thr = 0.0
         self.i_pitch = 0.0
         self._prev_v = None
+        self._prev_ground = None
         self._vdot = 0.0
+        self._gust_rate = 0.0
 
     def update(
         self,
@@ -75,13 +101,21 @@ class Tecs:
         h_m: float,
         climb_mps: float,
         v_mps: float,
+        ground_mps: float | None = None,
     ) -> tuple[float, float]:
-        """(pitch attitude demand rad, throttle 0..1) for one outer-loop step."""
+        """(pitch attitude demand rad, throttle 0..1) for one outer-loop step. `ground_mps`:
+        the 3-D speed over ground, whose rate replaces the airspeed's faster than `GUST_TAU_S`."""
         g = GRAVITY_MPS2
         if self._prev_v is not None and dt_s > 0.0:
             raw = (v_mps - self._prev_v) / dt_s
+            if ground_mps is not None and self._prev_ground is not None and GUST_TAU_S > 0.0:
+                inertial = (ground_mps - self._prev_ground) / dt_s
+                if abs(inertial) <= _GROUND_RATE_MAX_MPS2:
+                    self._gust_rate += min(1.0, dt_s / GUST_TAU_S) * (raw - inertial - self._gust_rate)
+                    raw = inertial + self._gust_rate
             self._vdot += _VDOT_FILTER * (raw - self._vdot)
         self._prev_v = v_mps
+        self._prev_ground = ground_mps
         vdot = self._vdot
         v = max(v_mps, 5.0)
         tc = cfg.time_const_s
