@@ -11,6 +11,7 @@ error is held by the autopilot's line tracking of the slot line).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -85,6 +86,37 @@ def hold_airspeed(
     """Airspeed that closes an along-track slot error (positive = slot ahead of the aircraft)."""
     wanted_ground = formation_speed_mps + gain_per_s * along_error_m
     return _clamp(wanted_ground - wind_along_mps, formation_speed_mps, max_delta_mps)
+
+
+@dataclass(frozen=True, slots=True)
+class TrackingBias:
+    """How much faster than commanded the autopilot flies, averaged over `time_const_s`.
+
+    In turbulence the command follows the gusts (it is a ground speed demand less the
+    along-track wind measured now), and the autopilot's airspeed loop follows a noisy demand
+    with rate limits that let it speed up twice as fast as it slows down (TECS: half the
+    energy rate the airframe makes, climb 6 m/s against sink 3 m/s). So it flew 0.3-1.4 m/s
+    faster than asked in moderate turbulence and the slot loop settled up to 14 m ahead of its
+    slot (benchmarks/turbulence_decompose.py); with TECS's gust-free speed rate it still takes
+    the switch of paper 6.1 scene 1 from 0.3-0.8 s of arrival spread to 0.0-0.1 s (seeds 1, 3).
+    Subtracting the average from the command removes it; in still air it is zero. A difference
+    beyond `gate_mps` is a transient, not a bias (the catapult climb-out at 22 m/s, a climb to a
+    layer at full throttle), and is left out.
+    """
+
+    bias_mps: float = 0.0
+    time_const_s: float = 20.0
+    limit_mps: float = 2.0
+    gate_mps: float = 3.0
+
+    def update(self, airspeed_mps: float, commanded_mps: float, dt_s: float) -> TrackingBias:
+        """The estimate after one more measurement of airspeed against the command flown."""
+        error = airspeed_mps - commanded_mps
+        if not math.isfinite(error) or abs(error) > self.gate_mps or dt_s <= 0.0:
+            return self
+        step = min(1.0, dt_s / self.time_const_s)
+        bias = self.bias_mps + step * (error - self.bias_mps)
+        return replace(self, bias_mps=max(-self.limit_mps, min(self.limit_mps, bias)))
 
 
 def _clamp(value: float, nominal: float, max_delta: float) -> float:

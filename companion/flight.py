@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 from pymavlink.dialects.v20 import ardupilotmega as mavlink2
 
-from companion.arrival import RouteProgress, arrival_airspeed, hold_airspeed
+from companion.arrival import RouteProgress, TrackingBias, arrival_airspeed, hold_airspeed
 from companion.planning.geometry import unit
 from companion.planning.types import FloatArray, Kinematics, Route
 from vehicle.model import MissionItem
@@ -28,8 +28,13 @@ ToGeodetic = Callable[[float, float], tuple[float, float]]
 @dataclass(frozen=True, slots=True)
 class FlightTuning:
     toa_loop: bool = True
-    max_speed_delta_mps: float = 4.0
-    hold_gain_per_s: float = 0.08
+    max_speed_delta_mps: float = 4.0  # on the route (time-of-arrival loop)
+    # On the slot line: a 0.08 /s gain within +- 4 m/s left 6-12 m of along-track error in
+    # moderate turbulence, gusts of 4-5 m/s along the track saturating it for 10 s at a time
+    # (docs/turbulence.md); the airframe flies 24-36 m/s with room (stall 15.5 m/s).
+    hold_speed_delta_mps: float = 6.0
+    hold_gain_per_s: float = 0.15
+    bias_time_const_s: float = 20.0  # `TrackingBias`; 0: no correction
 
 
 def mission_points(
@@ -67,6 +72,9 @@ class RouteFlight:
         self.progress = RouteProgress(route, kin.turn_radius_m)
         self.arrived_at_s: float | None = None
         self.remaining_m = self.progress.length_m
+        self.bias = TrackingBias(time_const_s=max(tuning.bias_time_const_s, 1e-3))
+        self._command_mps = kin.speed_mps  # what the last update asked for
+        self._updated_s: float | None = None
 
     def mission(
         self, home: MissionItem, to_geodetic: ToGeodetic, altitude_m: float, transit_offset_m: float = 0.0
@@ -93,7 +101,15 @@ class RouteFlight:
         return self.slot_xy + (now_s - self.arrival_s) * self.kin.speed_mps * self.direction
 
     def update(self, xy: FloatArray, now_s: float, airspeed_mps: float, groundspeed_mps: float) -> float:
-        """Track progress from position `xy`; returns the airspeed to command."""
+        """Track progress from position `xy`; returns the airspeed to command, less how much
+        faster than commanded the autopilot flies (`TrackingBias`)."""
+        last_s, self._updated_s = self._updated_s, now_s
+        if airspeed_mps > 1.0 and last_s is not None and self.tuning.bias_time_const_s > 0.0:
+            self.bias = self.bias.update(airspeed_mps, self._command_mps, now_s - last_s)
+        self._command_mps = self._speed(xy, now_s, airspeed_mps, groundspeed_mps)
+        return self._command_mps
+
+    def _speed(self, xy: FloatArray, now_s: float, airspeed_mps: float, groundspeed_mps: float) -> float:
         v = self.kin.speed_mps
         delta = self.tuning.max_speed_delta_mps
         wind_along = groundspeed_mps - airspeed_mps if airspeed_mps > 1.0 else 0.0
@@ -104,10 +120,15 @@ class RouteFlight:
                 # Interpolate when the slot's line abeam was crossed, at the current ground speed.
                 self.arrived_at_s = now_s - past_m / max(groundspeed_mps, 1.0)
             elif self.tuning.toa_loop:
-                return arrival_airspeed(self.remaining_m, self.arrival_s - now_s, wind_along, v, delta)
+                toa = arrival_airspeed(self.remaining_m, self.arrival_s - now_s, wind_along, v, delta)
+                return toa - self.bias.bias_mps
             else:
                 return v
         along = float(np.dot(self.slot_at(now_s) - xy, self.direction))
         if not self.tuning.toa_loop:
             return v
-        return hold_airspeed(along, v, wind_along, self.tuning.hold_gain_per_s, delta)
+        t = self.tuning
+        return (
+            hold_airspeed(along, v, wind_along, t.hold_gain_per_s, t.hold_speed_delta_mps)
+            - self.bias.bias_mps
+        )

@@ -14,4 +14,4 @@ axes:
   run.wind_north_mps: [0.0, 5.0]
 run: {hold_s: 30, max_time_s: 2400}
 timeout_s: 900
-success: {formation_error_m: 10, command: 1}
+success: {formation_error_m: 10}  # every command: 6.2 scene 1 has one (a `command: 1` would fail it)
