@@ -27,13 +27,12 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from companion.net.bus_args import BusKind
-from companion.net.zenoh_bus import ZENOH_PORT
 from station.scenario import Scenario
 from swarm.up_plan import companion_args, gcs_args, vehicle_args, vehicle_ports
-from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT
+from vehicle.ports import BUS_PORT, CONSOLE_PORTS, GCS_HTTP_PORT, ZENOH_ROUTER_PORT
 
 BUS_BROADCAST = "255.255.255.255"
-ROUTER_ENDPOINT = f"tcp/zenoh-router:{ZENOH_PORT}"
+ROUTER_ENDPOINT = f"tcp/zenoh-router:{ZENOH_ROUTER_PORT}"
 KEY_PATH = "/run/secrets/swarm_key"
 MAVLINK_KEY_PATH = "/run/secrets/mavlink_signing"
 SCENARIO_PATH = "/etc/swarm/scenario.yaml"
@@ -139,7 +138,7 @@ def _companion(scenario: Scenario, i: int, options: ComposeOptions) -> list[str]
 
 def _router() -> list[str]:
     """The Zenoh router every companion and the ground station connect to (`--bus zenoh`)."""
-    command = ["python", "-m", "companion.net", "router", "--listen", f"tcp/0.0.0.0:{ZENOH_PORT}"]
+    command = ["python", "-m", "companion.net", "router", "--listen", f"tcp/0.0.0.0:{ZENOH_ROUTER_PORT}"]
     return ["  zenoh-router:", "    <<: *swarm", f"    command: {_flow(command)}"]
 
 

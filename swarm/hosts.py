@@ -14,8 +14,7 @@ from typing import Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from companion.net.zenoh_bus import ZENOH_PORT
-from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID
+from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID, ZENOH_ROUTER_PORT
 
 MAX_HOST_FILE_BYTES = 1 << 20
 
@@ -60,7 +59,9 @@ class BusSpec(BaseModel):
     zenoh_mode: Literal["peer", "client"] = Field(
         default="peer", description="zenoh: peers (scouting, or through the router) or clients of the router"
     )
-    router_port: int = Field(default=ZENOH_PORT, ge=1, le=65535, description="zenoh: the router's TCP port")
+    router_port: int = Field(
+        default=ZENOH_ROUTER_PORT, ge=1, le=65535, description="zenoh: the router's TCP port"
+    )
 
     @field_validator("broadcast")
     @classmethod

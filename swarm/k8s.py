@@ -40,10 +40,9 @@ from typing import Any
 
 import yaml
 
-from companion.net.zenoh_bus import ZENOH_PORT
 from station.scenario import Scenario
 from swarm.up_plan import UpError, companion_args, gcs_args, vehicle_args, vehicle_ports
-from vehicle.ports import BUS_PORT, GCS_HTTP_PORT
+from vehicle.ports import BUS_PORT, GCS_HTTP_PORT, ZENOH_ROUTER_PORT
 
 Manifest = dict[str, Any]
 
@@ -54,7 +53,7 @@ ROUTER = f"{APP}-zenoh"
 CONFIG = f"{APP}-config"
 KEYS = f"{APP}-keys"
 DEFAULT_IMAGE = f"{APP}:latest"
-ROUTER_ENDPOINT = f"tcp/{ROUTER}:{ZENOH_PORT}"
+ROUTER_ENDPOINT = f"tcp/{ROUTER}:{ZENOH_ROUTER_PORT}"
 
 CONFIG_DIR = "/etc/swarm/config"
 KEYS_DIR = "/etc/swarm/keys"
@@ -205,8 +204,8 @@ ROUTER_PROBE = "import socket, sys; socket.create_connection((sys.argv[1], int(s
 
 
 def router_wait_script() -> str:
-    probe = shlex.join(["python", "-c", ROUTER_PROBE, ROUTER, str(ZENOH_PORT)])
-    say = shlex.quote(f"waiting for the Zenoh router {ROUTER}:{ZENOH_PORT}")
+    probe = shlex.join(["python", "-c", ROUTER_PROBE, ROUTER, str(ZENOH_ROUTER_PORT)])
+    say = shlex.quote(f"waiting for the Zenoh router {ROUTER}:{ZENOH_ROUTER_PORT}")
     return f"until {probe} 2>/dev/null; do echo {say}; sleep 2; done"
 
 
@@ -357,10 +356,10 @@ def _tcp(name: str, port: int) -> tuple[Manifest, Manifest]:
 
 
 def _router(options: K8sOptions, notes: dict[str, str]) -> list[Manifest]:
-    command = ["python", "-m", "companion.net", "router", "--listen", f"tcp/0.0.0.0:{ZENOH_PORT}"]
+    command = ["python", "-m", "companion.net", "router", "--listen", f"tcp/0.0.0.0:{ZENOH_ROUTER_PORT}"]
     container = _container("router", options, command, ROUTER_RESOURCES, [])
-    port_probe = {"tcpSocket": {"port": ZENOH_PORT}, "periodSeconds": 10, "timeoutSeconds": 5}
-    served, port = _tcp("zenoh", ZENOH_PORT)
+    port_probe = {"tcpSocket": {"port": ZENOH_ROUTER_PORT}, "periodSeconds": 10, "timeoutSeconds": 5}
+    served, port = _tcp("zenoh", ZENOH_ROUTER_PORT)
     container |= {
         "ports": [served],
         "readinessProbe": port_probe,

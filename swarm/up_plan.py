@@ -20,7 +20,6 @@ from pathlib import Path
 
 from companion.net.bus_args import BusKind
 from companion.net.udp import LOOPBACK_BROADCAST
-from companion.net.zenoh_bus import ZENOH_PORT
 from station.scenario import DEFAULT_COUNT, Scenario, ScenarioError, default_scenario, load_scenario
 from swarm.hosts import HostFile, HostFileError, load_host_file
 from vehicle.geo import LocalFrame
@@ -29,6 +28,7 @@ from vehicle.ports import (
     CONSOLE_PORTS,
     GCS_HTTP_PORT,
     MAX_AIRCRAFT_ID,
+    ZENOH_ROUTER_PORT,
     tcp_port,
     udp_port,
     zenoh_peer_port,
@@ -118,7 +118,7 @@ def loopback_placement(count: int, bus: BusKind) -> Placement:
     aircraft = tuple(range(1, count + 1))
     if bus == "udp":
         return Placement(aircraft)
-    router = f"tcp/{HOST}:{ZENOH_PORT}"
+    router = f"tcp/{HOST}:{ZENOH_ROUTER_PORT}"
     return Placement(aircraft, transport="zenoh", zenoh_mode="client", zenoh_connect=router, router=router)
 
 

@@ -49,7 +49,6 @@ from swarm.k8s import (
     ROUTER,
     SCENARIO_NAME,
     SCENARIO_PATH,
-    ZENOH_PORT,
     K8sOptions,
     Manifest,
     aircraft_host,
@@ -61,7 +60,7 @@ from swarm.k8s import (
 from swarm.k8s_cmd import write_k8s
 from vehicle.cli import build_parser as vehicle_parser
 from vehicle.mavlink.signing import SigningKeyError, read_key_file
-from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID, tcp_port
+from vehicle.ports import GCS_HTTP_PORT, MAX_AIRCRAFT_ID, ZENOH_ROUTER_PORT, tcp_port
 
 REPO = Path(__file__).resolve().parents[1]
 PAPER = REPO / "scenarios" / "paper"
@@ -231,7 +230,7 @@ def test_every_pod_on_the_bus_waits_for_the_router_first(tmp_path: Path) -> None
     for kind, name in (("StatefulSet", AIRCRAFT), ("Deployment", GCS)):
         wait = pod_spec(docs, kind, name)["initContainers"][0]
         first = runs(run_sh(wait["command"], tmp_path))[0]
-        assert first[0] == "-c" and first[2:] == [ROUTER, str(ZENOH_PORT)], name
+        assert first[0] == "-c" and first[2:] == [ROUTER, str(ZENOH_ROUTER_PORT)], name
         compile(first[1], "router probe", "exec")  # real Python
     assert "initContainers" not in pod_spec(docs, "Deployment", ROUTER)
 
@@ -270,7 +269,7 @@ def test_each_pod_runs_its_own_aircraft_whose_companion_dials_127_0_0_1(
         check = healthcheck_parser().parse_args(heard[2:])
         assert (check.kind, check.id, check.key_file) == ("companion", aircraft_id, Path(KEY_PATH))
         assert bus_config_of(check, UdpBusConfig()) == ZenohBusConfig(
-            "client", (f"tcp/{ROUTER}:{ZENOH_PORT}",)
+            "client", (f"tcp/{ROUTER}:{ZENOH_ROUTER_PORT}",)
         )
     starts = {tuple(vehicle_command(scenario, i, options)[4:8]) for i in range(1, 9)}
     assert len(starts) == 8  # eight different --lat/--lon: the per-aircraft lines really differ
@@ -317,7 +316,7 @@ def test_router_and_ground_station_services_select_their_pods() -> None:
     docs = parsed(2)
     router = pod_spec(docs, "Deployment", ROUTER)["containers"][0]
     assert router["command"] == ["python", "-m", "companion.net", "router", "--listen", "tcp/0.0.0.0:7447"]
-    assert find(docs, "Service", ROUTER)["spec"]["ports"][0]["port"] == ZENOH_PORT
+    assert find(docs, "Service", ROUTER)["spec"]["ports"][0]["port"] == ZENOH_ROUTER_PORT
     gcs_service = find(docs, "Service", GCS)["spec"]
     assert gcs_service["ports"][0]["targetPort"] == GCS_HTTP_PORT
     assert gcs_service["selector"] == find(docs, "Deployment", GCS)["spec"]["template"]["metadata"]["labels"]

@@ -34,8 +34,8 @@ from companion.net.bus_args import BusConfig, add_bus_arguments, bus_config_of, 
 from companion.net.keys import MissingKeyError, resolve_key
 from companion.net.messages import GCS_ID, MESSAGE_TYPES, Message
 from companion.net.udp import LOOPBACK_BROADCAST, UdpBusConfig
-from companion.net.zenoh_bus import ZENOH_PORT, ZenohBusConfig, ZenohBusError, close_session, open_session
-from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID
+from companion.net.zenoh_bus import ZenohBusConfig, ZenohBusError, close_session, open_session
+from vehicle.ports import BUS_PORT, MAX_AIRCRAFT_ID, ZENOH_ROUTER_PORT
 
 TYPES_BY_NAME = {cls.__name__: cls for cls in MESSAGE_TYPES.values()}
 
@@ -60,9 +60,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     router.add_argument(
         "--listen",
         type=flag_type(zenoh_endpoints),
-        default=(f"tcp/0.0.0.0:{ZENOH_PORT}",),
+        default=(f"tcp/0.0.0.0:{ZENOH_ROUTER_PORT}",),
         metavar="ENDPOINT[,ENDPOINT...]",
-        help=f"endpoints to listen on (default tcp/0.0.0.0:{ZENOH_PORT})",
+        help=f"endpoints to listen on (default tcp/0.0.0.0:{ZENOH_ROUTER_PORT})",
     )
     listen.add_argument("--count", type=int, default=0, help="stop after this many messages (0: never)")
     listen.add_argument("--timeout", type=float, default=0.0, help="stop after this many seconds (0: never)")

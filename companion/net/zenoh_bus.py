@@ -23,12 +23,10 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 from companion.net.receiver import FrameReceiver
-from vehicle.ports import ZENOH_ROUTER_PORT
 
 if TYPE_CHECKING:
     import zenoh
 
-ZENOH_PORT = ZENOH_ROUTER_PORT  # Zenoh's usual TCP port for a router
 DEFAULT_KEY = "fixedwing-swarm/bus"
 # A peer listens on every IPv4 interface, on a port the kernel picks, unless told otherwise:
 # with Zenoh's own default (tcp/[::]:0) peers that met through a router exchanged nothing here.
