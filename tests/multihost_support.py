@@ -51,7 +51,6 @@ class Flight:
     error_max_m: list[float] = field(default_factory=list)
     companion_cpu: list[float] = field(default_factory=list)  # share of one core, per companion
     dropped: dict[str, int] = field(default_factory=dict)
-    failed: list[dict[str, Any]] = field(default_factory=list)
 
     def summary(self) -> dict[str, Any]:
         median = statistics.median
@@ -153,8 +152,8 @@ def _fly_switches(
                 switches = [c for c in client.get("/api/commands").json() if c["kind"] == "switch"]
             except httpx.TransportError:
                 continue  # the ground station is still starting
-            flight.failed = [c for c in switches if c["status"] == "failed"]
-            assert not flight.failed, flight.failed
+            failed = [c for c in switches if c["status"] == "failed"]
+            assert not failed, failed
             now = time.monotonic()
             for c in switches:
                 if c["status"] != "queued":

@@ -108,7 +108,7 @@ class Tecs:
         g = GRAVITY_MPS2
         if self._prev_v is not None and dt_s > 0.0:
             raw = (v_mps - self._prev_v) / dt_s
-            if ground_mps is not None and self._prev_ground is not None and GUST_TAU_S > 0.0:
+            if ground_mps is not None and self._prev_ground is not None:
                 inertial = (ground_mps - self._prev_ground) / dt_s
                 if abs(inertial) <= _GROUND_RATE_MAX_MPS2:
                     self._gust_rate += min(1.0, dt_s / GUST_TAU_S) * (raw - inertial - self._gust_rate)
